@@ -10,7 +10,8 @@
 namespace geosem::cli {
 
 // Parses "0,2,4" into camera indices. An empty string gives an empty list; an item that is not a
-// non-negative integer throws geosem::Error "<command>: --cams expects ...".
+// non-negative integer throws geosem::Error "<command>: --cams expects ...", or "--cams expects
+// ..." when `command` is empty (main.cc already prefixes "geosem <command>: error: ").
 inline std::vector<int> ParseCamList(const std::string& s, const std::string& command) {
   std::vector<int> out;
   if (s.empty()) return out;
@@ -24,8 +25,8 @@ inline std::vector<int> ParseCamList(const std::string& s, const std::string& co
     } catch (const std::exception&) {
       pos = 0;
     }
-    GEOSEM_CHECK(pos == item.size() && !item.empty() && v >= 0, command,
-                 ": --cams expects comma-separated camera indices, got '", s, "'");
+    GEOSEM_CHECK(pos == item.size() && !item.empty() && v >= 0, command, command.empty() ? "" : ": ",
+                 "--cams expects comma-separated camera indices, got '", s, "'");
     out.push_back(v);
   }
   return out;

@@ -16,7 +16,7 @@ struct CheckArgs {
   size_t max_problems = 0;    // print at most this many problems (0 = all); the count is always exact
 
   void Check() const {
-    GEOSEM_CHECK(!dataset.empty(), "check: --dataset is required");
+    GEOSEM_CHECK(!dataset.empty(), "--dataset is required");
     GEOSEM_CHECK(geosem::FileExists(dataset), dataset, ": dataset folder does not exist");
   }
 };

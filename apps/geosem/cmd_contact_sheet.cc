@@ -18,7 +18,7 @@ struct ContactSheetArgs {
 };
 
 int RunContactSheet(const ContactSheetArgs& args) {
-  GEOSEM_CHECK(!args.out.empty(), "contact-sheet: --out is required");
+  GEOSEM_CHECK(!args.out.empty(), "--out is required");
   geosem::synth::WriteContactSheet(args.datasets, args.out, args.options);
   std::printf("wrote %s\n", args.out.c_str());
   return 0;

@@ -30,8 +30,8 @@ struct DemoArgs {
   bool quiet = false;            // no progress lines
 
   void Check() const {
-    GEOSEM_CHECK(!out.empty(), "demo: --out must name a folder");
-    GEOSEM_CHECK(frames >= 1 && frames <= 50, "demo: --frames must be in 1..50, got ", frames);
+    GEOSEM_CHECK(!out.empty(), "--out must name a folder");
+    GEOSEM_CHECK(frames >= 1 && frames <= 50, "--frames must be in 1..50, got ", frames);
   }
 };
 

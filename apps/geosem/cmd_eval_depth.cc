@@ -32,13 +32,13 @@ struct EvalDepthArgs {
   bool quiet = false;
 
   void Check() const {
-    GEOSEM_CHECK(!pred.empty(), "eval depth: --pred is required");
-    GEOSEM_CHECK(!sequence.empty(), "eval depth: --sequence is required");
+    GEOSEM_CHECK(!pred.empty(), "--pred is required");
+    GEOSEM_CHECK(!sequence.empty(), "--sequence is required");
     GEOSEM_CHECK(FileExists(pred), pred, ": prediction folder does not exist (--pred)");
   }
 };
 
-std::vector<int> ParseCams(const std::string& s) { return cli::ParseCamList(s, "eval depth"); }
+std::vector<int> ParseCams(const std::string& s) { return cli::ParseCamList(s, ""); }
 
 int RunEvalDepth(const EvalDepthArgs& a) {
   a.Check();

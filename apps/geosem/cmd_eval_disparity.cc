@@ -24,12 +24,12 @@ struct EvalDisparityArgs {
   bool quiet = false;  // no table
 
   void Check() const {
-    GEOSEM_CHECK(!pred.empty(), "eval disparity: --pred is required");
-    GEOSEM_CHECK(!gt.empty(), "eval disparity: --gt is required");
+    GEOSEM_CHECK(!pred.empty(), "--pred is required");
+    GEOSEM_CHECK(!gt.empty(), "--gt is required");
     GEOSEM_CHECK(FileExists(pred), pred, ": prediction file does not exist (--pred)");
     GEOSEM_CHECK(FileExists(gt), gt, ": ground-truth file does not exist (--gt)");
     GEOSEM_CHECK(mask.empty() || FileExists(mask), mask, ": mask file does not exist (--mask)");
-    GEOSEM_CHECK(mask_value >= 0 && mask_value <= 255, "eval disparity: --mask-value must be 0..255, got ", mask_value);
+    GEOSEM_CHECK(mask_value >= 0 && mask_value <= 255, "--mask-value must be 0..255, got ", mask_value);
   }
 };
 

@@ -40,17 +40,17 @@ struct EvalMeshArgs {
   bool quiet = false;        // no progress line
 
   void Check() const {
-    GEOSEM_CHECK(!mesh.empty(), "eval mesh: --mesh is required");
-    GEOSEM_CHECK(!gt.empty(), "eval mesh: --gt is required");
+    GEOSEM_CHECK(!mesh.empty(), "--mesh is required");
+    GEOSEM_CHECK(!gt.empty(), "--gt is required");
     GEOSEM_CHECK(FileExists(mesh), mesh, ": mesh file does not exist (--mesh)");
     GEOSEM_CHECK(FileExists(gt), gt, ": GT point cloud does not exist (--gt)");
     GEOSEM_CHECK(sequence.empty() || FileExists(sequence), sequence, ": sequence folder does not exist (--sequence)");
-    GEOSEM_CHECK(heatmap_max > 0, "eval mesh: --heatmap-max must be > 0, got ", heatmap_max);
-    GEOSEM_CHECK(threads >= 0, "eval mesh: --threads must be >= 0, got ", threads);
+    GEOSEM_CHECK(heatmap_max > 0, "--heatmap-max must be > 0, got ", heatmap_max);
+    GEOSEM_CHECK(threads >= 0, "--threads must be >= 0, got ", threads);
   }
 };
 
-std::vector<int> ParseCams(const std::string& s) { return cli::ParseCamList(s, "eval mesh"); }
+std::vector<int> ParseCams(const std::string& s) { return cli::ParseCamList(s, ""); }
 
 std::string DefaultJsonPath(const std::string& mesh) {
   const std::string ext = ".ply";

@@ -55,18 +55,18 @@ struct FuseArgs {
   bool quiet = false;                   // no progress line
 
   void Check() const {
-    GEOSEM_CHECK(!sequence.empty(), "fuse: --sequence is required");
-    GEOSEM_CHECK(!out.empty(), "fuse: --out is required");
-    GEOSEM_CHECK(range.size() == 2, "fuse: --range expects two numbers min,max, got ", range.size());
-    GEOSEM_CHECK(!cams.empty(), "fuse: --cams is empty");
-    for (int c : cams) GEOSEM_CHECK(c >= 0, "fuse: --cams: camera index ", c, " is negative");
-    GEOSEM_CHECK(frame_step >= 1, "fuse: --frame-step must be >= 1, got ", frame_step);
+    GEOSEM_CHECK(!sequence.empty(), "--sequence is required");
+    GEOSEM_CHECK(!out.empty(), "--out is required");
+    GEOSEM_CHECK(range.size() == 2, "--range expects two numbers min,max, got ", range.size());
+    GEOSEM_CHECK(!cams.empty(), "--cams is empty");
+    for (int c : cams) GEOSEM_CHECK(c >= 0, "--cams: camera index ", c, " is negative");
+    GEOSEM_CHECK(frame_step >= 1, "--frame-step must be >= 1, got ", frame_step);
     GEOSEM_CHECK(weighting == "constant" || weighting == "inverse-square",
-                 "fuse: --weighting expects constant or inverse-square, got '", weighting, "'");
-    GEOSEM_CHECK(depth == "gt" || FileExists(depth), "fuse: --depth: folder '", depth, "' does not exist");
-    GEOSEM_CHECK(labels == "gt" || labels == "none" || FileExists(labels), "fuse: --labels: folder '", labels,
+                 "--weighting expects constant or inverse-square, got '", weighting, "'");
+    GEOSEM_CHECK(depth == "gt" || FileExists(depth), "--depth: folder '", depth, "' does not exist");
+    GEOSEM_CHECK(labels == "gt" || labels == "none" || FileExists(labels), "--labels: folder '", labels,
                  "' does not exist");
-    GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "fuse: --min-weight must be >= 0, got ", min_weight);
+    GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "--min-weight must be >= 0, got ", min_weight);
   }
 };
 
@@ -173,7 +173,7 @@ int RunFuse(const FuseArgs& args) {
     mesh = ExtractMesh(map, mesh_opts);
   }
   const double mesh_ms = mesh_watch.ElapsedMs();
-  GEOSEM_CHECK(mesh.num_faces() > 0, "fuse: the fused map has no surface (", map.num_blocks(),
+  GEOSEM_CHECK(mesh.num_faces() > 0, "the fused map has no surface (", map.num_blocks(),
                " blocks); check --range, --cams and the depth maps");
 
   const std::string mesh_path = args.out + "/mesh.ply", sub_path = args.out + "/submission.ply",

@@ -65,22 +65,22 @@ struct StereoArgs {
   void Check() const {
     const bool seq = !sequence.empty();
     const bool pair = !left.empty() || !right.empty();
-    GEOSEM_CHECK(seq != pair, "stereo: give either --sequence DIR or --left L.png --right R.png");
-    GEOSEM_CHECK(!out.empty(), "stereo: --out is required");
-    GEOSEM_CHECK(method == "sgbm" || method == "elas", "stereo: --method must be sgbm or elas, got '", method, "'");
+    GEOSEM_CHECK(seq != pair, "give either --sequence DIR or --left L.png --right R.png");
+    GEOSEM_CHECK(!out.empty(), "--out is required");
+    GEOSEM_CHECK(method == "sgbm" || method == "elas", "--method must be sgbm or elas, got '", method, "'");
     GEOSEM_CHECK(preset.empty() || preset == "middlebury" || preset == "robotics",
-                 "stereo: --preset must be middlebury or robotics, got '", preset, "'");
-    GEOSEM_CHECK(preset.empty() || method == "elas", "stereo: --preset selects ELAS parameters; it needs --method elas");
-    GEOSEM_CHECK(ndisp >= 0, "stereo: --ndisp must be > 0, got ", ndisp);
-    GEOSEM_CHECK(min_disparity >= 0, "stereo: --min-disparity must be >= 0, got ", min_disparity);
-    GEOSEM_CHECK(threads >= 0, "stereo: --threads must be >= 0, got ", threads);
-    GEOSEM_CHECK(vis_max_depth > 0, "stereo: --vis-max-depth must be > 0, got ", vis_max_depth);
+                 "--preset must be middlebury or robotics, got '", preset, "'");
+    GEOSEM_CHECK(preset.empty() || method == "elas", "--preset selects ELAS parameters; it needs --method elas");
+    GEOSEM_CHECK(ndisp >= 0, "--ndisp must be > 0, got ", ndisp);
+    GEOSEM_CHECK(min_disparity >= 0, "--min-disparity must be >= 0, got ", min_disparity);
+    GEOSEM_CHECK(threads >= 0, "--threads must be >= 0, got ", threads);
+    GEOSEM_CHECK(vis_max_depth > 0, "--vis-max-depth must be > 0, got ", vis_max_depth);
     if (pair) {
-      GEOSEM_CHECK(!left.empty() && !right.empty(), "stereo: pair mode needs both --left and --right");
-      GEOSEM_CHECK(!calib.empty() || ndisp > 0, "stereo: pair mode needs --calib calib.txt or --ndisp N");
+      GEOSEM_CHECK(!left.empty() && !right.empty(), "pair mode needs both --left and --right");
+      GEOSEM_CHECK(!calib.empty() || ndisp > 0, "pair mode needs --calib calib.txt or --ndisp N");
       GEOSEM_CHECK(out.size() > 4 && out.substr(out.size() - 4) == ".pfm", out, ": --out must be a .pfm file in pair mode");
     } else {
-      GEOSEM_CHECK(calib.empty(), "stereo: --calib is for pair mode (--left/--right)");
+      GEOSEM_CHECK(calib.empty(), "--calib is for pair mode (--left/--right)");
     }
   }
 
@@ -100,8 +100,8 @@ struct StereoArgs {
 };
 
 std::vector<int> ParseCams(const std::string& s) {
-  std::vector<int> out = cli::ParseCamList(s, "stereo");
-  GEOSEM_CHECK(!out.empty(), "stereo: --cams is empty");
+  std::vector<int> out = cli::ParseCamList(s, "");
+  GEOSEM_CHECK(!out.empty(), "--cams is empty");
   return out;
 }
 
@@ -158,7 +158,7 @@ int RunSequence(const StereoArgs& a) {
     cams = ParseCams(a.cams);
     const auto pairs = seq.StereoPairs();
     for (int k : cams) {
-      GEOSEM_CHECK(k % 2 == 0, "stereo: --cams lists left cameras (even indices), got ", k);
+      GEOSEM_CHECK(k % 2 == 0, "--cams lists left cameras (even indices), got ", k);
       bool found = false;
       for (const auto& p : pairs) found |= p.first == k;
       GEOSEM_CHECK(found, a.sequence, ": stereo pair (vcam_", k, ", vcam_", k + 1, ") is not in the sequence");

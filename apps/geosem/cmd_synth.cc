@@ -21,9 +21,9 @@ struct SynthArgs {
   bool no_gt = false;          // skip model_10mm_<scene>.ply
 
   void Check() const {
-    GEOSEM_CHECK(!out.empty(), "synth: --out is required");
+    GEOSEM_CHECK(!out.empty(), "--out is required");
     GEOSEM_CHECK(!scene.empty() && scene.size() <= 4 && scene.find_first_not_of("0123456789") == std::string::npos,
-                 "synth: --scene must be a number of 1-4 digits (e.g. 0001), got '", scene, "'");
+                 "--scene must be a number of 1-4 digits (e.g. 0001), got '", scene, "'");
   }
 };
 
