@@ -36,6 +36,8 @@ struct EvalMeshArgs {
   uint64_t seed = 1;         // sampling seed
   bool no_protocol = false;  // skip the 3DRMS protocol geometry
   bool drop_background = false;  // evaluate without the mesh's Background faces
+  bool ignore_colors = false;    // do not read class colours as labels (mesh without a label property)
+  double max_gt_distance = 0;    // Table 5 only over GT points within this of the mesh (metres; 0 = all)
   int threads = 0;           // 0 = all cores
   bool quiet = false;        // no progress line
 
@@ -47,6 +49,8 @@ struct EvalMeshArgs {
     GEOSEM_CHECK(sequence.empty() || FileExists(sequence), sequence, ": sequence folder does not exist (--sequence)");
     GEOSEM_CHECK(heatmap_max > 0, "--heatmap-max must be > 0, got ", heatmap_max);
     GEOSEM_CHECK(threads >= 0, "--threads must be >= 0, got ", threads);
+    GEOSEM_CHECK(max_gt_distance >= 0, "--max-gt-distance must be >= 0 metres (0 = all GT points), got ",
+                 max_gt_distance);
   }
 };
 
@@ -69,6 +73,8 @@ int RunEvalMesh(const EvalMeshArgs& args) {
   o.rdms.seed = args.seed;
   o.run_protocol = !args.no_protocol;
   o.drop_background = args.drop_background;
+  o.labels_from_colors = !args.ignore_colors;
+  if (args.max_gt_distance > 0) o.table5_max_gt_distance_m = args.max_gt_distance;
   o.threads = args.threads;
   o.show_progress = !args.quiet;
   o.mesh_name = args.mesh;
@@ -113,7 +119,10 @@ int RunEvalMesh(const EvalMeshArgs& args) {
                   {"box_min", {o.rdms.box.min.x(), o.rdms.box.min.y(), o.rdms.box.min.z()}},
                   {"box_max", {o.rdms.box.max.x(), o.rdms.box.max.y(), o.rdms.box.max.z()}},
                   {"miss_label", o.rdms.render.miss_label},
-                  {"drop_background", args.drop_background}};
+                  {"drop_background", args.drop_background},
+                  {"labels_from_colors", !args.ignore_colors},
+                  {"max_gt_distance_m", args.max_gt_distance > 0 ? nlohmann::json(args.max_gt_distance)
+                                                                 : nlohmann::json(nullptr)}};
   const std::string json_path = args.json.empty() ? DefaultJsonPath(args.mesh) : args.json;
   const std::string text = j.dump(2) + "\n";
   WriteFileAtomic(json_path, text.data(), text.size());
@@ -130,7 +139,8 @@ geosem::cli::Registrar reg(
     {"eval mesh", "Evaluate a reconstructed mesh against a GT point cloud (paper Tables 4-5, 3DRMS protocol)",
      [](CLI::App& app) -> geosem::cli::RunFn {
        auto a = std::make_shared<EvalMeshArgs>();
-       app.add_option("--mesh", a->mesh, "Reconstructed mesh (PLY with faces; vertex `label` for Table 5)")->required();
+       app.add_option("--mesh", a->mesh,
+                      "Reconstructed mesh (PLY with faces; labels: vertex/face `label`, else class colours)")->required();
        app.add_option("--gt", a->gt, "GT point cloud (PLY, labels in scalar_s), e.g. model_10mm_0001.ply")->required();
        app.add_option("--json", a->json, "Output JSON (default: <mesh without .ply>.eval.json)");
        app.add_option("--sequence", a->sequence,
@@ -146,6 +156,11 @@ geosem::cli::Registrar reg(
        app.add_flag("--no-protocol", a->no_protocol, "Skip the 3DRMS protocol geometry");
        app.add_flag("--drop-background", a->drop_background,
                     "Drop the mesh's Background faces first (evaluate the garden surfaces 1-8, like a submission)");
+       app.add_flag("--ignore-colors", a->ignore_colors,
+                    "Do not read class colours as labels when the mesh has no label property (Table 5 skipped)");
+       app.add_option("--max-gt-distance", a->max_gt_distance,
+                      "Table 5 only over GT points within this distance of the mesh, metres (0 = all, the paper)")
+           ->default_val(0);
        app.add_option("--threads", a->threads, "Threads (0 = all cores)")->default_val(0);
        app.add_flag("--quiet", a->quiet, "No progress line");
        return [a] { return RunEvalMesh(*a); };

@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <iterator>
+#include <limits>
 #include <sstream>
 
 #include "geosem/core/error.h"
@@ -16,6 +18,8 @@ void EvalMeshOptions::Check() const {
   metrics.Check();
   rdms.Check();
   GEOSEM_CHECK(threads >= 0, "EvalMeshOptions.threads: expected >= 0 (0 = all cores), got ", threads);
+  GEOSEM_CHECK(table5_max_gt_distance_m > 0, "EvalMeshOptions.table5_max_gt_distance_m: expected > 0 (metres), got ",
+               table5_max_gt_distance_m);
 }
 
 TriangleMesh DropBackgroundFaces(const TriangleMesh& mesh, const std::string& where) {
@@ -53,12 +57,26 @@ TriangleMesh DropBackgroundFaces(const TriangleMesh& mesh, const std::string& wh
 
 MeshEvalReport EvaluateMesh(const PointCloud& gt, const TriangleMesh& mesh_in, const EvalMeshOptions& options_in,
                             const io::Sequence* sequence, const ViewSelection& views) {
+  options_in.Check();
+  // Labels from class colours (3DRMS submission format) before anything reads labels.
+  TriangleMesh decoded;
+  const TriangleMesh* labelled = &mesh_in;
+  LabelSource label_source = MeshLabelSource(mesh_in);
+  if (label_source == LabelSource::kFaceColors || label_source == LabelSource::kVertexColors) {
+    if (options_in.labels_from_colors) {
+      decoded = mesh_in;
+      LabelsFromClassColors(&decoded, options_in.mesh_name);
+      labelled = &decoded;
+    } else {
+      label_source = LabelSource::kNone;
+    }
+  }
   TriangleMesh dropped;
   if (options_in.drop_background) {
-    dropped = DropBackgroundFaces(mesh_in, options_in.mesh_name);
+    dropped = DropBackgroundFaces(*labelled, options_in.mesh_name);
     GEOSEM_CHECK(!dropped.faces.empty(), options_in.mesh_name, ": every face is labelled Background (--drop-background)");
   }
-  const TriangleMesh& mesh = options_in.drop_background ? dropped : mesh_in;
+  const TriangleMesh& mesh = options_in.drop_background ? dropped : *labelled;
   EvalMeshOptions options = options_in;
   options.metrics.threads = options.threads;
   options.rdms.threads = options.threads;
@@ -71,6 +89,7 @@ MeshEvalReport EvaluateMesh(const PointCloud& gt, const TriangleMesh& mesh_in, c
                " labels for ", gt.size(), " points");
 
   MeshEvalReport r;
+  r.mesh_labels_from = LabelSourceName(label_source);
   r.gt_points = gt.size();
   r.mesh_vertices = mesh.num_vertices();
   r.mesh_faces = mesh.num_faces();
@@ -107,11 +126,33 @@ MeshEvalReport EvaluateMesh(const PointCloud& gt, const TriangleMesh& mesh_in, c
   if (gt.labels.empty()) {
     r.table5_skipped = options.gt_name + ": the GT cloud has no labels (vertex property scalar_s, label or class)";
   } else if (vertex_labels.empty()) {
-    r.table5_skipped = options.mesh_name + ": the mesh has no vertex or face labels";
+    r.table5_skipped = options.mesh_name + (options.labels_from_colors || MeshLabelSource(mesh_in) == LabelSource::kNone
+                                                ? ": the mesh has no vertex or face labels and no class colours"
+                                                : ": the mesh has no vertex or face labels (class colours ignored)");
   } else {
     sw.Restart();
     const PointIndex vertex_index(r.used_vertices);
-    r.table5 = Table5(gt.points, gt.labels, vertex_index, used_labels, options.metrics, options.gt_name.c_str());
+    const std::vector<uint8_t> pred = NearestVertexLabels(gt.points, vertex_index, used_labels, threads);
+    std::vector<char> keep;
+    if (std::isfinite(options.table5_max_gt_distance_m)) {
+      keep.resize(gt.size());
+      for (size_t i = 0; i < gt.size(); ++i) {
+        keep[i] = r.distances.gt_to_mesh[i] <= options.table5_max_gt_distance_m;
+        r.table5_gt_excluded += !keep[i] && gt.labels[i] != ClassTable::kUnknown;
+      }
+    }
+    r.table5 = Table5FromPredictions(gt.points, gt.labels, pred, options.metrics, options.gt_name.c_str(), keep);
+    static const double kEdges[] = {0, 0.01, 0.02, 0.05, 0.10, 0.20, 0.50, 1.0,
+                                    std::numeric_limits<double>::infinity()};
+    constexpr int kBins = static_cast<int>(std::size(kEdges)) - 1;
+    std::vector<ConfusionMatrix> bins(kBins, ConfusionMatrix(options.metrics.semantic));
+    for (size_t i = 0; i < gt.size(); ++i) {
+      const double d = r.distances.gt_to_mesh[i];
+      int b = 0;
+      while (b + 1 < kBins && d >= kEdges[b + 1]) ++b;
+      bins[b].Add(gt.labels[i], pred[i]);
+    }
+    for (int b = 0; b < kBins; ++b) r.table5_by_distance.push_back({kEdges[b], kEdges[b + 1], bins[b].Scores()});
     r.timings_ms["table5"] = sw.ElapsedMs();
   }
 
@@ -192,9 +233,23 @@ nlohmann::json ReportToJson(const MeshEvalReport& r) {
   j["mesh_faces_dropped"] = r.mesh_faces_dropped;
   j["mesh_area_m2"] = r.mesh_area_m2;
   j["table4"] = {{"full", PartJson(r.table4.full)}, {"cropped", PartJson(r.table4.cropped)}};
+  j["mesh_labels_from"] = r.mesh_labels_from;
   if (r.table5) {
     j["table5"] = {{"full", ScoresJson(r.table5->full, &r.table5->full_matrix)},
-                   {"cropped", ScoresJson(r.table5->cropped, &r.table5->cropped_matrix)}};
+                   {"cropped", ScoresJson(r.table5->cropped, &r.table5->cropped_matrix)},
+                   {"gt_excluded", r.table5_gt_excluded}};
+    nlohmann::json bins = nlohmann::json::array();
+    for (const Table5DistanceBin& b : r.table5_by_distance) {
+      nlohmann::json acc = nlohmann::json::object();
+      for (const auto& c : b.scores.per_class)
+        if (c.gt_count) acc[ClassTable::Name(c.id)] = {{"gt_count", c.gt_count}, {"accuracy", Num(c.accuracy)}};
+      bins.push_back({{"min_m", b.min_m},
+                      {"max_m", Num(b.max_m)},
+                      {"total", b.scores.total},
+                      {"overall_accuracy", Num(b.scores.overall_accuracy)},
+                      {"class_accuracy", acc}});
+    }
+    j["table5_by_distance"] = bins;
   } else {
     j["table5"] = nullptr;
     j["table5_skipped"] = r.table5_skipped;
@@ -257,6 +312,15 @@ std::string FormatReport(const MeshEvalReport& r) {
     };
     srow("full scene", r.table5->full);
     srow("cropped (z < 1 m)", r.table5->cropped);
+    os << "  mesh labels from: " << r.mesh_labels_from << "\n";
+    if (r.table5_gt_excluded)
+      os << "  " << r.table5_gt_excluded << " GT points farther than the --max-gt-distance from the mesh left out\n";
+    os << "  OA by GT -> mesh distance: ";
+    for (const Table5DistanceBin& b : r.table5_by_distance)
+      if (b.scores.total)
+        os << "[" << F(100 * b.min_m, 0) << "," << (std::isfinite(b.max_m) ? F(100 * b.max_m, 0) : std::string("inf"))
+           << ") cm " << F(b.scores.overall_accuracy, 3) << " (" << b.scores.total << "); ";
+    os << "\n";
     os << "  per class (full): ";
     for (const auto& c : r.table5->full.per_class)
       if (c.gt_count || c.pred_count) os << ClassTable::Name(c.id) << " acc " << F(c.accuracy, 3) << " IoU " << F(c.iou, 3) << "; ";

@@ -10,12 +10,14 @@
 // Thread safety: reentrant; parallel inside (TBB).
 #pragma once
 
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 
 #include "geosem/core/geometry.h"
+#include "geosem/eval/class_colors.h"
 #include "geosem/eval/mesh_metrics.h"
 #include "geosem/eval/rdms_protocol.h"
 
@@ -33,6 +35,15 @@ struct EvalMeshOptions {
   // the faces labelled Background (face label, or else the label of at least two of its
   // vertices) before every metric. Requires labels. Default false.
   bool drop_background = false;
+  // A mesh without vertex or face labels but with class colours (the 3DRMS submission format:
+  // per-face colour; or per-vertex colours) takes its labels from the colours by exact match
+  // with the class table (class_colors.h); a colour that is no class colour is an error naming
+  // the element and the colour. False: colours are ignored (Table 5 is skipped). Default true.
+  bool labels_from_colors = true;
+  // Table 5 only over the GT points whose exact distance to the mesh is <= this (metres); the
+  // others are counted in MeshEvalReport::table5_gt_excluded. Default infinity: every GT point,
+  // as in the paper. Must be > 0.
+  double table5_max_gt_distance_m = std::numeric_limits<double>::infinity();
   int threads = 0;             // TBB threads for every stage, 0 = all cores (overrides the
                                // threads fields of metrics and rdms). Default 0.
   bool show_progress = false;  // progress line on stderr for the view rendering. Default false.
@@ -40,6 +51,14 @@ struct EvalMeshOptions {
   std::string gt_name = "gt";      // names the GT cloud in error messages
 
   void Check() const;  // throws geosem::Error naming the bad field
+};
+
+// Table 5 restricted to the GT points whose distance to the mesh lies in [min_m, max_m): how
+// the label transfer degrades with distance from the reconstructed surface.
+struct Table5DistanceBin {
+  double min_m = 0;
+  double max_m = 0;  // infinity for the last bin
+  SemanticScores scores;
 };
 
 struct MeshEvalReport {
@@ -53,6 +72,11 @@ struct MeshEvalReport {
   GeometryTable table4;
   std::optional<SemanticTable> table5;  // absent when GT or mesh has no labels
   std::string table5_skipped;           // why Table 5 is absent ("" if present)
+  std::string mesh_labels_from = "none";  // LabelSourceName of the mesh labels used
+  size_t table5_gt_excluded = 0;  // labelled GT points beyond table5_max_gt_distance_m (not in Table 5)
+  // Full-scene Table 5 by GT -> mesh distance over all GT points (bins 0, 1, 2, 5, 10, 20, 50,
+  // 100 cm, infinity), whatever table5_max_gt_distance_m; empty when Table 5 is absent.
+  std::vector<Table5DistanceBin> table5_by_distance;
   std::optional<RdmsGeometry> rdms;     // absent if run_protocol is false
   std::optional<RdmsSemantic> rdms_semantic;  // present when a sequence was given
 

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <string>
 
 #include "geosem/core/error.h"
 #include "geosem/eval/test_util.h"
@@ -143,6 +144,111 @@ TEST(EvaluateMesh, DropBackgroundFaces) {
   TriangleMesh only_far = far;
   only_far.vertex_labels.assign(far.vertices.size(), ClassTable::kBackground);
   EXPECT_THROW(EvaluateMesh(f.gt, only_far, o), Error);
+}
+
+// Per-face labels, the same labels as face colours (the 3DRMS submission) and per-vertex colours
+// give the same Table 5 as the label properties they encode.
+TEST(EvaluateMesh, LabelsFromClassColours) {
+  Fixture f;
+  EvalMeshOptions o;
+  o.run_protocol = false;
+  const MeshEvalReport by_vertex = EvaluateMesh(f.gt, f.mesh, o);
+  EXPECT_EQ(by_vertex.mesh_labels_from, "vertex label");
+
+  TriangleMesh vcol = f.mesh;
+  vcol.vertex_labels.clear();
+  for (uint8_t l : f.mesh.vertex_labels) vcol.vertex_colors.push_back(ClassTable::Color(l));
+  const MeshEvalReport by_vcol = EvaluateMesh(f.gt, vcol, o);
+  EXPECT_EQ(by_vcol.mesh_labels_from, "vertex colour");
+  ASSERT_TRUE(by_vcol.table5.has_value());
+  for (int g = 0; g < 10; ++g)
+    for (int p = 0; p < 10; ++p) EXPECT_EQ(by_vcol.table5->full_matrix.at(g, p), by_vertex.table5->full_matrix.at(g, p));
+
+  // Face labels: a face takes the label of the majority of its vertices.
+  TriangleMesh flab = f.mesh;
+  flab.vertex_labels.clear();
+  for (const auto& t : f.mesh.faces) {
+    const uint8_t a = f.mesh.vertex_labels[t[0]], b = f.mesh.vertex_labels[t[1]], c = f.mesh.vertex_labels[t[2]];
+    flab.face_labels.push_back(a == b || a == c ? a : b);
+  }
+  TriangleMesh fcol = flab;
+  fcol.face_labels.clear();
+  for (uint8_t l : flab.face_labels) fcol.face_colors.push_back(ClassTable::Color(l));
+  const MeshEvalReport by_flab = EvaluateMesh(f.gt, flab, o);
+  const MeshEvalReport by_fcol = EvaluateMesh(f.gt, fcol, o);
+  EXPECT_EQ(by_flab.mesh_labels_from, "face label");
+  EXPECT_EQ(by_fcol.mesh_labels_from, "face colour");
+  ASSERT_TRUE(by_fcol.table5.has_value());
+  for (int g = 0; g < 10; ++g)
+    for (int p = 0; p < 10; ++p) EXPECT_EQ(by_fcol.table5->full_matrix.at(g, p), by_flab.table5->full_matrix.at(g, p));
+  // Round trip vertex -> face -> vertex labels: only the column of vertices on the class border
+  // (x = 0.5) can change, and the GT points nearest to it are a small fraction.
+  EXPECT_GT(by_fcol.table5->full.overall_accuracy, 0.9);
+  EXPECT_EQ(ReportToJson(by_fcol)["mesh_labels_from"], "face colour");
+  // --drop-background also works on colour labels.
+  o.drop_background = true;
+  EXPECT_EQ(EvaluateMesh(f.gt, fcol, o).mesh_faces, fcol.faces.size());
+  o.drop_background = false;
+
+  // Colours ignored: Table 5 is skipped with the reason.
+  o.labels_from_colors = false;
+  const MeshEvalReport ignored = EvaluateMesh(f.gt, fcol, o);
+  EXPECT_FALSE(ignored.table5.has_value());
+  EXPECT_NE(ignored.table5_skipped.find("colours ignored"), std::string::npos);
+  EXPECT_EQ(ignored.mesh_labels_from, "none");
+
+  // A colour that is no class colour fails, naming the mesh, the face and the colour.
+  o.labels_from_colors = true;
+  o.mesh_name = "OUT/submission.ply";
+  fcol.face_colors[7] = Rgb8{250, 251, 252};
+  try {
+    EvaluateMesh(f.gt, fcol, o);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("OUT/submission.ply: face 7 has colour (250,251,252)"), std::string::npos) << msg;
+  }
+}
+
+// Table 5 by distance to the mesh, and restricted to GT points near the mesh.
+TEST(EvaluateMesh, Table5ByDistanceAndMaxGtDistance) {
+  Fixture f;
+  // 30 GT points 0.3 m above the plane, labelled Tree (no vertex has that label): all wrong.
+  for (int i = 0; i < 30; ++i) {
+    f.gt.points.emplace_back(0.03f * i, 0.5f, 0.3f);
+    f.gt.labels.push_back(ClassTable::kTree);
+  }
+  EvalMeshOptions o;
+  o.run_protocol = false;
+  const MeshEvalReport all = EvaluateMesh(f.gt, f.mesh, o);
+  ASSERT_TRUE(all.table5.has_value());
+  EXPECT_EQ(all.table5->full.total, 430u);
+  EXPECT_NEAR(all.table5->full.overall_accuracy, 400.0 / 430, 1e-12);
+  EXPECT_EQ(all.table5_gt_excluded, 0u);
+  ASSERT_EQ(all.table5_by_distance.size(), 8u);
+  uint64_t sum = 0;
+  for (const auto& b : all.table5_by_distance) sum += b.scores.total;
+  EXPECT_EQ(sum, 430u);
+  // The 2 cm points fall in [1, 2) or [2, 5) cm (2 cm in float), the 0.3 m points in [20, 50) cm.
+  EXPECT_EQ(all.table5_by_distance[0].scores.total, 0u);
+  EXPECT_EQ(all.table5_by_distance[1].scores.total + all.table5_by_distance[2].scores.total, 400u);
+  for (int b : {1, 2})
+    if (all.table5_by_distance[b].scores.total) EXPECT_EQ(all.table5_by_distance[b].scores.overall_accuracy, 1.0);
+  EXPECT_EQ(all.table5_by_distance[5].scores.total, 30u);
+  EXPECT_EQ(all.table5_by_distance[5].scores.overall_accuracy, 0.0);
+  EXPECT_TRUE(std::isinf(all.table5_by_distance.back().max_m));
+  const nlohmann::json j = ReportToJson(all);
+  EXPECT_EQ(j["table5_by_distance"][5]["total"], 30);
+  EXPECT_EQ(j["table5"]["gt_excluded"], 0);
+
+  o.table5_max_gt_distance_m = 0.05;
+  const MeshEvalReport near = EvaluateMesh(f.gt, f.mesh, o);
+  EXPECT_EQ(near.table5->full.total, 400u);
+  EXPECT_EQ(near.table5->full.overall_accuracy, 1.0);
+  EXPECT_EQ(near.table5_gt_excluded, 30u);
+  EXPECT_EQ(near.table4.full.gt_to_rec.count, all.table4.full.gt_to_rec.count);  // Table 4 unchanged
+  o.table5_max_gt_distance_m = 0;
+  EXPECT_THROW(EvaluateMesh(f.gt, f.mesh, o), Error);
 }
 
 }  // namespace

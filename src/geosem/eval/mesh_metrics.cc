@@ -124,27 +124,53 @@ std::vector<uint8_t> MeshVertexLabels(const TriangleMesh& mesh) {
   return out;
 }
 
+std::vector<uint8_t> NearestVertexLabels(const std::vector<Eigen::Vector3f>& gt_points, const PointIndex& vertex_index,
+                                         const std::vector<uint8_t>& vertex_labels, int threads) {
+  GEOSEM_CHECK(vertex_labels.size() == vertex_index.size(), "mesh: ", vertex_labels.size(), " vertex labels for ",
+               vertex_index.size(), " vertices");
+  GEOSEM_CHECK(vertex_index.size() > 0, "mesh: no vertices to take labels from");
+  const std::vector<int64_t> nn = vertex_index.NearestIndices(gt_points, threads);
+  std::vector<uint8_t> pred(gt_points.size());
+  for (size_t i = 0; i < gt_points.size(); ++i) pred[i] = vertex_labels[nn[i]];
+  return pred;
+}
+
+SemanticTable Table5FromPredictions(const std::vector<Eigen::Vector3f>& gt_points, const std::vector<uint8_t>& gt_labels,
+                                    const std::vector<uint8_t>& predicted, const MeshEvalOptions& options,
+                                    const char* where, const std::vector<char>& keep) {
+  options.Check();
+  GEOSEM_CHECK(gt_labels.size() == gt_points.size(), where, ": ", gt_labels.size(), " labels for ", gt_points.size(),
+               " points");
+  GEOSEM_CHECK(predicted.size() == gt_points.size(), where, ": ", predicted.size(), " predictions for ",
+               gt_points.size(), " points");
+  GEOSEM_CHECK(keep.empty() || keep.size() == gt_points.size(), where, ": selection of ", keep.size(), " for ",
+               gt_points.size(), " points");
+  SemanticTable t{SemanticScores{}, SemanticScores{}, ConfusionMatrix(options.semantic), ConfusionMatrix(options.semantic)};
+  std::vector<uint8_t> ga, pa, gc, pc;
+  ga.reserve(gt_points.size());
+  pa.reserve(gt_points.size());
+  for (size_t i = 0; i < gt_points.size(); ++i) {
+    if (!keep.empty() && !keep[i]) continue;
+    ga.push_back(gt_labels[i]);
+    pa.push_back(predicted[i]);
+    if (gt_points[i].z() < options.crop_z_max_m) gc.push_back(gt_labels[i]), pc.push_back(predicted[i]);
+  }
+  t.full_matrix.AddLabels(ga, pa, where);
+  t.cropped_matrix.AddLabels(gc, pc, where);
+  t.full = t.full_matrix.Scores();
+  t.cropped = t.cropped_matrix.Scores();
+  return t;
+}
+
 SemanticTable Table5(const std::vector<Eigen::Vector3f>& gt_points, const std::vector<uint8_t>& gt_labels,
                      const PointIndex& vertex_index, const std::vector<uint8_t>& vertex_labels,
                      const MeshEvalOptions& options, const char* where) {
   options.Check();
   GEOSEM_CHECK(gt_labels.size() == gt_points.size(), where, ": ", gt_labels.size(), " labels for ", gt_points.size(),
                " points");
-  GEOSEM_CHECK(vertex_labels.size() == vertex_index.size(), "mesh: ", vertex_labels.size(), " vertex labels for ",
-               vertex_index.size(), " vertices");
-  GEOSEM_CHECK(vertex_index.size() > 0, "mesh: no vertices to take labels from");
-  const std::vector<int64_t> nn = vertex_index.NearestIndices(gt_points, options.threads);
-  SemanticTable t{SemanticScores{}, SemanticScores{}, ConfusionMatrix(options.semantic), ConfusionMatrix(options.semantic)};
-  std::vector<uint8_t> pred(gt_points.size());
-  for (size_t i = 0; i < gt_points.size(); ++i) pred[i] = vertex_labels[nn[i]];
-  t.full_matrix.AddLabels(gt_labels, pred, where);
-  std::vector<uint8_t> gc, pc;
-  for (size_t i = 0; i < gt_points.size(); ++i)
-    if (gt_points[i].z() < options.crop_z_max_m) gc.push_back(gt_labels[i]), pc.push_back(pred[i]);
-  t.cropped_matrix.AddLabels(gc, pc, where);
-  t.full = t.full_matrix.Scores();
-  t.cropped = t.cropped_matrix.Scores();
-  return t;
+  return Table5FromPredictions(gt_points, gt_labels,
+                               NearestVertexLabels(gt_points, vertex_index, vertex_labels, options.threads), options,
+                               where);
 }
 
 Rgb8 ErrorColor(float distance_m, float max_m) {

@@ -102,6 +102,15 @@ SemanticTable Table5(const std::vector<Eigen::Vector3f>& gt_points, const std::v
                      const PointIndex& vertex_index, const std::vector<uint8_t>& vertex_labels,
                      const MeshEvalOptions& options, const char* where = "gt");
 
+// The two halves of Table5: the label each GT point takes (vertex_labels of its nearest vertex),
+// and the scores of given per-point predictions. `keep` (empty = all) selects the GT points that
+// are scored (same length as gt_points); Table5 = Table5FromPredictions(NearestVertexLabels(...)).
+std::vector<uint8_t> NearestVertexLabels(const std::vector<Eigen::Vector3f>& gt_points, const PointIndex& vertex_index,
+                                         const std::vector<uint8_t>& vertex_labels, int threads = 0);
+SemanticTable Table5FromPredictions(const std::vector<Eigen::Vector3f>& gt_points, const std::vector<uint8_t>& gt_labels,
+                                    const std::vector<uint8_t>& predicted, const MeshEvalOptions& options,
+                                    const char* where = "gt", const std::vector<char>& keep = {});
+
 // Heat-map colour of a distance: a fixed 5-stop ramp over [0, max_m] (0 blue, 0.25 cyan,
 // 0.5 green, 0.75 yellow, 1 red, linear in between; >= max_m red; NaN/inf magenta).
 Rgb8 ErrorColor(float distance_m, float max_m = 0.10f);
