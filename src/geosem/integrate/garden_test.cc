@@ -1,13 +1,22 @@
 // Fusing ground-truth depth and labels of a garden: the mesh must lie on the true surfaces
-// (>= 98% of vertices within 5 cm; for the synthetic dataset, of the submission mesh's vertices) and carry the true labels (3D semantic OA >= 0.97 over the
-// GT points near the mesh). Two gardens: the analytic one (integrate/analytic_scene.h, exact
-// distances) and, when synth/ is built, a synthetic 3DRMS-layout dataset read back through io/
-// with its GT cloud model_10mm_<scene>.ply.
+// (>= 98% of vertices within 5 cm; for the synthetic dataset, of the submission mesh's vertices)
+// and carry the true labels (3D semantic OA >= 0.97 over the GT points within 5 cm of the mesh).
+// Gardens: the analytic one (integrate/analytic_scene.h, exact distances) and, when synth/ is
+// built, (a) a short synthetic 3DRMS-layout dataset read back through io/ with its GT cloud
+// model_10mm_<scene>.ply, whose mesh.ply and submission.ply must give the same Table 5 through
+// eval/, and (b) a whole loop of the synthetic garden rendered in memory, where Table 5 over all
+// GT points is measured too: it stays below 0.97 because about 30% of the GT cloud lies on
+// surfaces no camera on the route sees (hedge backs and tops, grass behind hedges, tree canopies;
+// docs/eval.md "Table 5 on a whole loop").
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <string>
 
 #include "geosem/core/class_table.h"
+#include "geosem/eval/mesh_eval.h"
 #include "geosem/eval/mesh_scene.h"
 #include "geosem/eval/point_index.h"
 #include "geosem/integrate/analytic_scene.h"
@@ -16,6 +25,7 @@
 #include "geosem/io/rdms.h"
 #include "geosem/mesh/mesher.h"
 #ifdef GEOSEM_HAVE_SYNTH
+#include "geosem/synth/garden.h"
 #include "geosem/synth/synth.h"
 #endif
 
@@ -38,6 +48,27 @@ double SemanticOaNearMesh(const TriangleMesh& mesh, const std::vector<Eigen::Vec
   }
   *evaluated = n;
   return n ? static_cast<double>(ok) / n : 0.0;
+}
+
+// Table 5 (and Table 4) of `mesh` through eval/, without the 3DRMS protocol.
+eval::MeshEvalReport Evaluate(const PointCloud& gt, const TriangleMesh& mesh, const std::string& name,
+                              bool drop_background = false, double max_gt_distance = INFINITY) {
+  eval::EvalMeshOptions o;
+  o.run_protocol = false;
+  o.drop_background = drop_background;
+  o.table5_max_gt_distance_m = max_gt_distance;
+  o.mesh_name = name;
+  return eval::EvaluateMesh(gt, mesh, o);
+}
+
+// Mean IoU over the garden classes 1..8 (a mesh.ply may predict Background, 9, which the GT
+// cloud lacks: its IoU 0 enters the mean IoU of Table 5 but says nothing about the garden).
+double MeanIouSurface(const eval::SemanticScores& s) {
+  double sum = 0;
+  int n = 0;
+  for (const auto& c : s.per_class)
+    if (c.id >= ClassTable::kGrass && c.id <= ClassTable::kTree && std::isfinite(c.iou)) sum += c.iou, ++n;
+  return n ? sum / n : NAN;
 }
 
 TEST(Garden, AnalyticGardenGtDepthAndLabels) {
@@ -139,7 +170,106 @@ TEST(Garden, SyntheticDatasetGtDepthAndLabels) {
   RecordProperty("semantic_oa", std::to_string(oa));
   EXPECT_GT(n, 10000u);
   EXPECT_GE(oa, 0.97);
+
+  // What `geosem fuse` writes, read back and evaluated like `geosem eval mesh`: mesh.ply (vertex
+  // `label`) and submission.ply (3DRMS format: labels only as face colours) must give the same
+  // Table 5. mesh.ply is evaluated with its Background faces dropped, as the submission drops
+  // them; the labels still differ at class borders (submission vertices take the majority of
+  // their faces' labels, faces the majority of the fused vertex labels).
+  const std::string mesh_path = (root / "mesh.ply").string(), sub_path = (root / "submission.ply").string();
+  WriteLabelledMeshPly(mesh_path, mesh);
+  WriteSubmissionPly(sub_path, mesh);
+  const TriangleMesh mesh_ply = io::ReadPlyMesh(mesh_path);
+  const TriangleMesh sub_ply = io::ReadPlyMesh(sub_path);
+  ASSERT_TRUE(sub_ply.face_labels.empty() && sub_ply.vertex_labels.empty());
+  const eval::MeshEvalReport rm = Evaluate(gt, mesh_ply, mesh_path, true);
+  const eval::MeshEvalReport rs = Evaluate(gt, sub_ply, sub_path);
+  EXPECT_EQ(rm.mesh_labels_from, "vertex label");
+  EXPECT_EQ(rs.mesh_labels_from, "face colour");
+  ASSERT_TRUE(rm.table5 && rs.table5);
+  EXPECT_EQ(rm.table5->full.total, rs.table5->full.total);
+  const double d_oa = rs.table5->full.overall_accuracy - rm.table5->full.overall_accuracy;
+  const double d_macc = rs.table5->full.mean_accuracy - rm.table5->full.mean_accuracy;
+  const double d_miou = MeanIouSurface(rs.table5->full) - MeanIouSurface(rm.table5->full);
+  EXPECT_LT(std::abs(d_oa), 0.005);
+  EXPECT_LT(std::abs(d_macc), 0.01);
+  EXPECT_LT(std::abs(d_miou), 0.01);
+  std::printf("Table 5, 4 rig positions: mesh.ply (--drop-background) OA %.4f macc %.4f mIoU(1-8) %.4f; "
+              "submission.ply OA %.4f macc %.4f mIoU(1-8) %.4f (diff %+.4f %+.4f %+.4f)\n",
+              rm.table5->full.overall_accuracy, rm.table5->full.mean_accuracy, MeanIouSurface(rm.table5->full),
+              rs.table5->full.overall_accuracy, rs.table5->full.mean_accuracy, MeanIouSurface(rs.table5->full), d_oa,
+              d_macc, d_miou);
+  // The submission's vertices are the fused mesh's non-Background ones, at the same positions.
+  EXPECT_EQ(rs.table4.full.rec_to_gt.count, rm.table4.full.rec_to_gt.count);
+  EXPECT_NEAR(rs.table4.full.rec_to_gt.frac_below, rm.table4.full.rec_to_gt.frac_below, 1e-12);
+
+  // Table 5 over the GT points within 5 cm of the submission mesh (eval --max-gt-distance 0.05)
+  // and over all of them: after 4 rig positions most of the garden is unseen, so only the former
+  // says how well labels are fused.
+  const eval::MeshEvalReport near = Evaluate(gt, sub_ply, sub_path, false, 0.05);
+  ASSERT_TRUE(near.table5);
+  EXPECT_GE(near.table5->full.overall_accuracy, 0.97);
+  EXPECT_EQ(near.table5->full.total + near.table5_gt_excluded, rs.table5->full.total);
+  RecordProperty("table5_oa_all_gt", std::to_string(rs.table5->full.overall_accuracy));
+  RecordProperty("table5_oa_near_mesh", std::to_string(near.table5->full.overall_accuracy));
+  std::printf("Table 5 OA of submission.ply, 4 rig positions: %.4f over GT points within 5 cm (%zu of %llu "
+              "excluded), %.4f over all GT points\n",
+              near.table5->full.overall_accuracy, near.table5_gt_excluded,
+              static_cast<unsigned long long>(rs.table5->full.total), rs.table5->full.overall_accuracy);
   std::filesystem::remove_all(root);
+}
+
+// A whole loop of the garden route (one rig position per metre, the five left cameras), GT depth
+// and GT labels, fused in memory; the GT cloud at 2 cm spacing. scripts/eval_fusion_loop.sh does
+// the same from files at 640x480 with one position per 0.25 m (docs/results/fusion_loop.json).
+TEST(Garden, SyntheticWholeLoopTable5) {
+  const synth::Garden garden = synth::BuildGarden(1);
+  synth::SynthOptions so;
+  so.scene = 1;
+  so.frame_step_m = 1.0;
+  so.frames = static_cast<int>(std::ceil(garden.RouteLength() / so.frame_step_m));
+  so.width = 320;
+  so.height = 240;
+  so.ao_samples = 0;
+  so.sensor_noise = false;
+  so.blur = 0;
+  so.show_progress = false;
+  so.write_gt_model = false;
+  ASSERT_GE(so.frames, 10);
+  TsdfMapOptions mo;
+  mo.voxel_size = 0.03;
+  TsdfMap map(mo);
+  IntegratorOptions io_opts;
+  io_opts.max_range = 5.0;
+  TsdfIntegrator integ(io_opts);
+  for (io::View& v : synth::RenderSyntheticViews(so, {0, 2, 4, 6, 8})) {
+    ASSERT_FALSE(v.depth.empty());
+    for (uint8_t& l : v.labels.vec()) l = ClassTable::ToChallengeId(l);
+    integ.Integrate(&map, v.depth, v.camera, v.cam_from_world, {nullptr, &v.labels});
+  }
+  FilterLowWeightVoxels(&map, 2.0);
+  const TriangleMesh sub = MakeSubmissionMesh(ExtractMesh(map));
+  const PointCloud gt = synth::SampleGardenCloud(garden, 0.02);
+  ASSERT_GT(gt.size(), 100000u);
+  const eval::MeshEvalReport all = Evaluate(gt, sub, "whole-loop submission");
+  const eval::MeshEvalReport near = Evaluate(gt, sub, "whole-loop submission", false, 0.05);
+  ASSERT_TRUE(all.table5 && near.table5);
+  const double within = all.table4.full.rec_to_gt.frac_below;  // submission vertices within 5 cm of the GT
+  const double covered = 1.0 - static_cast<double>(near.table5_gt_excluded) / all.table5->full.total;
+  EXPECT_GE(within, 0.98);
+  EXPECT_GE(near.table5->full.overall_accuracy, 0.97);
+  // Over all GT points (the paper's Table 5): measured 0.930 here (0.929 for the 96-position
+  // loop at 640x480); the unseen ~30% of the GT cloud takes the label of a distant vertex.
+  EXPECT_GE(all.table5->full.overall_accuracy, 0.90);
+  EXPECT_GT(covered, 0.6);
+  RecordProperty("vertices_within_5cm", std::to_string(within));
+  RecordProperty("table5_oa_all_gt", std::to_string(all.table5->full.overall_accuracy));
+  RecordProperty("table5_oa_near_mesh", std::to_string(near.table5->full.overall_accuracy));
+  std::printf("whole loop (%d rig positions): %.4f of submission vertices within 5 cm; Table 5 OA %.4f over "
+              "all %llu GT points, %.4f over the %.1f%% within 5 cm of the mesh (mean acc %.4f, mIoU %.4f)\n",
+              so.frames, within, all.table5->full.overall_accuracy,
+              static_cast<unsigned long long>(all.table5->full.total), near.table5->full.overall_accuracy,
+              100 * covered, near.table5->full.mean_accuracy, near.table5->full.mean_iou);
 }
 #endif
 
