@@ -8,3 +8,8 @@ geosem_auto_module(integrate DEPS geosem::map TBB::tbb TEST_DEPS ${integrate_tes
 if(TARGET geosem_synth AND TARGET test_integrate_garden)
   target_compile_definitions(test_integrate_garden PRIVATE GEOSEM_HAVE_SYNTH=1)
 endif()
+# The scalar and the AVX2 voxel updates must round identically: no fused multiply-adds, whatever
+# -march the build uses (GEOSEM_NATIVE).
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(geosem_integrate PRIVATE -ffp-contract=off)
+endif()

@@ -1,7 +1,7 @@
 #include "geosem/integrate/integrator.h"
 
-#include <tbb/enumerable_thread_specific.h>
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -12,19 +12,28 @@
 #include <sstream>
 #include <type_traits>
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define GEOSEM_INTEGRATE_AVX2 1
+#include <immintrin.h>
+#else
+#define GEOSEM_INTEGRATE_AVX2 0
+#endif
+
 #include "geosem/core/error.h"
 #include "geosem/core/timing.h"
 
 namespace geosem {
 
 void IntegratorOptions::Check(double voxel_size) const {
-  GEOSEM_CHECK(std::isfinite(voxel_size) && voxel_size > 0, "integrate: voxel size must be positive, got ", voxel_size);
-  GEOSEM_CHECK(std::isfinite(min_range) && min_range > 0, "IntegratorOptions.min_range: expected > 0 metres, got ",
-               min_range);
+  GEOSEM_CHECK(std::isfinite(voxel_size) && voxel_size > 0, "integrate: voxel size must be positive, got ",
+               voxel_size);
+  GEOSEM_CHECK(std::isfinite(min_range) && min_range > 0,
+               "IntegratorOptions.min_range: expected > 0 metres, got ", min_range);
   GEOSEM_CHECK(std::isfinite(max_range) && max_range > min_range,
-               "IntegratorOptions.max_range: expected a finite value > min_range (", min_range, "), got ", max_range);
-  GEOSEM_CHECK(std::isfinite(truncation) && truncation >= 0, "IntegratorOptions.truncation: expected >= 0 metres, got ",
-               truncation);
+               "IntegratorOptions.max_range: expected a finite value > min_range (", min_range, "), got ",
+               max_range);
+  GEOSEM_CHECK(std::isfinite(truncation) && truncation >= 0,
+               "IntegratorOptions.truncation: expected >= 0 metres, got ", truncation);
   const double trunc = TruncationFor(voxel_size);
   GEOSEM_CHECK(trunc >= voxel_size * (1 - 1e-9), "IntegratorOptions.truncation: ", trunc,
                " m is below one voxel (", voxel_size, " m)");
@@ -36,14 +45,15 @@ void IntegratorOptions::Check(double voxel_size) const {
                "IntegratorOptions.weight_ref_depth: expected > 0 metres, got ", weight_ref_depth);
   GEOSEM_CHECK(std::isfinite(max_weight) && max_weight >= 1 && max_weight <= 1000,
                "IntegratorOptions.max_weight: expected 1..1000 observations, got ", max_weight);
-  GEOSEM_CHECK(std::isfinite(probability_tolerance) && probability_tolerance >= 0 && probability_tolerance < 1,
-               "IntegratorOptions.probability_tolerance: expected 0 <= tol < 1, got ", probability_tolerance);
-  GEOSEM_CHECK(label_confidence > 0 && label_confidence < 1, "IntegratorOptions.label_confidence: expected 0 < p < 1, got ",
-               label_confidence);
-  GEOSEM_CHECK(min_probability > 0 && min_probability < 1, "IntegratorOptions.min_probability: expected 0 < p < 1, got ",
-               min_probability);
-  GEOSEM_CHECK(alloc_stride >= 1 && alloc_stride <= 16, "IntegratorOptions.alloc_stride: expected 1..16, got ",
-               alloc_stride);
+  GEOSEM_CHECK(
+      std::isfinite(probability_tolerance) && probability_tolerance >= 0 && probability_tolerance < 1,
+      "IntegratorOptions.probability_tolerance: expected 0 <= tol < 1, got ", probability_tolerance);
+  GEOSEM_CHECK(label_confidence > 0 && label_confidence < 1,
+               "IntegratorOptions.label_confidence: expected 0 < p < 1, got ", label_confidence);
+  GEOSEM_CHECK(min_probability > 0 && min_probability < 1,
+               "IntegratorOptions.min_probability: expected 0 < p < 1, got ", min_probability);
+  GEOSEM_CHECK(alloc_stride >= 1 && alloc_stride <= 16,
+               "IntegratorOptions.alloc_stride: expected 1..16, got ", alloc_stride);
   GEOSEM_CHECK(threads >= 0, "IntegratorOptions.threads: expected >= 0, got ", threads);
 }
 
@@ -64,8 +74,10 @@ void CheckIntegrationInput(const TsdfMap& map, const DepthImage& depth, const Pi
                depth.width(), "x", depth.height(), " but the camera is ", camera.width, "x", camera.height);
   const double qn = cam_from_world.rotation.norm();
   GEOSEM_CHECK(std::isfinite(qn) && std::abs(qn - 1.0) <= 1e-6,
-               "integrate: cam_from_world is not a rigid transform (rotation quaternion norm ", qn, ", expected 1)");
-  GEOSEM_CHECK(cam_from_world.translation.allFinite(), "integrate: cam_from_world has a non-finite translation");
+               "integrate: cam_from_world is not a rigid transform (rotation quaternion norm ", qn,
+               ", expected 1)");
+  GEOSEM_CHECK(cam_from_world.translation.allFinite(),
+               "integrate: cam_from_world has a non-finite translation");
   GEOSEM_CHECK(!(sem.scores && sem.labels), "integrate: give class scores or labels, not both");
   if (sem.labels) {
     GEOSEM_CHECK(sem.labels->SameSize(depth), "integrate: label image is ", sem.labels->width(), "x",
@@ -74,19 +86,21 @@ void CheckIntegrationInput(const TsdfMap& map, const DepthImage& depth, const Pi
   }
   if (sem.scores) {
     GEOSEM_CHECK(sem.scores->width == depth.width() && sem.scores->height == depth.height(),
-                 "integrate: class scores are ", sem.scores->width, "x", sem.scores->height, " but the depth map is ",
-                 depth.width(), "x", depth.height());
-    GEOSEM_CHECK(sem.scores->num_classes == map.num_classes(), "integrate: class scores have ", sem.scores->num_classes,
-                 " channels but the map fuses ", map.num_classes(), " classes");
+                 "integrate: class scores are ", sem.scores->width, "x", sem.scores->height,
+                 " but the depth map is ", depth.width(), "x", depth.height());
+    GEOSEM_CHECK(sem.scores->num_classes == map.num_classes(), "integrate: class scores have ",
+                 sem.scores->num_classes, " channels but the map fuses ", map.num_classes(), " classes");
     GEOSEM_CHECK(sem.scores->data.size() ==
                      static_cast<size_t>(sem.scores->width) * sem.scores->height * sem.scores->num_classes,
-                 "integrate: class scores hold ", sem.scores->data.size(), " values, expected width*height*channels");
+                 "integrate: class scores hold ", sem.scores->data.size(),
+                 " values, expected width*height*channels");
   }
 }
 
 uint16_t ObservationWeightUnits(const IntegratorOptions& o, double depth) {
   double w = 1.0;
-  if (o.weighting == DepthWeighting::kInverseSquare) w = std::min(1.0, (o.weight_ref_depth / depth) * (o.weight_ref_depth / depth));
+  if (o.weighting == DepthWeighting::kInverseSquare)
+    w = std::min(1.0, (o.weight_ref_depth / depth) * (o.weight_ref_depth / depth));
   const double units = std::floor(w * TsdfMap::kWeightUnits + 0.5);
   return static_cast<uint16_t>(std::max(1.0, units));
 }
@@ -99,6 +113,7 @@ struct AllocLocal {
   BlockHashTable keys{1024};
   uint64_t cache[64];
   size_t used = 0, nonfinite = 0, out_of_range = 0, no_class = 0;
+  int64_t first_bad = std::numeric_limits<int64_t>::max();  // first pixel with invalid probabilities
   AllocLocal() { std::fill(cache, cache + 64, BlockHashTable::kEmpty); }
 };
 
@@ -106,22 +121,272 @@ struct UpdateLocal {
   size_t voxels = 0;
 };
 
+// Everything the voxel update of one frame needs (camera, thresholds, inputs).
+struct UpdateParams {
+  Eigen::Vector3f dx, dy, dz;  // camera-frame step of one voxel along world x, y, z
+  float fx, fy, cx, cy, fW, fH;
+  int W;
+  float dmin, dmax, trunc, dist_scale, maxw, const_w;
+  const float* depth;
+  const uint16_t* pixel_w;  // per-pixel weight units (inverse-square weighting), else null
+  // Semantics.
+  int C;
+  bool use_labels, use_scores, bayes;
+  const int8_t* label_lut;
+  const uint8_t* labels;
+  const float* scores;      // HxWxC probabilities (validated)
+  const float* log_probs;   // HxWxC, Bayesian fusion of probabilities
+  float log_hit, log_miss;  // Bayesian fusion of hard labels
+};
+
+// Fuses pixel p's class evidence with observation weight w into one voxel's scores s and
+// semantic weight *semw. Shared by the scalar and the vector update, so both give identical bits.
+template <int kC>
+inline void FuseVoxelSemantics(const UpdateParams& P, size_t p, float w, uint16_t* s, uint16_t* semw) {
+  const int CC = kC > 0 ? kC : P.C;
+  int label_c = -1;
+  if (P.use_labels) {
+    label_c = P.label_lut[P.labels[p]];
+    if (label_c < 0) return;
+  } else if (!P.use_scores) {
+    return;
+  }
+  const float Ws = *semw;
+  if (!P.bayes) {
+    // Stored values are non-negative: (int)(x + 0.5) rounds like floor(x + 0.5).
+    if (P.use_labels) {
+      if (Ws == 0) {
+        for (int c = 0; c < CC; ++c) s[c] = 0;
+        s[label_c] = 65535;
+      } else {
+        const float r = 1.0f / (Ws + w);
+        const float a = Ws * r, bb = w * TsdfMap::kScoreOne * r;
+        const float hit = a * s[label_c] + bb;
+        for (int c = 0; c < CC; ++c) s[c] = static_cast<uint16_t>(static_cast<int>(a * s[c] + 0.5f));
+        s[label_c] = static_cast<uint16_t>(std::min(65535, static_cast<int>(hit + 0.5f)));
+      }
+    } else {
+      const float* q = P.scores + p * CC;
+      // Normaliser: a pairwise sum (short dependency chain); any fixed order is fine, the pixel
+      // pass has checked that the sum is within the tolerance of 1.
+      float sum;
+      if constexpr (kC == 9) {
+        sum = (((q[0] + q[1]) + (q[2] + q[3])) + ((q[4] + q[5]) + (q[6] + q[7]))) + q[8];
+      } else {
+        sum = 0;
+        for (int c = 0; c < CC; ++c) sum += q[c];
+      }
+      if (Ws == 0) {
+        const float k = TsdfMap::kScoreOne / sum;
+        for (int c = 0; c < CC; ++c)
+          s[c] = static_cast<uint16_t>(std::min(65535, static_cast<int>(q[c] * k + 0.5f)));
+      } else {
+        // One division: a = Ws / (Ws + w), b = w * kScoreOne / ((Ws + w) * sum).
+        const float r = 1.0f / ((Ws + w) * sum);
+        const float a = Ws * sum * r, bb = w * TsdfMap::kScoreOne * r;
+        for (int c = 0; c < CC; ++c)
+          s[c] = static_cast<uint16_t>(std::min(65535, static_cast<int>(a * s[c] + bb * q[c] + 0.5f)));
+      }
+    }
+  } else {
+    float L[64];
+    const float wobs = w / TsdfMap::kWeightUnits;
+    const float* lp = P.use_scores ? P.log_probs + p * CC : nullptr;
+    float m = -std::numeric_limits<float>::infinity();
+    for (int c = 0; c < CC; ++c) {
+      const float prior = Ws == 0 ? 0.0f : (s[c] - TsdfMap::kScoreOne) / TsdfMap::kLogScoreUnits;
+      const float obs = lp ? lp[c] : (c == label_c ? P.log_hit : P.log_miss);
+      L[c] = prior + wobs * obs;
+      m = std::max(m, L[c]);
+    }
+    for (int c = 0; c < CC; ++c)
+      s[c] = static_cast<uint16_t>(
+          std::max(0, RoundF(TsdfMap::kScoreOne + TsdfMap::kLogScoreUnits * (L[c] - m))));
+  }
+  *semw = static_cast<uint16_t>(std::min(Ws + w, P.maxw));
+}
+
+// Camera-frame position of voxel (0, j, k) of a block whose voxel (0, 0, 0) is at `base`.
+inline Eigen::Vector3f RowStart(const UpdateParams& P, const Eigen::Vector3f& base, int j, int k) {
+  return base + P.dy * static_cast<float>(j) + P.dz * static_cast<float>(k);
+}
+
+// Scalar update of one block; returns the number of voxels whose TSDF changed.
+template <int kC>
+size_t UpdateBlockScalar(const UpdateParams& P, const Eigen::Vector3f& base, int16_t* dist, uint16_t* wgt,
+                         uint16_t* semw, uint16_t* scores) {
+  const int CC = kC > 0 ? kC : P.C;
+  size_t updated = 0;
+  for (int k = 0; k < 8; ++k) {
+    for (int j = 0; j < 8; ++j) {
+      const Eigen::Vector3f row = RowStart(P, base, j, k);
+      const int vrow = 8 * j + 64 * k;
+      for (int i = 0; i < 8; ++i) {
+        const float fi = static_cast<float>(i);
+        const float px = row.x() + P.dx.x() * fi, py = row.y() + P.dx.y() * fi, pz = row.z() + P.dx.z() * fi;
+        if (!(pz > 1e-4f)) continue;
+        const float inv_z = 1.0f / pz;
+        // Nearest pixel: floor(u + 0.5); truncation equals floor for the non-negative values
+        // that pass the range test.
+        const float uf = P.fx * px * inv_z + P.cx + 0.5f, vf = P.fy * py * inv_z + P.cy + 0.5f;
+        if (!(uf >= 0.0f && uf < P.fW && vf >= 0.0f && vf < P.fH)) continue;
+        const int u = static_cast<int>(uf), v = static_cast<int>(vf);
+        const size_t p = static_cast<size_t>(v) * P.W + u;
+        const float d = P.depth[p];
+        if (!(d >= P.dmin && d <= P.dmax)) continue;
+        const float sdf = d - pz;
+        if (sdf < -P.trunc) continue;
+        const float tsdf = std::min(sdf, P.trunc);
+        const int vi = vrow + i;
+        const float w = P.pixel_w ? static_cast<float>(P.pixel_w[p]) : P.const_w;
+        const float W0 = wgt[vi];
+        const float T = tsdf * P.dist_scale;
+        if (W0 == 0) {
+          dist[vi] = static_cast<int16_t>(RoundF(T));
+        } else {
+          dist[vi] = static_cast<int16_t>(RoundF((W0 * dist[vi] + w * T) / (W0 + w)));
+        }
+        wgt[vi] = static_cast<uint16_t>(std::min(W0 + w, P.maxw));
+        ++updated;
+        if (!(sdf < P.trunc) || CC == 0) continue;
+        FuseVoxelSemantics<kC>(P, p, w, scores + static_cast<size_t>(vi) * CC, semw + vi);
+      }
+    }
+  }
+  return updated;
+}
+
+#if GEOSEM_INTEGRATE_AVX2
+// AVX2 update of one block: the 8 voxels of a block row at once (projection, depth gather,
+// TSDF and weight update); the semantic fusion of the voxels in the band is the scalar
+// FuseVoxelSemantics. Every lane performs the scalar path's IEEE operations in the same order
+// (no FMA: this file is built with -ffp-contract=off), so the results are bit-identical to
+// UpdateBlockScalar; integrator_test checks it.
+template <int kC>
+__attribute__((target("avx2"))) size_t UpdateBlockAvx2(const UpdateParams& P, const Eigen::Vector3f& base,
+                                                       int16_t* dist, uint16_t* wgt, uint16_t* semw,
+                                                       uint16_t* scores) {
+  const int CC = kC > 0 ? kC : P.C;
+  const bool fuse_sem = CC > 0 && (P.use_labels || P.use_scores);
+  const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256 dxx = _mm256_mul_ps(_mm256_set1_ps(P.dx.x()), lane);
+  const __m256 dxy = _mm256_mul_ps(_mm256_set1_ps(P.dx.y()), lane);
+  const __m256 dxz = _mm256_mul_ps(_mm256_set1_ps(P.dx.z()), lane);
+  const __m256 zmin = _mm256_set1_ps(1e-4f), one = _mm256_set1_ps(1.0f), half = _mm256_set1_ps(0.5f);
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256 fx = _mm256_set1_ps(P.fx), fy = _mm256_set1_ps(P.fy), cx = _mm256_set1_ps(P.cx),
+               cy = _mm256_set1_ps(P.cy), fW = _mm256_set1_ps(P.fW), fH = _mm256_set1_ps(P.fH);
+  const __m256 dmin = _mm256_set1_ps(P.dmin), dmax = _mm256_set1_ps(P.dmax);
+  const __m256 trunc = _mm256_set1_ps(P.trunc), ntrunc = _mm256_set1_ps(-P.trunc);
+  const __m256 dist_scale = _mm256_set1_ps(P.dist_scale), maxw = _mm256_set1_ps(P.maxw);
+  const __m256 const_w = _mm256_set1_ps(P.const_w);
+  const __m256i Wv = _mm256_set1_epi32(P.W), lo16 = _mm256_set1_epi32(0xffff);
+  size_t updated = 0;
+  alignas(32) int32_t pix[8];
+  alignas(32) float wl[8];
+  for (int k = 0; k < 8; ++k) {
+    for (int j = 0; j < 8; ++j) {
+      const Eigen::Vector3f row = RowStart(P, base, j, k);
+      const int vrow = 8 * j + 64 * k;
+      const __m256 px = _mm256_add_ps(_mm256_set1_ps(row.x()), dxx);
+      const __m256 py = _mm256_add_ps(_mm256_set1_ps(row.y()), dxy);
+      const __m256 pz = _mm256_add_ps(_mm256_set1_ps(row.z()), dxz);
+      __m256 m = _mm256_cmp_ps(pz, zmin, _CMP_GT_OQ);
+      if (_mm256_movemask_ps(m) == 0) continue;
+      const __m256 inv_z = _mm256_div_ps(one, pz);
+      const __m256 uf = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_mul_ps(fx, px), inv_z), cx), half);
+      const __m256 vf = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_mul_ps(fy, py), inv_z), cy), half);
+      m = _mm256_and_ps(
+          m, _mm256_and_ps(_mm256_cmp_ps(uf, zero, _CMP_GE_OQ), _mm256_cmp_ps(uf, fW, _CMP_LT_OQ)));
+      m = _mm256_and_ps(
+          m, _mm256_and_ps(_mm256_cmp_ps(vf, zero, _CMP_GE_OQ), _mm256_cmp_ps(vf, fH, _CMP_LT_OQ)));
+      if (_mm256_movemask_ps(m) == 0) continue;
+      const __m256i mi = _mm256_castps_si256(m);
+      const __m256i p = _mm256_and_si256(
+          _mm256_add_epi32(_mm256_mullo_epi32(_mm256_cvttps_epi32(vf), Wv), _mm256_cvttps_epi32(uf)), mi);
+      const __m256 d = _mm256_mask_i32gather_ps(zero, P.depth, p, m, 4);
+      m = _mm256_and_ps(
+          m, _mm256_and_ps(_mm256_cmp_ps(d, dmin, _CMP_GE_OQ), _mm256_cmp_ps(d, dmax, _CMP_LE_OQ)));
+      const __m256 sdf = _mm256_sub_ps(d, pz);
+      m = _mm256_and_ps(m, _mm256_cmp_ps(sdf, ntrunc, _CMP_NLT_UQ));  // scalar: skip if sdf < -trunc
+      const int mbits = _mm256_movemask_ps(m);
+      if (mbits == 0) continue;
+      // std::min(sdf, trunc) is (trunc < sdf) ? trunc : sdf.
+      const __m256 tsdf = _mm256_blendv_ps(sdf, trunc, _mm256_cmp_ps(trunc, sdf, _CMP_LT_OQ));
+      __m256 w = const_w;
+      if (P.pixel_w) {
+        // 32-bit gathers at 2-byte offsets (pixel_w has one element of padding).
+        const __m256i g = _mm256_mask_i32gather_epi32(_mm256_setzero_si256(),
+                                                      reinterpret_cast<const int*>(P.pixel_w), p, mi, 2);
+        w = _mm256_cvtepi32_ps(_mm256_and_si256(g, lo16));
+      }
+      const __m128i wgt_old = _mm_loadu_si128(reinterpret_cast<const __m128i*>(wgt + vrow));
+      const __m128i dist_old = _mm_loadu_si128(reinterpret_cast<const __m128i*>(dist + vrow));
+      const __m256 W0 = _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(wgt_old));
+      const __m256 D0 = _mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(dist_old));
+      const __m256 T = _mm256_mul_ps(tsdf, dist_scale);
+      const __m256 avg =
+          _mm256_div_ps(_mm256_add_ps(_mm256_mul_ps(W0, D0), _mm256_mul_ps(w, T)), _mm256_add_ps(W0, w));
+      const __m256 nd = _mm256_blendv_ps(avg, T, _mm256_cmp_ps(W0, zero, _CMP_EQ_OQ));
+      const __m256i ndi = _mm256_cvttps_epi32(_mm256_floor_ps(_mm256_add_ps(nd, half)));
+      const __m256 sw = _mm256_add_ps(W0, w);
+      const __m256i nwi =
+          _mm256_cvttps_epi32(_mm256_blendv_ps(sw, maxw, _mm256_cmp_ps(maxw, sw, _CMP_LT_OQ)));
+      const __m256i mf = _mm256_castps_si256(m);  // the voxels updated
+      const __m128i m16 = _mm_packs_epi32(_mm256_castsi256_si128(mf), _mm256_extracti128_si256(mf, 1));
+      const __m128i dist_new = _mm_packs_epi32(_mm256_castsi256_si128(ndi), _mm256_extracti128_si256(ndi, 1));
+      const __m128i wgt_new = _mm_packus_epi32(_mm256_castsi256_si128(nwi), _mm256_extracti128_si256(nwi, 1));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(dist + vrow), _mm_blendv_epi8(dist_old, dist_new, m16));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(wgt + vrow), _mm_blendv_epi8(wgt_old, wgt_new, m16));
+      updated += static_cast<size_t>(__builtin_popcount(static_cast<unsigned>(mbits)));
+      if (!fuse_sem) continue;
+      int sbits = mbits & _mm256_movemask_ps(_mm256_cmp_ps(sdf, trunc, _CMP_LT_OQ));
+      if (sbits == 0) continue;
+      _mm256_store_si256(reinterpret_cast<__m256i*>(pix), p);
+      _mm256_store_ps(wl, w);
+      while (sbits) {
+        const int i = __builtin_ctz(static_cast<unsigned>(sbits));
+        sbits &= sbits - 1;
+        const int vi = vrow + i;
+        FuseVoxelSemantics<kC>(P, static_cast<size_t>(pix[i]), wl[i], scores + static_cast<size_t>(vi) * CC,
+                               semw + vi);
+      }
+    }
+  }
+  return updated;
+}
+
+bool CpuHasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+}
+#endif
+
 }  // namespace
+
+bool IntegratorVectorPathAvailable() {
+#if GEOSEM_INTEGRATE_AVX2
+  return CpuHasAvx2();
+#else
+  return false;
+#endif
+}
 
 struct TsdfIntegrator::Impl {
   std::unique_ptr<tbb::task_arena> arena;
   std::vector<uint8_t> touched_flag;
   std::vector<int32_t> touched;
   std::vector<uint64_t> new_keys;
-  std::vector<float> inv_sum;      // per pixel, class scores normaliser
-  std::vector<float> log_probs;    // per pixel x C, Bayesian fusion
-  std::vector<uint16_t> pixel_w;   // per pixel weight units (inverse-square weighting)
+  std::vector<float> log_probs;   // per pixel x C, Bayesian fusion
+  std::vector<uint16_t> pixel_w;  // per pixel weight units (inverse-square weighting)
 };
 
 TsdfIntegrator::TsdfIntegrator(const IntegratorOptions& options) : options_(options), impl_(new Impl) {
   GEOSEM_CHECK(options.threads >= 0, "IntegratorOptions.threads: expected >= 0, got ", options.threads);
-  if (options.threads > 0) impl_->arena = std::make_unique<tbb::task_arena>(options.threads);
-  else impl_->arena = std::make_unique<tbb::task_arena>();
+  if (options.threads > 0)
+    impl_->arena = std::make_unique<tbb::task_arena>(options.threads);
+  else
+    impl_->arena = std::make_unique<tbb::task_arena>();
 }
 
 TsdfIntegrator::~TsdfIntegrator() = default;
@@ -153,137 +418,146 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
   const uint8_t* lab = use_labels ? sem.labels->data() : nullptr;
 
   im.arena->execute([&] {
-    // ---- Pre-pass: class probabilities (check + normaliser, logs for Bayes), pixel weights.
-    if (use_scores || inv_sq) {
-      if (use_scores) {
-        im.inv_sum.resize(stats.pixels);
-        if (bayes) im.log_probs.resize(stats.pixels * C);
-      }
-      if (inv_sq) im.pixel_w.resize(stats.pixels);
-      std::atomic<int64_t> first_bad{std::numeric_limits<int64_t>::max()};
-      const float tol = static_cast<float>(options_.probability_tolerance);
-      const float logmin = static_cast<float>(std::log(options_.min_probability));
-      auto prepass = [&](auto class_count) {
-        constexpr int kC = decltype(class_count)::value;
-        const int CC = kC > 0 ? kC : C;
-        tbb::parallel_for(tbb::blocked_range<int>(0, H, 8), [&](const tbb::blocked_range<int>& r) {
-          for (int y = r.begin(); y < r.end(); ++y) {
-            const float* drow = depth.row(y);
-            for (int x = 0; x < W; ++x) {
-              const float d = drow[x];
-              if (!(d >= dmin && d <= dmax)) continue;
-              const size_t p = static_cast<size_t>(y) * W + x;
-              if (inv_sq) im.pixel_w[p] = ObservationWeightUnits(options_, d);
-              if (!use_scores) continue;
-              const float* s = sem.scores->data.data() + p * CC;
-              float sum = 0;
-              bool ok = true;
-              for (int c = 0; c < CC; ++c) {
-                ok &= (s[c] >= 0.0f) & (s[c] <= 2.0f);  // false for NaN and inf
-                sum += s[c];
-              }
-              if (!ok || !(std::abs(sum - 1.0f) <= tol)) {
-                int64_t cur = first_bad.load();
-                while (static_cast<int64_t>(p) < cur && !first_bad.compare_exchange_weak(cur, static_cast<int64_t>(p))) {
-                }
-                continue;
-              }
-              const float inv = 1.0f / sum;
-              im.inv_sum[p] = inv;
-              if (bayes) {
-                float* lp = im.log_probs.data() + p * CC;
-                for (int c = 0; c < CC; ++c) lp[c] = s[c] * inv > options_.min_probability ? std::log(s[c] * inv) : logmin;
-              }
-            }
-          }
-        });
-      };
-      if (C == 9) prepass(std::integral_constant<int, 9>{});
-      else prepass(std::integral_constant<int, 0>{});
-      if (first_bad.load() != std::numeric_limits<int64_t>::max()) {
-        const int64_t p = first_bad.load();
-        const float* s = sem.scores->data.data() + p * C;
-        double sum = 0;
-        std::ostringstream vals;
-        for (int c = 0; c < C; ++c) {
-          sum += s[c];
-          vals << (c ? ", " : "") << s[c];
-        }
-        Fail("integrate: class probabilities at pixel (", p % W, ", ", p / W, ") are (", vals.str(), "), sum ", sum,
-             "; expected non-negative finite values summing to 1 within ", options_.probability_tolerance);
-      }
-    }
-
     // ---- Block allocation from the truncation band of every used pixel.
     Stopwatch alloc_watch;
     const Rigid3d world_from_cam = pose.Inverse();
     const Eigen::Matrix3d Rwc = world_from_cam.R();
     const double inv_bs = 1.0 / (vs * TsdfMap::kBlockSide);
     // q(z) = (z * dir_w + t_wc) * inv_bs + 1/16 in block coordinates.
-    const Eigen::Vector3f tq = (world_from_cam.translation * inv_bs).cast<float>() + Eigen::Vector3f::Constant(1.0f / 16);
+    const Eigen::Vector3f tq =
+        (world_from_cam.translation * inv_bs).cast<float>() + Eigen::Vector3f::Constant(1.0f / 16);
     const Eigen::Vector3d col0 = Rwc.col(0) * (inv_bs / camera.fx);
     const int stride = options_.alloc_stride;
     tbb::enumerable_thread_specific<AllocLocal> alloc_locals;
-    tbb::parallel_for(tbb::blocked_range<int>(0, H, 4), [&](const tbb::blocked_range<int>& r) {
-      AllocLocal& L = alloc_locals.local();
-      for (int y = r.begin(); y < r.end(); ++y) {
-        const float* drow = depth.row(y);
-        const bool cast_row = y % stride == 0;
-        const Eigen::Vector3d row0 = Rwc * Eigen::Vector3d(-camera.cx / camera.fx, (y - camera.cy) / camera.fy, 1.0) * inv_bs;
-        for (int x = 0; x < W; ++x) {
-          const float d = drow[x];
-          if (!(d >= dmin && d <= dmax)) {
-            if (!std::isfinite(d)) ++L.nonfinite;
-            else ++L.out_of_range;
-            continue;
-          }
-          ++L.used;
-          if (lab && label_lut[lab[static_cast<size_t>(y) * W + x]] < 0) ++L.no_class;
-          if (!cast_row || x % stride != 0) continue;
-          const Eigen::Vector3f dir = (row0 + col0 * x).cast<float>();
-          const float z0 = std::max(d - trunc, 1e-3f), z1 = d + trunc;
-          const Eigen::Vector3f q0 = dir * z0 + tq, q1 = dir * z1 + tq;
-          int b[3] = {static_cast<int>(std::floor(q0.x())), static_cast<int>(std::floor(q0.y())),
-                      static_cast<int>(std::floor(q0.z()))};
-          const int e[3] = {static_cast<int>(std::floor(q1.x())), static_cast<int>(std::floor(q1.y())),
-                            static_cast<int>(std::floor(q1.z()))};
-          auto insert = [&](int bx, int by, int bz) {
-            const uint64_t key = PackBlockKey(bx, by, bz);
-            uint64_t& c = L.cache[(key ^ (key >> 21) ^ (key >> 42)) & 63];
-            if (c == key) return;
-            c = key;
-            L.keys.Insert(key, 0);
-          };
-          insert(b[0], b[1], b[2]);
-          int steps = std::abs(e[0] - b[0]) + std::abs(e[1] - b[1]) + std::abs(e[2] - b[2]);
-          if (steps == 0) continue;
-          const float dq[3] = {q1.x() - q0.x(), q1.y() - q0.y(), q1.z() - q0.z()};
-          const float qq0[3] = {q0.x(), q0.y(), q0.z()};
-          int step[3];
-          float tmax[3], tdelta[3];
-          for (int a = 0; a < 3; ++a) {
-            step[a] = e[a] > b[a] ? 1 : (e[a] < b[a] ? -1 : 0);
-            if (step[a] == 0) {
-              tmax[a] = std::numeric_limits<float>::infinity();
-              tdelta[a] = 0;
-            } else {
-              const float next = static_cast<float>(step[a] > 0 ? b[a] + 1 : b[a]);
-              tmax[a] = (next - qq0[a]) / dq[a];
-              tdelta[a] = static_cast<float>(step[a]) / dq[a];
+    const float tol = static_cast<float>(options_.probability_tolerance);
+    const float* sc_in = use_scores ? sem.scores->data.data() : nullptr;
+    // One pass over all pixels: counts, the check of every used pixel's class probabilities (so
+    // an invalid frame is rejected before the map changes), and the block allocation rays.
+    auto pixel_pass = [&](auto class_count) {
+      constexpr int kC = decltype(class_count)::value;
+      const int CC = kC > 0 ? kC : C;
+      tbb::parallel_for(tbb::blocked_range<int>(0, H, 4), [&](const tbb::blocked_range<int>& r) {
+        AllocLocal& L = alloc_locals.local();
+        for (int y = r.begin(); y < r.end(); ++y) {
+          const float* drow = depth.row(y);
+          const bool cast_row = y % stride == 0;
+          const Eigen::Vector3d row0 =
+              Rwc * Eigen::Vector3d(-camera.cx / camera.fx, (y - camera.cy) / camera.fy, 1.0) * inv_bs;
+          for (int x = 0; x < W; ++x) {
+            const float d = drow[x];
+            if (!(d >= dmin && d <= dmax)) {
+              if (!std::isfinite(d))
+                ++L.nonfinite;
+              else
+                ++L.out_of_range;
+              continue;
+            }
+            ++L.used;
+            if (lab && label_lut[lab[static_cast<size_t>(y) * W + x]] < 0) ++L.no_class;
+            if (sc_in) {
+              const size_t p = static_cast<size_t>(y) * W + x;
+              const float* q = sc_in + p * CC;
+              float sum = 0;
+              bool ok = true;
+              for (int c = 0; c < CC; ++c) {
+                ok &= (q[c] >= 0.0f) & (q[c] <= 2.0f);  // false for NaN and inf
+                sum += q[c];
+              }
+              if (!ok || !(std::abs(sum - 1.0f) <= tol))
+                L.first_bad = std::min(L.first_bad, static_cast<int64_t>(p));
+            }
+            if (!cast_row || x % stride != 0) continue;
+            const Eigen::Vector3f dir = (row0 + col0 * x).cast<float>();
+            const float z0 = std::max(d - trunc, 1e-3f), z1 = d + trunc;
+            const Eigen::Vector3f q0 = dir * z0 + tq, q1 = dir * z1 + tq;
+            int b[3] = {static_cast<int>(std::floor(q0.x())), static_cast<int>(std::floor(q0.y())),
+                        static_cast<int>(std::floor(q0.z()))};
+            const int e[3] = {static_cast<int>(std::floor(q1.x())), static_cast<int>(std::floor(q1.y())),
+                              static_cast<int>(std::floor(q1.z()))};
+            auto insert = [&](int bx, int by, int bz) {
+              const uint64_t key = PackBlockKey(bx, by, bz);
+              uint64_t& c = L.cache[(key ^ (key >> 21) ^ (key >> 42)) & 63];
+              if (c == key) return;
+              c = key;
+              L.keys.Insert(key, 0);
+            };
+            insert(b[0], b[1], b[2]);
+            int steps = std::abs(e[0] - b[0]) + std::abs(e[1] - b[1]) + std::abs(e[2] - b[2]);
+            if (steps == 0) continue;
+            const float dq[3] = {q1.x() - q0.x(), q1.y() - q0.y(), q1.z() - q0.z()};
+            const float qq0[3] = {q0.x(), q0.y(), q0.z()};
+            int step[3];
+            float tmax[3], tdelta[3];
+            for (int a = 0; a < 3; ++a) {
+              step[a] = e[a] > b[a] ? 1 : (e[a] < b[a] ? -1 : 0);
+              if (step[a] == 0) {
+                tmax[a] = std::numeric_limits<float>::infinity();
+                tdelta[a] = 0;
+              } else {
+                const float next = static_cast<float>(step[a] > 0 ? b[a] + 1 : b[a]);
+                tmax[a] = (next - qq0[a]) / dq[a];
+                tdelta[a] = static_cast<float>(step[a]) / dq[a];
+              }
+            }
+            while (steps-- > 0) {
+              int a = 0;
+              if (tmax[1] < tmax[a]) a = 1;
+              if (tmax[2] < tmax[a]) a = 2;
+              b[a] += step[a];
+              tmax[a] += tdelta[a];
+              if (b[a] == e[a]) tmax[a] = std::numeric_limits<float>::infinity();
+              insert(b[0], b[1], b[2]);
             }
           }
-          while (steps-- > 0) {
-            int a = 0;
-            if (tmax[1] < tmax[a]) a = 1;
-            if (tmax[2] < tmax[a]) a = 2;
-            b[a] += step[a];
-            tmax[a] += tdelta[a];
-            if (b[a] == e[a]) tmax[a] = std::numeric_limits<float>::infinity();
-            insert(b[0], b[1], b[2]);
+        }
+      });
+    };
+    if (C == 9)
+      pixel_pass(std::integral_constant<int, 9>{});
+    else
+      pixel_pass(std::integral_constant<int, 0>{});
+    int64_t first_bad = std::numeric_limits<int64_t>::max();
+    for (const AllocLocal& L : alloc_locals) first_bad = std::min(first_bad, L.first_bad);
+    if (first_bad != std::numeric_limits<int64_t>::max()) {
+      const int64_t p = first_bad;
+      const float* q = sem.scores->data.data() + p * C;
+      double sum = 0;
+      std::ostringstream vals;
+      for (int c = 0; c < C; ++c) {
+        sum += q[c];
+        vals << (c ? ", " : "") << q[c];
+      }
+      Fail("integrate: class probabilities at pixel (", p % W, ", ", p / W, ") are (", vals.str(), "), sum ",
+           sum, "; expected non-negative finite values summing to 1 within ", options_.probability_tolerance);
+    }
+
+    // ---- Pre-pass (options only): log-probabilities for Bayesian fusion, per-pixel weights for
+    // inverse-square weighting. The probabilities were validated by the pixel pass above.
+    if ((use_scores && bayes) || inv_sq) {
+      if (use_scores && bayes) im.log_probs.resize(stats.pixels * C);
+      if (inv_sq) im.pixel_w.assign(stats.pixels + 1, 0);  // +1: the vector path's 32-bit gathers
+      const float logmin = static_cast<float>(std::log(options_.min_probability));
+      tbb::parallel_for(tbb::blocked_range<int>(0, H, 8), [&](const tbb::blocked_range<int>& r) {
+        for (int y = r.begin(); y < r.end(); ++y) {
+          const float* drow = depth.row(y);
+          for (int x = 0; x < W; ++x) {
+            const float d = drow[x];
+            if (!(d >= dmin && d <= dmax)) continue;
+            const size_t p = static_cast<size_t>(y) * W + x;
+            if (inv_sq) im.pixel_w[p] = ObservationWeightUnits(options_, d);
+            if (!(use_scores && bayes)) continue;
+            const float* q = sem.scores->data.data() + p * C;
+            float sum = 0;
+            for (int c = 0; c < C; ++c) sum += q[c];
+            const float inv = 1.0f / sum;
+            float* lp = im.log_probs.data() + p * C;
+            for (int c = 0; c < C; ++c)
+              lp[c] = q[c] * inv > options_.min_probability ? std::log(q[c] * inv) : logmin;
           }
         }
-      }
-    });
+      });
+    }
+
     // Merge: touched blocks, and new keys allocated in ascending key order.
     im.touched.clear();
     im.new_keys.clear();
@@ -323,119 +597,72 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
     const float maxw = static_cast<float>(std::floor(options_.max_weight * TsdfMap::kWeightUnits + 0.5));
     const uint16_t const_w = ObservationWeightUnits(options_, 1.0);
     const float log_hit = static_cast<float>(std::log(options_.label_confidence));
-    const float log_miss = C > 1 ? static_cast<float>(std::log((1 - options_.label_confidence) / (C - 1))) : 0.0f;
+    const float log_miss =
+        C > 1 ? static_cast<float>(std::log((1 - options_.label_confidence) / (C - 1))) : 0.0f;
     const float* dep = depth.data();
     const float* sc = use_scores ? sem.scores->data.data() : nullptr;
+    UpdateParams P;
+    P.dx = dx;
+    P.dy = dy;
+    P.dz = dz;
+    P.fx = fx;
+    P.fy = fy;
+    P.cx = cx;
+    P.cy = cy;
+    P.fW = fW;
+    P.fH = fH;
+    P.W = W;
+    P.dmin = dmin;
+    P.dmax = dmax;
+    P.trunc = trunc;
+    P.dist_scale = dist_scale;
+    P.maxw = maxw;
+    P.const_w = static_cast<float>(const_w);
+    P.depth = dep;
+    P.pixel_w = inv_sq ? im.pixel_w.data() : nullptr;
+    P.C = C;
+    P.use_labels = use_labels;
+    P.use_scores = use_scores;
+    P.bayes = bayes;
+    P.label_lut = label_lut;
+    P.labels = lab;
+    P.scores = sc;
+    P.log_probs = use_scores && bayes ? im.log_probs.data() : nullptr;
+    P.log_hit = log_hit;
+    P.log_miss = log_miss;
+    const bool vector_path = options_.vectorize && IntegratorVectorPathAvailable();
     tbb::enumerable_thread_specific<UpdateLocal> upd_locals;
     // The class count is a compile-time constant for the default 9 classes (unrolled loops).
     auto update_all = [&](auto class_count) {
       constexpr int kC = decltype(class_count)::value;
-      const int CC = kC > 0 ? kC : C;
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, im.touched.size(), 2), [&](const tbb::blocked_range<size_t>& r) {
-        UpdateLocal& U = upd_locals.local();
-        float L[64];
-        for (size_t ti = r.begin(); ti < r.end(); ++ti) {
-          const int32_t slot = im.touched[ti];
-          const Eigen::Vector3i bidx = map->block_index(slot);
-          const Eigen::Vector3d origin_w = bidx.cast<double>() * (TsdfMap::kBlockSide * vs);
-          const Eigen::Vector3f base = (Rcw * origin_w + pose.translation).cast<float>();
-          int16_t* dist = map->distance(slot);
-          uint16_t* wgt = map->weight(slot);
-          uint16_t* semw = map->sem_weight(slot);
-          uint16_t* scores = CC > 0 ? map->scores(slot) : nullptr;
-          size_t updated = 0;
-          for (int k = 0; k < 8; ++k) {
-            for (int j = 0; j < 8; ++j) {
-              const Eigen::Vector3f row = base + dy * static_cast<float>(j) + dz * static_cast<float>(k);
-              const int vrow = 8 * j + 64 * k;
-              for (int i = 0; i < 8; ++i) {
-                const float px = row.x() + dx.x() * i, py = row.y() + dx.y() * i, pz = row.z() + dx.z() * i;
-                if (!(pz > 1e-4f)) continue;
-                const float inv_z = 1.0f / pz;
-                // Nearest pixel: floor(u + 0.5); truncation equals floor for the non-negative
-                // values that pass the range test.
-                const float uf = fx * px * inv_z + cx + 0.5f, vf = fy * py * inv_z + cy + 0.5f;
-                if (!(uf >= 0.0f && uf < fW && vf >= 0.0f && vf < fH)) continue;
-                const int u = static_cast<int>(uf), v = static_cast<int>(vf);
-                const size_t p = static_cast<size_t>(v) * W + u;
-                const float d = dep[p];
-                if (!(d >= dmin && d <= dmax)) continue;
-                const float sdf = d - pz;
-                if (sdf < -trunc) continue;
-                const float tsdf = std::min(sdf, trunc);
-                const int vi = vrow + i;
-                const float w = static_cast<float>(inv_sq ? im.pixel_w[p] : const_w);
-                const float W0 = wgt[vi];
-                const float T = tsdf * dist_scale;
-                if (W0 == 0) {
-                  dist[vi] = static_cast<int16_t>(RoundF(T));
-                } else {
-                  dist[vi] = static_cast<int16_t>(RoundF((W0 * dist[vi] + w * T) / (W0 + w)));
-                }
-                wgt[vi] = static_cast<uint16_t>(std::min(W0 + w, maxw));
-                ++updated;
-                if (!(sdf < trunc) || CC == 0) continue;
-                // Semantic fusion.
-                int label_c = -1;
-                if (use_labels) {
-                  label_c = label_lut[lab[p]];
-                  if (label_c < 0) continue;
-                } else if (!use_scores) {
-                  continue;
-                }
-                uint16_t* s = scores + static_cast<size_t>(vi) * CC;
-                const float Ws = semw[vi];
-                if (!bayes) {
-                  // Stored values are non-negative: (int)(x + 0.5) rounds like floor(x + 0.5).
-                  if (use_labels) {
-                    if (Ws == 0) {
-                      for (int c = 0; c < CC; ++c) s[c] = 0;
-                      s[label_c] = 65535;
-                    } else {
-                      const float r = 1.0f / (Ws + w);
-                      const float a = Ws * r, bb = w * TsdfMap::kScoreOne * r;
-                      const float hit = a * s[label_c] + bb;
-                      for (int c = 0; c < CC; ++c) s[c] = static_cast<uint16_t>(static_cast<int>(a * s[c] + 0.5f));
-                      s[label_c] = static_cast<uint16_t>(std::min(65535, static_cast<int>(hit + 0.5f)));
-                    }
-                  } else {
-                    const float* q = sc + p * CC;
-                    const float inv = im.inv_sum[p];
-                    if (Ws == 0) {
-                      const float k = inv * TsdfMap::kScoreOne;
-                      for (int c = 0; c < CC; ++c) s[c] = static_cast<uint16_t>(std::min(65535, static_cast<int>(q[c] * k + 0.5f)));
-                    } else {
-                      const float r = 1.0f / (Ws + w);
-                      const float a = Ws * r, bb = w * inv * TsdfMap::kScoreOne * r;
-                      for (int c = 0; c < CC; ++c)
-                        s[c] = static_cast<uint16_t>(std::min(65535, static_cast<int>(a * s[c] + bb * q[c] + 0.5f)));
-                    }
-                  }
-                } else {
-                  const float wobs = w / TsdfMap::kWeightUnits;
-                  const float* lp = use_scores ? im.log_probs.data() + p * CC : nullptr;
-                  float m = -std::numeric_limits<float>::infinity();
-                  for (int c = 0; c < CC; ++c) {
-                    const float prior = Ws == 0 ? 0.0f : (s[c] - TsdfMap::kScoreOne) / TsdfMap::kLogScoreUnits;
-                    const float obs = lp ? lp[c] : (c == label_c ? log_hit : log_miss);
-                    L[c] = prior + wobs * obs;
-                    m = std::max(m, L[c]);
-                  }
-                  for (int c = 0; c < CC; ++c)
-                    s[c] = static_cast<uint16_t>(
-                        std::max(0, RoundF(TsdfMap::kScoreOne + TsdfMap::kLogScoreUnits * (L[c] - m))));
-                }
-                semw[vi] = static_cast<uint16_t>(std::min(Ws + w, maxw));
-              }
-            }
-          }
-          if (updated) map->SetDirty(slot);
-          U.voxels += updated;
-        }
-      });
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, im.touched.size(), 2),
+                        [&](const tbb::blocked_range<size_t>& r) {
+                          UpdateLocal& U = upd_locals.local();
+                          for (size_t ti = r.begin(); ti < r.end(); ++ti) {
+                            const int32_t slot = im.touched[ti];
+                            const Eigen::Vector3d origin_w =
+                                map->block_index(slot).cast<double>() * (TsdfMap::kBlockSide * vs);
+                            const Eigen::Vector3f base = (Rcw * origin_w + pose.translation).cast<float>();
+                            int16_t* dist = map->distance(slot);
+                            uint16_t* wgt = map->weight(slot);
+                            uint16_t* semw = map->sem_weight(slot);
+                            uint16_t* scores = C > 0 ? map->scores(slot) : nullptr;
+                            size_t updated;
+#if GEOSEM_INTEGRATE_AVX2
+                            if (vector_path)
+                              updated = UpdateBlockAvx2<kC>(P, base, dist, wgt, semw, scores);
+                            else
+#endif
+                              updated = UpdateBlockScalar<kC>(P, base, dist, wgt, semw, scores);
+                            if (updated) map->SetDirty(slot);
+                            U.voxels += updated;
+                          }
+                        });
     };
-    if (C == 9) update_all(std::integral_constant<int, 9>{});
-    else update_all(std::integral_constant<int, 0>{});
+    if (C == 9)
+      update_all(std::integral_constant<int, 9>{});
+    else
+      update_all(std::integral_constant<int, 0>{});
     for (const UpdateLocal& U : upd_locals) stats.voxels_updated += U.voxels;
     stats.update_ms = update_watch.ElapsedMs();
   });

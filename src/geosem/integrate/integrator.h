@@ -65,6 +65,9 @@ struct IntegratorOptions {
   int alloc_stride = 4;
   // Worker threads; 0 = all cores (TBB default).
   int threads = 0;
+  // Use the AVX2 voxel update when the CPU has it (checked at run time). It gives bit-identical
+  // maps to the scalar update; false forces the scalar path (tests compare the two).
+  bool vectorize = true;
 
   // Truncation in metres for a voxel size (resolves the 0 default).
   double TruncationFor(double voxel_size) const { return truncation > 0 ? truncation : 3.0 * voxel_size; }
@@ -116,6 +119,9 @@ class TsdfIntegrator {
 // mismatched sizes, an invalid camera, a non-rigid pose, or class counts that do not match the map.
 void CheckIntegrationInput(const TsdfMap& map, const DepthImage& depth, const PinholeCamera& camera,
                            const Rigid3d& cam_from_world, const SemanticFrame& semantics);
+
+// True when this build and CPU can run the AVX2 voxel update (IntegratorOptions::vectorize).
+bool IntegratorVectorPathAvailable();
 
 // Stored weight units of one observation at depth d (>= 1 unit).
 uint16_t ObservationWeightUnits(const IntegratorOptions& options, double depth);

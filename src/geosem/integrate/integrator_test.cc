@@ -1,3 +1,5 @@
+#include "geosem/integrate/integrator.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -6,7 +8,6 @@
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/integrate/analytic_scene.h"
-#include "geosem/integrate/integrator.h"
 #include "geosem/integrate/reference_integrator.h"
 #include "geosem/map/map_io.h"
 
@@ -41,10 +42,14 @@ Frame RenderFrame(const AnalyticScene& scene, int w, int h, double angle, double
   if (noisy) {
     for (float& d : f.depth.vec()) {
       const float r = U(*rng);
-      if (r < 0.01f) d = std::numeric_limits<float>::quiet_NaN();
-      else if (r < 0.015f) d = std::numeric_limits<float>::infinity();
-      else if (r < 0.03f) d = 0;
-      else if (d > 0) d += 0.01f * (U(*rng) - 0.5f);
+      if (r < 0.01f)
+        d = std::numeric_limits<float>::quiet_NaN();
+      else if (r < 0.015f)
+        d = std::numeric_limits<float>::infinity();
+      else if (r < 0.03f)
+        d = 0;
+      else if (d > 0)
+        d += 0.01f * (U(*rng) - 0.5f);
     }
   }
   // Random class probabilities (normalised within float precision).
@@ -112,13 +117,14 @@ TEST_P(FastVsReference, RandomFramesMatch) {
   std::unordered_set<uint64_t> ambiguous;
   const AnalyticScene scene = SpherePlane();
   for (int i = 0; i < 5; ++i) {
-    const Frame f = RenderFrame(scene, 80, 60, 6.28 * U(rng), 1.5 + 1.5 * U(rng), 0.4 + 1.2 * U(rng), mo.class_ids,
-                                &rng, true);
+    const Frame f = RenderFrame(scene, 80, 60, 6.28 * U(rng), 1.5 + 1.5 * U(rng), 0.4 + 1.2 * U(rng),
+                                mo.class_ids, &rng, true);
     SemanticFrame sem;
     if (rc.semantics == 1) sem.labels = &f.labels;
     if (rc.semantics == 2) sem.scores = &f.scores;
     const IntegrateStats a = integ.Integrate(&fast, f.depth, f.camera, f.cam_from_world, sem);
-    const IntegrateStats b = ReferenceIntegrate(&ref, io, f.depth, f.camera, f.cam_from_world, sem, &ambiguous);
+    const IntegrateStats b =
+        ReferenceIntegrate(&ref, io, f.depth, f.camera, f.cam_from_world, sem, &ambiguous);
     EXPECT_EQ(a.pixels_used, b.pixels_used);
     EXPECT_EQ(a.pixels_nonfinite, b.pixels_nonfinite);
     EXPECT_EQ(a.blocks_touched, b.blocks_touched);
@@ -151,8 +157,60 @@ TEST(Integrator, ThreadCountDoesNotChangeResults) {
       integ.Integrate(&map, f.depth, f.camera, f.cam_from_world, {&f.scores, nullptr});
     }
     const std::vector<uint8_t> bytes = SerializeMap(map);
-    if (first.empty()) first = bytes;
-    else EXPECT_TRUE(bytes == first) << "map differs with " << threads << " threads";
+    if (first.empty())
+      first = bytes;
+    else
+      EXPECT_TRUE(bytes == first) << "map differs with " << threads << " threads";
+  }
+}
+
+// The AVX2 voxel update must give the scalar update's map bit for bit, for every semantic mode,
+// fusion rule, weighting, and both the unrolled 9-class and the generic class-count code.
+TEST(Integrator, VectorUpdateMatchesScalarBitForBit) {
+  if (!IntegratorVectorPathAvailable()) GTEST_SKIP() << "this CPU or build has no AVX2 path";
+  struct Case {
+    int semantics;  // 0 none, 1 labels, 2 scores
+    SemanticFusion fusion;
+    DepthWeighting weighting;
+    int classes;  // 9 (default ids) or 4
+  };
+  const Case cases[] = {{2, SemanticFusion::kAverage, DepthWeighting::kConstant, 9},
+                        {1, SemanticFusion::kAverage, DepthWeighting::kConstant, 9},
+                        {0, SemanticFusion::kAverage, DepthWeighting::kInverseSquare, 9},
+                        {2, SemanticFusion::kBayesian, DepthWeighting::kInverseSquare, 9},
+                        {1, SemanticFusion::kBayesian, DepthWeighting::kConstant, 4},
+                        {2, SemanticFusion::kAverage, DepthWeighting::kInverseSquare, 4}};
+  const AnalyticScene scene = AnalyticScene::Garden(3);
+  for (const Case& c : cases) {
+    TsdfMapOptions mo;
+    mo.voxel_size = 0.04;
+    mo.semantic_fusion = c.fusion;
+    if (c.classes == 4)
+      mo.class_ids = {ClassTable::kGrass, ClassTable::kHedge, ClassTable::kTopiary, ClassTable::kTree};
+    std::vector<uint8_t> bytes[2];
+    size_t updated[2] = {0, 0};
+    for (int vec = 0; vec < 2; ++vec) {
+      TsdfMap map(mo);
+      IntegratorOptions io;
+      io.weighting = c.weighting;
+      io.max_weight = 4.0;
+      io.vectorize = vec == 1;
+      TsdfIntegrator integ(io);
+      std::mt19937 rng(11);
+      for (int i = 0; i < 6; ++i) {
+        const Frame f = RenderFrame(scene, 160, 120, 0.7 * i, 2.0 + 0.5 * i, 0.6, mo.class_ids, &rng, true);
+        SemanticFrame sem;
+        if (c.semantics == 1) sem.labels = &f.labels;
+        if (c.semantics == 2) sem.scores = &f.scores;
+        updated[vec] += integ.Integrate(&map, f.depth, f.camera, f.cam_from_world, sem).voxels_updated;
+      }
+      bytes[vec] = SerializeMap(map);
+    }
+    EXPECT_GT(updated[0], 10000u);
+    EXPECT_EQ(updated[0], updated[1]) << "semantics " << c.semantics << " classes " << c.classes;
+    EXPECT_TRUE(bytes[0] == bytes[1])
+        << "vector and scalar maps differ: semantics " << c.semantics << " fusion "
+        << SemanticFusionName(c.fusion) << " classes " << c.classes;
   }
 }
 
@@ -166,7 +224,8 @@ TEST(Integrator, SpherePlaneTsdfRmseBelowTwoVoxels) {
   TsdfIntegrator integ(io);
   std::mt19937 rng(9);
   for (int i = 0; i < 12; ++i) {
-    const Frame f = RenderFrame(scene, 160, 120, 6.283 * i / 12, 2.0, 1.0 + 0.3 * (i % 3), mo.class_ids, &rng, false);
+    const Frame f =
+        RenderFrame(scene, 160, 120, 6.283 * i / 12, 2.0, 1.0 + 0.3 * (i % 3), mo.class_ids, &rng, false);
     integ.Integrate(&map, f.depth, f.camera, f.cam_from_world, {nullptr, &f.labels});
   }
   double se = 0;
@@ -212,18 +271,24 @@ TEST(Integrator, BadInput) {
     return "";
   };
   // Size mismatches.
-  EXPECT_NE(msg([&] { integ.Integrate(&map, DepthImage(32, 48, 1.0f), cam, pose); }).find("depth map is 32x48"),
-            std::string::npos);
+  EXPECT_NE(
+      msg([&] { integ.Integrate(&map, DepthImage(32, 48, 1.0f), cam, pose); }).find("depth map is 32x48"),
+      std::string::npos);
   LabelImage small_labels(64, 47);
-  EXPECT_NE(msg([&] { integ.Integrate(&map, depth, cam, pose, {nullptr, &small_labels}); }).find("label image"),
+  EXPECT_NE(msg([&] {
+              integ.Integrate(&map, depth, cam, pose, {nullptr, &small_labels});
+            }).find("label image"),
             std::string::npos);
   ClassScores wrong_c(64, 48, 4);
-  EXPECT_NE(msg([&] { integ.Integrate(&map, depth, cam, pose, {&wrong_c, nullptr}); }).find("channels"),
+  EXPECT_NE(msg([&] {
+              integ.Integrate(&map, depth, cam, pose, {&wrong_c, nullptr});
+            }).find("channels"),
             std::string::npos);
   // Non-rigid pose.
   Rigid3d bad = pose;
   bad.rotation.coeffs() *= 1.1;
-  EXPECT_NE(msg([&] { integ.Integrate(&map, depth, cam, bad); }).find("not a rigid transform"), std::string::npos);
+  EXPECT_NE(msg([&] { integ.Integrate(&map, depth, cam, bad); }).find("not a rigid transform"),
+            std::string::npos);
   bad = pose;
   bad.translation.x() = std::nan("");
   EXPECT_THROW(integ.Integrate(&map, depth, cam, bad), Error);
@@ -243,7 +308,9 @@ TEST(Integrator, BadInput) {
   for (float& v : sc.data) v = 1.0f / 9 * 1.005f;
   EXPECT_NO_THROW(integ.Integrate(&map, depth, cam, pose, {&sc, nullptr}));
   sc.pixel(5, 7)[2] += 0.5f;
-  EXPECT_NE(msg([&] { integ.Integrate(&map, depth, cam, pose, {&sc, nullptr}); }).find("pixel (5, 7)"),
+  EXPECT_NE(msg([&] {
+              integ.Integrate(&map, depth, cam, pose, {&sc, nullptr});
+            }).find("pixel (5, 7)"),
             std::string::npos);
   sc.pixel(5, 7)[2] -= 0.5f;
   sc.pixel(1, 1)[0] = -0.01f;
@@ -265,7 +332,8 @@ TEST(Integrator, NonFiniteDepthsAreSkippedAndCounted) {
   size_t n = 0;
   for (int y = 0; y < 48; y += 5)
     for (int x = 0; x < 64; x += 3) {
-      bad(x, y) = (n++ % 2) ? std::numeric_limits<float>::quiet_NaN() : -std::numeric_limits<float>::infinity();
+      bad(x, y) =
+          (n++ % 2) ? std::numeric_limits<float>::quiet_NaN() : -std::numeric_limits<float>::infinity();
     }
   const IntegrateStats s = integ.Integrate(&b, bad, cam, Rigid3d());
   EXPECT_EQ(s.pixels_nonfinite, n);
