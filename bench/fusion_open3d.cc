@@ -9,11 +9,14 @@
 // frames; plus whole-map mesh extraction of the fused garden. One iteration = one frame into a
 // map holding the previous frames of the loop (the map restarts every loop, outside the timing).
 //
-//   cmake -S . -B build-bench -G Ninja -DCMAKE_BUILD_TYPE=Release -DGEOSEM_BUILD_BENCHMARKS=ON \
+//   scripts/install-deps.sh --bench     (Open3D)
+//   cmake -S . -B build-bench -G Ninja -DCMAKE_BUILD_TYPE=Release -DGEOSEM_BUILD_BENCHMARKS=ON
 //         -DGEOSEM_BENCH_OPEN3D=ON
 //   ninja -C build-bench bench_fusion_open3d
-//   GEOSEM_BENCH_THREADS=2 build-bench/bench/bench_fusion_open3d --benchmark_repetitions=3 \
-//         --benchmark_report_aggregates_only=true
+//   OMP_NUM_THREADS=2 GEOSEM_BENCH_THREADS=2 build-bench/bench/bench_fusion_open3d
+//         --benchmark_repetitions=3 --benchmark_report_aggregates_only=true
+// GEOSEM_BENCH_THREADS sets geosem's threads (default 2), OMP_NUM_THREADS Open3D's; GEOSEM_BENCH_SCALAR=1
+// forces geosem's scalar voxel update (IntegratorOptions::vectorize = false).
 #include <benchmark/benchmark.h>
 
 #include <open3d/Open3D.h>
@@ -107,6 +110,7 @@ void BM_Geosem(benchmark::State& state) {
   io.max_range = static_cast<double>(state.range(2));
   io.truncation = 3 * voxel;
   io.threads = Threads();
+  io.vectorize = std::getenv("GEOSEM_BENCH_SCALAR") == nullptr;
   TsdfIntegrator integ(io);
   auto map = std::make_unique<TsdfMap>(mo);
   map->Reserve(20000);
