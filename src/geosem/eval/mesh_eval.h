@@ -87,7 +87,8 @@ struct MeshEvalReport {
 
 // Throws geosem::Error (naming mesh_name / gt_name) for an empty GT cloud, a mesh without faces
 // or vertices (also after drop_background), bad face indices or label counts, drop_background on
-// a mesh without labels; with a sequence, for a mesh without labels or a sequence without
+// a mesh without labels, a mesh without labels whose colours are not all class colours (with
+// labels_from_colors); with a sequence, for a mesh without labels or a sequence without
 // labelled views.
 MeshEvalReport EvaluateMesh(const PointCloud& gt, const TriangleMesh& mesh, const EvalMeshOptions& options,
                             const io::Sequence* sequence = nullptr, const ViewSelection& views = {});

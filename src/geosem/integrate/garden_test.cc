@@ -219,14 +219,15 @@ TEST(Garden, SyntheticDatasetGtDepthAndLabels) {
   std::filesystem::remove_all(root);
 }
 
-// A whole loop of the garden route (one rig position per metre, the five left cameras), GT depth
-// and GT labels, fused in memory; the GT cloud at 2 cm spacing. scripts/eval_fusion_loop.sh does
+// A whole loop of the garden route (one rig position per 1.5 m, the five left cameras), GT depth
+// and GT labels, fused in memory; the GT cloud at 3 cm spacing (both keep the test short: one
+// position per metre and a 2 cm cloud gave the same OA within 0.002). scripts/eval_fusion_loop.sh does
 // the same from files at 640x480 with one position per 0.25 m (docs/results/fusion_loop.json).
 TEST(Garden, SyntheticWholeLoopTable5) {
   const synth::Garden garden = synth::BuildGarden(1);
   synth::SynthOptions so;
   so.scene = 1;
-  so.frame_step_m = 1.0;
+  so.frame_step_m = 1.5;
   so.frames = static_cast<int>(std::ceil(garden.RouteLength() / so.frame_step_m));
   so.width = 320;
   so.height = 240;
@@ -249,7 +250,7 @@ TEST(Garden, SyntheticWholeLoopTable5) {
   }
   FilterLowWeightVoxels(&map, 2.0);
   const TriangleMesh sub = MakeSubmissionMesh(ExtractMesh(map));
-  const PointCloud gt = synth::SampleGardenCloud(garden, 0.02);
+  const PointCloud gt = synth::SampleGardenCloud(garden, 0.03);
   ASSERT_GT(gt.size(), 100000u);
   const eval::MeshEvalReport all = Evaluate(gt, sub, "whole-loop submission");
   const eval::MeshEvalReport near = Evaluate(gt, sub, "whole-loop submission", false, 0.05);
@@ -258,8 +259,8 @@ TEST(Garden, SyntheticWholeLoopTable5) {
   const double covered = 1.0 - static_cast<double>(near.table5_gt_excluded) / all.table5->full.total;
   EXPECT_GE(within, 0.98);
   EXPECT_GE(near.table5->full.overall_accuracy, 0.97);
-  // Over all GT points (the paper's Table 5): measured 0.930 here (0.929 for the 96-position
-  // loop at 640x480); the unseen ~30% of the GT cloud takes the label of a distant vertex.
+  // Over all GT points (the paper's Table 5): measured 0.931 here (0.929 for the 96-position
+  // loop at 640x480); the unseen ~35% of the GT cloud takes the label of a distant vertex.
   EXPECT_GE(all.table5->full.overall_accuracy, 0.90);
   EXPECT_GT(covered, 0.6);
   RecordProperty("vertices_within_5cm", std::to_string(within));
