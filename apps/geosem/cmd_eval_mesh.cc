@@ -113,9 +113,12 @@ int RunEvalMesh(const EvalMeshArgs& args) {
                       : nlohmann::json({{"gt_to_mesh", args.heatmaps + "/gt_to_mesh.ply"},
                                         {"mesh_to_gt", args.heatmaps + "/mesh_to_gt.ply"},
                                         {"scale_max_m", args.heatmap_max}});
-  j["options"] = {{"threshold_m", args.threshold},     {"quantile", o.metrics.quantile},
-                  {"crop_z_max_m", args.crop_z},       {"density_per_m2", args.density},
-                  {"seed", args.seed},                 {"grid_m", o.rdms.grid_m},
+  j["options"] = {{"threshold_m", args.threshold},
+                  {"quantile", o.metrics.quantile},
+                  {"crop_z_max_m", args.crop_z},
+                  {"density_per_m2", args.density},
+                  {"seed", args.seed},
+                  {"grid_m", o.rdms.grid_m},
                   {"box_min", {o.rdms.box.min.x(), o.rdms.box.min.y(), o.rdms.box.min.z()}},
                   {"box_max", {o.rdms.box.max.x(), o.rdms.box.max.y(), o.rdms.box.max.z()}},
                   {"miss_label", o.rdms.render.miss_label},
@@ -140,7 +143,8 @@ geosem::cli::Registrar reg(
      [](CLI::App& app) -> geosem::cli::RunFn {
        auto a = std::make_shared<EvalMeshArgs>();
        app.add_option("--mesh", a->mesh,
-                      "Reconstructed mesh (PLY with faces; labels: vertex/face `label`, else class colours)")->required();
+                      "Reconstructed mesh (PLY with faces; labels: vertex/face `label`, else class colours)")
+           ->required();
        app.add_option("--gt", a->gt, "GT point cloud (PLY, labels in scalar_s), e.g. model_10mm_0001.ply")->required();
        app.add_option("--json", a->json, "Output JSON (default: <mesh without .ply>.eval.json)");
        app.add_option("--sequence", a->sequence,
@@ -156,10 +160,12 @@ geosem::cli::Registrar reg(
        app.add_flag("--no-protocol", a->no_protocol, "Skip the 3DRMS protocol geometry");
        app.add_flag("--drop-background", a->drop_background,
                     "Drop the mesh's Background faces first (evaluate the garden surfaces 1-8, like a submission)");
-       app.add_flag("--ignore-colors", a->ignore_colors,
-                    "Do not read class colours as labels when the mesh has no label property (Table 5 skipped)");
-       app.add_option("--max-gt-distance", a->max_gt_distance,
-                      "Table 5 only over GT points within this distance of the mesh, metres (0 = all, the paper)")
+       app.add_flag(
+           "--ignore-colors", a->ignore_colors,
+           "Do not read class colours as labels when the mesh has no label property (Table 5 skipped)");
+       app.add_option(
+              "--max-gt-distance", a->max_gt_distance,
+              "Table 5 only over GT points within this distance of the mesh, metres (0 = all, the paper)")
            ->default_val(0);
        app.add_option("--threads", a->threads, "Threads (0 = all cores)")->default_val(0);
        app.add_flag("--quiet", a->quiet, "No progress line");

@@ -7,11 +7,16 @@ namespace geosem::eval {
 
 const char* LabelSourceName(LabelSource source) {
   switch (source) {
-    case LabelSource::kVertexLabels: return "vertex label";
-    case LabelSource::kFaceLabels: return "face label";
-    case LabelSource::kFaceColors: return "face colour";
-    case LabelSource::kVertexColors: return "vertex colour";
-    case LabelSource::kNone: break;
+    case LabelSource::kVertexLabels:
+      return "vertex label";
+    case LabelSource::kFaceLabels:
+      return "face label";
+    case LabelSource::kFaceColors:
+      return "face colour";
+    case LabelSource::kVertexColors:
+      return "vertex colour";
+    case LabelSource::kNone:
+      break;
   }
   return "none";
 }
@@ -34,13 +39,14 @@ namespace {
 
 std::vector<uint8_t> Decode(const std::vector<Rgb8>& colors, size_t expected, const std::string& where,
                             const char* element) {
-  GEOSEM_CHECK(colors.size() == expected, where, ": ", colors.size(), " ", element, " colours for ", expected, " ",
-               element, "s");
+  GEOSEM_CHECK(colors.size() == expected, where, ": ", colors.size(), " ", element, " colours for ", expected,
+               " ", element, "s");
   std::vector<uint8_t> labels(colors.size());
   for (size_t i = 0; i < colors.size(); ++i) {
     const Rgb8& c = colors[i];
     const int id = ClassIdFromColor(c);
-    GEOSEM_CHECK(id >= 0, where, ": ", element, " ", i, " has colour (", int(c.r), ",", int(c.g), ",", int(c.b),
+    GEOSEM_CHECK(id >= 0, where, ": ", element, " ", i, " has colour (", int(c.r), ",", int(c.g), ",",
+                 int(c.b),
                  "), which is no class colour of core/class_table.h (the mesh has no label property, so its ",
                  element, " colours are read as classes; --ignore-colors evaluates geometry only)");
     labels[i] = static_cast<uint8_t>(id);

@@ -71,7 +71,8 @@ TEST(ClassColors, UnknownColourNamesFileFaceAndColour) {
     LabelsFromClassColors(&v, "cloud.ply");
     FAIL() << "expected an error";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("vertex " + std::to_string(v.vertices.size() - 1)), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("vertex " + std::to_string(v.vertices.size() - 1)),
+              std::string::npos);
   }
   TriangleMesh short_colors = GridPlane(0, 1, 0, 1, 0, 3);
   short_colors.face_colors.assign(short_colors.faces.size() - 1, ClassTable::Color(1));

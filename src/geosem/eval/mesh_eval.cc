@@ -18,7 +18,8 @@ void EvalMeshOptions::Check() const {
   metrics.Check();
   rdms.Check();
   GEOSEM_CHECK(threads >= 0, "EvalMeshOptions.threads: expected >= 0 (0 = all cores), got ", threads);
-  GEOSEM_CHECK(table5_max_gt_distance_m > 0, "EvalMeshOptions.table5_max_gt_distance_m: expected > 0 (metres), got ",
+  GEOSEM_CHECK(table5_max_gt_distance_m > 0,
+               "EvalMeshOptions.table5_max_gt_distance_m: expected > 0 (metres), got ",
                table5_max_gt_distance_m);
 }
 
@@ -126,9 +127,10 @@ MeshEvalReport EvaluateMesh(const PointCloud& gt, const TriangleMesh& mesh_in, c
   if (gt.labels.empty()) {
     r.table5_skipped = options.gt_name + ": the GT cloud has no labels (vertex property scalar_s, label or class)";
   } else if (vertex_labels.empty()) {
-    r.table5_skipped = options.mesh_name + (options.labels_from_colors || MeshLabelSource(mesh_in) == LabelSource::kNone
-                                                ? ": the mesh has no vertex or face labels and no class colours"
-                                                : ": the mesh has no vertex or face labels (class colours ignored)");
+    r.table5_skipped =
+        options.mesh_name + (options.labels_from_colors || MeshLabelSource(mesh_in) == LabelSource::kNone
+                                 ? ": the mesh has no vertex or face labels and no class colours"
+                                 : ": the mesh has no vertex or face labels (class colours ignored)");
   } else {
     sw.Restart();
     const PointIndex vertex_index(r.used_vertices);
@@ -141,9 +143,10 @@ MeshEvalReport EvaluateMesh(const PointCloud& gt, const TriangleMesh& mesh_in, c
         r.table5_gt_excluded += !keep[i] && gt.labels[i] != ClassTable::kUnknown;
       }
     }
-    r.table5 = Table5FromPredictions(gt.points, gt.labels, pred, options.metrics, options.gt_name.c_str(), keep);
-    static const double kEdges[] = {0, 0.01, 0.02, 0.05, 0.10, 0.20, 0.50, 1.0,
-                                    std::numeric_limits<double>::infinity()};
+    r.table5 =
+        Table5FromPredictions(gt.points, gt.labels, pred, options.metrics, options.gt_name.c_str(), keep);
+    static const double kEdges[] = {
+        0, 0.01, 0.02, 0.05, 0.10, 0.20, 0.50, 1.0, std::numeric_limits<double>::infinity()};
     constexpr int kBins = static_cast<int>(std::size(kEdges)) - 1;
     std::vector<ConfusionMatrix> bins(kBins, ConfusionMatrix(options.metrics.semantic));
     for (size_t i = 0; i < gt.size(); ++i) {
@@ -152,7 +155,8 @@ MeshEvalReport EvaluateMesh(const PointCloud& gt, const TriangleMesh& mesh_in, c
       while (b + 1 < kBins && d >= kEdges[b + 1]) ++b;
       bins[b].Add(gt.labels[i], pred[i]);
     }
-    for (int b = 0; b < kBins; ++b) r.table5_by_distance.push_back({kEdges[b], kEdges[b + 1], bins[b].Scores()});
+    for (int b = 0; b < kBins; ++b)
+      r.table5_by_distance.push_back({kEdges[b], kEdges[b + 1], bins[b].Scores()});
     r.timings_ms["table5"] = sw.ElapsedMs();
   }
 
@@ -242,7 +246,8 @@ nlohmann::json ReportToJson(const MeshEvalReport& r) {
     for (const Table5DistanceBin& b : r.table5_by_distance) {
       nlohmann::json acc = nlohmann::json::object();
       for (const auto& c : b.scores.per_class)
-        if (c.gt_count) acc[ClassTable::Name(c.id)] = {{"gt_count", c.gt_count}, {"accuracy", Num(c.accuracy)}};
+        if (c.gt_count)
+          acc[ClassTable::Name(c.id)] = {{"gt_count", c.gt_count}, {"accuracy", Num(c.accuracy)}};
       bins.push_back({{"min_m", b.min_m},
                       {"max_m", Num(b.max_m)},
                       {"total", b.scores.total},
@@ -314,12 +319,14 @@ std::string FormatReport(const MeshEvalReport& r) {
     srow("cropped (z < 1 m)", r.table5->cropped);
     os << "  mesh labels from: " << r.mesh_labels_from << "\n";
     if (r.table5_gt_excluded)
-      os << "  " << r.table5_gt_excluded << " GT points farther than the --max-gt-distance from the mesh left out\n";
+      os << "  " << r.table5_gt_excluded
+         << " GT points farther than the --max-gt-distance from the mesh left out\n";
     os << "  OA by GT -> mesh distance: ";
     for (const Table5DistanceBin& b : r.table5_by_distance)
       if (b.scores.total)
-        os << "[" << F(100 * b.min_m, 0) << "," << (std::isfinite(b.max_m) ? F(100 * b.max_m, 0) : std::string("inf"))
-           << ") cm " << F(b.scores.overall_accuracy, 3) << " (" << b.scores.total << "); ";
+        os << "[" << F(100 * b.min_m, 0) << ","
+           << (std::isfinite(b.max_m) ? F(100 * b.max_m, 0) : std::string("inf")) << ") cm "
+           << F(b.scores.overall_accuracy, 3) << " (" << b.scores.total << "); ";
     os << "\n";
     os << "  per class (full): ";
     for (const auto& c : r.table5->full.per_class)

@@ -162,13 +162,15 @@ TEST(EvaluateMesh, LabelsFromClassColours) {
   EXPECT_EQ(by_vcol.mesh_labels_from, "vertex colour");
   ASSERT_TRUE(by_vcol.table5.has_value());
   for (int g = 0; g < 10; ++g)
-    for (int p = 0; p < 10; ++p) EXPECT_EQ(by_vcol.table5->full_matrix.at(g, p), by_vertex.table5->full_matrix.at(g, p));
+    for (int p = 0; p < 10; ++p)
+      EXPECT_EQ(by_vcol.table5->full_matrix.at(g, p), by_vertex.table5->full_matrix.at(g, p));
 
   // Face labels: a face takes the label of the majority of its vertices.
   TriangleMesh flab = f.mesh;
   flab.vertex_labels.clear();
   for (const auto& t : f.mesh.faces) {
-    const uint8_t a = f.mesh.vertex_labels[t[0]], b = f.mesh.vertex_labels[t[1]], c = f.mesh.vertex_labels[t[2]];
+    const uint8_t a = f.mesh.vertex_labels[t[0]], b = f.mesh.vertex_labels[t[1]],
+                  c = f.mesh.vertex_labels[t[2]];
     flab.face_labels.push_back(a == b || a == c ? a : b);
   }
   TriangleMesh fcol = flab;
@@ -180,7 +182,8 @@ TEST(EvaluateMesh, LabelsFromClassColours) {
   EXPECT_EQ(by_fcol.mesh_labels_from, "face colour");
   ASSERT_TRUE(by_fcol.table5.has_value());
   for (int g = 0; g < 10; ++g)
-    for (int p = 0; p < 10; ++p) EXPECT_EQ(by_fcol.table5->full_matrix.at(g, p), by_flab.table5->full_matrix.at(g, p));
+    for (int p = 0; p < 10; ++p)
+      EXPECT_EQ(by_fcol.table5->full_matrix.at(g, p), by_flab.table5->full_matrix.at(g, p));
   // Round trip vertex -> face -> vertex labels: only the column of vertices on the class border
   // (x = 0.5) can change, and the GT points nearest to it are a small fraction.
   EXPECT_GT(by_fcol.table5->full.overall_accuracy, 0.9);
@@ -233,7 +236,8 @@ TEST(EvaluateMesh, Table5ByDistanceAndMaxGtDistance) {
   EXPECT_EQ(all.table5_by_distance[0].scores.total, 0u);
   EXPECT_EQ(all.table5_by_distance[1].scores.total + all.table5_by_distance[2].scores.total, 400u);
   for (int b : {1, 2})
-    if (all.table5_by_distance[b].scores.total) EXPECT_EQ(all.table5_by_distance[b].scores.overall_accuracy, 1.0);
+    if (all.table5_by_distance[b].scores.total)
+      EXPECT_EQ(all.table5_by_distance[b].scores.overall_accuracy, 1.0);
   EXPECT_EQ(all.table5_by_distance[5].scores.total, 30u);
   EXPECT_EQ(all.table5_by_distance[5].scores.overall_accuracy, 0.0);
   EXPECT_TRUE(std::isinf(all.table5_by_distance.back().max_m));

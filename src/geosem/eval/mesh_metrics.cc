@@ -124,7 +124,8 @@ std::vector<uint8_t> MeshVertexLabels(const TriangleMesh& mesh) {
   return out;
 }
 
-std::vector<uint8_t> NearestVertexLabels(const std::vector<Eigen::Vector3f>& gt_points, const PointIndex& vertex_index,
+std::vector<uint8_t> NearestVertexLabels(const std::vector<Eigen::Vector3f>& gt_points,
+                                         const PointIndex& vertex_index,
                                          const std::vector<uint8_t>& vertex_labels, int threads) {
   GEOSEM_CHECK(vertex_labels.size() == vertex_index.size(), "mesh: ", vertex_labels.size(), " vertex labels for ",
                vertex_index.size(), " vertices");
@@ -135,17 +136,19 @@ std::vector<uint8_t> NearestVertexLabels(const std::vector<Eigen::Vector3f>& gt_
   return pred;
 }
 
-SemanticTable Table5FromPredictions(const std::vector<Eigen::Vector3f>& gt_points, const std::vector<uint8_t>& gt_labels,
+SemanticTable Table5FromPredictions(const std::vector<Eigen::Vector3f>& gt_points,
+                                    const std::vector<uint8_t>& gt_labels,
                                     const std::vector<uint8_t>& predicted, const MeshEvalOptions& options,
                                     const char* where, const std::vector<char>& keep) {
   options.Check();
-  GEOSEM_CHECK(gt_labels.size() == gt_points.size(), where, ": ", gt_labels.size(), " labels for ", gt_points.size(),
-               " points");
+  GEOSEM_CHECK(gt_labels.size() == gt_points.size(), where, ": ", gt_labels.size(), " labels for ",
+               gt_points.size(), " points");
   GEOSEM_CHECK(predicted.size() == gt_points.size(), where, ": ", predicted.size(), " predictions for ",
                gt_points.size(), " points");
-  GEOSEM_CHECK(keep.empty() || keep.size() == gt_points.size(), where, ": selection of ", keep.size(), " for ",
-               gt_points.size(), " points");
-  SemanticTable t{SemanticScores{}, SemanticScores{}, ConfusionMatrix(options.semantic), ConfusionMatrix(options.semantic)};
+  GEOSEM_CHECK(keep.empty() || keep.size() == gt_points.size(), where, ": selection of ", keep.size(),
+               " for ", gt_points.size(), " points");
+  SemanticTable t{SemanticScores{}, SemanticScores{}, ConfusionMatrix(options.semantic),
+                  ConfusionMatrix(options.semantic)};
   std::vector<uint8_t> ga, pa, gc, pc;
   ga.reserve(gt_points.size());
   pa.reserve(gt_points.size());
@@ -166,11 +169,11 @@ SemanticTable Table5(const std::vector<Eigen::Vector3f>& gt_points, const std::v
                      const PointIndex& vertex_index, const std::vector<uint8_t>& vertex_labels,
                      const MeshEvalOptions& options, const char* where) {
   options.Check();
-  GEOSEM_CHECK(gt_labels.size() == gt_points.size(), where, ": ", gt_labels.size(), " labels for ", gt_points.size(),
-               " points");
+  GEOSEM_CHECK(gt_labels.size() == gt_points.size(), where, ": ", gt_labels.size(), " labels for ",
+               gt_points.size(), " points");
   return Table5FromPredictions(gt_points, gt_labels,
-                               NearestVertexLabels(gt_points, vertex_index, vertex_labels, options.threads), options,
-                               where);
+                               NearestVertexLabels(gt_points, vertex_index, vertex_labels, options.threads),
+                               options, where);
 }
 
 Rgb8 ErrorColor(float distance_m, float max_m) {

@@ -105,9 +105,11 @@ SemanticTable Table5(const std::vector<Eigen::Vector3f>& gt_points, const std::v
 // The two halves of Table5: the label each GT point takes (vertex_labels of its nearest vertex),
 // and the scores of given per-point predictions. `keep` (empty = all) selects the GT points that
 // are scored (same length as gt_points); Table5 = Table5FromPredictions(NearestVertexLabels(...)).
-std::vector<uint8_t> NearestVertexLabels(const std::vector<Eigen::Vector3f>& gt_points, const PointIndex& vertex_index,
+std::vector<uint8_t> NearestVertexLabels(const std::vector<Eigen::Vector3f>& gt_points,
+                                         const PointIndex& vertex_index,
                                          const std::vector<uint8_t>& vertex_labels, int threads = 0);
-SemanticTable Table5FromPredictions(const std::vector<Eigen::Vector3f>& gt_points, const std::vector<uint8_t>& gt_labels,
+SemanticTable Table5FromPredictions(const std::vector<Eigen::Vector3f>& gt_points,
+                                    const std::vector<uint8_t>& gt_labels,
                                     const std::vector<uint8_t>& predicted, const MeshEvalOptions& options,
                                     const char* where = "gt", const std::vector<char>& keep = {});
 

@@ -194,11 +194,12 @@ TEST(Garden, SyntheticDatasetGtDepthAndLabels) {
   EXPECT_LT(std::abs(d_oa), 0.005);
   EXPECT_LT(std::abs(d_macc), 0.01);
   EXPECT_LT(std::abs(d_miou), 0.01);
-  std::printf("Table 5, 4 rig positions: mesh.ply (--drop-background) OA %.4f macc %.4f mIoU(1-8) %.4f; "
-              "submission.ply OA %.4f macc %.4f mIoU(1-8) %.4f (diff %+.4f %+.4f %+.4f)\n",
-              rm.table5->full.overall_accuracy, rm.table5->full.mean_accuracy, MeanIouSurface(rm.table5->full),
-              rs.table5->full.overall_accuracy, rs.table5->full.mean_accuracy, MeanIouSurface(rs.table5->full), d_oa,
-              d_macc, d_miou);
+  std::printf(
+      "Table 5, 4 rig positions: mesh.ply (--drop-background) OA %.4f macc %.4f mIoU(1-8) %.4f; "
+      "submission.ply OA %.4f macc %.4f mIoU(1-8) %.4f (diff %+.4f %+.4f %+.4f)\n",
+      rm.table5->full.overall_accuracy, rm.table5->full.mean_accuracy, MeanIouSurface(rm.table5->full),
+      rs.table5->full.overall_accuracy, rs.table5->full.mean_accuracy, MeanIouSurface(rs.table5->full), d_oa,
+      d_macc, d_miou);
   // The submission's vertices are the fused mesh's non-Background ones, at the same positions.
   EXPECT_EQ(rs.table4.full.rec_to_gt.count, rm.table4.full.rec_to_gt.count);
   EXPECT_NEAR(rs.table4.full.rec_to_gt.frac_below, rm.table4.full.rec_to_gt.frac_below, 1e-12);
@@ -212,10 +213,11 @@ TEST(Garden, SyntheticDatasetGtDepthAndLabels) {
   EXPECT_EQ(near.table5->full.total + near.table5_gt_excluded, rs.table5->full.total);
   RecordProperty("table5_oa_all_gt", std::to_string(rs.table5->full.overall_accuracy));
   RecordProperty("table5_oa_near_mesh", std::to_string(near.table5->full.overall_accuracy));
-  std::printf("Table 5 OA of submission.ply, 4 rig positions: %.4f over GT points within 5 cm (%zu of %llu "
-              "excluded), %.4f over all GT points\n",
-              near.table5->full.overall_accuracy, near.table5_gt_excluded,
-              static_cast<unsigned long long>(rs.table5->full.total), rs.table5->full.overall_accuracy);
+  std::printf(
+      "Table 5 OA of submission.ply, 4 rig positions: %.4f over GT points within 5 cm (%zu of %llu "
+      "excluded), %.4f over all GT points\n",
+      near.table5->full.overall_accuracy, near.table5_gt_excluded,
+      static_cast<unsigned long long>(rs.table5->full.total), rs.table5->full.overall_accuracy);
   std::filesystem::remove_all(root);
 }
 
@@ -266,11 +268,12 @@ TEST(Garden, SyntheticWholeLoopTable5) {
   RecordProperty("vertices_within_5cm", std::to_string(within));
   RecordProperty("table5_oa_all_gt", std::to_string(all.table5->full.overall_accuracy));
   RecordProperty("table5_oa_near_mesh", std::to_string(near.table5->full.overall_accuracy));
-  std::printf("whole loop (%d rig positions): %.4f of submission vertices within 5 cm; Table 5 OA %.4f over "
-              "all %llu GT points, %.4f over the %.1f%% within 5 cm of the mesh (mean acc %.4f, mIoU %.4f)\n",
-              so.frames, within, all.table5->full.overall_accuracy,
-              static_cast<unsigned long long>(all.table5->full.total), near.table5->full.overall_accuracy,
-              100 * covered, near.table5->full.mean_accuracy, near.table5->full.mean_iou);
+  std::printf(
+      "whole loop (%d rig positions): %.4f of submission vertices within 5 cm; Table 5 OA %.4f over "
+      "all %llu GT points, %.4f over the %.1f%% within 5 cm of the mesh (mean acc %.4f, mIoU %.4f)\n",
+      so.frames, within, all.table5->full.overall_accuracy,
+      static_cast<unsigned long long>(all.table5->full.total), near.table5->full.overall_accuracy,
+      100 * covered, near.table5->full.mean_accuracy, near.table5->full.mean_iou);
 }
 #endif
 
