@@ -121,6 +121,74 @@ struct UpdateLocal {
   size_t voxels = 0;
 };
 
+// Sum of 9 class values in a fixed pairwise order, the order of the AVX2 reduction below
+// ((q0+q4)+(q2+q6)) + ((q1+q5)+(q3+q7)) + q8, so both paths accept exactly the same pixels.
+inline float Sum9(const float* q) {
+  return (((q[0] + q[4]) + (q[2] + q[6])) + ((q[1] + q[5]) + (q[3] + q[7]))) + q[8];
+}
+
+// True if a pixel's class values are finite, in [0, 2] and sum to 1 within tol.
+template <int kC>
+inline bool ProbabilitiesOk(const float* q, int C, float tol) {
+  const int CC = kC > 0 ? kC : C;
+  bool ok = true;
+  float sum;
+  if constexpr (kC == 9) {
+    for (int c = 0; c < 9; ++c) ok &= (q[c] >= 0.0f) & (q[c] <= 2.0f);  // false for NaN and inf
+    sum = Sum9(q);
+  } else {
+    sum = 0;
+    for (int c = 0; c < CC; ++c) {
+      ok &= (q[c] >= 0.0f) & (q[c] <= 2.0f);
+      sum += q[c];
+    }
+  }
+  return ok && std::abs(sum - 1.0f) <= tol;
+}
+
+#if GEOSEM_INTEGRATE_AVX2
+bool CpuHasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+}
+
+// ProbabilitiesOk<9> for one image row with AVX2 (same operations, same order); returns the
+// first used pixel whose values fail, or -1.
+__attribute__((target("avx2"))) int CheckProbabilityRow9Avx2(const float* q, const float* drow, int W,
+                                                             float dmin, float dmax, float tol) {
+  const __m256 zero = _mm256_setzero_ps(), two = _mm256_set1_ps(2.0f);
+  for (int x = 0; x < W; ++x, q += 9) {
+    const float d = drow[x];
+    if (!(d >= dmin && d <= dmax)) continue;
+    const __m256 v = _mm256_loadu_ps(q);
+    const int in_range = _mm256_movemask_ps(
+        _mm256_and_ps(_mm256_cmp_ps(v, zero, _CMP_GE_OQ), _mm256_cmp_ps(v, two, _CMP_LE_OQ)));
+    const __m128 a = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));  // q0+q4 .. q3+q7
+    const __m128 b = _mm_add_ps(a, _mm_movehl_ps(a, a));  // (q0+q4)+(q2+q6), ..
+    const float sum = _mm_cvtss_f32(_mm_add_ss(b, _mm_shuffle_ps(b, b, 1))) + q[8];
+    const bool ok = in_range == 0xff && q[8] >= 0.0f && q[8] <= 2.0f && std::abs(sum - 1.0f) <= tol;
+    if (!ok) return x;
+  }
+  return -1;
+}
+#endif
+
+// First used pixel of a row whose class values fail ProbabilitiesOk, or -1.
+template <int kC>
+int CheckProbabilityRow(const float* q, const float* drow, int W, int C, float dmin, float dmax, float tol,
+                        bool vector_path) {
+#if GEOSEM_INTEGRATE_AVX2
+  if (kC == 9 && vector_path) return CheckProbabilityRow9Avx2(q, drow, W, dmin, dmax, tol);
+#endif
+  const int CC = kC > 0 ? kC : C;
+  for (int x = 0; x < W; ++x) {
+    const float d = drow[x];
+    if (!(d >= dmin && d <= dmax)) continue;
+    if (!ProbabilitiesOk<kC>(q + static_cast<size_t>(x) * CC, C, tol)) return x;
+  }
+  return -1;
+}
+
 // Everything the voxel update of one frame needs (camera, thresholds, inputs).
 struct UpdateParams {
   Eigen::Vector3f dx, dy, dz;  // camera-frame step of one voxel along world x, y, z
@@ -171,7 +239,7 @@ inline void FuseVoxelSemantics(const UpdateParams& P, size_t p, float w, uint16_
       // pass has checked that the sum is within the tolerance of 1.
       float sum;
       if constexpr (kC == 9) {
-        sum = (((q[0] + q[1]) + (q[2] + q[3])) + ((q[4] + q[5]) + (q[6] + q[7]))) + q[8];
+        sum = Sum9(q);
       } else {
         sum = 0;
         for (int c = 0; c < CC; ++c) sum += q[c];
@@ -356,10 +424,6 @@ __attribute__((target("avx2"))) size_t UpdateBlockAvx2(const UpdateParams& P, co
   return updated;
 }
 
-bool CpuHasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2");
-  return has;
-}
 #endif
 
 }  // namespace
@@ -416,6 +480,7 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
   std::fill(label_lut, label_lut + 256, static_cast<int8_t>(-1));
   for (int c = 0; c < C; ++c) label_lut[map->class_ids()[c]] = static_cast<int8_t>(c);
   const uint8_t* lab = use_labels ? sem.labels->data() : nullptr;
+  const bool vector_path = options_.vectorize && IntegratorVectorPathAvailable();
 
   im.arena->execute([&] {
     // ---- Block allocation from the truncation band of every used pixel.
@@ -443,30 +508,32 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
           const bool cast_row = y % stride == 0;
           const Eigen::Vector3d row0 =
               Rwc * Eigen::Vector3d(-camera.cx / camera.fx, (y - camera.cy) / camera.fy, 1.0) * inv_bs;
+          // Counts (local, so the loop keeps them in registers).
+          size_t used = 0, nonfinite = 0;
           for (int x = 0; x < W; ++x) {
             const float d = drow[x];
-            if (!(d >= dmin && d <= dmax)) {
-              if (!std::isfinite(d))
-                ++L.nonfinite;
-              else
-                ++L.out_of_range;
-              continue;
-            }
-            ++L.used;
-            if (lab && label_lut[lab[static_cast<size_t>(y) * W + x]] < 0) ++L.no_class;
-            if (sc_in) {
-              const size_t p = static_cast<size_t>(y) * W + x;
-              const float* q = sc_in + p * CC;
-              float sum = 0;
-              bool ok = true;
-              for (int c = 0; c < CC; ++c) {
-                ok &= (q[c] >= 0.0f) & (q[c] <= 2.0f);  // false for NaN and inf
-                sum += q[c];
-              }
-              if (!ok || !(std::abs(sum - 1.0f) <= tol))
-                L.first_bad = std::min(L.first_bad, static_cast<int64_t>(p));
-            }
-            if (!cast_row || x % stride != 0) continue;
+            used += (d >= dmin) & (d <= dmax);
+            nonfinite += !std::isfinite(d);
+          }
+          L.used += used;
+          L.nonfinite += nonfinite;
+          L.out_of_range += static_cast<size_t>(W) - used - nonfinite;
+          if (lab) {
+            const uint8_t* lrow = lab + static_cast<size_t>(y) * W;
+            size_t no_class = 0;
+            for (int x = 0; x < W; ++x)
+              no_class += (drow[x] >= dmin) & (drow[x] <= dmax) & (label_lut[lrow[x]] < 0);
+            L.no_class += no_class;
+          }
+          if (sc_in) {
+            const int bad = CheckProbabilityRow<kC>(sc_in + static_cast<size_t>(y) * W * CC, drow, W, CC,
+                                                    dmin, dmax, tol, vector_path);
+            if (bad >= 0) L.first_bad = std::min(L.first_bad, static_cast<int64_t>(y) * W + bad);
+          }
+          if (!cast_row) continue;
+          for (int x = 0; x < W; x += stride) {
+            const float d = drow[x];
+            if (!(d >= dmin && d <= dmax)) continue;
             const Eigen::Vector3f dir = (row0 + col0 * x).cast<float>();
             const float z0 = std::max(d - trunc, 1e-3f), z1 = d + trunc;
             const Eigen::Vector3f q0 = dir * z0 + tq, q1 = dir * z1 + tq;
@@ -630,7 +697,6 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
     P.log_probs = use_scores && bayes ? im.log_probs.data() : nullptr;
     P.log_hit = log_hit;
     P.log_miss = log_miss;
-    const bool vector_path = options_.vectorize && IntegratorVectorPathAvailable();
     tbb::enumerable_thread_specific<UpdateLocal> upd_locals;
     // The class count is a compile-time constant for the default 9 classes (unrolled loops).
     auto update_all = [&](auto class_count) {

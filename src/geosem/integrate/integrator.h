@@ -65,8 +65,9 @@ struct IntegratorOptions {
   int alloc_stride = 4;
   // Worker threads; 0 = all cores (TBB default).
   int threads = 0;
-  // Use the AVX2 voxel update when the CPU has it (checked at run time). It gives bit-identical
-  // maps to the scalar update; false forces the scalar path (tests compare the two).
+  // Use the AVX2 code (voxel update, probability check) when the CPU has it (checked at run
+  // time). It gives bit-identical maps and accepts exactly the same inputs as the scalar code;
+  // false forces the scalar code (tests compare the two).
   bool vectorize = true;
 
   // Truncation in metres for a voxel size (resolves the 0 default).

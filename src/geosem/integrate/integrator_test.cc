@@ -214,6 +214,47 @@ TEST(Integrator, VectorUpdateMatchesScalarBitForBit) {
   }
 }
 
+// The AVX2 and the scalar probability checks accept exactly the same pixels, also at the
+// tolerance boundary and for NaN / negative / too large values.
+TEST(Integrator, VectorProbabilityCheckMatchesScalar) {
+  if (!IntegratorVectorPathAvailable()) GTEST_SKIP() << "this CPU or build has no AVX2 path";
+  const AnalyticScene scene = AnalyticScene::Garden(3);
+  std::mt19937 rng(3);
+  TsdfMapOptions mo;
+  mo.voxel_size = 0.05;
+  Frame f = RenderFrame(scene, 64, 48, 0.3, 2.5, 0.6, mo.class_ids, &rng, false);
+  std::uniform_int_distribution<int> pick(0, 64 * 48 - 1), chan(0, 8);
+  std::uniform_real_distribution<float> U(-1, 1);
+  int rejected = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    ClassScores s = f.scores;
+    const int p = pick(rng), c = chan(rng);
+    float* q = s.data.data() + static_cast<size_t>(p) * 9;
+    const int kind = trial % 5;
+    if (kind == 0) q[c] += 0.01f + 1e-6f * U(rng);  // at the tolerance boundary
+    if (kind == 1) q[c] -= 0.01f + 1e-6f * U(rng);
+    if (kind == 2) q[c] = std::numeric_limits<float>::quiet_NaN();
+    if (kind == 3) q[c] = -1e-3f;
+    if (kind == 4) q[c] += 2.0f;
+    std::string msg[2];
+    for (int vec = 0; vec < 2; ++vec) {
+      TsdfMap map(mo);
+      IntegratorOptions io;
+      io.vectorize = vec == 1;
+      TsdfIntegrator integ(io);
+      try {
+        integ.Integrate(&map, f.depth, f.camera, f.cam_from_world, {&s, nullptr});
+      } catch (const Error& e) {
+        msg[vec] = e.what();
+      }
+    }
+    EXPECT_EQ(msg[0], msg[1]) << "trial " << trial;
+    rejected += !msg[0].empty();
+  }
+  EXPECT_GT(rejected, 100);  // NaN, negative and > 2 values are always rejected where depth is used
+  EXPECT_LT(rejected, 300);  // pixels without a used depth are never checked
+}
+
 TEST(Integrator, SpherePlaneTsdfRmseBelowTwoVoxels) {
   const AnalyticScene scene = SpherePlane();
   TsdfMapOptions mo;
