@@ -112,8 +112,13 @@ void BM_Geosem(benchmark::State& state) {
   io.threads = Threads();
   io.vectorize = std::getenv("GEOSEM_BENCH_SCALAR") == nullptr;
   TsdfIntegrator integ(io);
+  // Like Open3D's VoxelBlockGrid, whose constructor allocates and zero-fills its whole block
+  // capacity (RSS +160 MB for 40000 blocks, outside the timing), geosem's map reserves and
+  // touches its storage outside the timing. Without it, the first touch of new memory is timed:
+  // on this VM that costs ~14 us per 4 KB page.
+  constexpr size_t kReserveBlocks = 10240;  // > the 7.5k blocks of 24 garden frames at 3 cm / 10 m
   auto map = std::make_unique<TsdfMap>(mo);
-  map->Reserve(20000);
+  map->Reserve(kReserveBlocks);
   size_t i = 0;
   double alloc_ms = 0, update_ms = 0, total_ms = 0;
   for (auto _ : state) {
@@ -127,7 +132,7 @@ void BM_Geosem(benchmark::State& state) {
     if (++i % set.frames.size() == 0) {
       state.PauseTiming();
       map = std::make_unique<TsdfMap>(mo);
-      map->Reserve(20000);
+      map->Reserve(kReserveBlocks);
       state.ResumeTiming();
     }
   }

@@ -1,7 +1,12 @@
 #include "geosem/map/tsdf_map.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
+#include <new>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 #include <numeric>
 #include <sstream>
 
@@ -58,7 +63,10 @@ TsdfMap& TsdfMap::operator=(const TsdfMap& o) {
   score_chunks_.clear();
   for (size_t c = 0; c < o.dist_chunks_.size(); ++c) {
     AddChunk();
-    const size_t n = static_cast<size_t>(kChunkBlocks) * kBlockVoxels;
+    // Only the blocks in use (the rest of a chunk is never read before AllocateBlock zeroes it).
+    const size_t first = c * kChunkBlocks;
+    const size_t used = std::min<size_t>(kChunkBlocks, keys_.size() > first ? keys_.size() - first : 0);
+    const size_t n = used * kBlockVoxels;
     std::memcpy(dist_chunks_[c].get(), o.dist_chunks_[c].get(), n * sizeof(int16_t));
     std::memcpy(weight_chunks_[c].get(), o.weight_chunks_[c].get(), n * sizeof(uint16_t));
     std::memcpy(semw_chunks_[c].get(), o.semw_chunks_[c].get(), n * sizeof(uint16_t));
@@ -68,12 +76,29 @@ TsdfMap& TsdfMap::operator=(const TsdfMap& o) {
   return *this;
 }
 
+void TsdfMap::ChunkFree::operator()(void* p) const { std::free(p); }
+
+template <class T>
+TsdfMap::ChunkArray<T> TsdfMap::AllocChunkArray(size_t count) {
+  constexpr size_t kHuge = size_t{2} << 20;
+  const size_t bytes = count * sizeof(T);
+  const bool huge = bytes >= kHuge;
+  const size_t align = huge ? kHuge : 64;
+  const size_t size = (bytes + align - 1) / align * align;
+  void* p = std::aligned_alloc(align, size);
+  if (p == nullptr) throw std::bad_alloc();
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  if (huge) madvise(p, size, MADV_HUGEPAGE);  // advisory; ignored where THP is off
+#endif
+  return ChunkArray<T>(static_cast<T*>(p));
+}
+
 void TsdfMap::AddChunk() {
   const size_t n = static_cast<size_t>(kChunkBlocks) * kBlockVoxels;
-  dist_chunks_.emplace_back(new int16_t[n]);
-  weight_chunks_.emplace_back(new uint16_t[n]);
-  semw_chunks_.emplace_back(new uint16_t[n]);
-  score_chunks_.emplace_back(num_classes() > 0 ? new uint16_t[n * num_classes()] : nullptr);
+  dist_chunks_.push_back(AllocChunkArray<int16_t>(n));
+  weight_chunks_.push_back(AllocChunkArray<uint16_t>(n));
+  semw_chunks_.push_back(AllocChunkArray<uint16_t>(n));
+  score_chunks_.push_back(num_classes() > 0 ? AllocChunkArray<uint16_t>(n * num_classes()) : ChunkArray<uint16_t>());
 }
 
 int32_t TsdfMap::AllocateBlock(uint64_t key) {
@@ -152,8 +177,7 @@ size_t TsdfMap::num_voxels_observed() const {
 }
 
 size_t TsdfMap::memory_bytes() const {
-  const size_t chunk_bytes = static_cast<size_t>(kChunkBlocks) * kBlockVoxels * bytes_per_voxel();
-  return dist_chunks_.size() * chunk_bytes + keys_.capacity() * sizeof(uint64_t) + dirty_.capacity() +
+  return keys_.size() * kBlockVoxels * bytes_per_voxel() + keys_.capacity() * sizeof(uint64_t) + dirty_.capacity() +
          table_.size() * 2 * (sizeof(uint64_t) + sizeof(int32_t));
 }
 
@@ -197,13 +221,17 @@ size_t TsdfMap::PruneEmptyBlocks() {
 }
 
 void TsdfMap::Reserve(size_t blocks) {
-  while (dist_chunks_.size() * kChunkBlocks < blocks) {
-    AddChunk();
-    const size_t n = static_cast<size_t>(kChunkBlocks) * kBlockVoxels;
-    std::memset(dist_chunks_.back().get(), 0, n * sizeof(int16_t));
-    std::memset(weight_chunks_.back().get(), 0, n * sizeof(uint16_t));
-    std::memset(semw_chunks_.back().get(), 0, n * sizeof(uint16_t));
-    if (num_classes() > 0) std::memset(score_chunks_.back().get(), 0, n * num_classes() * sizeof(uint16_t));
+  while (dist_chunks_.size() * kChunkBlocks < blocks) AddChunk();
+  // Touch the storage of the unused slots below `blocks` (used slots hold data).
+  for (size_t lo = keys_.size(); lo < blocks;) {
+    const size_t hi = std::min(blocks, (lo / kChunkBlocks + 1) * kChunkBlocks);
+    const int32_t slot = static_cast<int32_t>(lo);
+    const size_t n = (hi - lo) * kBlockVoxels;
+    std::memset(distance(slot), 0, n * sizeof(int16_t));
+    std::memset(weight(slot), 0, n * sizeof(uint16_t));
+    std::memset(sem_weight(slot), 0, n * sizeof(uint16_t));
+    if (num_classes() > 0) std::memset(scores(slot), 0, n * num_classes() * sizeof(uint16_t));
+    lo = hi;
   }
   keys_.reserve(blocks);
   dirty_.reserve(blocks);

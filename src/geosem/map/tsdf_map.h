@@ -126,7 +126,8 @@ class TsdfMap {
   size_t num_voxels_allocated() const { return static_cast<size_t>(num_blocks()) * kBlockVoxels; }
   size_t num_voxels_observed() const;  // weight > 0
   size_t voxel_bytes() const { return num_voxels_allocated() * bytes_per_voxel(); }
-  // Everything the map holds: voxel arrays (whole chunks), keys, hash table, flags.
+  // Everything the map holds: the voxel arrays of the allocated blocks, keys, hash table, flags.
+  // (Storage is reserved in chunks of kChunkBlocks blocks but backed only as it is touched.)
   size_t memory_bytes() const;
 
   // Removes blocks that hold no observed voxel; keeps the order of the remaining slots.
@@ -141,8 +142,19 @@ class TsdfMap {
   std::vector<int32_t> SortedSlots() const;
 
  private:
-  static constexpr int kChunkShift = 6;  // 64 blocks per storage chunk
+  // Storage grows in chunks of 2048 blocks: each per-voxel array of a chunk is a whole number of
+  // 2 MB pages, allocated 2 MB-aligned with MADV_HUGEPAGE (Linux), so first touching new blocks
+  // costs one page fault per 2 MB instead of one per 4 KB (a few us each in a VM). Memory is
+  // backed only as blocks are used.
+  static constexpr int kChunkShift = 11;
   static constexpr int kChunkBlocks = 1 << kChunkShift;
+  struct ChunkFree {
+    void operator()(void* p) const;
+  };
+  template <class T>
+  using ChunkArray = std::unique_ptr<T[], ChunkFree>;
+  template <class T>
+  static ChunkArray<T> AllocChunkArray(size_t count);
   static size_t Off(int32_t slot) { return static_cast<size_t>(slot & (kChunkBlocks - 1)) * kBlockVoxels; }
   void AddChunk();
 
@@ -150,10 +162,10 @@ class TsdfMap {
   BlockHashTable table_;
   std::vector<uint64_t> keys_;
   std::vector<uint8_t> dirty_;
-  std::vector<std::unique_ptr<int16_t[]>> dist_chunks_;
-  std::vector<std::unique_ptr<uint16_t[]>> weight_chunks_;
-  std::vector<std::unique_ptr<uint16_t[]>> semw_chunks_;
-  std::vector<std::unique_ptr<uint16_t[]>> score_chunks_;
+  std::vector<ChunkArray<int16_t>> dist_chunks_;
+  std::vector<ChunkArray<uint16_t>> weight_chunks_;
+  std::vector<ChunkArray<uint16_t>> semw_chunks_;
+  std::vector<ChunkArray<uint16_t>> score_chunks_;
 };
 
 // The evidence filter: voxels whose TSDF weight is below `min_weight` observations become
