@@ -646,7 +646,9 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
     }
     std::sort(im.new_keys.begin(), im.new_keys.end());
     im.new_keys.erase(std::unique(im.new_keys.begin(), im.new_keys.end()), im.new_keys.end());
-    for (uint64_t key : im.new_keys) im.touched.push_back(map->AllocateBlock(key));
+    // New blocks are zeroed by their update task (in parallel, right before the update).
+    const int32_t first_new_slot = map->num_blocks();
+    for (uint64_t key : im.new_keys) im.touched.push_back(map->AllocateBlock(key, /*zero=*/false));
     std::sort(im.touched.begin(), im.touched.end());
     stats.blocks_allocated = im.new_keys.size();
     stats.blocks_touched = im.touched.size();
@@ -706,6 +708,7 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
                           UpdateLocal& U = upd_locals.local();
                           for (size_t ti = r.begin(); ti < r.end(); ++ti) {
                             const int32_t slot = im.touched[ti];
+                            if (slot >= first_new_slot) map->ZeroBlock(slot);
                             const Eigen::Vector3d origin_w =
                                 map->block_index(slot).cast<double>() * (TsdfMap::kBlockSide * vs);
                             const Eigen::Vector3f base = (Rcw * origin_w + pose.translation).cast<float>();

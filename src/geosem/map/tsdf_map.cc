@@ -101,18 +101,22 @@ void TsdfMap::AddChunk() {
   score_chunks_.push_back(num_classes() > 0 ? AllocChunkArray<uint16_t>(n * num_classes()) : ChunkArray<uint16_t>());
 }
 
-int32_t TsdfMap::AllocateBlock(uint64_t key) {
+int32_t TsdfMap::AllocateBlock(uint64_t key, bool zero) {
   const int32_t slot = num_blocks();
   auto [value, inserted] = table_.Insert(key, slot);
   if (!inserted) return value;
   if ((slot >> kChunkShift) >= static_cast<int32_t>(dist_chunks_.size())) AddChunk();
   keys_.push_back(key);
   dirty_.push_back(0);
+  if (zero) ZeroBlock(slot);
+  return slot;
+}
+
+void TsdfMap::ZeroBlock(int32_t slot) {
   std::memset(distance(slot), 0, kBlockVoxels * sizeof(int16_t));
   std::memset(weight(slot), 0, kBlockVoxels * sizeof(uint16_t));
   std::memset(sem_weight(slot), 0, kBlockVoxels * sizeof(uint16_t));
   if (num_classes() > 0) std::memset(scores(slot), 0, kBlockVoxels * num_classes() * sizeof(uint16_t));
-  return slot;
 }
 
 std::vector<int32_t> TsdfMap::DirtyBlocks() const {

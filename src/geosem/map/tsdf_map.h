@@ -82,7 +82,11 @@ class TsdfMap {
   int32_t FindBlock(uint64_t key) const { return table_.Find(key); }
   int32_t FindBlock(const Eigen::Vector3i& b) const { return table_.Find(PackBlockKey(b)); }
   // Allocates a zeroed (unobserved) block if absent; returns its slot. Not thread safe.
-  int32_t AllocateBlock(uint64_t key);
+  int32_t AllocateBlock(uint64_t key) { return AllocateBlock(key, true); }
+  // zero = false leaves a NEW block's voxels uninitialised (for callers that zero many blocks in
+  // parallel): ZeroBlock(slot) must run before anything reads the block.
+  int32_t AllocateBlock(uint64_t key, bool zero);
+  void ZeroBlock(int32_t slot);
   int32_t AllocateBlock(const Eigen::Vector3i& b) { return AllocateBlock(PackBlockKey(b)); }
 
   uint64_t block_key(int32_t slot) const { return keys_[slot]; }
