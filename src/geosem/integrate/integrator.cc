@@ -121,29 +121,22 @@ struct UpdateLocal {
   size_t voxels = 0;
 };
 
-// Sum of 9 class values in a fixed pairwise order, the order of the AVX2 reduction below
-// ((q0+q4)+(q2+q6)) + ((q1+q5)+(q3+q7)) + q8, so both paths accept exactly the same pixels.
-inline float Sum9(const float* q) {
-  return (((q[0] + q[4]) + (q[2] + q[6])) + ((q[1] + q[5]) + (q[3] + q[7]))) + q[8];
+// Sum of a pixel's C class values: for 9 classes in a fixed pairwise order, the order of the
+// AVX2 reduction below ((q0+q4)+(q2+q6)) + ((q1+q5)+(q3+q7)) + q8, so the scalar and the vector
+// check accept exactly the same pixels; otherwise in channel order. The one normaliser of the
+// check, the average fusion and the Bayesian log-probabilities.
+inline float ClassSum(const float* q, int C) {
+  if (C == 9) return (((q[0] + q[4]) + (q[2] + q[6])) + ((q[1] + q[5]) + (q[3] + q[7]))) + q[8];
+  float sum = 0;
+  for (int c = 0; c < C; ++c) sum += q[c];
+  return sum;
 }
 
 // True if a pixel's class values are finite, in [0, 2] and sum to 1 within tol.
-template <int kC>
 inline bool ProbabilitiesOk(const float* q, int C, float tol) {
-  const int CC = kC > 0 ? kC : C;
   bool ok = true;
-  float sum;
-  if constexpr (kC == 9) {
-    for (int c = 0; c < 9; ++c) ok &= (q[c] >= 0.0f) & (q[c] <= 2.0f);  // false for NaN and inf
-    sum = Sum9(q);
-  } else {
-    sum = 0;
-    for (int c = 0; c < CC; ++c) {
-      ok &= (q[c] >= 0.0f) & (q[c] <= 2.0f);
-      sum += q[c];
-    }
-  }
-  return ok && std::abs(sum - 1.0f) <= tol;
+  for (int c = 0; c < C; ++c) ok &= (q[c] >= 0.0f) & (q[c] <= 2.0f);  // false for NaN and inf
+  return ok && std::abs(ClassSum(q, C) - 1.0f) <= tol;
 }
 
 #if GEOSEM_INTEGRATE_AVX2
@@ -152,7 +145,7 @@ bool CpuHasAvx2() {
   return has;
 }
 
-// ProbabilitiesOk<9> for one image row with AVX2 (same operations, same order); returns the
+// ProbabilitiesOk for 9 classes, one image row, with AVX2 (same operations, same order); returns the
 // first used pixel whose values fail, or -1.
 __attribute__((target("avx2"))) int CheckProbabilityRow9Avx2(const float* q, const float* drow, int W,
                                                              float dmin, float dmax, float tol) {
@@ -184,7 +177,7 @@ int CheckProbabilityRow(const float* q, const float* drow, int W, int C, float d
   for (int x = 0; x < W; ++x) {
     const float d = drow[x];
     if (!(d >= dmin && d <= dmax)) continue;
-    if (!ProbabilitiesOk<kC>(q + static_cast<size_t>(x) * CC, C, tol)) return x;
+    if (!ProbabilitiesOk(q + static_cast<size_t>(x) * CC, CC, tol)) return x;
   }
   return -1;
 }
@@ -235,15 +228,7 @@ inline void FuseVoxelSemantics(const UpdateParams& P, size_t p, float w, uint16_
       }
     } else {
       const float* q = P.scores + p * CC;
-      // Normaliser: a pairwise sum (short dependency chain); any fixed order is fine, the pixel
-      // pass has checked that the sum is within the tolerance of 1.
-      float sum;
-      if constexpr (kC == 9) {
-        sum = Sum9(q);
-      } else {
-        sum = 0;
-        for (int c = 0; c < CC; ++c) sum += q[c];
-      }
+      const float sum = ClassSum(q, CC);  // checked by the pixel pass: within tolerance of 1
       if (Ws == 0) {
         const float k = TsdfMap::kScoreOne / sum;
         for (int c = 0; c < CC; ++c)
@@ -614,9 +599,7 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
             if (inv_sq) im.pixel_w[p] = ObservationWeightUnits(options_, d);
             if (!(use_scores && bayes)) continue;
             const float* q = sem.scores->data.data() + p * C;
-            float sum = 0;
-            for (int c = 0; c < C; ++c) sum += q[c];
-            const float inv = 1.0f / sum;
+            const float inv = 1.0f / ClassSum(q, C);
             float* lp = im.log_probs.data() + p * C;
             for (int c = 0; c < C; ++c)
               lp[c] = q[c] * inv > options_.min_probability ? std::log(q[c] * inv) : logmin;
