@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "geosem/core/geometry.h"
+#include "geosem/core/testing.h"
 
 namespace geosem::eval::testing {
 
@@ -48,15 +49,17 @@ inline double BruteDistanceToMesh(const Eigen::Vector3f& p, const TriangleMesh& 
   double best = std::numeric_limits<double>::infinity();
   const Eigen::Vector3d pd = p.cast<double>();
   for (const auto& f : m.faces) {
-    const Eigen::Vector3d q = RefClosestOnTriangle(pd, m.vertices[f[0]].cast<double>(), m.vertices[f[1]].cast<double>(),
-                                                   m.vertices[f[2]].cast<double>());
+    const Eigen::Vector3d q =
+        RefClosestOnTriangle(pd, m.vertices[f[0]].cast<double>(), m.vertices[f[1]].cast<double>(),
+                             m.vertices[f[2]].cast<double>());
     best = std::min(best, (q - pd).norm());
   }
   return best;
 }
 
 // Brute-force nearest neighbour: (index, distance).
-inline std::pair<size_t, double> BruteNearest(const Eigen::Vector3f& p, const std::vector<Eigen::Vector3f>& pts) {
+inline std::pair<size_t, double> BruteNearest(const Eigen::Vector3f& p,
+                                              const std::vector<Eigen::Vector3f>& pts) {
   size_t bi = 0;
   double bd = std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < pts.size(); ++i) {
@@ -79,7 +82,8 @@ inline TriangleMesh RandomTriangleSoup(size_t n, std::mt19937& rng, float lo = 0
   return m;
 }
 
-inline std::vector<Eigen::Vector3f> RandomPoints(size_t n, std::mt19937& rng, float lo = -0.5f, float hi = 2.5f) {
+inline std::vector<Eigen::Vector3f> RandomPoints(size_t n, std::mt19937& rng, float lo = -0.5f,
+                                                 float hi = 2.5f) {
   std::uniform_real_distribution<float> U(lo, hi);
   std::vector<Eigen::Vector3f> v(n);
   for (auto& p : v) p = Eigen::Vector3f(U(rng), U(rng), U(rng));
@@ -90,8 +94,7 @@ inline std::vector<Eigen::Vector3f> RandomPoints(size_t n, std::mt19937& rng, fl
 inline TriangleMesh GridPlane(float x0, float x1, float y0, float y1, float z, int n) {
   TriangleMesh m;
   for (int j = 0; j <= n; ++j)
-    for (int i = 0; i <= n; ++i)
-      m.vertices.emplace_back(x0 + (x1 - x0) * i / n, y0 + (y1 - y0) * j / n, z);
+    for (int i = 0; i <= n; ++i) m.vertices.emplace_back(x0 + (x1 - x0) * i / n, y0 + (y1 - y0) * j / n, z);
   auto id = [&](int i, int j) { return j * (n + 1) + i; };
   for (int j = 0; j < n; ++j)
     for (int i = 0; i < n; ++i) {
@@ -101,23 +104,7 @@ inline TriangleMesh GridPlane(float x0, float x1, float y0, float y1, float z, i
   return m;
 }
 
-class TempDir {
- public:
-  explicit TempDir(const std::string& name) {
-    path_ = (std::filesystem::temp_directory_path() / ("geosem_eval_" + name + "_" + std::to_string(getpid())))
-                .string();
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  const std::string& path() const { return path_; }
-  std::string operator/(const std::string& name) const { return path_ + "/" + name; }
-
- private:
-  std::string path_;
-};
+// Temporary folders: core/testing.h.
+using ::geosem::testing::TempDir;
 
 }  // namespace geosem::eval::testing

@@ -16,6 +16,7 @@
 #include <string>
 
 #include "geosem/core/class_table.h"
+#include "geosem/core/testing.h"
 #include "geosem/eval/mesh_eval.h"
 #include "geosem/eval/mesh_scene.h"
 #include "geosem/eval/point_index.h"
@@ -120,7 +121,8 @@ TEST(Garden, AnalyticGardenGtDepthAndLabels) {
 
 #ifdef GEOSEM_HAVE_SYNTH
 TEST(Garden, SyntheticDatasetGtDepthAndLabels) {
-  const auto root = std::filesystem::temp_directory_path() / ("geosem_garden_test_" + std::to_string(::getpid()));
+  const testing::TempDir tmp("garden_dataset");
+  const std::filesystem::path root = tmp.path();
   synth::SynthOptions so;
   so.scene = 1;
   so.frames = 4;
@@ -218,7 +220,6 @@ TEST(Garden, SyntheticDatasetGtDepthAndLabels) {
       "excluded), %.4f over all GT points\n",
       near.table5->full.overall_accuracy, near.table5_gt_excluded,
       static_cast<unsigned long long>(rs.table5->full.total), rs.table5->full.overall_accuracy);
-  std::filesystem::remove_all(root);
 }
 
 // A whole loop of the garden route (one rig position per 1.5 m, the five left cameras), GT depth

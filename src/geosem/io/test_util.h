@@ -10,35 +10,12 @@
 #include <vector>
 
 #include "geosem/core/error.h"
+#include "geosem/core/testing.h"
 
 namespace geosem::io::testing {
 
-// A fresh temporary folder, removed with its contents at the end of the test.
-class TempDir {
- public:
-  explicit TempDir(const std::string& name) {
-    path_ = (std::filesystem::temp_directory_path() /
-             ("geosem_io_" + name + "_" + std::to_string(getpid())))
-                .string();
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  const std::string& path() const { return path_; }
-  std::string operator/(const std::string& name) const { return path_ + "/" + name; }
-  // Names of the files in the folder (to check that no temporary is left behind).
-  std::vector<std::string> Files() const {
-    std::vector<std::string> out;
-    for (const auto& e : std::filesystem::directory_iterator(path_)) out.push_back(e.path().filename().string());
-    return out;
-  }
-
- private:
-  std::string path_;
-};
+// Temporary folders: core/testing.h.
+using ::geosem::testing::TempDir;
 
 inline std::vector<uint8_t> Bytes(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

@@ -8,17 +8,12 @@
 
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/testing.h"
 #include "geosem/map/map_io.h"
 #include "geosem/map/tsdf_map.h"
 
 namespace geosem {
 namespace {
-
-std::string TempDir() {
-  auto dir = std::filesystem::temp_directory_path() / ("geosem_map_test_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  return dir.string();
-}
 
 TEST(BlockKey, PackUnpackRoundTrip) {
   std::mt19937 rng(1);
@@ -141,8 +136,8 @@ TEST(TsdfMap, FilterAndPrune) {
   const int32_t a = map.AllocateBlock(Eigen::Vector3i(0, 0, 0));
   const int32_t b = map.AllocateBlock(Eigen::Vector3i(1, 0, 0));
   map.AllocateBlock(Eigen::Vector3i(2, 0, 0));  // stays unobserved
-  map.weight(a)[5] = 64 * 3;                     // 3 observations
-  map.weight(a)[6] = 64;                         // 1 observation
+  map.weight(a)[5] = 64 * 3;                    // 3 observations
+  map.weight(a)[6] = 64;                        // 1 observation
   map.sem_weight(a)[6] = 64;
   map.weight(b)[7] = 32;  // half an observation
   const size_t cleared = FilterLowWeightVoxels(&map, 2.0);
@@ -158,7 +153,8 @@ TEST(TsdfMap, FilterAndPrune) {
 }
 
 TEST(MapIo, SaveLoadRoundTrip) {
-  const std::string dir = TempDir();
+  const testing::TempDir tmp("map_io");
+  const std::string& dir = tmp.path();
   for (SemanticFusion f : {SemanticFusion::kAverage, SemanticFusion::kBayesian}) {
     TsdfMapOptions opts;
     opts.voxel_size = 0.05;
@@ -176,11 +172,11 @@ TEST(MapIo, SaveLoadRoundTrip) {
   geo.class_ids.clear();
   const TsdfMap g = RandomMap(5, 3, geo);
   ExpectSameMaps(g, DeserializeMap(SerializeMap(g), "geo"));
-  std::filesystem::remove_all(dir);
 }
 
 TEST(MapIo, CorruptAndTruncatedFilesFail) {
-  const std::string dir = TempDir();
+  const testing::TempDir tmp("map_io");
+  const std::string& dir = tmp.path();
   const TsdfMap map = RandomMap(4, 11);
   const std::vector<uint8_t> good = SerializeMap(map);
   auto expect_error = [&](const std::vector<uint8_t>& bytes, const std::string& what) {
@@ -212,7 +208,6 @@ TEST(MapIo, CorruptAndTruncatedFilesFail) {
   trailing.push_back(0);
   expect_error(trailing, "trailing");
   EXPECT_THROW(LoadMap(dir + "/does-not-exist.gstsdf"), Error);
-  std::filesystem::remove_all(dir);
 }
 
 TEST(MapIo, Crc32KnownValue) {

@@ -7,6 +7,7 @@
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/testing.h"
 #include "geosem/integrate/analytic_scene.h"
 #include "geosem/integrate/integrator.h"
 #include "geosem/io/ply.h"
@@ -24,16 +25,19 @@ std::string ReadFileHeader(const std::string& path) {
 // Writes an analytic SDF (in metres, clamped to +-trunc) into every voxel of the blocks covering
 // [lo, hi], with labels from a function.
 template <typename Sdf, typename Label>
-void FillMap(TsdfMap* map, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double trunc, Sdf sdf, Label label) {
+void FillMap(TsdfMap* map, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double trunc, Sdf sdf,
+             Label label) {
   const double bs = map->block_size();
-  const Eigen::Vector3i b0 = (lo / bs).array().floor().cast<int>(), b1 = (hi / bs).array().floor().cast<int>();
+  const Eigen::Vector3i b0 = (lo / bs).array().floor().cast<int>(),
+                        b1 = (hi / bs).array().floor().cast<int>();
   const int C = map->num_classes();
   for (int bz = b0.z(); bz <= b1.z(); ++bz)
     for (int by = b0.y(); by <= b1.y(); ++by)
       for (int bx = b0.x(); bx <= b1.x(); ++bx) {
         const int32_t s = map->AllocateBlock(Eigen::Vector3i(bx, by, bz));
         for (int vi = 0; vi < 512; ++vi) {
-          const Eigen::Vector3i g = Eigen::Vector3i(bx, by, bz) * 8 + Eigen::Vector3i(vi & 7, (vi >> 3) & 7, vi >> 6);
+          const Eigen::Vector3i g =
+              Eigen::Vector3i(bx, by, bz) * 8 + Eigen::Vector3i(vi & 7, (vi >> 3) & 7, vi >> 6);
           const Eigen::Vector3d p = g.cast<double>() * map->voxel_size();
           const double d = std::max(-trunc, std::min(trunc, sdf(p)));
           map->distance(s)[vi] = static_cast<int16_t>(std::lround(d / map->voxel_size() * 512));
@@ -88,15 +92,17 @@ TEST(Mesher, SphereIsClosedAccurateAndWelded) {
   TsdfMap map(mo);
   const Eigen::Vector3d c(0.013, -0.021, 0.037);
   const double r = 0.31, trunc = 0.06;
-  FillMap(&map, c - Eigen::Vector3d::Constant(r + 0.1), c + Eigen::Vector3d::Constant(r + 0.1), trunc,
-          [&](const Eigen::Vector3d& p) { return (p - c).norm() - r; },
-          [&](const Eigen::Vector3d& p) { return p.z() > c.z() ? ClassTable::kTree : ClassTable::kHedge; });
+  FillMap(
+      &map, c - Eigen::Vector3d::Constant(r + 0.1), c + Eigen::Vector3d::Constant(r + 0.1), trunc,
+      [&](const Eigen::Vector3d& p) { return (p - c).norm() - r; },
+      [&](const Eigen::Vector3d& p) { return p.z() > c.z() ? ClassTable::kTree : ClassTable::kHedge; });
   ASSERT_GT(map.num_blocks(), 8);  // the sphere spans several blocks
   MeshOptions opts;
   const TriangleMesh mesh = ExtractMesh(map, opts);
   ASSERT_GT(mesh.num_faces(), 1000u);
   double max_err = 0;
-  for (const auto& v : mesh.vertices) max_err = std::max(max_err, std::abs((v.cast<double>() - c).norm() - r));
+  for (const auto& v : mesh.vertices)
+    max_err = std::max(max_err, std::abs((v.cast<double>() - c).norm() - r));
   // Linear interpolation of an exact SDF on a sphere of 15 voxels radius: error << 0.1 voxel.
   EXPECT_LT(max_err, 0.1 * mo.voxel_size);
   ExpectClosedOriented(mesh);
@@ -115,8 +121,11 @@ TEST(Mesher, SphereIsClosedAccurateAndWelded) {
   // Euler characteristic of a sphere.
   std::set<std::pair<int, int>> edges;
   for (const auto& f : mesh.faces)
-    for (int k = 0; k < 3; ++k) edges.insert({std::min(f[k], f[(k + 1) % 3]), std::max(f[k], f[(k + 1) % 3])});
-  EXPECT_EQ(static_cast<long>(mesh.num_vertices()) - static_cast<long>(edges.size()) + static_cast<long>(mesh.num_faces()), 2);
+    for (int k = 0; k < 3; ++k)
+      edges.insert({std::min(f[k], f[(k + 1) % 3]), std::max(f[k], f[(k + 1) % 3])});
+  EXPECT_EQ(static_cast<long>(mesh.num_vertices()) - static_cast<long>(edges.size()) +
+                static_cast<long>(mesh.num_faces()),
+            2);
   // Labels: upper half Tree, lower half Hedge (away from the equator).
   size_t wrong = 0, checked = 0;
   for (size_t i = 0; i < mesh.num_vertices(); ++i) {
@@ -138,14 +147,16 @@ TEST(Mesher, IncrementalEqualsFullAfterLocalChange) {
   const Eigen::Vector3d c(0.2, 0.1, 0.0);
   auto sphere = [&](double r) { return [=](const Eigen::Vector3d& p) { return (p - c).norm() - r; }; };
   auto lab = [](const Eigen::Vector3d&) { return ClassTable::kTopiary; };
-  FillMap(&map, c - Eigen::Vector3d::Constant(1.2), c + Eigen::Vector3d::Constant(1.2), 0.15, sphere(0.8), lab);
+  FillMap(&map, c - Eigen::Vector3d::Constant(1.2), c + Eigen::Vector3d::Constant(1.2), 0.15, sphere(0.8),
+          lab);
   IncrementalMesher inc;
   inc.Update(&map);
   EXPECT_TRUE(map.DirtyBlocks().empty());
   // Change a corner region only: add a second small sphere there (union).
   const Eigen::Vector3d c2 = c + Eigen::Vector3d(0.75, 0.75, 0.0);
-  FillMap(&map, c2 - Eigen::Vector3d::Constant(0.25), c2 + Eigen::Vector3d::Constant(0.25), 0.15,
-          [&](const Eigen::Vector3d& p) { return std::min((p - c).norm() - 0.8, (p - c2).norm() - 0.2); }, lab);
+  FillMap(
+      &map, c2 - Eigen::Vector3d::Constant(0.25), c2 + Eigen::Vector3d::Constant(0.25), 0.15,
+      [&](const Eigen::Vector3d& p) { return std::min((p - c).norm() - 0.8, (p - c2).norm() - 0.2); }, lab);
   const size_t dirty = map.DirtyBlocks().size();
   ASSERT_GT(dirty, 0u);
   const size_t meshed = inc.Update(&map);
@@ -166,13 +177,14 @@ TEST(Mesher, WritesLabelledPlyAndSubmission) {
   mo.voxel_size = 0.05;
   TsdfMap map(mo);
   // A ground plane z = 0 (Grass for x < 0, Background for x >= 0).
-  FillMap(&map, Eigen::Vector3d(-0.5, -0.5, -0.2), Eigen::Vector3d(0.5, 0.5, 0.2), 0.15,
-          [](const Eigen::Vector3d& p) { return p.z() - 0.013; },
-          [](const Eigen::Vector3d& p) { return p.x() < 0 ? ClassTable::kGrass : ClassTable::kBackground; });
+  FillMap(
+      &map, Eigen::Vector3d(-0.5, -0.5, -0.2), Eigen::Vector3d(0.5, 0.5, 0.2), 0.15,
+      [](const Eigen::Vector3d& p) { return p.z() - 0.013; },
+      [](const Eigen::Vector3d& p) { return p.x() < 0 ? ClassTable::kGrass : ClassTable::kBackground; });
   const TriangleMesh mesh = ExtractMesh(map);
   ASSERT_GT(mesh.num_faces(), 0u);
-  const auto dir = std::filesystem::temp_directory_path() / ("geosem_mesh_test_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
+  const testing::TempDir tmp("mesh_writers");
+  const std::filesystem::path dir = tmp.path();
   const std::string p1 = (dir / "mesh.ply").string(), p2 = (dir / "submission.ply").string();
   WriteLabelledMeshPly(p1, mesh);
   WriteSubmissionPly(p2, mesh);
@@ -191,7 +203,6 @@ TEST(Mesher, WritesLabelledPlyAndSubmission) {
   ASSERT_EQ(sub.num_faces(), grass_faces);  // Background faces dropped
   for (const Rgb8& c : sub.face_colors) EXPECT_EQ(c, ClassTable::Color(ClassTable::kGrass));
   for (const auto& v : sub.vertices) EXPECT_LT(v.x(), 0.05f);
-  std::filesystem::remove_all(dir);
 }
 
 TEST(Mesher, OptionsCheck) {

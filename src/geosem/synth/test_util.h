@@ -13,24 +13,12 @@
 #include <string>
 #include <vector>
 
+#include "geosem/core/testing.h"
+
 namespace geosem::synth::testing {
 
-class TempDir {
- public:
-  explicit TempDir(const std::string& name) {
-    path_ = (std::filesystem::temp_directory_path() / ("geosem_synth_" + name + "_" + std::to_string(getpid()))).string();
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
+// Temporary folders: core/testing.h.
+using ::geosem::testing::TempDir;
 
 // Nearest-neighbour queries on a fixed set of points (nanoflann).
 class PointIndex {
@@ -54,9 +42,12 @@ class PointIndex {
     size_t kdtree_get_point_count() const { return pts.size(); }
     float kdtree_get_pt(size_t i, size_t d) const { return pts[i][d]; }
     template <class B>
-    bool kdtree_get_bbox(B&) const { return false; }
+    bool kdtree_get_bbox(B&) const {
+      return false;
+    }
   };
-  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>, Adaptor, 3, uint32_t>;
+  using Tree =
+      nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>, Adaptor, 3, uint32_t>;
   Adaptor adaptor_;
   std::unique_ptr<Tree> tree_;
 };
