@@ -31,6 +31,12 @@ Rgb8 ClassTable::Color(uint8_t id) { return id < kNumIds ? All()[id].color : Rgb
 
 const char* ClassTable::Name(uint8_t id) { return id < kNumIds ? All()[id].name : "Invalid"; }
 
+int ClassTable::IdFromColor(const Rgb8& c) {
+  for (const ClassInfo& info : All())
+    if (info.color.r == c.r && info.color.g == c.g && info.color.b == c.b) return info.id;
+  return -1;
+}
+
 uint8_t ClassTable::IdFromName(const std::string& name) {
   auto lower = [](std::string s) {
     std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });

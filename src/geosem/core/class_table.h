@@ -40,6 +40,8 @@ class ClassTable {
   static const char* Name(uint8_t id);
   // Id for a case-insensitive name; throws geosem::Error naming the list of valid names.
   static uint8_t IdFromName(const std::string& name);
+  // Id whose colour is exactly c, or -1 if no class has that colour.
+  static int IdFromColor(const Rgb8& c);
 
   // Ids above kBackground map to kBackground, as the 3DRMS challenge does (real 2017 data has
   // id 11); valid ids are returned unchanged.

@@ -21,12 +21,6 @@ const char* LabelSourceName(LabelSource source) {
   return "none";
 }
 
-int ClassIdFromColor(const Rgb8& c) {
-  for (const ClassInfo& info : ClassTable::All())
-    if (info.color.r == c.r && info.color.g == c.g && info.color.b == c.b) return info.id;
-  return -1;
-}
-
 LabelSource MeshLabelSource(const TriangleMesh& mesh) {
   if (!mesh.vertex_labels.empty()) return LabelSource::kVertexLabels;
   if (!mesh.face_labels.empty()) return LabelSource::kFaceLabels;
@@ -44,7 +38,7 @@ std::vector<uint8_t> Decode(const std::vector<Rgb8>& colors, size_t expected, co
   std::vector<uint8_t> labels(colors.size());
   for (size_t i = 0; i < colors.size(); ++i) {
     const Rgb8& c = colors[i];
-    const int id = ClassIdFromColor(c);
+    const int id = ClassTable::IdFromColor(c);
     GEOSEM_CHECK(id >= 0, where, ": ", element, " ", i, " has colour (", int(c.r), ",", int(c.g), ",",
                  int(c.b),
                  "), which is no class colour of core/class_table.h (the mesh has no label property, so its ",

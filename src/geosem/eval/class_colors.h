@@ -28,9 +28,6 @@ enum class LabelSource {
 // "none", "vertex label", "face label", "face colour", "vertex colour".
 const char* LabelSourceName(LabelSource source);
 
-// The ClassTable id whose colour is exactly `c`, or -1 if no class has that colour.
-int ClassIdFromColor(const Rgb8& c);
-
 // The source LabelsFromClassColors would use, without changing the mesh.
 LabelSource MeshLabelSource(const TriangleMesh& mesh);
 

@@ -15,12 +15,12 @@ namespace {
 using testing::GridPlane;
 
 TEST(ClassColors, EveryClassColourMapsBackToItsId) {
-  for (const ClassInfo& c : ClassTable::All()) EXPECT_EQ(ClassIdFromColor(c.color), c.id) << c.name;
+  for (const ClassInfo& c : ClassTable::All()) EXPECT_EQ(ClassTable::IdFromColor(c.color), c.id) << c.name;
   // Off by one in one channel is not a class colour: the match is exact.
   Rgb8 grass = ClassTable::Color(ClassTable::kGrass);
   ++grass.g;
-  EXPECT_EQ(ClassIdFromColor(grass), -1);
-  EXPECT_EQ(ClassIdFromColor(Rgb8{255, 255, 255}), -1);
+  EXPECT_EQ(ClassTable::IdFromColor(grass), -1);
+  EXPECT_EQ(ClassTable::IdFromColor(Rgb8{255, 255, 255}), -1);
 }
 
 TEST(ClassColors, FaceAndVertexColoursBecomeLabels) {
