@@ -1,6 +1,9 @@
-// geosem eval depth --pred DIR --sequence DIR [--cams 0,2,4,6,8] [--json OUT.json]: the paper's
-// depth metrics (abs rel, RMS, fraction under error thresholds, RMS per GT-distance bin, density)
-// of predicted _dmap.bin files against the sequence's GT _dmap.bin (docs/stereo.md).
+// geosem eval depth --pred DIR --sequence DIR [--cams 0,2,4,6,8] [--json OUT.json] [--fill-holes]:
+// the paper's depth metrics (abs rel, RMS, fraction under error thresholds, RMS per GT-distance
+// bin, density) of predicted _dmap.bin files against the sequence's GT _dmap.bin (docs/stereo.md).
+// --fill-holes fills each prediction by the KITTI devkit's background interpolation first
+// (eval::FillHolesBackground), so every GT pixel in range is evaluated; the JSON's "protocol"
+// says which protocol ran ("sparse" or "kitti_background_fill").
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -29,6 +32,7 @@ struct EvalDepthArgs {
   double max_depth = 10.0;
   std::string json;      // output JSON; default <pred>/eval_depth.json
   bool allow_missing = false;  // skip GT frames without a prediction instead of failing
+  bool fill_holes = false;     // KITTI background interpolation of each prediction before evaluating
   bool quiet = false;
 
   void Check() const {
@@ -67,6 +71,7 @@ int RunEvalDepth(const EvalDepthArgs& a) {
   eval::DepthMetricsOptions o;
   o.min_depth_m = a.min_depth;
   o.max_depth_m = a.max_depth;
+  o.fill_holes = a.fill_holes;
   // Bins span the evaluated range in 1 m steps.
   o.distance_bin_edges_m.clear();
   o.distance_bin_edges_m.push_back(a.min_depth);
@@ -90,8 +95,12 @@ int RunEvalDepth(const EvalDepthArgs& a) {
     }
     total.Merge(cam_eval);
     const auto r = cam_eval.Result();
-    if (r.frames > 0) per_cam["vcam_" + std::to_string(k)] = {{"frames", r.frames}, {"abs_rel", r.ToJson()["abs_rel"]},
-                                                             {"rms_m", r.ToJson()["rms_m"]}, {"density", r.ToJson()["density"]}};
+    if (r.frames > 0) {
+      const nlohmann::json rj = r.ToJson();
+      per_cam["vcam_" + std::to_string(k)] = {{"frames", r.frames},   {"abs_rel", rj["abs_rel"]},
+                                              {"rms_m", rj["rms_m"]},  {"density", rj["density"]},
+                                              {"density_raw", rj["density_raw"]}};
+    }
   }
   progress.Finish();
   const eval::DepthMetrics m = total.Result();
@@ -99,12 +108,15 @@ int RunEvalDepth(const EvalDepthArgs& a) {
   j["pred"] = a.pred;
   j["sequence"] = a.sequence;
   j["range_m"] = {a.min_depth, a.max_depth};
+  // "sparse": pixels without a prediction are not in rel/RMS (density tells how many);
+  // "kitti_background_fill": predictions filled first (FillHolesBackground), density 1.
+  j["protocol"] = a.fill_holes ? "kitti_background_fill" : "sparse";
   j["per_camera"] = per_cam;
   const std::string json = a.json.empty() ? a.pred + "/eval_depth.json" : a.json;
   WriteFileAtomic(json, [&](std::ostream& os) { os << j.dump(2) << "\n"; });
   if (!a.quiet)
-    std::printf("%s vs %s (GT %.2f-%.2f m)\n%s-> %s\n", a.pred.c_str(), a.sequence.c_str(), a.min_depth, a.max_depth,
-                m.ToTable().c_str(), json.c_str());
+    std::printf("%s vs %s (GT %.2f-%.2f m, protocol %s)\n%s-> %s\n", a.pred.c_str(), a.sequence.c_str(), a.min_depth,
+                a.max_depth, a.fill_holes ? "kitti_background_fill" : "sparse", m.ToTable().c_str(), json.c_str());
   return 0;
 }
 
@@ -118,6 +130,8 @@ geosem::cli::Registrar reg({"eval depth", "Depth metrics (rel, RMS, curves) of p
                               app.add_option("--max-depth", a->max_depth, "GT depths above are ignored (m)")->default_val(10.0);
                               app.add_option("--json", a->json, "Output JSON (default: <pred>/eval_depth.json)");
                               app.add_flag("--allow-missing", a->allow_missing, "Skip GT frames that have no prediction");
+                              app.add_flag("--fill-holes", a->fill_holes,
+                                           "Fill prediction holes by KITTI background interpolation first (density 1)");
                               app.add_flag("--quiet", a->quiet, "No progress line and no table");
                               return [a] { return RunEvalDepth(*a); };
                             }});

@@ -35,16 +35,75 @@ DepthEvaluator::DepthEvaluator(const DepthMetricsOptions& options) : options_(op
   bin_rel_.assign(nb, 0);
 }
 
-void DepthEvaluator::Add(const DepthImage& pred, const DepthImage& gt, const std::string& where) {
-  GEOSEM_CHECK(pred.SameSize(gt), where, ": prediction is ", pred.width(), "x", pred.height(), " but ground truth is ",
-               gt.width(), "x", gt.height());
+namespace {
+inline bool ValidDepth(float d) { return std::isfinite(d) && d > 0; }
+}  // namespace
+
+DepthImage FillHolesBackground(const DepthImage& pred) {
+  const int w = pred.width(), h = pred.height();
+  DepthImage out(w, h, 0.0f);
+  std::vector<char> row_valid(h, 0);
+  // 1. Rows.
+  for (int y = 0; y < h; ++y) {
+    const float* in = pred.row(y);
+    float* o = out.row(y);
+    int first = -1, last = -1;
+    for (int x = 0; x < w; ++x) {
+      if (!ValidDepth(in[x])) continue;
+      o[x] = in[x];
+      if (first < 0) {
+        first = x;
+      } else if (last + 1 < x) {
+        const float fill = std::max(in[last], in[x]);  // interior run (last, x): the farther side
+        for (int u = last + 1; u < x; ++u) o[u] = fill;
+      }
+      last = x;
+    }
+    if (first < 0) continue;
+    for (int u = 0; u < first; ++u) o[u] = in[first];    // run touching the left border
+    for (int u = last + 1; u < w; ++u) o[u] = in[last];  // run touching the right border
+    row_valid[y] = 1;
+  }
+  // 2. Rows without a valid pixel: the nearest valid row, the larger depth on a tie.
+  std::vector<int> next_valid(h + 1, -1);  // first valid row >= y, -1 if none
+  for (int y = h - 1; y >= 0; --y) next_valid[y] = row_valid[y] ? y : next_valid[y + 1];
+  if (h == 0 || next_valid[0] < 0) return out;  // no valid pixel anywhere: all 0
+  int above = -1;  // last valid row before y
+  for (int y = 0; y < h; ++y) {
+    if (row_valid[y]) {
+      above = y;
+      continue;
+    }
+    const int below = next_valid[y];
+    const int da = above < 0 ? h : y - above, db = below < 0 ? h : below - y;
+    float* o = out.row(y);
+    if (da < db) {
+      std::copy(out.row(above), out.row(above) + w, o);
+    } else if (db < da) {
+      std::copy(out.row(below), out.row(below) + w, o);
+    } else {
+      const float* a = out.row(above);
+      const float* b = out.row(below);
+      for (int x = 0; x < w; ++x) o[x] = std::max(a[x], b[x]);
+    }
+  }
+  return out;
+}
+
+void DepthEvaluator::Add(const DepthImage& pred_in, const DepthImage& gt, const std::string& where) {
+  GEOSEM_CHECK(pred_in.SameSize(gt), where, ": prediction is ", pred_in.width(), "x", pred_in.height(),
+               " but ground truth is ", gt.width(), "x", gt.height());
   ++frames_;
+  DepthImage filled;
+  if (options_.fill_holes) filled = FillHolesBackground(pred_in);
+  const DepthImage& pred = options_.fill_holes ? filled : pred_in;
   const auto& thr = options_.error_thresholds_m;
   const auto& edges = options_.distance_bin_edges_m;
   for (size_t i = 0; i < gt.size(); ++i) {
     const double g = gt.data()[i];
     if (!std::isfinite(g) || !(g > 0) || g < options_.min_depth_m || g > options_.max_depth_m) continue;
     ++evaluated_;
+    if (ValidDepth(pred_in.data()[i])) ++predicted_raw_;
     const double p = pred.data()[i];
     if (!std::isfinite(p) || !(p > 0)) continue;
     ++predicted_;
@@ -65,11 +124,13 @@ void DepthEvaluator::Add(const DepthImage& pred, const DepthImage& gt, const std
 
 void DepthEvaluator::Merge(const DepthEvaluator& o) {
   GEOSEM_CHECK(o.options_.error_thresholds_m == options_.error_thresholds_m &&
-                   o.options_.distance_bin_edges_m == options_.distance_bin_edges_m,
+                   o.options_.distance_bin_edges_m == options_.distance_bin_edges_m &&
+                   o.options_.fill_holes == options_.fill_holes,
                "DepthEvaluator::Merge: evaluators have different options");
   frames_ += o.frames_;
   evaluated_ += o.evaluated_;
   predicted_ += o.predicted_;
+  predicted_raw_ += o.predicted_raw_;
   sum_rel_ += o.sum_rel_;
   sum_sq_ += o.sum_sq_;
   sum_abs_ += o.sum_abs_;
@@ -90,6 +151,9 @@ DepthMetrics DepthEvaluator::Result() const {
   const double ne = evaluated_ ? double(evaluated_) : kNaN;
   const double np = predicted_ ? double(predicted_) : kNaN;
   m.density = predicted_ / ne;
+  m.fill_holes = options_.fill_holes;
+  m.predicted_raw = predicted_raw_;
+  m.density_raw = predicted_raw_ / ne;
   m.abs_rel = sum_rel_ / np;
   m.rms_m = std::sqrt(sum_sq_ / np);
   m.mae_m = sum_abs_ / np;
@@ -129,6 +193,9 @@ nlohmann::json DepthMetrics::ToJson() const {
   j["evaluated"] = evaluated;
   j["predicted"] = predicted;
   j["density"] = Num(density);
+  j["fill_holes"] = fill_holes;
+  j["predicted_raw"] = predicted_raw;
+  j["density_raw"] = Num(density_raw);
   j["abs_rel"] = Num(abs_rel);
   j["rms_m"] = Num(rms_m);
   j["mae_m"] = Num(mae_m);
@@ -143,6 +210,11 @@ std::string DepthMetrics::ToTable() const {
   std::snprintf(buf, sizeof(buf), "frames %zu, evaluated pixels %zu, predicted %zu (density %.4f)\n", frames, evaluated,
                 predicted, density);
   os << buf;
+  if (fill_holes) {
+    std::snprintf(buf, sizeof(buf), "holes filled (KITTI background interpolation): density before filling %.4f\n",
+                  density_raw);
+    os << buf;
+  }
   std::snprintf(buf, sizeof(buf), "abs rel %.4f   rms %.4f m   mae %.4f m\n", abs_rel, rms_m, mae_m);
   os << buf;
   os << "|error| <  threshold: predicted / all (missing = over)\n";

@@ -7,6 +7,15 @@
 // curve and `under_predicted` are over evaluated pixels that have a prediction; `under_all` counts
 // a missing prediction as over every threshold; density = predicted / evaluated. Pixels are
 // pooled over all frames added (every pixel weighs the same, as the paper's N).
+//
+// Two protocols (DepthMetricsOptions::fill_holes):
+//   sparse (default): pixels without a prediction are left out of rel / RMS; density says how many
+//     there were. A method that predicts only its easy pixels looks better than a dense one.
+//   KITTI background fill (fill_holes = true): the prediction is first filled by
+//     FillHolesBackground (the KITTI devkit's "background interpolation"), so every evaluated
+//     pixel has a prediction: density = 1 (unless a frame's prediction is empty) and rel / RMS are
+//     over all GT-valid pixels in range. `predicted_raw` / `density_raw` keep the density of the
+//     prediction before filling.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -24,6 +33,9 @@ struct DepthMetricsOptions {
   std::vector<double> error_thresholds_m = {0.05, 0.1, 0.25, 0.5, 1.0, 2.0, 3.0, 4.0, 5.0};
   // Edges (metres) of the GT-distance bins of the RMS curve, increasing; bin i is [e_i, e_i+1).
   std::vector<double> distance_bin_edges_m = {0.5, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
+  // Fill the holes of each prediction with FillHolesBackground before evaluating (KITTI
+  // protocol: every GT-valid pixel in range is evaluated). Default false (sparse protocol).
+  bool fill_holes = false;
 
   void Check() const;  // throws geosem::Error naming the bad field
 };
@@ -31,8 +43,11 @@ struct DepthMetricsOptions {
 struct DepthMetrics {
   size_t frames = 0;
   size_t evaluated = 0;  // pixels with valid GT in range
-  size_t predicted = 0;  // evaluated pixels with a valid prediction
+  size_t predicted = 0;  // evaluated pixels with a valid prediction (after filling with fill_holes)
   double density = 0;    // predicted / evaluated
+  bool fill_holes = false;   // the protocol: predictions were filled by FillHolesBackground
+  size_t predicted_raw = 0;  // evaluated pixels with a valid prediction before filling (= predicted without fill_holes)
+  double density_raw = 0;    // predicted_raw / evaluated
   double abs_rel = 0;    // mean |d - d_gt| / d_gt over predicted pixels
   double rms_m = 0;      // sqrt(mean (d - d_gt)^2) over predicted pixels
   double mae_m = 0;      // mean |d - d_gt| over predicted pixels
@@ -52,19 +67,36 @@ struct DepthMetrics {
 class DepthEvaluator {
  public:
   explicit DepthEvaluator(const DepthMetricsOptions& options = {});
-  // Adds one frame; throws geosem::Error (prefixed with `where`) if the sizes differ.
+  // Adds one frame; throws geosem::Error (prefixed with `where`) if the sizes differ. With
+  // options.fill_holes the prediction is filled by FillHolesBackground first.
   void Add(const DepthImage& pred, const DepthImage& gt, const std::string& where = "depth evaluation");
   void Merge(const DepthEvaluator& other);
   DepthMetrics Result() const;
 
  private:
   DepthMetricsOptions options_;
-  size_t frames_ = 0, evaluated_ = 0, predicted_ = 0;
+  size_t frames_ = 0, evaluated_ = 0, predicted_ = 0, predicted_raw_ = 0;
   double sum_rel_ = 0, sum_sq_ = 0, sum_abs_ = 0;
   std::vector<size_t> under_;
   std::vector<size_t> bin_count_;
   std::vector<double> bin_sq_, bin_rel_;
 };
+
+// The KITTI depth devkit's "background interpolation" (io_depth.h, interpolateBackground): fills
+// every invalid pixel (not finite, or <= 0) of `pred`; valid pixels are kept bit-exactly.
+//   1. Each row on its own, left to right: a run of invalid pixels with a valid pixel on both
+//      sides takes the larger (farther, "background") of those two depths; a run that touches the
+//      left or the right image border takes the depth of the valid pixel nearest to it in that row
+//      (the first, resp. the last valid pixel of the row).
+//   2. After step 1 a row is either fully valid or has no valid pixel at all. A row with no valid
+//      pixel is copied from the nearest fully valid row (by row distance); when a row above and a
+//      row below are equally near, each pixel takes the larger of their two depths. Rows above
+//      the first valid row take that row, rows below the last valid row take that row (as the
+//      KITTI devkit's column extrapolation does; the devkit leaves empty rows *between* valid rows
+//      invalid, geosem fills them by this nearest-row rule).
+//   An image without any valid pixel comes back all 0 (invalid). The result has no NaN or inf.
+// O(width * height).
+DepthImage FillHolesBackground(const DepthImage& pred);
 
 // One-frame convenience.
 DepthMetrics EvaluateDepth(const DepthImage& pred, const DepthImage& gt, const DepthMetricsOptions& options = {});

@@ -1,5 +1,6 @@
 // Depth metrics against a brute-force reference on random maps, range limits, pooling over
-// frames, and empty bins.
+// frames, and empty bins; KITTI background hole filling on hand-made rows, against a per-pixel
+// reference on random maps, and the fill_holes protocol on a hand-computed example.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -115,6 +116,157 @@ TEST(DepthMetrics, RangeLimitsAndEmptyBins) {
   EXPECT_TRUE(std::isnan(m.bin_rms_m[1]));
   EXPECT_TRUE(m.ToJson()["rms_by_distance"]["rms_m"][1].is_null());
   EXPECT_NE(m.ToTable().find("abs rel"), std::string::npos);
+}
+
+DepthImage FromRows(const std::vector<std::vector<float>>& rows) {
+  DepthImage d(static_cast<int>(rows.front().size()), static_cast<int>(rows.size()));
+  for (int y = 0; y < d.height(); ++y)
+    for (int x = 0; x < d.width(); ++x) d(x, y) = rows[y][x];
+  return d;
+}
+std::vector<float> Row(const DepthImage& d, int y) { return std::vector<float>(d.row(y), d.row(y) + d.width()); }
+
+TEST(FillHolesBackground, InteriorRunsTakeTheFartherSideBorderRunsTheNearestValue) {
+  const float nan = std::nanf(""), inf = std::numeric_limits<float>::infinity();
+  const DepthImage in = FromRows({
+      {0, 4, 0, 0, 2, -1, 6, 0},           // left border, interior (4 | 2), interior (2 | 6), right border
+      {nan, 3, inf, 1, 0, 0, nan, -inf},   // NaN and +-inf are holes like 0 and negatives
+      {1, 2, 3, 4, 5, 6, 7, 8},            // nothing to fill
+      {0, 0, 0, 9, 0, 0, 0, 0},            // one valid pixel fills its whole row
+  });
+  const DepthImage out = FillHolesBackground(in);
+  EXPECT_EQ(Row(out, 0), (std::vector<float>{4, 4, 4, 4, 2, 6, 6, 6}));
+  EXPECT_EQ(Row(out, 1), (std::vector<float>{3, 3, 3, 1, 1, 1, 1, 1}));
+  EXPECT_EQ(Row(out, 2), Row(in, 2));
+  EXPECT_EQ(Row(out, 3), (std::vector<float>(8, 9.0f)));
+}
+
+TEST(FillHolesBackground, EmptyRowsTakeTheNearestFilledRowAndTheLargerDepthOnATie) {
+  const DepthImage in = FromRows({
+      {0, 0, 0},    // above the first valid row: row 1
+      {1, 0, 2},    // -> 1 2 2
+      {0, 0, 0},    // nearer row 1 (1) than row 5 (3)
+      {0, 0, 0},    // tie between rows 1 and 5: the larger depth per pixel
+      {0, 0, 0},    // nearer row 5
+      {3, 0, 0.5f}, // -> 3 3 0.5
+      {0, 0, 0},    // below the last valid row: row 5
+  });
+  const DepthImage out = FillHolesBackground(in);
+  EXPECT_EQ(Row(out, 0), (std::vector<float>{1, 2, 2}));
+  EXPECT_EQ(Row(out, 1), (std::vector<float>{1, 2, 2}));
+  EXPECT_EQ(Row(out, 2), (std::vector<float>{1, 2, 2}));
+  EXPECT_EQ(Row(out, 3), (std::vector<float>{3, 3, 2}));
+  EXPECT_EQ(Row(out, 4), (std::vector<float>{3, 3, 0.5f}));
+  EXPECT_EQ(Row(out, 5), (std::vector<float>{3, 3, 0.5f}));
+  EXPECT_EQ(Row(out, 6), (std::vector<float>{3, 3, 0.5f}));
+}
+
+TEST(FillHolesBackground, EmptyImageStaysEmpty) {
+  const DepthImage in = FromRows({{0, std::nanf(""), -2}, {-std::numeric_limits<float>::infinity(), 0, 0}});
+  const DepthImage out = FillHolesBackground(in);
+  EXPECT_EQ(out.vec(), (std::vector<float>(6, 0.0f)));
+  EXPECT_TRUE(FillHolesBackground(DepthImage()).empty());
+  EXPECT_TRUE(FillHolesBackground(DepthImage(0, 3)).empty());
+}
+
+TEST(FillHolesBackground, MatchesPerPixelReferenceOnRandomMaps) {
+  // Reference: an invalid pixel of a row with valid pixels takes max(nearest valid to the left,
+  // nearest valid to the right), or the one that exists.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    const int w = 1 + trial * 3, h = 1 + (trial * 7) % 13;
+    DepthImage in(w, h);
+    const float hole = 0.2f + 0.04f * trial;  // up to ~100% holes
+    for (float& z : in.vec()) {
+      const float r = u(rng);
+      z = r < hole * 0.8f ? 0.0f : r < hole ? std::nanf("") : 0.5f + 9 * u(rng);
+    }
+    const DepthImage out = FillHolesBackground(in);
+    for (int y = 0; y < h; ++y) {
+      bool any = false;
+      for (int x = 0; x < w; ++x) any |= in(x, y) > 0;
+      if (!any) continue;  // empty rows: the hand-made test above
+      for (int x = 0; x < w; ++x) {
+        const float z = in(x, y);
+        if (z > 0) {
+          EXPECT_EQ(out(x, y), z);
+          continue;
+        }
+        float l = -1, r = -1;
+        for (int i = x - 1; i >= 0 && l < 0; --i)
+          if (in(i, y) > 0) l = in(i, y);
+        for (int i = x + 1; i < w && r < 0; ++i)
+          if (in(i, y) > 0) r = in(i, y);
+        EXPECT_EQ(out(x, y), std::max(l, r)) << "trial " << trial << " (" << x << ", " << y << ")";
+      }
+    }
+    bool any_valid = false;
+    for (float z : in.vec()) any_valid |= z > 0;
+    for (float z : out.vec()) EXPECT_TRUE(any_valid ? (std::isfinite(z) && z > 0) : z == 0.0f);
+  }
+}
+
+TEST(DepthMetrics, FillHolesHandComputed) {
+  // GT (0.5 - 10 m):     1 2 4 0 | 3 3 0 3      (0 = no GT)
+  // prediction:          1 0 2 0 | 0 0 0 0
+  // filled (KITTI):      1 2 2 2 | 1 2 2 2      (row 1 is copied from row 0)
+  const DepthImage gt = FromRows({{1, 2, 4, 0}, {3, 3, 0, 3}});
+  const DepthImage pred = FromRows({{1, 0, 2, 0}, {0, 0, 0, 0}});
+  DepthMetricsOptions o;
+  o.fill_holes = true;
+  const DepthMetrics m = EvaluateDepth(pred, gt, o);
+  EXPECT_EQ(m.evaluated, 6u);
+  EXPECT_EQ(m.predicted, 6u);
+  EXPECT_DOUBLE_EQ(m.density, 1.0);
+  EXPECT_TRUE(m.fill_holes);
+  EXPECT_EQ(m.predicted_raw, 2u);
+  EXPECT_DOUBLE_EQ(m.density_raw, 2.0 / 6);
+  // |errors| 0 0 2 | 2 1 1; relative 0 0 1/2 | 2/3 1/3 1/3.
+  EXPECT_NEAR(m.abs_rel, (0.5 + 2.0 / 3 + 1.0 / 3 + 1.0 / 3) / 6, 1e-12);
+  EXPECT_NEAR(m.rms_m, std::sqrt(10.0 / 6), 1e-12);
+  EXPECT_NEAR(m.mae_m, 6.0 / 6, 1e-12);
+  EXPECT_EQ(m.ToJson()["fill_holes"], true);
+  EXPECT_EQ(m.ToJson()["predicted_raw"], 2);
+  EXPECT_NE(m.ToTable().find("holes filled"), std::string::npos);
+  // The sparse protocol on the same frame: only the two predicted pixels.
+  const DepthMetrics sparse = EvaluateDepth(pred, gt);
+  EXPECT_FALSE(sparse.fill_holes);
+  EXPECT_EQ(sparse.predicted, 2u);
+  EXPECT_EQ(sparse.predicted_raw, 2u);
+  EXPECT_DOUBLE_EQ(sparse.density, 2.0 / 6);
+  EXPECT_NEAR(sparse.abs_rel, 0.25, 1e-12);
+  EXPECT_NEAR(sparse.rms_m, std::sqrt(2.0), 1e-12);
+  EXPECT_EQ(sparse.ToJson()["fill_holes"], false);
+  // An empty prediction stays empty: density 0, rel undefined.
+  const DepthMetrics none = EvaluateDepth(DepthImage(4, 2), gt, o);
+  EXPECT_EQ(none.predicted, 0u);
+  EXPECT_DOUBLE_EQ(none.density, 0.0);
+  EXPECT_TRUE(std::isnan(none.abs_rel));
+}
+
+TEST(DepthMetrics, FillHolesOnRandomFramesEvaluatesEveryGtPixel) {
+  DepthMetricsOptions o;
+  o.fill_holes = true;
+  DepthEvaluator e(o), sparse;
+  std::vector<Frame> filled;
+  for (int i = 0; i < 3; ++i) {
+    Frame f = RandomFrame(40 + i, 30, 100 + i);
+    e.Add(f.pred, f.gt);
+    sparse.Add(f.pred, f.gt);
+    filled.push_back({FillHolesBackground(f.pred), f.gt});
+  }
+  const DepthMetrics m = e.Result(), s = sparse.Result();
+  const Ref ref = Reference(filled, o);
+  EXPECT_EQ(m.evaluated, s.evaluated);
+  EXPECT_EQ(m.predicted, m.evaluated);
+  EXPECT_DOUBLE_EQ(m.density, 1.0);
+  EXPECT_EQ(m.predicted_raw, s.predicted);
+  EXPECT_NEAR(m.density_raw, s.density, 1e-15);
+  EXPECT_NEAR(m.abs_rel, ref.rel / ref.n_pred, 1e-9);
+  EXPECT_NEAR(m.rms_m, std::sqrt(ref.sq / ref.n_pred), 1e-9);
+  DepthEvaluator plain;
+  EXPECT_THROW(e.Merge(plain), Error);  // protocols must not be mixed
 }
 
 TEST(DepthMetrics, RejectsBadInput) {

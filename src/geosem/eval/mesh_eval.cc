@@ -187,32 +187,7 @@ nlohmann::json StatsJson(const DistanceStats& s) {
           {"frac_below", Num(s.frac_below)}};
 }
 
-nlohmann::json ScoresJson(const SemanticScores& s, const ConfusionMatrix* m) {
-  nlohmann::json per = nlohmann::json::array();
-  for (const auto& c : s.per_class)
-    per.push_back({{"id", c.id},
-                   {"name", ClassTable::Name(c.id)},
-                   {"gt_count", c.gt_count},
-                   {"pred_count", c.pred_count},
-                   {"tp", c.tp},
-                   {"accuracy", Num(c.accuracy)},
-                   {"iou", Num(c.iou)}});
-  nlohmann::json j = {{"total", s.total},
-                      {"overall_accuracy", Num(s.overall_accuracy)},
-                      {"mean_accuracy", Num(s.mean_accuracy)},
-                      {"mean_iou", Num(s.mean_iou)},
-                      {"per_class", per}};
-  if (m) {
-    nlohmann::json rows = nlohmann::json::array();
-    for (int g = 0; g < m->num_ids(); ++g) {
-      nlohmann::json row = nlohmann::json::array();
-      for (int p = 0; p < m->num_ids(); ++p) row.push_back(m->at(g, p));
-      rows.push_back(row);
-    }
-    j["confusion"] = rows;
-  }
-  return j;
-}
+nlohmann::json ScoresJson(const SemanticScores& s, const ConfusionMatrix* m) { return ScoresToJson(s, m); }
 
 nlohmann::json PartJson(const GeometryPart& p) {
   return {{"gt_to_rec", StatsJson(p.gt_to_rec)}, {"rec_to_gt", StatsJson(p.rec_to_gt)}};

@@ -1,5 +1,6 @@
 #include "geosem/eval/semantic_metrics.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -98,6 +99,54 @@ SemanticScores ScoreLabelImages(const LabelImage& gt, const LabelImage& pred, co
   ConfusionMatrix m(options);
   m.AddImages(gt, pred);
   return m.Scores();
+}
+
+namespace {
+double MeanOver(const SemanticScores& s, const std::vector<uint8_t>& ids, bool iou) {
+  double sum = 0;
+  int n = 0;
+  for (const ClassScore& c : s.per_class) {
+    if (std::find(ids.begin(), ids.end(), c.id) == ids.end()) continue;
+    const double v = iou ? c.iou : c.accuracy;
+    if (std::isnan(v)) continue;
+    sum += v;
+    ++n;
+  }
+  return n ? sum / n : std::numeric_limits<double>::quiet_NaN();
+}
+nlohmann::json Num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+}  // namespace
+
+double MeanIouOver(const SemanticScores& scores, const std::vector<uint8_t>& ids) { return MeanOver(scores, ids, true); }
+double MeanAccuracyOver(const SemanticScores& scores, const std::vector<uint8_t>& ids) {
+  return MeanOver(scores, ids, false);
+}
+
+nlohmann::json ScoresToJson(const SemanticScores& s, const ConfusionMatrix* m) {
+  nlohmann::json per = nlohmann::json::array();
+  for (const auto& c : s.per_class)
+    per.push_back({{"id", c.id},
+                   {"name", ClassTable::Name(c.id)},
+                   {"gt_count", c.gt_count},
+                   {"pred_count", c.pred_count},
+                   {"tp", c.tp},
+                   {"accuracy", Num(c.accuracy)},
+                   {"iou", Num(c.iou)}});
+  nlohmann::json j = {{"total", s.total},
+                      {"overall_accuracy", Num(s.overall_accuracy)},
+                      {"mean_accuracy", Num(s.mean_accuracy)},
+                      {"mean_iou", Num(s.mean_iou)},
+                      {"per_class", per}};
+  if (m) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (int g = 0; g < m->num_ids(); ++g) {
+      nlohmann::json row = nlohmann::json::array();
+      for (int p = 0; p < m->num_ids(); ++p) row.push_back(m->at(g, p));
+      rows.push_back(row);
+    }
+    j["confusion"] = rows;
+  }
+  return j;
 }
 
 }  // namespace geosem::eval

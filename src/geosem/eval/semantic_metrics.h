@@ -18,6 +18,7 @@
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "geosem/core/class_table.h"
@@ -82,5 +83,17 @@ class ConfusionMatrix {
 
 // Convenience: scores of one pair of label images.
 SemanticScores ScoreLabelImages(const LabelImage& gt, const LabelImage& pred, const SemanticOptions& options = {});
+
+// Mean of the defined (non-NaN) per-class IoU, resp. accuracy, over the classes `ids` only (same
+// nanmean rule as SemanticScores::mean_iou / mean_accuracy, which are over ids 1..num_ids-1);
+// NaN if none is defined. Ids that are not in `per_class` are skipped. E.g. ids 1..8 =
+// ClassTable::SurfaceIds() (the 3DRMS solid classes), 1..9 = ClassTable::FusedIds().
+double MeanIouOver(const SemanticScores& scores, const std::vector<uint8_t>& ids);
+double MeanAccuracyOver(const SemanticScores& scores, const std::vector<uint8_t>& ids);
+
+// {total, overall_accuracy, mean_accuracy, mean_iou, per_class: [{id, name, gt_count, pred_count,
+// tp, accuracy, iou}]} and, given the matrix, confusion: num_ids x num_ids [gt][pred] counts.
+// NaN is null. (The "Scores" object of docs/eval.md.)
+nlohmann::json ScoresToJson(const SemanticScores& scores, const ConfusionMatrix* matrix = nullptr);
 
 }  // namespace geosem::eval

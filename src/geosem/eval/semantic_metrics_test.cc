@@ -105,5 +105,27 @@ TEST(ConfusionMatrix, IdMappingAndErrors) {
   EXPECT_TRUE(std::isnan(empty.overall_accuracy));
 }
 
+TEST(ConfusionMatrix, MeansOverClassSubsetsAndJson) {
+  // Class 1: 3 TP; GT 9 (Background) predicted as 1 twice; class 4 predicted once on GT 1.
+  ConfusionMatrix m;
+  m.Add(1, 1, 3);
+  m.Add(1, 4);
+  m.Add(9, 1, 2);
+  const SemanticScores s = m.Scores();
+  const double iou1 = 3.0 / (4 + 5 - 3);  // GT_1 = 4, P_1 = 5
+  EXPECT_DOUBLE_EQ(MeanIouOver(s, ClassTable::SurfaceIds()), (iou1 + 0.0) / 2);    // 1 and 4; 9 left out
+  EXPECT_DOUBLE_EQ(MeanIouOver(s, ClassTable::FusedIds()), (iou1 + 0.0 + 0.0) / 3);  // 1, 4 and 9 (IoU 0)
+  EXPECT_DOUBLE_EQ(MeanIouOver(s, ClassTable::FusedIds()), s.mean_iou);
+  EXPECT_DOUBLE_EQ(MeanAccuracyOver(s, ClassTable::SurfaceIds()), 0.75);
+  EXPECT_DOUBLE_EQ(MeanAccuracyOver(s, ClassTable::FusedIds()), s.mean_accuracy);
+  EXPECT_TRUE(std::isnan(MeanIouOver(s, {2, 3})));
+  const nlohmann::json j = ScoresToJson(s, &m);
+  EXPECT_EQ(j["total"], 6);
+  EXPECT_EQ(j["per_class"][0]["name"], "Grass");
+  EXPECT_TRUE(j["per_class"][1]["iou"].is_null());
+  EXPECT_EQ(j["confusion"][9][1], 2);
+  EXPECT_FALSE(ScoresToJson(s).contains("confusion"));
+}
+
 }  // namespace
 }  // namespace geosem::eval
