@@ -1,0 +1,127 @@
+// geosem train --model multitask --depth-input sgbm|elas|gt --data DIR... [--val DIR...]
+//              --epochs N --out model.pt [--resume]: trains the multi-task network (docs/net.md).
+#ifdef GEOSEM_HAVE_TORCH
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cli_util.h"
+#include "command.h"
+#include "geosem/core/error.h"
+#include "geosem/core/progress.h"
+#include "geosem/net/train.h"
+#include "net_eval.h"
+
+namespace {
+
+using namespace geosem;
+
+struct TrainArgs {
+  net::TrainOptions o;
+  std::string arch = "multitask";
+  std::string depth_input = "sgbm";
+  std::string cams = "0,2,4,6,8";
+  std::string work_size = "320x240";
+  std::string crop = "160x120";
+  bool no_residual = false;
+  bool no_flip = false;
+  bool quiet = false;
+};
+
+void ParseSize(const std::string& s, const char* flag, int* w, int* h) {
+  const auto x = s.find('x');
+  bool ok = x != std::string::npos;
+  try {
+    if (ok) {
+      size_t p1 = 0, p2 = 0;
+      *w = std::stoi(s.substr(0, x), &p1);
+      *h = std::stoi(s.substr(x + 1), &p2);
+      ok = p1 == x && p2 == s.size() - x - 1;
+    }
+  } catch (const std::exception&) {
+    ok = false;
+  }
+  GEOSEM_CHECK(ok, flag, " expects WIDTHxHEIGHT, e.g. 320x240, got '", s, "'");
+}
+
+int RunTrain(TrainArgs& a) {
+  GEOSEM_CHECK(a.arch == "multitask", "--model '", a.arch, "': this geosem trains 'multitask' (the baselines are issue 9)");
+  net::TrainOptions& o = a.o;
+  o.model.arch = a.arch;
+  o.model.depth_input = a.depth_input;
+  o.model.residual = !a.no_residual;
+  ParseSize(a.work_size, "--work-size", &o.model.work_width, &o.model.work_height);
+  ParseSize(a.crop, "--crop", &o.crop_width, &o.crop_height);
+  o.raw.method = a.depth_input;
+  o.model.stereo_config = o.raw.ToString();
+  o.cams = cli::ParseCamList(a.cams, "");
+  o.flip = !a.no_flip;
+  o.progress = !a.quiet;
+  o.validate = [](const net::DepthSemanticsPredictor& p, const std::vector<net::EvalFrame>& frames) {
+    cli::NetEval ev;
+    for (const auto& f : frames) {
+      const net::Prediction r = p.Predict(f.view.rgb, f.raw);
+      ev.Add(f.view.labels, f.view.depth, r.labels, r.depth, &f.raw, f.name);
+    }
+    net::ValidationResult v;
+    const nlohmann::json j = ev.Json(true);
+    v.json = j.dump();
+    v.score = j["semantics"]["miou_1_8"].get<double>();
+    v.line = ev.Line(true);
+    return v;
+  };
+  o.Check();
+  const net::TrainResult r = net::Train(o);
+  if (o.max_steps > 0 && r.steps >= o.max_steps && r.epochs_done < o.epochs) {
+    std::printf("train: stopped at --max-steps %lld (epoch %d of %d); checkpoint %s; resume with --resume\n",
+                (long long)r.steps, r.epochs_done + 1, o.epochs, (o.checkpoint.empty() ? o.out + ".ckpt" : o.checkpoint).c_str());
+    return 0;
+  }
+  std::printf("train: %d epochs, %lld steps, %d images, %.0f s in this run%s, last loss %.4f -> %s (+ %s.train.json)\n",
+              r.epochs_done, (long long)r.steps, r.num_images, r.train_seconds, r.resumed ? " (resumed)" : "", r.last_loss,
+              o.out.c_str(), o.out.c_str());
+  return 0;
+}
+
+geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw stereo depth -> refined depth + semantics)",
+                            [](CLI::App& app) -> geosem::cli::RunFn {
+                              auto a = std::make_shared<TrainArgs>();
+                              net::TrainOptions& o = a->o;
+                              app.add_option("--model", a->arch, "Architecture: multitask")->default_val("multitask");
+                              app.add_option("--depth-input", a->depth_input, "Raw depth input: sgbm, elas or gt")->default_val("sgbm");
+                              app.add_option("--data", o.data, "Training sequences or dataset roots (several allowed)")->required();
+                              app.add_option("--val", o.val, "Validation sequences or roots (metrics every epoch)");
+                              app.add_option("--epochs", o.epochs, "Passes over the training images")->default_val(o.epochs);
+                              app.add_option("--out", o.out, "Model file written at the end (float16 weights)")->required();
+                              app.add_option("--width", o.model.width, "Channel multiplier on 64-128-256-512-512")->default_val(o.model.width);
+                              app.add_option("--work-size", a->work_size, "Working resolution WxH (images are resized to it)")->default_val(a->work_size);
+                              app.add_option("--crop", a->crop, "Training crop WxH at working scale")->default_val(a->crop);
+                              app.add_option("--batch", o.batch, "Crops per step")->default_val(o.batch);
+                              app.add_option("--lr", o.lr, "Adam learning rate (cosine to --lr-min)")->default_val(o.lr);
+                              app.add_option("--lr-min", o.lr_min, "Learning rate at the last step")->default_val(o.lr_min);
+                              app.add_option("--alpha", o.alpha, "Depth loss weight (1 - alpha: semantics)")->default_val(o.alpha);
+                              app.add_option("--depth-scale", o.depth_scale, "Depth L1 is on this times ln(1m/z)")->default_val(o.depth_scale);
+                              app.add_option("--class-weights", o.class_weights, "none, sqrt, or w1,...,wC")->default_val(o.class_weights);
+                              app.add_option("--scale-min", o.scale_min, "Scale augmentation lower bound")->default_val(o.scale_min);
+                              app.add_option("--scale-max", o.scale_max, "Scale augmentation upper bound")->default_val(o.scale_max);
+                              app.add_option("--jitter", o.jitter, "Colour jitter amplitude")->default_val(o.jitter);
+                              app.add_flag("--no-flip", a->no_flip, "No horizontal flips");
+                              app.add_flag("--no-residual", a->no_residual, "Depth head predicts depth outright (ablation)");
+                              app.add_option("--cams", a->cams, "Left cameras used")->default_val(a->cams);
+                              app.add_option("--seed", o.seed, "Seed of initialisation, data order and augmentation")->default_val(o.seed);
+                              app.add_option("--checkpoint", o.checkpoint, "Checkpoint file (default <out>.ckpt)");
+                              app.add_option("--checkpoint-minutes", o.checkpoint_minutes, "Minutes between checkpoints")->default_val(o.checkpoint_minutes);
+                              app.add_flag("--resume", o.resume, "Continue from the checkpoint if it exists");
+                              app.add_option("--threads", o.threads, "LibTorch threads (0 = all cores)")->default_val(0);
+                              app.add_option("--device", o.device, "cpu or cuda")->default_val("cpu");
+                              app.add_option("--max-steps", o.max_steps, "Stop after this many steps in total, with a checkpoint (0 = off)")->default_val(0);
+                              app.add_option("--val-every", o.val_every, "Validate every N epochs")->default_val(1);
+                              app.add_option("--ndisp", o.raw.num_disparities, "Stereo disparities searched")->default_val(o.raw.num_disparities);
+                              app.add_flag("--quiet", a->quiet, "No progress lines");
+                              return [a] { return RunTrain(*a); };
+                            }});
+
+}  // namespace
+#endif  // GEOSEM_HAVE_TORCH

@@ -1,0 +1,95 @@
+// 2D metrics of network predictions against GT (shared by `geosem train` validation and
+// `geosem infer`): semantics (OA, mean accuracy, mIoU over classes 1-8 and 1-9, per-class IoU)
+// and depth (abs rel, RMS, density over GT-valid pixels of classes 1-8 in 0.5-10 m; the raw
+// stereo input both on its own pixels and hole-filled with the KITTI background interpolation).
+#pragma once
+
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "geosem/core/class_table.h"
+#include "geosem/eval/depth_metrics.h"
+#include "geosem/eval/semantic_metrics.h"
+
+namespace geosem::cli {
+
+struct NetEval {
+  eval::ConfusionMatrix confusion;
+  eval::DepthEvaluator refined, raw_sparse, raw_filled;
+  NetEval() : confusion(), refined(Opts(false)), raw_sparse(Opts(false)), raw_filled(Opts(true)) {}
+
+  static eval::DepthMetricsOptions Opts(bool fill) {
+    eval::DepthMetricsOptions o;
+    o.fill_holes = fill;
+    return o;
+  }
+  // GT depth restricted to classes 1..8 (0 elsewhere = not evaluated).
+  static DepthImage SurfaceDepth(const DepthImage& gt, const LabelImage& labels) {
+    DepthImage d = gt;
+    for (size_t i = 0; i < d.size(); ++i) {
+      const uint8_t id = ClassTable::ToChallengeId(labels.data()[i]);
+      if (id == ClassTable::kUnknown || id == ClassTable::kBackground) d.data()[i] = 0;
+    }
+    return d;
+  }
+  void Add(const LabelImage& gt_labels, const DepthImage& gt_depth, const LabelImage& pred_labels,
+           const DepthImage& pred_depth, const DepthImage* raw, const std::string& where) {
+    LabelImage g = gt_labels;
+    for (auto& v : g.vec()) v = ClassTable::ToChallengeId(v);
+    confusion.AddImages(g, pred_labels, where.c_str());
+    if (!gt_depth.empty()) {
+      const DepthImage d = SurfaceDepth(gt_depth, gt_labels);
+      refined.Add(pred_depth, d, where);
+      if (raw) {
+        raw_sparse.Add(*raw, d, where);
+        raw_filled.Add(*raw, d, where);
+      }
+    }
+  }
+  static double MeanIou(const eval::SemanticScores& s, int first, int last) {
+    double sum = 0;
+    int n = 0;
+    for (const auto& c : s.per_class)
+      if (c.id >= first && c.id <= last && std::isfinite(c.iou)) sum += c.iou, ++n;
+    return n ? sum / n : NAN;
+  }
+  static nlohmann::json DepthJson(const eval::DepthMetrics& m) {
+    return {{"abs_rel", m.abs_rel}, {"rms_m", m.rms_m}, {"mae_m", m.mae_m}, {"density", m.density},
+            {"density_raw", m.density_raw}, {"evaluated_pixels", m.evaluated}};
+  }
+  nlohmann::json Json(bool with_raw) const {
+    const auto s = confusion.Scores();
+    nlohmann::json j;
+    j["semantics"] = {{"overall_accuracy", s.overall_accuracy},
+                      {"mean_accuracy", s.mean_accuracy},
+                      {"miou_1_8", MeanIou(s, 1, 8)},
+                      {"miou_1_9", MeanIou(s, 1, 9)}};
+    nlohmann::json pc = nlohmann::json::object();
+    for (const auto& c : s.per_class) pc[ClassTable::Name(c.id)] = std::isfinite(c.iou) ? nlohmann::json(c.iou) : nlohmann::json();
+    j["semantics"]["iou"] = pc;
+    j["depth_protocol"] = "GT-valid pixels of classes 1-8, 0.5-10 m";
+    j["depth_refined"] = DepthJson(refined.Result());
+    if (with_raw) {
+      j["depth_raw_own_pixels"] = DepthJson(raw_sparse.Result());
+      j["depth_raw_hole_filled"] = DepthJson(raw_filled.Result());
+    }
+    return j;
+  }
+  std::string Line(bool with_raw) const {
+    const auto s = confusion.Scores();
+    const auto r = refined.Result();
+    char buf[512];
+    int n = std::snprintf(buf, sizeof buf, "mIoU(1-8) %.4f OA %.4f | depth rel %.4f RMS %.3f m", MeanIou(s, 1, 8),
+                          s.overall_accuracy, r.abs_rel, r.rms_m);
+    if (with_raw) {
+      const auto a = raw_sparse.Result(), b = raw_filled.Result();
+      std::snprintf(buf + n, sizeof buf - n, " (raw: own pixels rel %.4f RMS %.3f density %.3f; filled rel %.4f RMS %.3f)",
+                    a.abs_rel, a.rms_m, a.density, b.abs_rel, b.rms_m);
+    }
+    return buf;
+  }
+};
+
+}  // namespace geosem::cli

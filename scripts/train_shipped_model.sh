@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Trains the shipped model models/multitask_sgbm.pt exactly as models/README.md states
+# (seeded; resumable: run it again after an interruption and it continues from its checkpoint).
+#   scripts/train_shipped_model.sh [DATA_ROOT] [RUN_DIR]
+# DATA_ROOT comes from scripts/make_training_data.sh (default ../geosem-data).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+DATA=${1:-../geosem-data}
+RUN=${2:-../geosem-train}
+mkdir -p "$RUN"
+nice -n 10 build/geosem train --model multitask --depth-input sgbm \
+  --data "$DATA/train" --val "$DATA/val" \
+  --epochs 22 --batch 8 --width 0.25 --work-size 320x240 --crop 160x120 \
+  --lr 1e-3 --lr-min 2e-5 --alpha 0.5 --depth-scale 10 --class-weights sqrt --seed 1 \
+  --checkpoint-minutes 4 --resume --out "$RUN/multitask_sgbm.pt"

@@ -1,0 +1,17 @@
+# net/: the multi-task network (LibTorch). Only this module includes LibTorch headers; its public
+# headers (predictor.h, train.h, model_file.h) are LibTorch-free so apps and later modules compile
+# without them.
+if(NOT GEOSEM_WITH_TORCH)
+  return()
+endif()
+geosem_auto_module(net DEPS geosem::stereo ${OpenCV_LIBS} TBB::tbb TEST_DEPS geosem::synth)
+target_link_libraries(geosem_net PRIVATE ${TORCH_LIBRARIES})
+target_compile_definitions(geosem_net PUBLIC GEOSEM_HAVE_TORCH=1)
+# Tests include the internal (LibTorch) headers too.
+foreach(t model train predictor)
+  if(TARGET test_net_${t})
+    target_link_libraries(test_net_${t} PRIVATE ${TORCH_LIBRARIES})
+    set_tests_properties(net/${t} PROPERTIES TIMEOUT 900)
+  endif()
+endforeach()
+target_compile_definitions(geosem_net PRIVATE GEOSEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,0 +1,220 @@
+#include "geosem/net/model_file.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/net/model_io.h"
+
+namespace geosem::net {
+
+namespace {
+constexpr int kFormatVersion = 1;
+
+std::string FirstLine(const std::string& s) {
+  const auto p = s.find('\n');
+  return p == std::string::npos ? s : s.substr(0, p);
+}
+
+std::string Key(std::string name) {
+  for (char& c : name)
+    if (c == '.') c = '_';
+  return "w_" + name;
+}
+}  // namespace
+
+void ModelConfig::Check() const {
+  GEOSEM_CHECK(arch == "multitask", "model arch must be 'multitask', got '", arch, "'");
+  GEOSEM_CHECK(width > 0 && width <= 4 && std::isfinite(width), "model width must be in (0, 4], got ", width);
+  GEOSEM_CHECK(num_classes >= 2 && num_classes <= 64, "model num_classes must be in 2..64, got ", num_classes);
+  GEOSEM_CHECK(work_width >= 16 && work_height >= 16 && work_width <= 4096 && work_height <= 4096,
+               "model working resolution must be 16..4096 pixels per side, got ", work_width, "x", work_height);
+  GEOSEM_CHECK(depth_input == "sgbm" || depth_input == "elas" || depth_input == "gt",
+               "model depth_input must be sgbm, elas or gt, got '", depth_input, "'");
+}
+
+std::string ModelConfig::ToJson() const {
+  nlohmann::json j;
+  j["arch"] = arch;
+  j["width"] = width;
+  j["num_classes"] = num_classes;
+  j["residual"] = residual;
+  j["work_width"] = work_width;
+  j["work_height"] = work_height;
+  j["depth_input"] = depth_input;
+  j["stereo_config"] = stereo_config;
+  return j.dump();
+}
+
+ModelConfig ModelConfig::FromJson(const std::string& text, const std::string& where) {
+  ModelConfig c;
+  try {
+    const auto j = nlohmann::json::parse(text);
+    c.arch = j.at("arch").get<std::string>();
+    c.width = j.at("width").get<double>();
+    c.num_classes = j.at("num_classes").get<int>();
+    c.residual = j.at("residual").get<bool>();
+    c.work_width = j.at("work_width").get<int>();
+    c.work_height = j.at("work_height").get<int>();
+    c.depth_input = j.at("depth_input").get<std::string>();
+    c.stereo_config = j.value("stereo_config", std::string());
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(where + ": bad model config (" + e.what() + ")");
+  }
+  try {
+    c.Check();
+  } catch (const Error& e) {
+    throw Error(where + ": " + e.what());
+  }
+  return c;
+}
+
+void OpenArchive(torch::serialize::InputArchive& archive, const std::string& path) {
+  GEOSEM_CHECK(std::filesystem::is_regular_file(path), path, ": model file does not exist");
+  try {
+    archive.load_from(path);
+  } catch (const c10::Error& e) {
+    throw Error(path + ": not a readable model file (corrupt or truncated LibTorch archive: " +
+                FirstLine(e.what_without_backtrace()) + ")");
+  } catch (const std::exception& e) {
+    throw Error(path + ": not a readable model file (" + FirstLine(e.what()) + ")");
+  }
+}
+
+void SaveArchiveAtomic(torch::serialize::OutputArchive& archive, const std::string& path) {
+  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+  try {
+    archive.save_to(tmp);
+  } catch (const c10::Error& e) {
+    std::remove(tmp.c_str());
+    throw Error(path + ": cannot write (" + FirstLine(e.what_without_backtrace()) + ")");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::remove(tmp.c_str());
+    throw Error(path + ": cannot write (" + ec.message() + ")");
+  }
+}
+
+void WriteModel(torch::serialize::OutputArchive& archive, MultiTaskNet& net, const std::string& info_json, bool half) {
+  nlohmann::json meta;
+  meta["format"] = "geosem-model";
+  meta["version"] = kFormatVersion;
+  meta["config"] = nlohmann::json::parse(net->config().ToJson());
+  meta["info"] = info_json.empty() ? nlohmann::json::object() : nlohmann::json::parse(info_json);
+  archive.write("geosem_meta", c10::IValue(meta.dump()));
+  torch::NoGradGuard ng;
+  auto put = [&](const std::string& name, const torch::Tensor& t, bool buffer) {
+    torch::Tensor v = t.detach().to(torch::kCPU).contiguous();
+    if (half && v.is_floating_point()) v = v.to(torch::kHalf);
+    archive.write(Key(name), v, buffer);
+  };
+  for (const auto& p : net->named_parameters()) put(p.key(), p.value(), false);
+  for (const auto& b : net->named_buffers()) put(b.key(), b.value(), true);
+}
+
+namespace {
+ModelFileInfo ReadMeta(torch::serialize::InputArchive& archive, const std::string& where) {
+  c10::IValue v;
+  bool ok = false;
+  try {
+    ok = archive.try_read("geosem_meta", v) && v.isString();
+  } catch (const c10::Error&) {
+    ok = false;
+  }
+  GEOSEM_CHECK(ok, where, ": not a geosem model file (no geosem_meta record)");
+  nlohmann::json meta;
+  try {
+    meta = nlohmann::json::parse(v.toStringRef());
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(where + ": corrupt geosem_meta record (" + e.what() + ")");
+  }
+  GEOSEM_CHECK(meta.value("format", "") == "geosem-model", where, ": not a geosem model file (format '",
+               meta.value("format", ""), "')");
+  GEOSEM_CHECK(meta.value("version", 0) == kFormatVersion, where, ": model file version ", meta.value("version", 0),
+               ", this geosem reads version ", kFormatVersion);
+  ModelFileInfo info;
+  GEOSEM_CHECK(meta.contains("config"), where, ": model file has no config");
+  info.config = ModelConfig::FromJson(meta["config"].dump(), where);
+  info.info_json = meta.contains("info") ? meta["info"].dump() : "{}";
+  return info;
+}
+}  // namespace
+
+MultiTaskNet ReadModel(torch::serialize::InputArchive& archive, const std::string& where, ModelFileInfo* info_out) {
+  const ModelFileInfo info = ReadMeta(archive, where);
+  MultiTaskNet net(info.config);
+  torch::NoGradGuard ng;
+  auto get = [&](const std::string& name, torch::Tensor& dst, bool buffer) {
+    torch::Tensor t;
+    bool ok = false;
+    try {
+      ok = archive.try_read(Key(name), t, buffer);
+    } catch (const c10::Error& e) {
+      throw Error(where + ": corrupt weight '" + name + "' (" + FirstLine(e.what_without_backtrace()) + ")");
+    }
+    GEOSEM_CHECK(ok && t.defined(), where, ": weight '", name, "' missing (the file is not a ", info.config.arch,
+                 " model of width ", info.config.width, " with ", info.config.num_classes, " classes)");
+    GEOSEM_CHECK(t.sizes() == dst.sizes(), where, ": weight '", name, "' has shape ", t.sizes(), ", the ",
+                 info.config.arch, " model of width ", info.config.width, " with ", info.config.num_classes,
+                 " classes needs ", dst.sizes());
+    dst.copy_(t.to(dst.dtype()));
+  };
+  for (auto& p : net->named_parameters()) get(p.key(), p.value(), false);
+  for (auto& b : net->named_buffers()) get(b.key(), b.value(), true);
+  if (info_out) *info_out = info;
+  return net;
+}
+
+void SaveModelFile(const std::string& path, MultiTaskNet& net, const std::string& info_json, bool half) {
+  torch::serialize::OutputArchive archive;
+  WriteModel(archive, net, info_json, half);
+  SaveArchiveAtomic(archive, path);
+}
+
+MultiTaskNet LoadModelFile(const std::string& path, ModelFileInfo* info) {
+  torch::serialize::InputArchive archive;
+  OpenArchive(archive, path);
+  return ReadModel(archive, path, info);
+}
+
+ModelFileInfo ReadModelFileInfo(const std::string& path) {
+  torch::serialize::InputArchive archive;
+  OpenArchive(archive, path);
+  return ReadMeta(archive, path);
+}
+
+std::string DefaultModelPath() {
+  std::vector<std::string> tried;
+  if (const char* env = std::getenv("GEOSEM_MODEL"); env && *env) {
+    GEOSEM_CHECK(std::filesystem::is_regular_file(env), env, ": model file does not exist (from $GEOSEM_MODEL)");
+    return env;
+  }
+  std::error_code ec;
+  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    for (auto dir = exe.parent_path(); !dir.empty() && dir != dir.root_path(); dir = dir.parent_path()) {
+      const auto p = dir / "models" / "multitask_sgbm.pt";
+      tried.push_back(p.string());
+      if (std::filesystem::is_regular_file(p)) return p.string();
+    }
+  }
+#ifdef GEOSEM_SOURCE_DIR
+  {
+    const std::string p = std::string(GEOSEM_SOURCE_DIR) + "/models/multitask_sgbm.pt";
+    tried.push_back(p);
+    if (std::filesystem::is_regular_file(p)) return p;
+  }
+#endif
+  std::string list;
+  for (const auto& t : tried) list += (list.empty() ? "" : ", ") + t;
+  throw Error("no shipped model found (looked at " + list + "); pass --model FILE or set GEOSEM_MODEL");
+}
+
+}  // namespace geosem::net

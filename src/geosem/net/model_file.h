@@ -1,0 +1,46 @@
+// The network's configuration and model files (LibTorch-free header).
+//
+// A geosem model file (.pt) is a LibTorch archive holding
+//   "geosem_meta"  a JSON string: {"format": "geosem-model", "version": 1, "config": {...}, "info": {...}}
+//   "weights"      the parameters and BatchNorm buffers (float16 in shipped files, float32 in
+//                  checkpoints)
+// Loading checks the meta first, so a file of another architecture, width or class count is a
+// one-line error naming the file and the mismatch, never a crash.
+#pragma once
+
+#include <string>
+
+namespace geosem::net {
+
+struct ModelConfig {
+  std::string arch = "multitask";  // multitask: two-branch FuseNet encoder, two U-Net decoders
+  double width = 0.25;             // channel multiplier on the paper's 64-128-256-512-512
+  int num_classes = 9;             // output channels = class ids 1..num_classes (9: Grass..Background)
+  bool residual = true;            // depth head corrects the raw depth (false: predicts it outright)
+  int work_width = 320;            // working resolution for inference (images are resized to it)
+  int work_height = 240;
+  std::string depth_input = "sgbm";  // what the raw depth input is: sgbm | elas | gt
+  std::string stereo_config;         // the stereo settings the raw depth was computed with
+
+  void Check() const;  // throws geosem::Error naming the bad field
+  std::string ToJson() const;
+  // Throws geosem::Error naming `where` on a malformed or invalid config.
+  static ModelConfig FromJson(const std::string& json, const std::string& where);
+  bool SameArchitecture(const ModelConfig& o) const {
+    return arch == o.arch && width == o.width && num_classes == o.num_classes && residual == o.residual;
+  }
+};
+
+// The meta of a model file without loading the weights (throws geosem::Error naming the file
+// if it is missing, not a LibTorch archive, truncated, or not a geosem model).
+struct ModelFileInfo {
+  ModelConfig config;
+  std::string info_json;  // training summary ("{}" if none)
+};
+ModelFileInfo ReadModelFileInfo(const std::string& path);
+
+// The shipped model: $GEOSEM_MODEL if set, else the first of <exe dir>/../models/multitask_sgbm.pt,
+// <source dir>/models/multitask_sgbm.pt that exists. Throws geosem::Error listing where it looked.
+std::string DefaultModelPath();
+
+}  // namespace geosem::net

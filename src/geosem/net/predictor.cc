@@ -1,0 +1,113 @@
+#include "geosem/net/predictor.h"
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "geosem/core/error.h"
+#include "geosem/core/timing.h"
+#include "geosem/net/model_io.h"
+#include "geosem/net/predictor_impl.h"
+#include "geosem/net/resample.h"
+
+namespace geosem::net {
+
+namespace F = torch::nn::functional;
+
+void PredictorOptions::Check() const {
+  GEOSEM_CHECK(device == "cpu" || device == "cuda" || device.rfind("cuda:", 0) == 0,
+               "device must be cpu or cuda, got '", device, "'");
+  GEOSEM_CHECK(threads >= 0, "threads must be >= 0, got ", threads);
+  GEOSEM_CHECK((work_width == 0) == (work_height == 0), "give both working width and height or neither");
+  GEOSEM_CHECK(work_width == 0 || (work_width >= 16 && work_height >= 16), "working resolution must be >= 16x16, got ",
+               work_width, "x", work_height);
+}
+
+torch::Device ParseDevice(const std::string& name) {
+  if (name == "cpu") return torch::kCPU;
+  GEOSEM_CHECK(torch::cuda::is_available(), "device '", name,
+               "': this LibTorch has no CUDA device (build against a CUDA LibTorch with -DGEOSEM_TORCH_DIR)");
+  return torch::Device(name);
+}
+
+DepthSemanticsPredictor MakePredictor(MultiTaskNet net, const PredictorOptions& options) {
+  options.Check();
+  auto impl = std::make_shared<DepthSemanticsPredictor::Impl>();
+  impl->options = options;
+  impl->device = ParseDevice(options.device);
+  impl->net = net;
+  impl->net->to(impl->device);
+  impl->work_width = options.work_width ? options.work_width : net->config().work_width;
+  impl->work_height = options.work_height ? options.work_height : net->config().work_height;
+  if (options.threads > 0) torch::set_num_threads(options.threads);
+  return DepthSemanticsPredictor(impl);
+}
+
+DepthSemanticsPredictor DepthSemanticsPredictor::Load(const std::string& model_path, const PredictorOptions& options) {
+  options.Check();
+  return MakePredictor(LoadModelFile(model_path), options);
+}
+
+DepthSemanticsPredictor::DepthSemanticsPredictor(std::shared_ptr<Impl> impl) : impl_(std::move(impl)) {}
+DepthSemanticsPredictor::~DepthSemanticsPredictor() = default;
+
+const ModelConfig& DepthSemanticsPredictor::config() const { return impl_->net->config(); }
+int64_t DepthSemanticsPredictor::num_parameters() const { return CountParameters(*impl_->net); }
+
+Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImage& raw) const {
+  GEOSEM_CHECK(!rgb.empty(), "Predict: empty image");
+  GEOSEM_CHECK(raw.empty() || raw.SameSize(rgb), "Predict: raw depth is ", raw.width(), "x", raw.height(),
+               " but the image is ", rgb.width(), "x", rgb.height());
+  Stopwatch watch;
+  c10::InferenceMode guard;
+  auto& net = impl_->net;
+  net->eval();
+  const int W = rgb.width(), H = rgb.height();
+  const int w = impl_->work_width, h = impl_->work_height;
+  const ModelConfig& cfg = net->config();
+
+  const cv::Mat rgb_w = ResizeRgb(rgb, w, h);
+  cv::Mat lam_w, mask_w;
+  const DepthImage empty_depth(W, H, 0.f);
+  const DepthImage& raw_full = raw.empty() ? empty_depth : raw;
+  RawDepthToLambda(raw_full, w, h, &lam_w, &mask_w);
+  torch::Tensor rgb_t = RgbToTensor(rgb_w.ptr<uint8_t>(), w, h).unsqueeze(0);
+  torch::Tensor lam_t = torch::from_blob(lam_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+  torch::Tensor mask_t = torch::from_blob(mask_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+  torch::Tensor depth_t = EncodeDepthInput(lam_t, mask_t).unsqueeze(0);
+  const NetOutput out = net->forward(rgb_t.to(impl_->device), depth_t.to(impl_->device));
+
+  auto up = [&](const torch::Tensor& t) {
+    if (t.size(2) == H && t.size(3) == W) return t;
+    return F::interpolate(t, F::InterpolateFuncOptions()
+                                 .size(std::vector<int64_t>{H, W})
+                                 .mode(torch::kBilinear)
+                                 .align_corners(false));
+  };
+  Prediction pred;
+  // Semantics.
+  const torch::Tensor logits = up(out.logits).squeeze(0).to(torch::kCPU);  // [C,H,W]
+  const torch::Tensor arg = logits.argmax(0).to(torch::kUInt8).add_(1).contiguous();
+  pred.labels = LabelImage(W, H);
+  std::memcpy(pred.labels.data(), arg.data_ptr<uint8_t>(), pred.labels.size());
+  if (impl_->options.scores) {
+    const torch::Tensor prob = torch::softmax(logits, 0).permute({1, 2, 0}).contiguous();
+    pred.scores = ClassScores(W, H, cfg.num_classes);
+    std::memcpy(pred.scores.data.data(), prob.data_ptr<float>(), pred.scores.data.size() * sizeof(float));
+  }
+  // Depth: correction and outright prediction at full resolution, composed with the full raw.
+  const torch::Tensor head = up(out.depth_head).squeeze(0).to(torch::kCPU).contiguous();  // [2,H,W]
+  const float* c = head.data_ptr<float>();
+  const float* p = c + static_cast<size_t>(H) * W;
+  pred.depth = DepthImage(W, H);
+  const float lo = -std::log(200.f), hi = -std::log(0.05f);
+  for (size_t i = 0; i < pred.depth.size(); ++i) {
+    const float z = raw_full.data()[i];
+    float lam = (cfg.residual && ValidDepth(z)) ? -std::log(z) + c[i] : p[i] + float(kLambdaCenter);
+    lam = std::min(hi, std::max(lo, lam));
+    pred.depth.data()[i] = std::exp(-lam);
+  }
+  pred.net_ms = watch.ElapsedMs();
+  return pred;
+}
+
+}  // namespace geosem::net

@@ -1,0 +1,58 @@
+// DepthSemanticsPredictor: the network behind a LibTorch-free interface, for `geosem infer`,
+// training's validation and the online pipeline.
+//
+//   auto p = net::DepthSemanticsPredictor::Load(net::DefaultModelPath());
+//   net::Prediction r = p.Predict(left_rgb, raw_sgbm_depth);   // refined depth + class ids
+//
+// It runs in inference mode (no autograd) at the model's working resolution and returns outputs
+// at the input image's resolution: class logits are upsampled bilinearly; the depth correction is
+// upsampled and added to the full-resolution raw depth where that is valid, and the network's own
+// depth fills the rest (model.h). NaN / inf / <= 0 raw depth counts as invalid. Any image size
+// works (the network pads to a multiple of 16 internally).
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "geosem/core/image.h"
+#include "geosem/net/model_file.h"
+
+namespace geosem::net {
+
+struct PredictorOptions {
+  std::string device = "cpu";  // cpu | cuda (needs a CUDA LibTorch build)
+  int threads = 0;             // LibTorch intra-op threads (0 = leave LibTorch's setting)
+  bool scores = false;         // also return the per-pixel class probabilities
+  int work_width = 0;          // working resolution (0 = the model's)
+  int work_height = 0;
+
+  void Check() const;  // throws geosem::Error naming the bad field
+};
+
+struct Prediction {
+  DepthImage depth;    // refined z-depth (m), dense, at the input resolution
+  LabelImage labels;   // class ids 1..num_classes (ClassTable ids)
+  ClassScores scores;  // softmax probabilities, channel c = class id c + 1 (only if options.scores)
+  double net_ms = 0;   // network forward + output resampling, excluding stereo
+};
+
+class DepthSemanticsPredictor {
+ public:
+  struct Impl;
+  // Throws geosem::Error naming the file if it is missing, corrupt, truncated or not a geosem
+  // model.
+  static DepthSemanticsPredictor Load(const std::string& model_path, const PredictorOptions& options = {});
+  explicit DepthSemanticsPredictor(std::shared_ptr<Impl> impl);
+  ~DepthSemanticsPredictor();
+
+  // `raw_depth` must have the size of `rgb` (or be empty: no raw depth at all). Thread safe for
+  // concurrent calls is NOT guaranteed; use one predictor per thread.
+  Prediction Predict(const ImageRgb& rgb, const DepthImage& raw_depth) const;
+  const ModelConfig& config() const;
+  int64_t num_parameters() const;
+
+ private:
+  std::shared_ptr<Impl> impl_;
+};
+
+}  // namespace geosem::net

@@ -1,0 +1,158 @@
+#include "geosem/net/raw_depth.h"
+
+#include <tbb/parallel_for.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/core/progress.h"
+
+namespace geosem::net {
+
+namespace fs = std::filesystem;
+
+void RawDepthOptions::Check() const {
+  GEOSEM_CHECK(method == "sgbm" || method == "elas" || method == "gt", "raw depth method must be sgbm, elas or gt, got '",
+               method, "'");
+  GEOSEM_CHECK(num_disparities > 0, "raw depth num_disparities must be > 0, got ", num_disparities);
+  GEOSEM_CHECK(min_depth_m >= 0 && max_depth_m > min_depth_m, "raw depth range must satisfy 0 <= min < max, got ",
+               min_depth_m, "..", max_depth_m);
+}
+
+stereo::MatcherConfig RawDepthOptions::Matcher() const {
+  stereo::MatcherConfig c;
+  c.num_disparities = num_disparities;
+  c.Check();
+  return c;
+}
+
+stereo::StereoDepthOptions RawDepthOptions::Depth() const {
+  stereo::StereoDepthOptions d;
+  d.min_depth_m = min_depth_m;
+  d.max_depth_m = max_depth_m;
+  return d;
+}
+
+std::string RawDepthOptions::ToString() const {
+  std::ostringstream os;
+  if (method == "gt") return "method=gt";
+  os << Matcher().ToString(method) << " min_depth=" << min_depth_m << " max_depth=" << max_depth_m;
+  return os.str();
+}
+
+DepthImage ComputeRawDepth(const io::StereoFrame& frame, const RawDepthOptions& options, const std::string& where) {
+  if (options.method == "gt") {
+    GEOSEM_CHECK(!frame.left.depth.empty(), where, ": raw depth 'gt' needs the GT depth (_dmap.bin) of the left image");
+    return frame.left.depth;
+  }
+  // Matchers are cheap to make; one per call keeps this thread safe.
+  const auto matcher = stereo::CreateMatcher(options.method, options.Matcher());
+  return stereo::DepthFromStereo(frame, *matcher, options.Depth(), where);
+}
+
+namespace {
+
+uint64_t Fnv1a(const std::string& s) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+
+nlohmann::json SourceStamp(const std::string& path) {
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  GEOSEM_CHECK(!ec, path, ": cannot stat (", ec.message(), ")");
+  const auto t = fs::last_write_time(path, ec);
+  GEOSEM_CHECK(!ec, path, ": cannot stat (", ec.message(), ")");
+  return {{"size", size}, {"mtime", static_cast<int64_t>(t.time_since_epoch().count())}};
+}
+
+std::string CacheFile(const std::string& dir, int cam, int frame) {
+  return dir + "/" + io::FrameStem(cam, frame) + io::kDepthSuffix;
+}
+
+}  // namespace
+
+std::string RawDepthCacheDir(const io::Sequence& seq, const RawDepthOptions& options) {
+  char key[17];
+  std::snprintf(key, sizeof key, "%016llx", static_cast<unsigned long long>(Fnv1a(options.ToString())));
+  return seq.dir() + "/.geosem-cache/raw-" + options.method + "-" + std::string(key, 12);
+}
+
+std::vector<DepthImage> CachedRawDepth(const io::Sequence& seq, const std::vector<std::pair<int, int>>& jobs,
+                                       const RawDepthOptions& options, bool show_progress) {
+  options.Check();
+  std::vector<DepthImage> out(jobs.size());
+  io::ViewParts parts;
+  parts.labels = false;
+  parts.depth = options.method == "gt";
+  if (options.method == "gt") {
+    tbb::parallel_for(size_t(0), jobs.size(), [&](size_t i) {
+      out[i] = seq.LoadView(jobs[i].first, jobs[i].second, parts).depth;
+      GEOSEM_CHECK(!out[i].empty(), seq.Path(jobs[i].first, jobs[i].second, io::kDepthSuffix),
+                   ": missing (raw depth 'gt' needs GT depth)");
+    });
+    return out;
+  }
+  const std::string dir = RawDepthCacheDir(seq, options);
+  const std::string manifest_path = dir + "/manifest.json";
+  // The manifest: settings + one stamp per frame; frames it lists are valid cache entries.
+  nlohmann::json manifest;
+  if (FileExists(manifest_path)) {
+    try {
+      manifest = nlohmann::json::parse(ReadFileText(manifest_path));
+      if (manifest.value("settings", "") != options.ToString()) manifest = nlohmann::json();
+    } catch (const std::exception&) {
+      manifest = nlohmann::json();  // unreadable manifest: the cache is not used
+    }
+  }
+  if (!manifest.is_object()) manifest = nlohmann::json::object();
+  if (!manifest.contains("frames")) manifest["frames"] = nlohmann::json::object();
+  manifest["settings"] = options.ToString();
+  std::vector<nlohmann::json> stamps(jobs.size());
+  std::vector<char> hit(jobs.size(), 0);
+  for (size_t i = 0; i < jobs.size(); ++i) {
+    const auto [cam, frame] = jobs[i];
+    stamps[i] = {{"left", SourceStamp(seq.Path(cam, frame, io::kImageSuffix))},
+                 {"right", SourceStamp(seq.Path(cam + 1, frame, io::kImageSuffix))}};
+    const std::string name = io::FrameStem(cam, frame);
+    hit[i] = manifest["frames"].contains(name) && manifest["frames"][name] == stamps[i] &&
+             FileExists(CacheFile(dir, cam, frame));
+  }
+  size_t misses = 0;
+  for (char h : hit) misses += !h;
+  if (misses > 0) EnsureDirectory(dir);
+  Progress progress("raw depth " + options.method + " " + seq.name(), misses, "frames", show_progress && misses > 0);
+  tbb::parallel_for(size_t(0), jobs.size(), [&](size_t i) {
+    const auto [cam, frame] = jobs[i];
+    int w = 0, h = 0;
+    if (hit[i]) {
+      // The cache file has the left image's size.
+      const io::View v = seq.LoadView(cam, frame, io::ViewParts{false, false, false});
+      try {
+        out[i] = io::ReadDmap(CacheFile(dir, cam, frame), v.camera.width, v.camera.height);
+        return;
+      } catch (const Error&) {
+        hit[i] = 0;  // unreadable entry: recompute
+      }
+    }
+    (void)w;
+    (void)h;
+    const io::StereoFrame f = seq.LoadStereo(cam, frame, parts);
+    out[i] = ComputeRawDepth(f, options, seq.Path(cam, frame, io::kImageSuffix));
+    io::WriteDmap(CacheFile(dir, cam, frame), out[i]);
+    progress.Advance();
+  });
+  progress.Finish();
+  if (misses > 0) {
+    for (size_t i = 0; i < jobs.size(); ++i) manifest["frames"][io::FrameStem(jobs[i].first, jobs[i].second)] = stamps[i];
+    WriteFileAtomic(manifest_path, [&](std::ostream& os) { os << manifest.dump(1) << "\n"; });
+  }
+  return out;
+}
+
+}  // namespace geosem::net

@@ -1,0 +1,80 @@
+#include "geosem/net/resample.h"
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+namespace geosem::net {
+
+cv::Mat ResizeRgb(const ImageRgb& rgb, int width, int height) {
+  cv::Mat src(rgb.height(), rgb.width(), CV_8UC3, const_cast<Rgb8*>(rgb.data()));
+  cv::Mat out;
+  if (rgb.width() == width && rgb.height() == height) return src.clone();
+  cv::resize(src, out, cv::Size(width, height), 0, 0, cv::INTER_AREA);
+  return out;
+}
+
+cv::Mat ResizeLabels(const LabelImage& labels, int width, int height) {
+  cv::Mat src(labels.height(), labels.width(), CV_8U, const_cast<uint8_t*>(labels.data()));
+  cv::Mat out;
+  cv::resize(src, out, cv::Size(width, height), 0, 0, cv::INTER_NEAREST);
+  return out;
+}
+
+cv::Mat ResizeDepthNearest(const DepthImage& depth, int width, int height) {
+  cv::Mat src(depth.height(), depth.width(), CV_32F);
+  for (size_t i = 0; i < depth.size(); ++i) {
+    const float z = depth.data()[i];
+    src.ptr<float>()[i] = ValidDepth(z) ? z : 0.f;
+  }
+  cv::Mat out;
+  cv::resize(src, out, cv::Size(width, height), 0, 0, cv::INTER_NEAREST);
+  return out;
+}
+
+namespace {
+void FinishLambda(const cv::Mat& ml, const cv::Mat& m, cv::Mat* lambda, cv::Mat* mask) {
+  lambda->create(m.size(), CV_32F);
+  mask->create(m.size(), CV_32F);
+  for (int y = 0; y < m.rows; ++y) {
+    const float* a = ml.ptr<float>(y);
+    const float* b = m.ptr<float>(y);
+    float* l = lambda->ptr<float>(y);
+    float* k = mask->ptr<float>(y);
+    for (int x = 0; x < m.cols; ++x) {
+      const bool ok = b[x] >= 0.5f;
+      k[x] = ok ? 1.f : 0.f;
+      l[x] = ok ? a[x] / b[x] : 0.f;
+    }
+  }
+}
+}  // namespace
+
+void RawDepthToLambda(const DepthImage& depth, int width, int height, cv::Mat* lambda, cv::Mat* mask) {
+  cv::Mat ml(depth.height(), depth.width(), CV_32F), m(depth.height(), depth.width(), CV_32F);
+  for (size_t i = 0; i < depth.size(); ++i) {
+    const float z = depth.data()[i];
+    const bool ok = ValidDepth(z);
+    m.ptr<float>()[i] = ok ? 1.f : 0.f;
+    ml.ptr<float>()[i] = ok ? -std::log(z) : 0.f;
+  }
+  if (depth.width() == width && depth.height() == height) {
+    *lambda = ml;
+    *mask = m;
+    return;
+  }
+  cv::Mat ml2, m2;
+  cv::resize(ml, ml2, cv::Size(width, height), 0, 0, cv::INTER_AREA);
+  cv::resize(m, m2, cv::Size(width, height), 0, 0, cv::INTER_AREA);
+  FinishLambda(ml2, m2, lambda, mask);
+}
+
+void ResizeLambda(const cv::Mat& lambda, const cv::Mat& mask, int width, int height, cv::Mat* lambda_out,
+                  cv::Mat* mask_out) {
+  cv::Mat ml = lambda.mul(mask), ml2, m2;
+  const int interp = (width < lambda.cols) ? cv::INTER_AREA : cv::INTER_LINEAR;
+  cv::resize(ml, ml2, cv::Size(width, height), 0, 0, interp);
+  cv::resize(mask, m2, cv::Size(width, height), 0, 0, interp);
+  FinishLambda(ml2, m2, lambda_out, mask_out);
+}
+
+}  // namespace geosem::net

@@ -1,0 +1,29 @@
+// Resampling between image resolution and the network's working resolution (LibTorch-free; the
+// same functions serve training and inference, so both see identical inputs).
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include "geosem/core/image.h"
+
+namespace geosem::net {
+
+// lambda = ln(1 m / z): the network's depth quantity (see model.h).
+inline bool ValidDepth(float z) { return z > 0 && z < 1e30f && z == z; }
+
+// RGB resized with area averaging (CV_8UC3).
+cv::Mat ResizeRgb(const ImageRgb& rgb, int width, int height);
+// Labels / GT depth resized by nearest neighbour (CV_8U / CV_32F; depth keeps 0 = invalid,
+// NaN and inf become 0).
+cv::Mat ResizeLabels(const LabelImage& labels, int width, int height);
+cv::Mat ResizeDepthNearest(const DepthImage& depth, int width, int height);
+
+// Raw depth -> (lambda, mask) at (width, height), validity-aware: mask*lambda and mask are
+// area-averaged; a working pixel is valid when at least half of what it covers is valid, and its
+// lambda is the mean over the valid part. NaN, inf and z <= 0 are invalid. CV_32F both.
+void RawDepthToLambda(const DepthImage& depth, int width, int height, cv::Mat* lambda, cv::Mat* mask);
+// The same resampling rule applied to (lambda, mask) maps (used by scale augmentation).
+void ResizeLambda(const cv::Mat& lambda, const cv::Mat& mask, int width, int height, cv::Mat* lambda_out,
+                  cv::Mat* mask_out);
+
+}  // namespace geosem::net
