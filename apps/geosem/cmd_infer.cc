@@ -1,0 +1,146 @@
+// geosem infer --sequence DIR [--model FILE] [--cams 0,2,4,6,8] --out OUT [--scores]:
+// stereo + the multi-task network on the left camera of each pair (docs/net.md). Writes
+//   OUT/vcam_k/vcam_k_fNNNNN_dmap.bin    refined depth (3DRMS format)
+//   OUT/vcam_k/vcam_k_fNNNNN_sem.png     class ids (8-bit single channel, palette = class colours)
+//   OUT/vcam_k/vcam_k_fNNNNN_scores.bin  class probabilities, quantised (--scores; io/class_scores.h)
+//   OUT/vcam_k/vcam_k_fNNNNN_dmap.png    colourised refined depth (unless --no-vis)
+//   OUT/timings.json                     infer_ms (network per frame, stereo excluded), stereo_ms
+//   OUT/metrics.json                     2D metrics when the sequence has GT labels and depth
+#ifdef GEOSEM_HAVE_TORCH
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cli_util.h"
+#include "command.h"
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/core/progress.h"
+#include "geosem/core/timing.h"
+#include "geosem/io/class_scores.h"
+#include "geosem/io/png.h"
+#include "geosem/io/rdms.h"
+#include "geosem/net/predictor.h"
+#include "geosem/net/raw_depth.h"
+#include "geosem/stereo/visualize.h"
+#include "net_eval.h"
+
+namespace {
+
+using namespace geosem;
+
+struct InferArgs {
+  std::string sequence, model, out, cams;
+  std::string depth_input;  // default: the model's
+  bool scores = false;
+  bool no_vis = false;
+  bool quiet = false;
+  int threads = 0;
+  std::string device = "cpu";
+  int ndisp = 64;
+};
+
+int RunInfer(const InferArgs& a) {
+  GEOSEM_CHECK(!a.out.empty(), "--out is required");
+  const io::Sequence seq = io::Sequence::Open(a.sequence);
+  const std::string model_path = a.model.empty() ? net::DefaultModelPath() : a.model;
+  net::PredictorOptions po;
+  po.device = a.device;
+  po.threads = a.threads;
+  po.scores = a.scores;
+  const net::DepthSemanticsPredictor pred = net::DepthSemanticsPredictor::Load(model_path, po);
+  net::RawDepthOptions raw;
+  raw.method = a.depth_input.empty() ? pred.config().depth_input : a.depth_input;
+  raw.num_disparities = a.ndisp;
+  raw.Check();
+
+  std::vector<int> cams;
+  const auto pairs = seq.StereoPairs();
+  if (a.cams.empty()) {
+    for (const auto& p : pairs) cams.push_back(p.first);
+  } else {
+    cams = cli::ParseCamList(a.cams, "");
+    for (int k : cams) {
+      GEOSEM_CHECK(k % 2 == 0, "--cams lists left cameras (even indices), got ", k);
+      bool found = false;
+      for (const auto& p : pairs) found |= p.first == k;
+      GEOSEM_CHECK(found, a.sequence, ": stereo pair (vcam_", k, ", vcam_", k + 1, ") is not in the sequence");
+    }
+  }
+  GEOSEM_CHECK(!cams.empty(), a.sequence, ": no stereo pair (vcam_2i with vcam_2i+1)");
+  std::vector<std::pair<int, int>> jobs;
+  for (int k : cams)
+    for (int f : seq.frames(k))
+      if (seq.Has(k, f, io::kImageSuffix) && seq.Has(k + 1, f, io::kImageSuffix)) jobs.push_back({k, f});
+  GEOSEM_CHECK(!jobs.empty(), a.sequence, ": no frame with both images of a selected pair");
+  for (int k : cams) EnsureDirectory(a.out + "/vcam_" + std::to_string(k));
+
+  Progress progress("infer", jobs.size(), "frames", !a.quiet);
+  std::vector<double> infer_ms, stereo_ms;
+  cli::NetEval ev;
+  size_t evaluated = 0;
+  for (const auto& [cam, frame] : jobs) {
+    const io::StereoFrame f = seq.LoadStereo(cam, frame, io::ViewParts{true, true, true});
+    Stopwatch sw;
+    const DepthImage rawd = net::ComputeRawDepth(f, raw, seq.Path(cam, frame, io::kImageSuffix));
+    stereo_ms.push_back(sw.ElapsedMs());
+    const net::Prediction r = pred.Predict(f.left.rgb, rawd);
+    infer_ms.push_back(r.net_ms);
+    io::WriteDmap(io::FramePath(a.out, cam, frame, io::kDepthSuffix), r.depth);
+    io::WriteLabelPng(io::FramePath(a.out, cam, frame, io::kPredLabelSuffix), r.labels);
+    if (a.scores) io::WriteClassScores(io::FramePath(a.out, cam, frame, io::kScoresSuffix), r.scores, 1);
+    if (!a.no_vis)
+      io::WritePngRgb(io::FramePath(a.out, cam, frame, "_dmap.png"), stereo::ColorizeDepth(r.depth, 0.3f, 10.f));
+    if (!f.left.labels.empty() && !f.left.depth.empty()) {
+      ev.Add(f.left.labels, f.left.depth, r.labels, r.depth, &rawd, seq.Path(cam, frame, io::kLabelSuffix));
+      ++evaluated;
+    }
+    progress.Advance();
+  }
+  progress.Finish();
+  nlohmann::json t;
+  t["model"] = model_path;
+  t["model_config"] = nlohmann::json::parse(pred.config().ToJson());
+  t["parameters"] = pred.num_parameters();
+  t["raw_depth"] = raw.ToString();
+  t["device"] = a.device;
+  t["frames"] = jobs.size();
+  t["infer_ms"] = infer_ms;
+  t["stereo_ms"] = stereo_ms;
+  t["infer_median_ms"] = Median(infer_ms);
+  t["stereo_median_ms"] = Median(stereo_ms);
+  if (evaluated > 0) {
+    nlohmann::json m = ev.Json(true);
+    m["frames"] = evaluated;
+    m["sequence"] = a.sequence;
+    m["raw_method"] = raw.method;
+    WriteFileAtomic(a.out + "/metrics.json", [&](std::ostream& os) { os << m.dump(2) << "\n"; });
+    std::printf("infer: %s\n", ev.Line(true).c_str());
+  }
+  WriteFileAtomic(a.out + "/timings.json", [&](std::ostream& os) { os << t.dump(2) << "\n"; });
+  std::printf("infer: %zu frames, network median %.1f ms per frame (stereo %.1f ms), %s -> %s\n", jobs.size(),
+              Median(infer_ms), Median(stereo_ms), model_path.c_str(), a.out.c_str());
+  return 0;
+}
+
+geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined depth and class maps for a sequence",
+                            [](CLI::App& app) -> geosem::cli::RunFn {
+                              auto a = std::make_shared<InferArgs>();
+                              app.add_option("--sequence", a->sequence, "3DRMS-layout sequence folder")->required();
+                              app.add_option("--model", a->model, "Model file (default: the shipped models/multitask_sgbm.pt)");
+                              app.add_option("--cams", a->cams, "Left cameras of the pairs, e.g. 0,2,4,6,8 (default: all)");
+                              app.add_option("--out", a->out, "Output folder")->required();
+                              app.add_option("--depth-input", a->depth_input, "Raw depth: sgbm, elas or gt (default: the model's)");
+                              app.add_flag("--scores", a->scores, "Also write the quantised class probabilities (_scores.bin)");
+                              app.add_flag("--no-vis", a->no_vis, "Do not write the colourised depth PNGs");
+                              app.add_option("--threads", a->threads, "LibTorch threads (0 = LibTorch's default)")->default_val(0);
+                              app.add_option("--device", a->device, "cpu or cuda")->default_val("cpu");
+                              app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64);
+                              app.add_flag("--quiet", a->quiet, "No progress line");
+                              return [a] { return RunInfer(*a); };
+                            }});
+
+}  // namespace
+#endif  // GEOSEM_HAVE_TORCH

@@ -1,0 +1,222 @@
+// The network's shapes, depth head, model files and bad-input handling (tiny widths; seconds).
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/core/testing.h"
+#include "geosem/net/model.h"
+#include "geosem/net/model_io.h"
+#include "geosem/net/predictor.h"
+#include "geosem/net/predictor_impl.h"
+
+namespace geosem::net {
+namespace {
+
+ModelConfig Tiny(double width = 0.0625, int classes = 9) {
+  ModelConfig c;
+  c.width = width;
+  c.num_classes = classes;
+  c.work_width = 48;
+  c.work_height = 32;
+  return c;
+}
+
+std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Model, ForwardShapesIncludingSizesNotDivisibleBy16) {
+  torch::manual_seed(0);
+  MultiTaskNet net(Tiny());
+  net->eval();
+  torch::NoGradGuard ng;
+  for (auto [h, w] : std::vector<std::pair<int, int>>{{32, 48}, {37, 45}, {17, 16}, {1, 1}, {75, 100}, {240, 20}}) {
+    const auto out = net->forward(torch::randn({2, 3, h, w}), torch::randn({2, 2, h, w}));
+    EXPECT_EQ(out.logits.sizes(), (std::vector<int64_t>{2, 9, h, w})) << h << "x" << w;
+    EXPECT_EQ(out.depth_head.sizes(), (std::vector<int64_t>{2, 2, h, w})) << h << "x" << w;
+    EXPECT_TRUE(torch::isfinite(out.logits).all().item<bool>());
+  }
+  EXPECT_THROW(net->forward(torch::randn({1, 4, 8, 8}), torch::randn({1, 2, 8, 8})), Error);
+}
+
+TEST(Model, ChannelsFollowThePaperTimesWidth) {
+  EXPECT_EQ(MultiTaskNetImpl::LevelChannels(1.0), (std::vector<int64_t>{64, 128, 256, 512, 512}));
+  EXPECT_EQ(MultiTaskNetImpl::LevelChannels(0.25), (std::vector<int64_t>{16, 32, 64, 128, 128}));
+  // Quarter width is the 3.1 M-parameter network the issue measured.
+  MultiTaskNet net(Tiny(0.25));
+  EXPECT_NEAR(double(CountParameters(*net)), 3.1e6, 0.1e6);
+}
+
+TEST(Model, ResidualHeadReturnsRawDepthWhenCorrectionIsZero) {
+  const auto raw = torch::tensor({-1.f, 0.5f, 0.f, -2.f}).reshape({1, 1, 2, 2});
+  const auto mask = torch::tensor({1.f, 1.f, 0.f, 1.f}).reshape({1, 1, 2, 2});
+  auto head = torch::zeros({1, 2, 2, 2});
+  head.index_put_({0, 1}, 0.25f);  // outright prediction p
+  const auto lam = ComposeLambda(raw, mask, head, true);
+  EXPECT_FLOAT_EQ(lam[0][0][0][0].item<float>(), -1.f);
+  EXPECT_FLOAT_EQ(lam[0][0][0][1].item<float>(), 0.5f);
+  EXPECT_FLOAT_EQ(lam[0][0][1][0].item<float>(), float(0.25 + kLambdaCenter));  // invalid raw: predicted outright
+  EXPECT_FLOAT_EQ(lam[0][0][1][1].item<float>(), -2.f);
+  // Non-residual ablation ignores the raw depth.
+  const auto lam2 = ComposeLambda(raw, mask, head, false);
+  EXPECT_FLOAT_EQ(lam2[0][0][0][0].item<float>(), float(0.25 + kLambdaCenter));
+}
+
+TEST(Model, PredictorWithZeroCorrectionKeepsFullResolutionRawDepth) {
+  torch::manual_seed(1);
+  MultiTaskNet net(Tiny());
+  {
+    torch::NoGradGuard ng;
+    for (auto& p : net->named_parameters())
+      if (p.key().rfind("depth_head.", 0) == 0) p.value().zero_();
+  }
+  const DepthSemanticsPredictor pred = MakePredictor(net, {});
+  ImageRgb rgb(97, 61);
+  DepthImage raw(97, 61);
+  for (int y = 0; y < 61; ++y)
+    for (int x = 0; x < 97; ++x) {
+      rgb(x, y) = {uint8_t(x * 2), uint8_t(y * 3), 90};
+      raw(x, y) = (x + y) % 7 == 0 ? 0.f : 0.5f + 0.07f * x + 0.01f * y;  // sharp, with holes
+    }
+  raw(3, 3) = NAN;
+  raw(4, 3) = INFINITY;
+  const Prediction r = pred.Predict(rgb, raw);
+  ASSERT_TRUE(r.depth.SameSize(rgb));
+  ASSERT_TRUE(r.labels.SameSize(rgb));
+  for (int y = 0; y < 61; ++y)
+    for (int x = 0; x < 97; ++x) {
+      const float z = raw(x, y);
+      ASSERT_TRUE(std::isfinite(r.depth(x, y)) && r.depth(x, y) > 0) << x << "," << y;
+      if (z > 0 && std::isfinite(z)) {
+        ASSERT_NEAR(r.depth(x, y), z, 1e-6f * z) << x << "," << y;
+      } else {
+        ASSERT_NEAR(r.depth(x, y), 3.0f, 1e-5f);  // p = 0: the 3 m centre, never NaN
+      }
+      ASSERT_GE(r.labels(x, y), 1);
+      ASSERT_LE(r.labels(x, y), 9);
+    }
+}
+
+TEST(Model, NanAndInfRawDepthNeverReachTheOutput) {
+  torch::manual_seed(2);
+  MultiTaskNet net(Tiny());
+  PredictorOptions po;
+  po.scores = true;
+  const DepthSemanticsPredictor pred = MakePredictor(net, po);
+  ImageRgb rgb(40, 30, Rgb8{100, 150, 50});
+  DepthImage raw(40, 30, NAN);
+  for (int i = 0; i < 300; ++i) raw.data()[i] = (i % 2) ? INFINITY : -INFINITY;
+  const Prediction r = pred.Predict(rgb, raw);
+  for (float z : r.depth.vec()) ASSERT_TRUE(std::isfinite(z) && z > 0);
+  ASSERT_EQ(r.scores.num_classes, 9);
+  for (int p = 0; p < 40 * 30; ++p) {
+    double s = 0;
+    for (int c = 0; c < 9; ++c) s += r.scores.data[p * 9 + c];
+    ASSERT_NEAR(s, 1.0, 1e-4);
+  }
+  // An empty raw depth means "no stereo": still dense output.
+  const Prediction r2 = pred.Predict(rgb, DepthImage());
+  for (float z : r2.depth.vec()) ASSERT_TRUE(std::isfinite(z) && z > 0);
+}
+
+TEST(ModelFile, SaveLoadGivesBitIdenticalOutputs) {
+  geosem::testing::TempDir dir("net_model");
+  torch::manual_seed(3);
+  MultiTaskNet net(Tiny());
+  net->eval();
+  const auto rgb = torch::randn({1, 3, 32, 48}), dep = torch::randn({1, 2, 32, 48});
+  torch::NoGradGuard ng;
+  // float32 file: identical outputs.
+  SaveModelFile(dir.path() + "/f32.pt", net, "{\"note\":1}", false);
+  ModelFileInfo info;
+  MultiTaskNet a = LoadModelFile(dir.path() + "/f32.pt", &info);
+  a->eval();
+  EXPECT_TRUE(torch::equal(net->forward(rgb, dep).logits, a->forward(rgb, dep).logits));
+  EXPECT_TRUE(torch::equal(net->forward(rgb, dep).depth_head, a->forward(rgb, dep).depth_head));
+  EXPECT_NE(info.info_json.find("note"), std::string::npos);
+  // float16 file: loading it twice (or re-saving it) gives identical outputs.
+  SaveModelFile(dir.path() + "/f16.pt", net, "{}", true);
+  MultiTaskNet b = LoadModelFile(dir.path() + "/f16.pt");
+  SaveModelFile(dir.path() + "/f16b.pt", b, "{}", true);
+  MultiTaskNet c = LoadModelFile(dir.path() + "/f16b.pt");
+  b->eval();
+  c->eval();
+  EXPECT_TRUE(torch::equal(b->forward(rgb, dep).logits, c->forward(rgb, dep).logits));
+  // ... and close to the float32 network.
+  EXPECT_LT((b->forward(rgb, dep).logits - net->forward(rgb, dep).logits).abs().max().item<float>(), 0.05f);
+  EXPECT_LT(std::filesystem::file_size(dir.path() + "/f16.pt"), std::filesystem::file_size(dir.path() + "/f32.pt"));
+  EXPECT_EQ(ReadModelFileInfo(dir.path() + "/f16.pt").config.width, 0.0625);
+}
+
+TEST(ModelFile, BadFilesAreOneLineErrorsNamingTheFile) {
+  geosem::testing::TempDir dir("net_model_bad");
+  torch::manual_seed(4);
+  MultiTaskNet net(Tiny());
+  const std::string good = dir.path() + "/good.pt";
+  SaveModelFile(good, net, "{}", true);
+  auto expect_named = [&](const std::string& path, const std::string& what) {
+    const std::string msg = ErrorOf([&] { DepthSemanticsPredictor::Load(path); });
+    EXPECT_NE(msg.find(path), std::string::npos) << msg;
+    EXPECT_NE(msg.find(what), std::string::npos) << msg;
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+  };
+  expect_named(dir.path() + "/missing.pt", "does not exist");
+  // Garbage bytes.
+  const std::string junk = dir.path() + "/junk.pt";
+  WriteFileAtomic(junk, [](std::ostream& os) { os << "this is not a model\n"; });
+  expect_named(junk, "not a readable model file");
+  // Truncated: the first half of a real file.
+  const auto bytes = ReadFileBytes(good);
+  const std::string cut = dir.path() + "/cut.pt";
+  WriteFileAtomic(cut, bytes.data(), bytes.size() / 2);
+  expect_named(cut, "not a readable model file");
+  // A LibTorch archive that is not a geosem model.
+  {
+    torch::serialize::OutputArchive ar;
+    ar.write("x", torch::ones({3}));
+    SaveArchiveAtomic(ar, dir.path() + "/other.pt");
+  }
+  expect_named(dir.path() + "/other.pt", "not a geosem model file");
+  // Meta of one width with the weights of another: the weight is named with both shapes.
+  {
+    torch::serialize::OutputArchive ar;
+    MultiTaskNet wide(Tiny(0.125));
+    WriteModel(ar, wide, "{}", true);
+    ar.write("geosem_meta", c10::IValue(std::string(
+                                "{\"format\":\"geosem-model\",\"version\":1,\"config\":" + Tiny(0.0625).ToJson() + "}")));
+    SaveArchiveAtomic(ar, dir.path() + "/mixed.pt");
+  }
+  expect_named(dir.path() + "/mixed.pt", "has shape");
+  // Another class count declared than stored.
+  {
+    torch::serialize::OutputArchive ar;
+    MultiTaskNet five(Tiny(0.0625, 5));
+    WriteModel(ar, five, "{}", true);
+    ar.write("geosem_meta", c10::IValue(std::string(
+                                "{\"format\":\"geosem-model\",\"version\":1,\"config\":" + Tiny(0.0625, 9).ToJson() + "}")));
+    SaveArchiveAtomic(ar, dir.path() + "/classes.pt");
+  }
+  expect_named(dir.path() + "/classes.pt", "9 classes");
+  // Another architecture.
+  {
+    torch::serialize::OutputArchive ar;
+    std::string cfg = Tiny().ToJson();
+    cfg.replace(cfg.find("multitask"), 9, "segnet");
+    ar.write("geosem_meta", c10::IValue("{\"format\":\"geosem-model\",\"version\":1,\"config\":" + cfg + "}"));
+    SaveArchiveAtomic(ar, dir.path() + "/arch.pt");
+  }
+  expect_named(dir.path() + "/arch.pt", "segnet");
+}
+
+}  // namespace
+}  // namespace geosem::net
