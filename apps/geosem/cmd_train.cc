@@ -26,6 +26,7 @@ struct TrainArgs {
   std::string work_size = "320x240";
   std::string crop = "160x120";
   bool no_residual = false;
+  bool no_hole_prior = false;
   bool no_flip = false;
   bool quiet = false;
 };
@@ -52,6 +53,7 @@ int RunTrain(TrainArgs& a) {
   o.model.arch = a.arch;
   o.model.depth_input = a.depth_input;
   o.model.residual = !a.no_residual;
+  o.model.hole_prior = !a.no_hole_prior;
   ParseSize(a.work_size, "--work-size", &o.model.work_width, &o.model.work_height);
   ParseSize(a.crop, "--crop", &o.crop_width, &o.crop_height);
   o.raw.method = a.depth_input;
@@ -108,6 +110,7 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               app.add_option("--scale-max", o.scale_max, "Scale augmentation upper bound")->default_val(o.scale_max);
                               app.add_option("--jitter", o.jitter, "Colour jitter amplitude")->default_val(o.jitter);
                               app.add_flag("--no-flip", a->no_flip, "No horizontal flips");
+                              app.add_flag("--no-hole-prior", a->no_hole_prior, "Holes of the raw depth start from 3 m, not from its background fill");
                               app.add_flag("--no-residual", a->no_residual, "Depth head predicts depth outright (ablation)");
                               app.add_option("--cams", a->cams, "Left cameras used")->default_val(a->cams);
                               app.add_option("--seed", o.seed, "Seed of initialisation, data order and augmentation")->default_val(o.seed);

@@ -17,8 +17,9 @@ namespace geosem::cli {
 
 struct NetEval {
   eval::ConfusionMatrix confusion;
-  eval::DepthEvaluator refined, raw_sparse, raw_filled;
-  NetEval() : confusion(), refined(Opts(false)), raw_sparse(Opts(false)), raw_filled(Opts(true)) {}
+  eval::DepthEvaluator refined, refined_on_raw, raw_sparse, raw_filled;
+  NetEval()
+      : confusion(), refined(Opts(false)), refined_on_raw(Opts(false)), raw_sparse(Opts(false)), raw_filled(Opts(true)) {}
 
   static eval::DepthMetricsOptions Opts(bool fill) {
     eval::DepthMetricsOptions o;
@@ -43,6 +44,12 @@ struct NetEval {
       const DepthImage d = SurfaceDepth(gt_depth, gt_labels);
       refined.Add(pred_depth, d, where);
       if (raw) {
+        DepthImage on_raw = pred_depth;  // refined depth on the raw input's own pixels
+        for (size_t i = 0; i < on_raw.size(); ++i) {
+          const float z = raw->data()[i];
+          if (!(z > 0 && std::isfinite(z))) on_raw.data()[i] = 0;
+        }
+        refined_on_raw.Add(on_raw, d, where);
         raw_sparse.Add(*raw, d, where);
         raw_filled.Add(*raw, d, where);
       }
@@ -72,6 +79,7 @@ struct NetEval {
     j["depth_protocol"] = "GT-valid pixels of classes 1-8, 0.5-10 m";
     j["depth_refined"] = DepthJson(refined.Result());
     if (with_raw) {
+      j["depth_refined_on_raw_pixels"] = DepthJson(refined_on_raw.Result());
       j["depth_raw_own_pixels"] = DepthJson(raw_sparse.Result());
       j["depth_raw_hole_filled"] = DepthJson(raw_filled.Result());
     }
@@ -84,9 +92,10 @@ struct NetEval {
     int n = std::snprintf(buf, sizeof buf, "mIoU(1-8) %.4f OA %.4f | depth rel %.4f RMS %.3f m", MeanIou(s, 1, 8),
                           s.overall_accuracy, r.abs_rel, r.rms_m);
     if (with_raw) {
-      const auto a = raw_sparse.Result(), b = raw_filled.Result();
-      std::snprintf(buf + n, sizeof buf - n, " (raw: own pixels rel %.4f RMS %.3f density %.3f; filled rel %.4f RMS %.3f)",
-                    a.abs_rel, a.rms_m, a.density, b.abs_rel, b.rms_m);
+      const auto a = raw_sparse.Result(), b = raw_filled.Result(), c = refined_on_raw.Result();
+      std::snprintf(buf + n, sizeof buf - n,
+                    " | on raw pixels: refined rel %.4f RMS %.3f, raw rel %.4f RMS %.3f (density %.3f) | raw filled rel %.4f RMS %.3f",
+                    c.abs_rel, c.rms_m, a.abs_rel, a.rms_m, a.density, b.abs_rel, b.rms_m);
     }
     return buf;
   }

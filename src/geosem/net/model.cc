@@ -112,11 +112,12 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
 }
 
 torch::Tensor ComposeLambda(const torch::Tensor& raw_lambda, const torch::Tensor& mask, const torch::Tensor& head,
-                            bool residual) {
+                            bool residual, const torch::Tensor& fill_lambda) {
   const torch::Tensor c = head.slice(1, 0, 1);
-  const torch::Tensor p = head.slice(1, 1, 2) + kLambdaCenter;
-  if (!residual) return p;
-  return torch::where(mask > 0.5f, raw_lambda + c, p);
+  const torch::Tensor p = head.slice(1, 1, 2);
+  if (!residual) return p + kLambdaCenter;
+  const torch::Tensor hole = fill_lambda.defined() ? fill_lambda + p : p + kLambdaCenter;
+  return torch::where(mask > 0.5f, raw_lambda + c, hole);
 }
 
 torch::Tensor RgbToTensor(const uint8_t* rgb, int width, int height) {
@@ -129,7 +130,9 @@ torch::Tensor RgbToTensor(const uint8_t* rgb, int width, int height) {
   return t.contiguous();
 }
 
-torch::Tensor EncodeDepthInput(const torch::Tensor& raw_lambda, const torch::Tensor& mask) {
+torch::Tensor EncodeDepthInput(const torch::Tensor& raw_lambda, const torch::Tensor& mask,
+                               const torch::Tensor& fill_lambda) {
+  if (fill_lambda.defined()) return torch::cat({fill_lambda - kLambdaCenter, mask}, 0);
   return torch::cat({(raw_lambda - kLambdaCenter) * mask, mask}, 0);
 }
 

@@ -5,13 +5,16 @@
 //   depth [B,2,H,W] --same blocks, added into RGB each block--+               \-> depth decoder    -> [B,2,H,W]
 //
 // Depth is coded as log inverse depth  lambda = ln(1 m / z)  (so a fixed scale of 1 m, and an
-// error of 0.01 in lambda is a 1 % relative depth error). The depth input is two channels:
-// mask * (lambda_raw - kLambdaCenter) and the validity mask. The depth decoder returns two
-// channels: a correction c and an outright prediction p; the refined depth is
-//   lambda = mask * (lambda_raw + c) + (1 - mask) * (p + kLambdaCenter)      (residual head)
-//   lambda = p + kLambdaCenter                                               (non-residual ablation)
-// so where stereo is valid the network only corrects it, and a zero correction returns the raw
-// depth exactly. H and W need not be multiples of 16: inputs are padded (replicate) and outputs
+// error of 0.01 in lambda is a 1 % relative depth error). lambda_fill is the raw depth with its
+// holes filled by the KITTI background interpolation (core/depth_fill.h; kLambdaCenter = 3 m
+// where the raw depth is empty). The depth input is two channels: lambda_fill - kLambdaCenter
+// (hole_prior; else mask * (lambda_raw - kLambdaCenter)) and the validity mask. The depth decoder
+// returns two channels, a correction c and a hole prediction p; the refined depth is
+//   lambda = lambda_raw + c                      where the raw depth is valid   (residual head)
+//   lambda = lambda_fill + p                     in its holes (hole_prior; else kLambdaCenter + p)
+//   lambda = kLambdaCenter + p                   everywhere in the non-residual ablation
+// so where stereo is valid the network only corrects it, a zero correction returns the raw depth
+// exactly, and a zero head returns the background-filled raw depth. H and W need not be multiples of 16: inputs are padded (replicate) and outputs
 // cropped.
 #pragma once
 
@@ -75,14 +78,17 @@ class MultiTaskNetImpl : public torch::nn::Module {
 TORCH_MODULE(MultiTaskNet);
 
 // Refined lambda [B,1,H,W] from the raw lambda and mask [B,1,H,W] and the head [B,2,H,W].
+// `fill_lambda` [B,1,H,W] is the hole prior (undefined: kLambdaCenter).
 torch::Tensor ComposeLambda(const torch::Tensor& raw_lambda, const torch::Tensor& mask, const torch::Tensor& head,
-                            bool residual);
+                            bool residual, const torch::Tensor& fill_lambda = {});
 
 // Tensor helpers shared by training and inference.
 // RGB bytes (HWC) -> [3,H,W] float, ImageNet mean/std normalised.
 torch::Tensor RgbToTensor(const uint8_t* rgb, int width, int height);
-// Raw lambda + mask [2,H,W] -> the network's depth input [2,H,W].
-torch::Tensor EncodeDepthInput(const torch::Tensor& raw_lambda, const torch::Tensor& mask);
+// Raw lambda, mask and filled lambda [1,H,W] -> the network's depth input [2,H,W] (`fill_lambda`
+// undefined: the no-hole-prior coding).
+torch::Tensor EncodeDepthInput(const torch::Tensor& raw_lambda, const torch::Tensor& mask,
+                               const torch::Tensor& fill_lambda = {});
 
 // Parameter + buffer count / bytes.
 int64_t CountParameters(torch::nn::Module& m);

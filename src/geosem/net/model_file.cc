@@ -44,6 +44,7 @@ std::string ModelConfig::ToJson() const {
   j["width"] = width;
   j["num_classes"] = num_classes;
   j["residual"] = residual;
+  j["hole_prior"] = hole_prior;
   j["work_width"] = work_width;
   j["work_height"] = work_height;
   j["depth_input"] = depth_input;
@@ -59,6 +60,7 @@ ModelConfig ModelConfig::FromJson(const std::string& text, const std::string& wh
     c.width = j.at("width").get<double>();
     c.num_classes = j.at("num_classes").get<int>();
     c.residual = j.at("residual").get<bool>();
+    c.hole_prior = j.value("hole_prior", false);
     c.work_width = j.at("work_width").get<int>();
     c.work_height = j.at("work_height").get<int>();
     c.depth_input = j.at("depth_input").get<std::string>();

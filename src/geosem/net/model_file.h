@@ -17,6 +17,8 @@ struct ModelConfig {
   double width = 0.25;             // channel multiplier on the paper's 64-128-256-512-512
   int num_classes = 9;             // output channels = class ids 1..num_classes (9: Grass..Background)
   bool residual = true;            // depth head corrects the raw depth (false: predicts it outright)
+  bool hole_prior = true;          // holes of the raw depth start from its KITTI background fill
+                                   // (core/depth_fill.h) instead of a constant 3 m
   int work_width = 320;            // working resolution for inference (images are resized to it)
   int work_height = 240;
   std::string depth_input = "sgbm";  // what the raw depth input is: sgbm | elas | gt
@@ -27,7 +29,8 @@ struct ModelConfig {
   // Throws geosem::Error naming `where` on a malformed or invalid config.
   static ModelConfig FromJson(const std::string& json, const std::string& where);
   bool SameArchitecture(const ModelConfig& o) const {
-    return arch == o.arch && width == o.width && num_classes == o.num_classes && residual == o.residual;
+    return arch == o.arch && width == o.width && num_classes == o.num_classes && residual == o.residual &&
+           hole_prior == o.hole_prior;
   }
 };
 

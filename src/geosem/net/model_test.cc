@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "geosem/core/depth_fill.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/testing.h"
@@ -67,6 +68,10 @@ TEST(Model, ResidualHeadReturnsRawDepthWhenCorrectionIsZero) {
   EXPECT_FLOAT_EQ(lam[0][0][0][1].item<float>(), 0.5f);
   EXPECT_FLOAT_EQ(lam[0][0][1][0].item<float>(), float(0.25 + kLambdaCenter));  // invalid raw: predicted outright
   EXPECT_FLOAT_EQ(lam[0][0][1][1].item<float>(), -2.f);
+  // With the hole prior, holes start from the filled lambda.
+  const auto fill = torch::full({1, 1, 2, 2}, -0.75f);
+  EXPECT_FLOAT_EQ(ComposeLambda(raw, mask, head, true, fill)[0][0][1][0].item<float>(), -0.5f);
+  EXPECT_FLOAT_EQ(ComposeLambda(raw, mask, head, true, fill)[0][0][0][1].item<float>(), 0.5f);
   // Non-residual ablation ignores the raw depth.
   const auto lam2 = ComposeLambda(raw, mask, head, false);
   EXPECT_FLOAT_EQ(lam2[0][0][0][0].item<float>(), float(0.25 + kLambdaCenter));
@@ -91,6 +96,7 @@ TEST(Model, PredictorWithZeroCorrectionKeepsFullResolutionRawDepth) {
   raw(3, 3) = NAN;
   raw(4, 3) = INFINITY;
   const Prediction r = pred.Predict(rgb, raw);
+  const DepthImage filled = FillHolesBackground(raw);  // the hole prior
   ASSERT_TRUE(r.depth.SameSize(rgb));
   ASSERT_TRUE(r.labels.SameSize(rgb));
   for (int y = 0; y < 61; ++y)
@@ -100,7 +106,8 @@ TEST(Model, PredictorWithZeroCorrectionKeepsFullResolutionRawDepth) {
       if (z > 0 && std::isfinite(z)) {
         ASSERT_NEAR(r.depth(x, y), z, 1e-6f * z) << x << "," << y;
       } else {
-        ASSERT_NEAR(r.depth(x, y), 3.0f, 1e-5f);  // p = 0: the 3 m centre, never NaN
+        // p = 0: the background-filled raw depth (never NaN).
+        ASSERT_NEAR(r.depth(x, y), filled(x, y), 1e-5f * filled(x, y)) << x << "," << y;
       }
       ASSERT_GE(r.labels(x, y), 1);
       ASSERT_LE(r.labels(x, y), 9);

@@ -73,7 +73,14 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   torch::Tensor rgb_t = RgbToTensor(rgb_w.ptr<uint8_t>(), w, h).unsqueeze(0);
   torch::Tensor lam_t = torch::from_blob(lam_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
   torch::Tensor mask_t = torch::from_blob(mask_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
-  torch::Tensor depth_t = EncodeDepthInput(lam_t, mask_t).unsqueeze(0);
+  torch::Tensor depth_t;
+  if (cfg.hole_prior) {
+    cv::Mat fill_w = FillLambda(lam_w, mask_w, float(kLambdaCenter));
+    torch::Tensor fill_t = torch::from_blob(fill_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+    depth_t = EncodeDepthInput(lam_t, mask_t, fill_t).unsqueeze(0);
+  } else {
+    depth_t = EncodeDepthInput(lam_t, mask_t).unsqueeze(0);
+  }
   const NetOutput out = net->forward(rgb_t.to(impl_->device), depth_t.to(impl_->device));
 
   auto up = [&](const torch::Tensor& t) {
@@ -100,9 +107,14 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   const float* p = c + static_cast<size_t>(H) * W;
   pred.depth = DepthImage(W, H);
   const float lo = -std::log(200.f), hi = -std::log(0.05f);
+  std::vector<float> fill_full;
+  if (cfg.residual && cfg.hole_prior) fill_full = FillLambdaFromDepth(raw_full, float(kLambdaCenter));
   for (size_t i = 0; i < pred.depth.size(); ++i) {
     const float z = raw_full.data()[i];
-    float lam = (cfg.residual && ValidDepth(z)) ? -std::log(z) + c[i] : p[i] + float(kLambdaCenter);
+    float lam;
+    if (!cfg.residual) lam = p[i] + float(kLambdaCenter);
+    else if (ValidDepth(z)) lam = -std::log(z) + c[i];
+    else lam = p[i] + (fill_full.empty() ? float(kLambdaCenter) : fill_full[i]);
     lam = std::min(hi, std::max(lo, lam));
     pred.depth.data()[i] = std::exp(-lam);
   }

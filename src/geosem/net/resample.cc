@@ -3,6 +3,8 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "geosem/core/depth_fill.h"
+
 namespace geosem::net {
 
 cv::Mat ResizeRgb(const ImageRgb& rgb, int width, int height) {
@@ -75,6 +77,27 @@ void ResizeLambda(const cv::Mat& lambda, const cv::Mat& mask, int width, int hei
   cv::resize(ml, ml2, cv::Size(width, height), 0, 0, interp);
   cv::resize(mask, m2, cv::Size(width, height), 0, 0, interp);
   FinishLambda(ml2, m2, lambda_out, mask_out);
+}
+
+cv::Mat FillLambda(const cv::Mat& lambda, const cv::Mat& mask, float center) {
+  DepthImage z(lambda.cols, lambda.rows);
+  for (int y = 0; y < lambda.rows; ++y)
+    for (int x = 0; x < lambda.cols; ++x)
+      z(x, y) = mask.at<float>(y, x) >= 0.5f ? std::exp(-lambda.at<float>(y, x)) : 0.f;
+  const std::vector<float> f = FillLambdaFromDepth(z, center);
+  cv::Mat out(lambda.rows, lambda.cols, CV_32F);
+  std::copy(f.begin(), f.end(), out.ptr<float>());
+  return out;
+}
+
+std::vector<float> FillLambdaFromDepth(const DepthImage& depth, float center) {
+  const DepthImage filled = FillHolesBackground(depth);
+  std::vector<float> out(filled.size());
+  for (size_t i = 0; i < out.size(); ++i) {
+    const float z = filled.data()[i];
+    out[i] = ValidDepth(z) ? -std::log(z) : center;
+  }
+  return out;
 }
 
 }  // namespace geosem::net

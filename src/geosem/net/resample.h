@@ -4,6 +4,8 @@
 
 #include <opencv2/core.hpp>
 
+#include <vector>
+
 #include "geosem/core/image.h"
 
 namespace geosem::net {
@@ -25,5 +27,12 @@ void RawDepthToLambda(const DepthImage& depth, int width, int height, cv::Mat* l
 // The same resampling rule applied to (lambda, mask) maps (used by scale augmentation).
 void ResizeLambda(const cv::Mat& lambda, const cv::Mat& mask, int width, int height, cv::Mat* lambda_out,
                   cv::Mat* mask_out);
+
+// The hole prior: (lambda, mask) with the holes filled by the KITTI background interpolation in
+// depth (core/depth_fill.h), i.e. each hole takes the farther of its row neighbours; an image
+// with no valid pixel gives kCenter everywhere. Dense CV_32F.
+cv::Mat FillLambda(const cv::Mat& lambda, const cv::Mat& mask, float center);
+// The same for a full-resolution depth map: lambda_fill per pixel (dense).
+std::vector<float> FillLambdaFromDepth(const DepthImage& depth, float center);
 
 }  // namespace geosem::net

@@ -114,6 +114,7 @@ struct TrainImage {
   cv::Mat labels;   // CV_8U
   cv::Mat gt;       // CV_32F z (0 = invalid)
   cv::Mat lam, mask;// raw lambda / validity, CV_32F
+  cv::Mat fill;     // hole prior lambda (FillLambda), CV_32F, empty without hole_prior
 };
 
 uint64_t Mix(uint64_t a, uint64_t b) {
@@ -124,7 +125,7 @@ uint64_t Mix(uint64_t a, uint64_t b) {
 }
 
 struct Batch {
-  torch::Tensor rgb, depth_in, raw_lam, raw_mask, gt_lam, gt_mask, target;
+  torch::Tensor rgb, depth_in, raw_lam, raw_mask, fill_lam, gt_lam, gt_mask, target;
 };
 
 // One augmented crop into row `slot` of the batch tensors.
@@ -151,6 +152,8 @@ void MakeSample(const TrainImage& im, const TrainOptions& o, uint64_t key, Batch
   cv::warpAffine(im.gt, gt, M, cv::Size(cw, ch), cv::INTER_NEAREST | warp, cv::BORDER_CONSTANT, 0);
   cv::warpAffine(im.lam.mul(im.mask), ml, M, cv::Size(cw, ch), cv::INTER_LINEAR | warp, cv::BORDER_CONSTANT, 0);
   cv::warpAffine(im.mask, m, M, cv::Size(cw, ch), cv::INTER_LINEAR | warp, cv::BORDER_CONSTANT, 0);
+  cv::Mat fill;
+  if (!im.fill.empty()) cv::warpAffine(im.fill, fill, M, cv::Size(cw, ch), cv::INTER_LINEAR | warp, cv::BORDER_REFLECT);
   (void)interp;
   // Colour jitter on floats.
   cv::Mat f;
@@ -187,7 +190,12 @@ void MakeSample(const TrainImage& im, const TrainOptions& o, uint64_t key, Batch
       acc_gl[y][x] = gok ? -std::log(z) : 0.f;
     }
   }
-  b->depth_in[slot].copy_(EncodeDepthInput(b->raw_lam[slot], b->raw_mask[slot]));
+  if (!fill.empty()) {
+    b->fill_lam[slot][0].copy_(torch::from_blob(fill.ptr<float>(), {ch, cw}, torch::kFloat32));
+    b->depth_in[slot].copy_(EncodeDepthInput(b->raw_lam[slot], b->raw_mask[slot], b->fill_lam[slot]));
+  } else {
+    b->depth_in[slot].copy_(EncodeDepthInput(b->raw_lam[slot], b->raw_mask[slot]));
+  }
 }
 
 nlohmann::json SettingsJson(const TrainOptions& o, const std::vector<std::string>& image_names) {
@@ -326,6 +334,7 @@ TrainResult Train(const TrainOptions& o) {
         t.labels = ResizeLabels(v.labels, Ww, Hw);
         t.gt = ResizeDepthNearest(v.depth, Ww, Hw);
         RawDepthToLambda(raws[i], Ww, Hw, &t.lam, &t.mask);
+        if (o.model.hole_prior) t.fill = FillLambda(t.lam, t.mask, float(kLambdaCenter));
       });
       base += seq_jobs[s].size();
     }
@@ -441,6 +450,7 @@ TrainResult Train(const TrainOptions& o) {
       b.raw_lam = torch::empty({B, 1, chh, cw});
       b.raw_mask = torch::empty({B, 1, chh, cw});
       b.gt_lam = torch::empty({B, 1, chh, cw});
+      if (o.model.hole_prior) b.fill_lam = torch::empty({B, 1, chh, cw});
       b.gt_mask = torch::empty({B, 1, chh, cw});
       b.target = torch::empty({B, chh, cw}, torch::kInt64);
       tbb::parallel_for(0, B, [&](int slot) {
@@ -451,7 +461,8 @@ TrainResult Train(const TrainOptions& o) {
       torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
       torch::Tensor ld, lc;
       {
-        const torch::Tensor lam = ComposeLambda(b.raw_lam.to(device), b.raw_mask.to(device), out.depth_head, o.model.residual);
+        const torch::Tensor lam = ComposeLambda(b.raw_lam.to(device), b.raw_mask.to(device), out.depth_head, o.model.residual,
+                                                b.fill_lam.defined() ? b.fill_lam.to(device) : torch::Tensor());
         const torch::Tensor gm = b.gt_mask.to(device);
         ld = ((lam - b.gt_lam.to(device)).abs() * gm).sum() / gm.sum().clamp_min(1.0) * o.depth_scale;
         auto ce = F::CrossEntropyFuncOptions().ignore_index(-100);

@@ -1,0 +1,70 @@
+// The multi-task network's inference speed on one 640x480 frame (network only: resizing to the
+// working resolution, forward pass, upsampling of logits and depth correction to 640x480, argmax;
+// stereo excluded), with the shipped model (models/multitask_sgbm.pt or $GEOSEM_MODEL), at
+// several working resolutions and thread counts. Real time; report medians:
+//   bench_net_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <string>
+
+#include "geosem/io/png.h"
+#include "geosem/io/rdms.h"
+#include "geosem/net/predictor.h"
+
+namespace {
+
+using namespace geosem;
+
+struct Frame {
+  ImageRgb rgb;
+  DepthImage raw;
+};
+
+const Frame& TestFrame() {
+  static const Frame f = [] {
+    Frame fr;
+    // The real 3DRMS 2017 frame (RGB) with a synthetic raw depth of the right size and density.
+    const std::string dir = std::string(GEOSEM_SHARED_DATA) + "/3drms/real-2017-sample";
+    fr.rgb = ImageRgb(640, 480, Rgb8{90, 120, 60});
+    fr.raw = DepthImage(640, 480);
+    for (int y = 0; y < 480; ++y)
+      for (int x = 0; x < 640; ++x) {
+        fr.rgb(x, y) = Rgb8{uint8_t(x % 256), uint8_t(y % 256), uint8_t((x + y) % 256)};
+        fr.raw(x, y) = (x * 7 + y * 3) % 10 == 0 ? 0.f : 0.6f + 8.f * float(480 - y) / 480.f;
+      }
+    return fr;
+  }();
+  return f;
+}
+
+void BM_Predict(benchmark::State& state) {
+  const int w = int(state.range(0)), h = int(state.range(1)), threads = int(state.range(2));
+  const bool scores = state.range(3) != 0;
+  net::PredictorOptions po;
+  po.threads = threads;
+  po.work_width = w;
+  po.work_height = h;
+  po.scores = scores;
+  const auto pred = net::DepthSemanticsPredictor::Load(net::DefaultModelPath(), po);
+  const Frame& f = TestFrame();
+  pred.Predict(f.rgb, f.raw);  // warm-up
+  for (auto _ : state) {
+    net::Prediction r = pred.Predict(f.rgb, f.raw);
+    benchmark::DoNotOptimize(r.labels.data());
+  }
+  state.SetLabel(std::to_string(w) + "x" + std::to_string(h) + " work, " + std::to_string(threads) + " threads" +
+                 (scores ? ", +scores" : ""));
+}
+BENCHMARK(BM_Predict)
+    ->Args({320, 240, 2, 0})
+    ->Args({320, 240, 1, 0})
+    ->Args({320, 240, 2, 1})
+    ->Args({256, 192, 2, 0})
+    ->Args({160, 120, 2, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
