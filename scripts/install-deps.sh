@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package that geosem's build, tests, benchmarks and demo need.
+# LibTorch (libtorch-dev 1.13, CPU) runs on OpenBLAS (libopenblas0-pthread): with Debian's default
+# reference BLAS it is several times slower.
 # Idempotent: packages already installed are skipped without touching apt.
 #   scripts/install-deps.sh            build + tests + demo
 #   scripts/install-deps.sh --bench    also Open3D (side-by-side benchmarks)
@@ -9,6 +11,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev libtbb-dev libpng-dev libopencv-dev libembree-dev libnanoflann-dev
   libcli11-dev libspdlog-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
+  libtorch-dev libopenblas0-pthread
 )
 for arg in "$@"; do
   case "$arg" in

@@ -7,7 +7,9 @@
 //   OUT/timings.json                     infer_ms (network per frame, stereo excluded), stereo_ms
 //   OUT/metrics.json                     2D metrics when the sequence has GT labels and depth
 #ifdef GEOSEM_HAVE_TORCH
+#include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -24,12 +26,14 @@
 #include "geosem/io/rdms.h"
 #include "geosem/net/predictor.h"
 #include "geosem/net/raw_depth.h"
+#include "geosem/net/train.h"
 #include "geosem/stereo/visualize.h"
 #include "net_eval.h"
 
 namespace {
 
 using namespace geosem;
+namespace fs = std::filesystem;
 
 struct InferArgs {
   std::string sequence, model, out, cams;
@@ -40,59 +44,93 @@ struct InferArgs {
   int threads = 0;
   std::string device = "cpu";
   int ndisp = 64;
+  bool work_res_raw = false;
+  std::string work_size;
 };
 
 int RunInfer(const InferArgs& a) {
   GEOSEM_CHECK(!a.out.empty(), "--out is required");
-  const io::Sequence seq = io::Sequence::Open(a.sequence);
   const std::string model_path = a.model.empty() ? net::DefaultModelPath() : a.model;
   net::PredictorOptions po;
   po.device = a.device;
   po.threads = a.threads;
   po.scores = a.scores;
+  po.full_res_raw = !a.work_res_raw;
+  if (!a.work_size.empty()) {
+    const auto x = a.work_size.find('x');
+    GEOSEM_CHECK(x != std::string::npos, "--work-size expects WIDTHxHEIGHT, got '", a.work_size, "'");
+    try {
+      po.work_width = std::stoi(a.work_size.substr(0, x));
+      po.work_height = std::stoi(a.work_size.substr(x + 1));
+    } catch (const std::exception&) {
+      Fail("--work-size expects WIDTHxHEIGHT, got '", a.work_size, "'");
+    }
+  }
   const net::DepthSemanticsPredictor pred = net::DepthSemanticsPredictor::Load(model_path, po);
   net::RawDepthOptions raw;
   raw.method = a.depth_input.empty() ? pred.config().depth_input : a.depth_input;
   raw.num_disparities = a.ndisp;
   raw.Check();
+  if (!pred.config().stereo_config.empty() && raw.ToString() != pred.config().stereo_config)
+    std::fprintf(stderr, "infer: warning: raw depth '%s' differs from what %s was trained on ('%s')\n",
+                 raw.ToString().c_str(), model_path.c_str(), pred.config().stereo_config.c_str());
 
-  std::vector<int> cams;
-  const auto pairs = seq.StereoPairs();
-  if (a.cams.empty()) {
-    for (const auto& p : pairs) cams.push_back(p.first);
-  } else {
-    cams = cli::ParseCamList(a.cams, "");
+  // One sequence (outputs in OUT/vcam_k/) or a root of sequences (outputs in OUT/<name>/vcam_k/).
+  std::vector<std::string> seq_dirs = net::ExpandSequences({a.sequence});
+  const bool single = seq_dirs.size() == 1 && fs::equivalent(seq_dirs[0], a.sequence);
+  struct Job {
+    size_t seq;
+    int cam, frame;
+  };
+  std::vector<io::Sequence> seqs;
+  std::vector<Job> jobs;
+  std::vector<int> all_cams;
+  for (const auto& d : seq_dirs) {
+    seqs.push_back(io::Sequence::Open(d));
+    const io::Sequence& seq = seqs.back();
+    std::vector<int> cams;
+    const auto pairs = seq.StereoPairs();
+    if (a.cams.empty()) {
+      for (const auto& p : pairs) cams.push_back(p.first);
+    } else {
+      cams = cli::ParseCamList(a.cams, "");
+      for (int k : cams) {
+        GEOSEM_CHECK(k % 2 == 0, "--cams lists left cameras (even indices), got ", k);
+        bool found = false;
+        for (const auto& p : pairs) found |= p.first == k;
+        GEOSEM_CHECK(found, d, ": stereo pair (vcam_", k, ", vcam_", k + 1, ") is not in the sequence");
+      }
+    }
+    GEOSEM_CHECK(!cams.empty(), d, ": no stereo pair (vcam_2i with vcam_2i+1)");
+    const std::string out_dir = single ? a.out : a.out + "/" + seq.name();
     for (int k : cams) {
-      GEOSEM_CHECK(k % 2 == 0, "--cams lists left cameras (even indices), got ", k);
-      bool found = false;
-      for (const auto& p : pairs) found |= p.first == k;
-      GEOSEM_CHECK(found, a.sequence, ": stereo pair (vcam_", k, ", vcam_", k + 1, ") is not in the sequence");
+      for (int f : seq.frames(k))
+        if (seq.Has(k, f, io::kImageSuffix) && seq.Has(k + 1, f, io::kImageSuffix)) jobs.push_back({seqs.size() - 1, k, f});
+      EnsureDirectory(out_dir + "/vcam_" + std::to_string(k));
+      if (std::find(all_cams.begin(), all_cams.end(), k) == all_cams.end()) all_cams.push_back(k);
     }
   }
-  GEOSEM_CHECK(!cams.empty(), a.sequence, ": no stereo pair (vcam_2i with vcam_2i+1)");
-  std::vector<std::pair<int, int>> jobs;
-  for (int k : cams)
-    for (int f : seq.frames(k))
-      if (seq.Has(k, f, io::kImageSuffix) && seq.Has(k + 1, f, io::kImageSuffix)) jobs.push_back({k, f});
   GEOSEM_CHECK(!jobs.empty(), a.sequence, ": no frame with both images of a selected pair");
-  for (int k : cams) EnsureDirectory(a.out + "/vcam_" + std::to_string(k));
 
   Progress progress("infer", jobs.size(), "frames", !a.quiet);
   std::vector<double> infer_ms, stereo_ms;
   cli::NetEval ev;
   size_t evaluated = 0;
-  for (const auto& [cam, frame] : jobs) {
+  for (const Job& j : jobs) {
+    const io::Sequence& seq = seqs[j.seq];
+    const int cam = j.cam, frame = j.frame;
+    const std::string out_dir = single ? a.out : a.out + "/" + seq.name();
     const io::StereoFrame f = seq.LoadStereo(cam, frame, io::ViewParts{true, true, true});
     Stopwatch sw;
     const DepthImage rawd = net::ComputeRawDepth(f, raw, seq.Path(cam, frame, io::kImageSuffix));
     stereo_ms.push_back(sw.ElapsedMs());
     const net::Prediction r = pred.Predict(f.left.rgb, rawd);
     infer_ms.push_back(r.net_ms);
-    io::WriteDmap(io::FramePath(a.out, cam, frame, io::kDepthSuffix), r.depth);
-    io::WriteLabelPng(io::FramePath(a.out, cam, frame, io::kPredLabelSuffix), r.labels);
-    if (a.scores) io::WriteClassScores(io::FramePath(a.out, cam, frame, io::kScoresSuffix), r.scores, 1);
+    io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kDepthSuffix), r.depth);
+    io::WriteLabelPng(io::FramePath(out_dir, cam, frame, io::kPredLabelSuffix), r.labels);
+    if (a.scores) io::WriteClassScores(io::FramePath(out_dir, cam, frame, io::kScoresSuffix), r.scores, 1);
     if (!a.no_vis)
-      io::WritePngRgb(io::FramePath(a.out, cam, frame, "_dmap.png"), stereo::ColorizeDepth(r.depth, 0.3f, 10.f));
+      io::WritePngRgb(io::FramePath(out_dir, cam, frame, "_dmap.png"), stereo::ColorizeDepth(r.depth, 0.3f, 10.f));
     if (!f.left.labels.empty() && !f.left.depth.empty()) {
       ev.Add(f.left.labels, f.left.depth, r.labels, r.depth, &rawd, seq.Path(cam, frame, io::kLabelSuffix));
       ++evaluated;
@@ -115,6 +153,8 @@ int RunInfer(const InferArgs& a) {
     nlohmann::json m = ev.Json(true);
     m["frames"] = evaluated;
     m["sequence"] = a.sequence;
+    m["sequences"] = seq_dirs;
+    m["full_res_raw"] = !a.work_res_raw;
     m["raw_method"] = raw.method;
     WriteFileAtomic(a.out + "/metrics.json", [&](std::ostream& os) { os << m.dump(2) << "\n"; });
     std::printf("infer: %s\n", ev.Line(true).c_str());
@@ -128,7 +168,7 @@ int RunInfer(const InferArgs& a) {
 geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined depth and class maps for a sequence",
                             [](CLI::App& app) -> geosem::cli::RunFn {
                               auto a = std::make_shared<InferArgs>();
-                              app.add_option("--sequence", a->sequence, "3DRMS-layout sequence folder")->required();
+                              app.add_option("--sequence", a->sequence, "3DRMS-layout sequence folder, or a root of several (outputs in OUT/<name>/, metrics pooled)")->required();
                               app.add_option("--model", a->model, "Model file (default: the shipped models/multitask_sgbm.pt)");
                               app.add_option("--cams", a->cams, "Left cameras of the pairs, e.g. 0,2,4,6,8 (default: all)");
                               app.add_option("--out", a->out, "Output folder")->required();
@@ -138,6 +178,8 @@ geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined d
                               app.add_option("--threads", a->threads, "LibTorch threads (0 = LibTorch's default)")->default_val(0);
                               app.add_option("--device", a->device, "cpu or cuda")->default_val("cpu");
                               app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64);
+                              app.add_flag("--work-res-raw", a->work_res_raw, "Ablation: compose depth at the working resolution, then upsample");
+                              app.add_option("--work-size", a->work_size, "Working resolution WxH (default: the model's)");
                               app.add_flag("--quiet", a->quiet, "No progress line");
                               return [a] { return RunInfer(*a); };
                             }});

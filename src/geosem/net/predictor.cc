@@ -73,10 +73,10 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   torch::Tensor rgb_t = RgbToTensor(rgb_w.ptr<uint8_t>(), w, h).unsqueeze(0);
   torch::Tensor lam_t = torch::from_blob(lam_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
   torch::Tensor mask_t = torch::from_blob(mask_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
-  torch::Tensor depth_t;
+  torch::Tensor depth_t, fill_t;
   if (cfg.hole_prior) {
     cv::Mat fill_w = FillLambda(lam_w, mask_w, float(kLambdaCenter));
-    torch::Tensor fill_t = torch::from_blob(fill_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+    fill_t = torch::from_blob(fill_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
     depth_t = EncodeDepthInput(lam_t, mask_t, fill_t).unsqueeze(0);
   } else {
     depth_t = EncodeDepthInput(lam_t, mask_t).unsqueeze(0);
@@ -100,6 +100,17 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     const torch::Tensor prob = torch::softmax(logits, 0).permute({1, 2, 0}).contiguous();
     pred.scores = ClassScores(W, H, cfg.num_classes);
     std::memcpy(pred.scores.data.data(), prob.data_ptr<float>(), pred.scores.data.size() * sizeof(float));
+  }
+  if (!impl_->options.full_res_raw) {  // ablation: compose at the working resolution, upsample lambda
+    const torch::Tensor lam = ComposeLambda(lam_t.unsqueeze(0), mask_t.unsqueeze(0), out.depth_head.to(torch::kCPU),
+                                            cfg.residual, fill_t.defined() ? fill_t.unsqueeze(0) : torch::Tensor());
+    const torch::Tensor lf = up(lam).squeeze(0).squeeze(0).contiguous();
+    pred.depth = DepthImage(W, H);
+    const float* l = lf.data_ptr<float>();
+    for (size_t i = 0; i < pred.depth.size(); ++i)
+      pred.depth.data()[i] = std::exp(-std::min(-std::log(0.05f), std::max(-std::log(200.f), l[i])));
+    pred.net_ms = watch.ElapsedMs();
+    return pred;
   }
   // Depth: correction and outright prediction at full resolution, composed with the full raw.
   const torch::Tensor head = up(out.depth_head).squeeze(0).to(torch::kCPU).contiguous();  // [2,H,W]

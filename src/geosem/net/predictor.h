@@ -23,6 +23,8 @@ struct PredictorOptions {
   std::string device = "cpu";  // cpu | cuda (needs a CUDA LibTorch build)
   int threads = 0;             // LibTorch intra-op threads (0 = leave LibTorch's setting)
   bool scores = false;         // also return the per-pixel class probabilities
+  bool full_res_raw = true;    // apply the correction to the full-resolution raw depth (false:
+                               // compose at the working resolution and upsample; an ablation)
   int work_width = 0;          // working resolution (0 = the model's)
   int work_height = 0;
 

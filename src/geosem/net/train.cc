@@ -383,6 +383,14 @@ TrainResult Train(const TrainOptions& o) {
     torch::serialize::InputArchive oar;
     GEOSEM_CHECK(ar.try_read("optim", oar), ckpt_path, ": checkpoint has no optimiser state");
     opt.load(oar);
+    if (!device.is_cpu()) {  // the archive's Adam moments come back on the CPU
+      for (auto& kv : opt.state()) {
+        auto& st = static_cast<torch::optim::AdamParamState&>(*kv.second);
+        st.exp_avg(st.exp_avg().to(device));
+        st.exp_avg_sq(st.exp_avg_sq().to(device));
+        if (st.max_exp_avg_sq().defined()) st.max_exp_avg_sq(st.max_exp_avg_sq().to(device));
+      }
+    }
     epoch = state.at("epoch");
     step_in_epoch = state.at("step_in_epoch");
     global_step = state.at("global_step");
