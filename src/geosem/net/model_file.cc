@@ -180,15 +180,30 @@ void SaveModelFile(const std::string& path, MultiTaskNet& net, const std::string
   SaveArchiveAtomic(archive, path);
 }
 
+namespace {
+// A training checkpoint holds a model archive under "model": accept it where a model is asked for.
+bool CheckpointModel(torch::serialize::InputArchive& archive, torch::serialize::InputArchive* model) {
+  c10::IValue meta;
+  try {
+    if (archive.try_read("geosem_meta", meta)) return false;
+    return archive.try_read("model", *model);
+  } catch (const c10::Error&) {
+    return false;
+  }
+}
+}  // namespace
+
 MultiTaskNet LoadModelFile(const std::string& path, ModelFileInfo* info) {
-  torch::serialize::InputArchive archive;
+  torch::serialize::InputArchive archive, model;
   OpenArchive(archive, path);
+  if (CheckpointModel(archive, &model)) return ReadModel(model, path + " (checkpoint)", info);
   return ReadModel(archive, path, info);
 }
 
 ModelFileInfo ReadModelFileInfo(const std::string& path) {
-  torch::serialize::InputArchive archive;
+  torch::serialize::InputArchive archive, model;
   OpenArchive(archive, path);
+  if (CheckpointModel(archive, &model)) return ReadMeta(model, path + " (checkpoint)");
   return ReadMeta(archive, path);
 }
 

@@ -4,6 +4,7 @@
 //   "geosem_meta"  a JSON string: {"format": "geosem-model", "version": 1, "config": {...}, "info": {...}}
 //   "weights"      the parameters and BatchNorm buffers (float16 in shipped files, float32 in
 //                  checkpoints)
+// A training checkpoint (<out>.ckpt) is accepted wherever a model file is (its float32 weights).
 // Loading checks the meta first, so a file of another architecture, width or class count is a
 // one-line error naming the file and the mismatch, never a crash.
 #pragma once

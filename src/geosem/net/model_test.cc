@@ -194,6 +194,14 @@ TEST(ModelFile, BadFilesAreOneLineErrorsNamingTheFile) {
     SaveArchiveAtomic(ar, dir.path() + "/other.pt");
   }
   expect_named(dir.path() + "/other.pt", "not a geosem model file");
+  // A checkpoint-like archive whose "model" record is not a model.
+  {
+    torch::serialize::OutputArchive ar, inner;
+    inner.write("x", torch::ones({2}));
+    ar.write("model", inner);
+    SaveArchiveAtomic(ar, dir.path() + "/ckpt_bad.pt");
+  }
+  expect_named(dir.path() + "/ckpt_bad.pt", "not a geosem model file");
   // Meta of one width with the weights of another: the weight is named with both shapes.
   {
     torch::serialize::OutputArchive ar;

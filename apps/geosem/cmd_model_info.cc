@@ -1,0 +1,53 @@
+// geosem model-info --model FILE [--last-val]: what a model file (or training checkpoint) holds:
+// its configuration and training summary as JSON; --last-val prints only the last epoch's
+// validation metrics.
+#ifdef GEOSEM_HAVE_TORCH
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "command.h"
+#include "geosem/core/error.h"
+#include "geosem/net/model_file.h"
+
+namespace {
+
+using namespace geosem;
+
+struct ModelInfoArgs {
+  std::string model;
+  bool last_val = false;
+};
+
+int RunModelInfo(const ModelInfoArgs& a) {
+  const std::string path = a.model.empty() ? net::DefaultModelPath() : a.model;
+  const net::ModelFileInfo info = net::ReadModelFileInfo(path);
+  const nlohmann::json extra = nlohmann::json::parse(info.info_json);
+  if (a.last_val) {
+    nlohmann::json v;
+    if (extra.contains("history"))
+      for (const auto& h : extra["history"])
+        if (h.contains("val")) v = h;
+    GEOSEM_CHECK(!v.is_null(), path, ": holds no validation record");
+    std::printf("%s\n", v.dump(2).c_str());
+    return 0;
+  }
+  nlohmann::json j;
+  j["file"] = path;
+  j["config"] = nlohmann::json::parse(info.config.ToJson());
+  j["info"] = extra;
+  std::printf("%s\n", j.dump(2).c_str());
+  return 0;
+}
+
+geosem::cli::Registrar reg({"model-info", "Print a model file's configuration and training summary",
+                            [](CLI::App& app) -> geosem::cli::RunFn {
+                              auto a = std::make_shared<ModelInfoArgs>();
+                              app.add_option("--model", a->model, "Model file or checkpoint (default: the shipped model)");
+                              app.add_flag("--last-val", a->last_val, "Only the last epoch with validation metrics");
+                              return [a] { return RunModelInfo(*a); };
+                            }});
+
+}  // namespace
+#endif  // GEOSEM_HAVE_TORCH
