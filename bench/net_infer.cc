@@ -49,10 +49,16 @@ void BM_Predict(benchmark::State& state) {
   const auto pred = net::DepthSemanticsPredictor::Load(net::DefaultModelPath(), po);
   const Frame& f = TestFrame();
   pred.Predict(f.rgb, f.raw);  // warm-up
+  double pre = 0, fwd = 0, post = 0;
   for (auto _ : state) {
     net::Prediction r = pred.Predict(f.rgb, f.raw);
     benchmark::DoNotOptimize(r.labels.data());
+    pre += r.pre_ms, fwd += r.forward_ms, post += r.post_ms;
   }
+  const double n = double(state.iterations());
+  state.counters["pre_ms"] = pre / n;
+  state.counters["forward_ms"] = fwd / n;
+  state.counters["post_ms"] = post / n;
   state.SetLabel(std::to_string(w) + "x" + std::to_string(h) + " work, " + std::to_string(threads) + " threads" +
                  (scores ? ", +scores" : ""));
 }

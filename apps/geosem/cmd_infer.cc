@@ -44,7 +44,7 @@ struct InferArgs {
   int threads = 0;
   std::string device = "cpu";
   int ndisp = 64;
-  bool work_res_raw = false;
+  bool full_res_raw = false;
   std::string work_size;
 };
 
@@ -55,7 +55,7 @@ int RunInfer(const InferArgs& a) {
   po.device = a.device;
   po.threads = a.threads;
   po.scores = a.scores;
-  po.full_res_raw = !a.work_res_raw;
+  po.full_res_raw = a.full_res_raw;
   if (!a.work_size.empty()) {
     const auto x = a.work_size.find('x');
     GEOSEM_CHECK(x != std::string::npos, "--work-size expects WIDTHxHEIGHT, got '", a.work_size, "'");
@@ -154,7 +154,7 @@ int RunInfer(const InferArgs& a) {
     m["frames"] = evaluated;
     m["sequence"] = a.sequence;
     m["sequences"] = seq_dirs;
-    m["full_res_raw"] = !a.work_res_raw;
+    m["full_res_raw"] = a.full_res_raw;
     m["raw_method"] = raw.method;
     WriteFileAtomic(a.out + "/metrics.json", [&](std::ostream& os) { os << m.dump(2) << "\n"; });
     std::printf("infer: %s\n", ev.Line(true).c_str());
@@ -175,10 +175,10 @@ geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined d
                               app.add_option("--depth-input", a->depth_input, "Raw depth: sgbm, elas or gt (default: the model's)");
                               app.add_flag("--scores", a->scores, "Also write the quantised class probabilities (_scores.bin)");
                               app.add_flag("--no-vis", a->no_vis, "Do not write the colourised depth PNGs");
-                              app.add_option("--threads", a->threads, "LibTorch threads (0 = LibTorch's default)")->default_val(0);
+                              app.add_option("--threads", a->threads, "LibTorch threads (0 = all cores)")->default_val(0);
                               app.add_option("--device", a->device, "cpu or cuda")->default_val("cpu");
                               app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64);
-                              app.add_flag("--work-res-raw", a->work_res_raw, "Ablation: compose depth at the working resolution, then upsample");
+                              app.add_flag("--full-res-raw", a->full_res_raw, "Ablation: add the upsampled correction to the full-resolution raw depth");
                               app.add_option("--work-size", a->work_size, "Working resolution WxH (default: the model's)");
                               app.add_flag("--quiet", a->quiet, "No progress line");
                               return [a] { return RunInfer(*a); };

@@ -18,10 +18,27 @@ using namespace geosem;
 struct ModelInfoArgs {
   std::string model;
   bool last_val = false;
+  std::string set_work_size;  // rewrite the working resolution into --out
+  std::string out;
 };
 
 int RunModelInfo(const ModelInfoArgs& a) {
   const std::string path = a.model.empty() ? net::DefaultModelPath() : a.model;
+  if (!a.set_work_size.empty()) {
+    GEOSEM_CHECK(!a.out.empty(), "--set-work-size needs --out FILE");
+    const auto x = a.set_work_size.find('x');
+    GEOSEM_CHECK(x != std::string::npos, "--set-work-size expects WIDTHxHEIGHT, got '", a.set_work_size, "'");
+    int w = 0, h = 0;
+    try {
+      w = std::stoi(a.set_work_size.substr(0, x));
+      h = std::stoi(a.set_work_size.substr(x + 1));
+    } catch (const std::exception&) {
+      Fail("--set-work-size expects WIDTHxHEIGHT, got '", a.set_work_size, "'");
+    }
+    net::RewriteWorkingResolution(path, w, h, a.out);
+    std::printf("model-info: %s -> %s with working resolution %dx%d (weights unchanged)\n", path.c_str(), a.out.c_str(), w, h);
+    return 0;
+  }
   const net::ModelFileInfo info = net::ReadModelFileInfo(path);
   const nlohmann::json extra = nlohmann::json::parse(info.info_json);
   if (a.last_val) {
@@ -46,6 +63,8 @@ geosem::cli::Registrar reg({"model-info", "Print a model file's configuration an
                               auto a = std::make_shared<ModelInfoArgs>();
                               app.add_option("--model", a->model, "Model file or checkpoint (default: the shipped model)");
                               app.add_flag("--last-val", a->last_val, "Only the last epoch with validation metrics");
+                              app.add_option("--set-work-size", a->set_work_size, "Write a copy with this inference working resolution WxH (needs --out)");
+                              app.add_option("--out", a->out, "Output model file for --set-work-size");
                               return [a] { return RunModelInfo(*a); };
                             }});
 

@@ -207,6 +207,27 @@ ModelFileInfo ReadModelFileInfo(const std::string& path) {
   return ReadMeta(archive, path);
 }
 
+void RewriteWorkingResolution(const std::string& in, int width, int height, const std::string& out) {
+  ModelFileInfo info;
+  MultiTaskNet src = LoadModelFile(in, &info);
+  ModelConfig c = info.config;
+  c.work_width = width;
+  c.work_height = height;
+  c.Check();
+  MultiTaskNet dst(c);
+  {
+    torch::NoGradGuard ng;
+    auto p = dst->named_parameters();
+    for (auto& q : src->named_parameters()) p[q.key()].copy_(q.value());
+    auto b = dst->named_buffers();
+    for (auto& q : src->named_buffers()) b[q.key()].copy_(q.value());
+  }
+  nlohmann::json extra = nlohmann::json::parse(info.info_json);
+  extra["working_resolution_changed"] = {{"from", {info.config.work_width, info.config.work_height}},
+                                         {"to", {width, height}}};
+  SaveModelFile(out, dst, extra.dump(), true);
+}
+
 std::string DefaultModelPath() {
   std::vector<std::string> tried;
   if (const char* env = std::getenv("GEOSEM_MODEL"); env && *env) {

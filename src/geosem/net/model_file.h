@@ -43,6 +43,11 @@ struct ModelFileInfo {
 };
 ModelFileInfo ReadModelFileInfo(const std::string& path);
 
+// Writes a copy of the model file `in` (model or checkpoint) whose config has another inference
+// working resolution; weights are unchanged (the network is fully convolutional). The training
+// info is kept and the change is recorded in it.
+void RewriteWorkingResolution(const std::string& in, int width, int height, const std::string& out);
+
 // The shipped model: $GEOSEM_MODEL if set, else the first of <exe dir>/../models/multitask_sgbm.pt,
 // <source dir>/models/multitask_sgbm.pt that exists. Throws geosem::Error listing where it looked.
 std::string DefaultModelPath();

@@ -85,7 +85,22 @@ TEST(Model, PredictorWithZeroCorrectionKeepsFullResolutionRawDepth) {
     for (auto& p : net->named_parameters())
       if (p.key().rfind("depth_head.", 0) == 0) p.value().zero_();
   }
-  const DepthSemanticsPredictor pred = MakePredictor(net, {});
+  PredictorOptions full;
+  full.full_res_raw = true;
+  const DepthSemanticsPredictor pred = MakePredictor(net, full);
+  // Working-resolution composition: at an image of exactly the working size nothing is resampled,
+  // so a zero head returns the raw depth where valid and its background fill elsewhere.
+  {
+    const DepthSemanticsPredictor pw = MakePredictor(net, {});
+    ImageRgb rgb(48, 32, Rgb8{60, 120, 30});
+    DepthImage raw(48, 32);
+    for (int y = 0; y < 32; ++y)
+      for (int x = 0; x < 48; ++x) raw(x, y) = (x * y) % 5 == 1 ? 0.f : 0.7f + 0.1f * x;
+    const Prediction r = pw.Predict(rgb, raw);
+    const DepthImage filled = FillHolesBackground(raw);
+    for (int y = 0; y < 32; ++y)
+      for (int x = 0; x < 48; ++x) ASSERT_NEAR(r.depth(x, y), filled(x, y), 2e-6f * filled(x, y)) << x << "," << y;
+  }
   ImageRgb rgb(97, 61);
   DepthImage raw(97, 61);
   for (int y = 0; y < 61; ++y)

@@ -1,6 +1,8 @@
 #include "geosem/net/predictor.h"
 
+#include <algorithm>
 #include <cmath>
+#include <thread>
 #include <opencv2/imgproc.hpp>
 
 #include "geosem/core/error.h"
@@ -38,7 +40,11 @@ DepthSemanticsPredictor MakePredictor(MultiTaskNet net, const PredictorOptions& 
   impl->net->to(impl->device);
   impl->work_width = options.work_width ? options.work_width : net->config().work_width;
   impl->work_height = options.work_height ? options.work_height : net->config().work_height;
-  if (options.threads > 0) torch::set_num_threads(options.threads);
+  // LibTorch's own default thread count is not the core count here (measured 2.4x slower on 2
+  // cores), so 0 means all cores.
+  torch::set_num_threads(options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency())));
+  // Denormal floats make CPU convolutions many times slower; flush them to zero.
+  at::globalContext().setFlushDenormal(true);
   return DepthSemanticsPredictor(impl);
 }
 
@@ -81,7 +87,10 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   } else {
     depth_t = EncodeDepthInput(lam_t, mask_t).unsqueeze(0);
   }
+  const double pre_ms = watch.ElapsedMs();
   const NetOutput out = net->forward(rgb_t.to(impl_->device), depth_t.to(impl_->device));
+  if (!impl_->device.is_cpu()) out.logits.to(torch::kCPU);  // wait for the device
+  const double forward_ms = watch.ElapsedMs() - pre_ms;
 
   auto up = [&](const torch::Tensor& t) {
     if (t.size(2) == H && t.size(3) == W) return t;
@@ -91,11 +100,25 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
                                  .align_corners(false));
   };
   Prediction pred;
+  pred.pre_ms = pre_ms;
+  pred.forward_ms = forward_ms;
   // Semantics.
-  const torch::Tensor logits = up(out.logits).squeeze(0).to(torch::kCPU);  // [C,H,W]
-  const torch::Tensor arg = logits.argmax(0).to(torch::kUInt8).add_(1).contiguous();
+  const torch::Tensor logits = up(out.logits).squeeze(0).to(torch::kCPU).contiguous();  // [C,H,W]
   pred.labels = LabelImage(W, H);
-  std::memcpy(pred.labels.data(), arg.data_ptr<uint8_t>(), pred.labels.size());
+  {
+    // Argmax over the channel planes (first maximum wins, as torch's argmax).
+    const float* L = logits.data_ptr<float>();
+    const size_t plane = size_t(W) * H;
+    const int C = int(logits.size(0));
+    std::vector<float> best(L, L + plane);
+    std::vector<uint8_t> arg(plane, 0);
+    for (int c = 1; c < C; ++c) {
+      const float* Lc = L + c * plane;
+      for (size_t i = 0; i < plane; ++i)
+        if (Lc[i] > best[i]) best[i] = Lc[i], arg[i] = uint8_t(c);
+    }
+    for (size_t i = 0; i < plane; ++i) pred.labels.data()[i] = uint8_t(arg[i] + 1);
+  }
   if (impl_->options.scores) {
     const torch::Tensor prob = torch::softmax(logits, 0).permute({1, 2, 0}).contiguous();
     pred.scores = ClassScores(W, H, cfg.num_classes);
@@ -110,6 +133,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     for (size_t i = 0; i < pred.depth.size(); ++i)
       pred.depth.data()[i] = std::exp(-std::min(-std::log(0.05f), std::max(-std::log(200.f), l[i])));
     pred.net_ms = watch.ElapsedMs();
+    pred.post_ms = pred.net_ms - pre_ms - forward_ms;
     return pred;
   }
   // Depth: correction and outright prediction at full resolution, composed with the full raw.
@@ -130,6 +154,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     pred.depth.data()[i] = std::exp(-lam);
   }
   pred.net_ms = watch.ElapsedMs();
+  pred.post_ms = pred.net_ms - pre_ms - forward_ms;
   return pred;
 }
 

@@ -5,9 +5,9 @@
 //   net::Prediction r = p.Predict(left_rgb, raw_sgbm_depth);   // refined depth + class ids
 //
 // It runs in inference mode (no autograd) at the model's working resolution and returns outputs
-// at the input image's resolution: class logits are upsampled bilinearly; the depth correction is
-// upsampled and added to the full-resolution raw depth where that is valid, and the network's own
-// depth fills the rest (model.h). NaN / inf / <= 0 raw depth counts as invalid. Any image size
+// at the input image's resolution: class logits are upsampled bilinearly; the refined depth is
+// composed at the working resolution (model.h: raw + correction where the raw depth is valid,
+// background fill + hole value elsewhere) and upsampled in log inverse depth. NaN / inf / <= 0 raw depth counts as invalid. Any image size
 // works (the network pads to a multiple of 16 internally).
 #pragma once
 
@@ -21,10 +21,12 @@ namespace geosem::net {
 
 struct PredictorOptions {
   std::string device = "cpu";  // cpu | cuda (needs a CUDA LibTorch build)
-  int threads = 0;             // LibTorch intra-op threads (0 = leave LibTorch's setting)
+  int threads = 0;             // LibTorch intra-op threads (0 = all cores)
   bool scores = false;         // also return the per-pixel class probabilities
-  bool full_res_raw = true;    // apply the correction to the full-resolution raw depth (false:
-                               // compose at the working resolution and upsample; an ablation)
+  bool full_res_raw = false;   // false: compose refined depth at the working resolution (raw depth
+                               // area-averaged as in training) and upsample it bilinearly; true:
+                               // add the upsampled correction to the full-resolution raw depth
+                               // (measured worse: docs/net.md)
   int work_width = 0;          // working resolution (0 = the model's)
   int work_height = 0;
 
@@ -35,7 +37,8 @@ struct Prediction {
   DepthImage depth;    // refined z-depth (m), dense, at the input resolution
   LabelImage labels;   // class ids 1..num_classes (ClassTable ids)
   ClassScores scores;  // softmax probabilities, channel c = class id c + 1 (only if options.scores)
-  double net_ms = 0;   // network forward + output resampling, excluding stereo
+  double net_ms = 0;   // network forward + input/output resampling, excluding stereo
+  double pre_ms = 0, forward_ms = 0, post_ms = 0;  // its parts: resizing inputs, forward pass, outputs
 };
 
 class DepthSemanticsPredictor {

@@ -18,10 +18,12 @@
 namespace geosem::net {
 namespace {
 
-// Measured with the shipped model (see the test's printout and models/README.md), minus margin.
-constexpr double kMinOA = 0.0;
-constexpr double kMinMiou = 0.0;
-constexpr double kMaxRel = 1.0;
+// Measured with the shipped model (OA 0.9334, mIoU(1-8) 0.7936, refined rel 0.0349 / RMS 0.343 m
+// against SGBM's 0.0741 / 1.000 m hole-filled; on SGBM's pixels 0.0241 / 0.254 m against
+// 0.0489 / 0.697 m), minus margin.
+constexpr double kMinOA = 0.90;
+constexpr double kMinMiou = 0.72;
+constexpr double kMaxRel = 0.045;
 
 TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   const std::string model = DefaultModelPath();
@@ -83,6 +85,8 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   EXPECT_LT(rf.abs_rel, rw.abs_rel);
   EXPECT_LT(rf.rms_m, rw.rms_m);
   EXPECT_LT(ro.rms_m, rs.rms_m);
+  EXPECT_LT(ro.abs_rel, rs.abs_rel);
+  EXPECT_LT(rf.rms_m, 0.7 * rw.rms_m);
   EXPECT_LT(rf.abs_rel, kMaxRel);
 }
 
