@@ -11,7 +11,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
-cmake -S . -B build -G Ninja -DGEOSEM_BUILD_TESTS=ON >/dev/null
+cmake -S . -B build -G Ninja -DGEOSEM_BUILD_TESTS=ON -DGEOSEM_WITH_TORCH=${GEOSEM_WITH_TORCH:-ON} >/dev/null
 cmake --build build -j "$(nproc)" --target geosem
 OUT=${GEOSEM_DEMO_OUT:-demo-out}
 B=./build/geosem

@@ -11,6 +11,6 @@ if [ "${GEOSEM_SANITIZE:-0}" = "1" ]; then
   BUILD=build-asan
   EXTRA=(-DGEOSEM_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo)
 fi
-cmake -S . -B "$BUILD" -G Ninja -DGEOSEM_BUILD_TESTS=ON -DGEOSEM_BUILD_BENCHMARKS=ON "${EXTRA[@]}"
+cmake -S . -B "$BUILD" -G Ninja -DGEOSEM_BUILD_TESTS=ON -DGEOSEM_BUILD_BENCHMARKS=ON -DGEOSEM_WITH_TORCH=${GEOSEM_WITH_TORCH:-ON} "${EXTRA[@]}"
 cmake --build "$BUILD" -j "$(nproc)"
 ctest --test-dir "$BUILD" --output-on-failure -j "$(nproc)"
