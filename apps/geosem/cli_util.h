@@ -32,4 +32,21 @@ inline std::vector<int> ParseCamList(const std::string& s, const std::string& co
   return out;
 }
 
+// Parses "320x240" into width and height (both >= 1); throws geosem::Error naming `flag`.
+inline void ParseSize(const std::string& s, const char* flag, int* w, int* h) {
+  const auto x = s.find('x');
+  bool ok = x != std::string::npos;
+  try {
+    if (ok) {
+      size_t p1 = 0, p2 = 0;
+      *w = std::stoi(s.substr(0, x), &p1);
+      *h = std::stoi(s.substr(x + 1), &p2);
+      ok = p1 == x && p2 == s.size() - x - 1 && *w >= 1 && *h >= 1;
+    }
+  } catch (const std::exception&) {
+    ok = false;
+  }
+  GEOSEM_CHECK(ok, flag, " expects WIDTHxHEIGHT, e.g. 320x240, got '", s, "'");
+}
+
 }  // namespace geosem::cli

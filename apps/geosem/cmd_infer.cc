@@ -56,16 +56,8 @@ int RunInfer(const InferArgs& a) {
   po.threads = a.threads;
   po.scores = a.scores;
   po.full_res_raw = a.full_res_raw;
-  if (!a.work_size.empty()) {
-    const auto x = a.work_size.find('x');
-    GEOSEM_CHECK(x != std::string::npos, "--work-size expects WIDTHxHEIGHT, got '", a.work_size, "'");
-    try {
-      po.work_width = std::stoi(a.work_size.substr(0, x));
-      po.work_height = std::stoi(a.work_size.substr(x + 1));
-    } catch (const std::exception&) {
-      Fail("--work-size expects WIDTHxHEIGHT, got '", a.work_size, "'");
-    }
-  }
+  if (!a.work_size.empty()) cli::ParseSize(a.work_size, "--work-size", &po.work_width, &po.work_height);
+
   const net::DepthSemanticsPredictor pred = net::DepthSemanticsPredictor::Load(model_path, po);
   net::RawDepthOptions raw;
   raw.method = a.depth_input.empty() ? pred.config().depth_input : a.depth_input;

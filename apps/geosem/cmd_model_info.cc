@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "cli_util.h"
 #include "command.h"
 #include "geosem/core/error.h"
 #include "geosem/net/model_file.h"
@@ -26,15 +27,8 @@ int RunModelInfo(const ModelInfoArgs& a) {
   const std::string path = a.model.empty() ? net::DefaultModelPath() : a.model;
   if (!a.set_work_size.empty()) {
     GEOSEM_CHECK(!a.out.empty(), "--set-work-size needs --out FILE");
-    const auto x = a.set_work_size.find('x');
-    GEOSEM_CHECK(x != std::string::npos, "--set-work-size expects WIDTHxHEIGHT, got '", a.set_work_size, "'");
     int w = 0, h = 0;
-    try {
-      w = std::stoi(a.set_work_size.substr(0, x));
-      h = std::stoi(a.set_work_size.substr(x + 1));
-    } catch (const std::exception&) {
-      Fail("--set-work-size expects WIDTHxHEIGHT, got '", a.set_work_size, "'");
-    }
+    cli::ParseSize(a.set_work_size, "--set-work-size", &w, &h);
     net::RewriteWorkingResolution(path, w, h, a.out);
     std::printf("model-info: %s -> %s with working resolution %dx%d (weights unchanged)\n", path.c_str(), a.out.c_str(), w, h);
     return 0;

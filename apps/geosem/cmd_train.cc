@@ -31,22 +31,6 @@ struct TrainArgs {
   bool quiet = false;
 };
 
-void ParseSize(const std::string& s, const char* flag, int* w, int* h) {
-  const auto x = s.find('x');
-  bool ok = x != std::string::npos;
-  try {
-    if (ok) {
-      size_t p1 = 0, p2 = 0;
-      *w = std::stoi(s.substr(0, x), &p1);
-      *h = std::stoi(s.substr(x + 1), &p2);
-      ok = p1 == x && p2 == s.size() - x - 1;
-    }
-  } catch (const std::exception&) {
-    ok = false;
-  }
-  GEOSEM_CHECK(ok, flag, " expects WIDTHxHEIGHT, e.g. 320x240, got '", s, "'");
-}
-
 int RunTrain(TrainArgs& a) {
   GEOSEM_CHECK(a.arch == "multitask", "--model '", a.arch, "': this geosem trains 'multitask' (the baselines are issue 9)");
   net::TrainOptions& o = a.o;
@@ -54,8 +38,8 @@ int RunTrain(TrainArgs& a) {
   o.model.depth_input = a.depth_input;
   o.model.residual = !a.no_residual;
   o.model.hole_prior = !a.no_hole_prior;
-  ParseSize(a.work_size, "--work-size", &o.model.work_width, &o.model.work_height);
-  ParseSize(a.crop, "--crop", &o.crop_width, &o.crop_height);
+  cli::ParseSize(a.work_size, "--work-size", &o.model.work_width, &o.model.work_height);
+  cli::ParseSize(a.crop, "--crop", &o.crop_width, &o.crop_height);
   o.raw.method = a.depth_input;
   o.model.stereo_config = o.raw.ToString();
   o.cams = cli::ParseCamList(a.cams, "");
