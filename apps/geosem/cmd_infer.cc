@@ -45,6 +45,7 @@ struct InferArgs {
   std::string device = "cpu";
   int ndisp = 64;
   bool full_res_raw = false;
+  bool flip_average = false;
   std::string work_size;
 };
 
@@ -56,6 +57,7 @@ int RunInfer(const InferArgs& a) {
   po.threads = a.threads;
   po.scores = a.scores;
   po.full_res_raw = a.full_res_raw;
+  po.flip_average = a.flip_average;
   if (!a.work_size.empty()) cli::ParseSize(a.work_size, "--work-size", &po.work_width, &po.work_height);
 
   const net::DepthSemanticsPredictor pred = net::DepthSemanticsPredictor::Load(model_path, po);
@@ -147,6 +149,7 @@ int RunInfer(const InferArgs& a) {
     m["sequence"] = a.sequence;
     m["sequences"] = seq_dirs;
     m["full_res_raw"] = a.full_res_raw;
+    m["flip_average"] = a.flip_average;
     m["raw_method"] = raw.method;
     WriteFileAtomic(a.out + "/metrics.json", [&](std::ostream& os) { os << m.dump(2) << "\n"; });
     std::printf("infer: %s\n", ev.Line(true).c_str());
@@ -170,6 +173,7 @@ geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined d
                               app.add_option("--threads", a->threads, "LibTorch threads (0 = all cores)")->default_val(0);
                               app.add_option("--device", a->device, "cpu or cuda")->default_val("cpu");
                               app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64);
+                              app.add_flag("--flip-average", a->flip_average, "Average with the mirrored image (test-time augmentation; 2x network time)");
                               app.add_flag("--full-res-raw", a->full_res_raw, "Ablation: add the upsampled correction to the full-resolution raw depth");
                               app.add_option("--work-size", a->work_size, "Working resolution WxH (default: the model's)");
                               app.add_flag("--quiet", a->quiet, "No progress line");

@@ -151,6 +151,33 @@ TEST(Model, NanAndInfRawDepthNeverReachTheOutput) {
   for (float z : r2.depth.vec()) ASSERT_TRUE(std::isfinite(z) && z > 0);
 }
 
+TEST(Model, FlipAverageIsMirrorEquivariant) {
+  torch::manual_seed(5);
+  MultiTaskNet net(Tiny());
+  PredictorOptions po;
+  po.flip_average = true;
+  const DepthSemanticsPredictor pred = MakePredictor(net, po);
+  ImageRgb rgb(48, 32), rgb_m(48, 32);
+  DepthImage raw(48, 32), raw_m(48, 32);
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 48; ++x) {
+      rgb(x, y) = {uint8_t(x * 5), uint8_t(y * 7), uint8_t((x * y) % 251)};
+      raw(x, y) = (x + 2 * y) % 9 == 0 ? 0.f : 0.6f + 0.05f * x + 0.02f * y;
+    }
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 48; ++x) rgb_m(x, y) = rgb(47 - x, y), raw_m(x, y) = raw(47 - x, y);
+  const Prediction a = pred.Predict(rgb, raw), b = pred.Predict(rgb_m, raw_m);
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 48; ++x) ASSERT_NEAR(a.depth(x, y), b.depth(47 - x, y), 1e-5f * a.depth(x, y)) << x << "," << y;
+  // Without averaging the network itself is not mirror-symmetric (this is what the option buys).
+  const DepthSemanticsPredictor plain = MakePredictor(net, {});
+  const Prediction c = plain.Predict(rgb, raw), d = plain.Predict(rgb_m, raw_m);
+  double diff = 0;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 48; ++x) diff += std::fabs(c.depth(x, y) - d.depth(47 - x, y));
+  EXPECT_GT(diff, 0.0);
+}
+
 TEST(ModelFile, SaveLoadGivesBitIdenticalOutputs) {
   geosem::testing::TempDir dir("net_model");
   torch::manual_seed(3);

@@ -88,7 +88,12 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     depth_t = EncodeDepthInput(lam_t, mask_t).unsqueeze(0);
   }
   const double pre_ms = watch.ElapsedMs();
-  const NetOutput out = net->forward(rgb_t.to(impl_->device), depth_t.to(impl_->device));
+  NetOutput out = net->forward(rgb_t.to(impl_->device), depth_t.to(impl_->device));
+  if (impl_->options.flip_average) {  // test-time augmentation: average with the mirrored input
+    const NetOutput f = net->forward(rgb_t.flip({3}).to(impl_->device), depth_t.flip({3}).to(impl_->device));
+    out.logits = (out.logits + f.logits.flip({3})) * 0.5f;
+    out.depth_head = (out.depth_head + f.depth_head.flip({3})) * 0.5f;
+  }
   if (!impl_->device.is_cpu()) out.logits.to(torch::kCPU);  // wait for the device
   const double forward_ms = watch.ElapsedMs() - pre_ms;
 

@@ -27,6 +27,7 @@ struct PredictorOptions {
                                // area-averaged as in training) and upsample it bilinearly; true:
                                // add the upsampled correction to the full-resolution raw depth
                                // (measured worse: docs/net.md)
+  bool flip_average = false;   // also run the mirrored image and average (2x the forward time)
   int work_width = 0;          // working resolution (0 = the model's)
   int work_height = 0;
 
