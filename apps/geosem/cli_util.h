@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "geosem/core/error.h"
+#include "geosem/io/rdms.h"
 
 namespace geosem::cli {
 
@@ -30,6 +31,27 @@ inline std::vector<int> ParseCamList(const std::string& s, const std::string& co
     out.push_back(v);
   }
   return out;
+}
+
+// The left cameras of `seq`'s stereo pairs selected by a --cams list ("" = every pair's left
+// camera). Throws geosem::Error for an odd index, a pair the sequence lacks, or no pair at all.
+inline std::vector<int> SelectLeftCams(const io::Sequence& seq, const std::string& cams_flag) {
+  std::vector<int> cams;
+  const auto pairs = seq.StereoPairs();
+  if (cams_flag.empty()) {
+    for (const auto& p : pairs) cams.push_back(p.first);
+  } else {
+    cams = ParseCamList(cams_flag, "");
+    GEOSEM_CHECK(!cams.empty(), "--cams is empty");
+    for (int k : cams) {
+      GEOSEM_CHECK(k % 2 == 0, "--cams lists left cameras (even indices), got ", k);
+      bool found = false;
+      for (const auto& p : pairs) found |= p.first == k;
+      GEOSEM_CHECK(found, seq.dir(), ": stereo pair (vcam_", k, ", vcam_", k + 1, ") is not in the sequence");
+    }
+  }
+  GEOSEM_CHECK(!cams.empty(), seq.dir(), ": no stereo pair (vcam_2i with vcam_2i+1)");
+  return cams;
 }
 
 // Parses "320x240" into width and height (both >= 1); throws geosem::Error naming `flag`.

@@ -82,20 +82,7 @@ int RunInfer(const InferArgs& a) {
   for (const auto& d : seq_dirs) {
     seqs.push_back(io::Sequence::Open(d));
     const io::Sequence& seq = seqs.back();
-    std::vector<int> cams;
-    const auto pairs = seq.StereoPairs();
-    if (a.cams.empty()) {
-      for (const auto& p : pairs) cams.push_back(p.first);
-    } else {
-      cams = cli::ParseCamList(a.cams, "");
-      for (int k : cams) {
-        GEOSEM_CHECK(k % 2 == 0, "--cams lists left cameras (even indices), got ", k);
-        bool found = false;
-        for (const auto& p : pairs) found |= p.first == k;
-        GEOSEM_CHECK(found, d, ": stereo pair (vcam_", k, ", vcam_", k + 1, ") is not in the sequence");
-      }
-    }
-    GEOSEM_CHECK(!cams.empty(), d, ": no stereo pair (vcam_2i with vcam_2i+1)");
+    const std::vector<int> cams = cli::SelectLeftCams(seq, a.cams);
     const std::string out_dir = single ? a.out : a.out + "/" + seq.name();
     for (int k : cams) {
       for (int f : seq.frames(k))

@@ -99,12 +99,6 @@ struct StereoArgs {
   }
 };
 
-std::vector<int> ParseCams(const std::string& s) {
-  std::vector<int> out = cli::ParseCamList(s, "");
-  GEOSEM_CHECK(!out.empty(), "--cams is empty");
-  return out;
-}
-
 int RunPair(const StereoArgs& a) {
   const ImageRgb left = io::ReadPngRgb(a.left);
   const ImageRgb right = io::ReadPngRgb(a.right);
@@ -150,20 +144,7 @@ int RunPair(const StereoArgs& a) {
 
 int RunSequence(const StereoArgs& a) {
   const io::Sequence seq = io::Sequence::Open(a.sequence);
-  std::vector<int> cams;
-  if (a.cams.empty()) {
-    for (const auto& p : seq.StereoPairs()) cams.push_back(p.first);
-    GEOSEM_CHECK(!cams.empty(), a.sequence, ": no stereo pair (vcam_2i with vcam_2i+1)");
-  } else {
-    cams = ParseCams(a.cams);
-    const auto pairs = seq.StereoPairs();
-    for (int k : cams) {
-      GEOSEM_CHECK(k % 2 == 0, "--cams lists left cameras (even indices), got ", k);
-      bool found = false;
-      for (const auto& p : pairs) found |= p.first == k;
-      GEOSEM_CHECK(found, a.sequence, ": stereo pair (vcam_", k, ", vcam_", k + 1, ") is not in the sequence");
-    }
-  }
+  const std::vector<int> cams = cli::SelectLeftCams(seq, a.cams);
   struct Job {
     int cam, frame;
   };

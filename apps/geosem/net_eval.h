@@ -55,12 +55,8 @@ struct NetEval {
       }
     }
   }
-  static double MeanIou(const eval::SemanticScores& s, int first, int last) {
-    double sum = 0;
-    int n = 0;
-    for (const auto& c : s.per_class)
-      if (c.id >= first && c.id <= last && std::isfinite(c.iou)) sum += c.iou, ++n;
-    return n ? sum / n : NAN;
+  static double MeanIou(const eval::SemanticScores& s, bool with_background) {
+    return eval::MeanIouOver(s, with_background ? ClassTable::FusedIds() : ClassTable::SurfaceIds());
   }
   static nlohmann::json DepthJson(const eval::DepthMetrics& m) {
     return {{"abs_rel", m.abs_rel}, {"rms_m", m.rms_m}, {"mae_m", m.mae_m}, {"density", m.density},
@@ -71,8 +67,8 @@ struct NetEval {
     nlohmann::json j;
     j["semantics"] = {{"overall_accuracy", s.overall_accuracy},
                       {"mean_accuracy", s.mean_accuracy},
-                      {"miou_1_8", MeanIou(s, 1, 8)},
-                      {"miou_1_9", MeanIou(s, 1, 9)}};
+                      {"miou_1_8", MeanIou(s, false)},
+                      {"miou_1_9", MeanIou(s, true)}};
     nlohmann::json pc = nlohmann::json::object();
     for (const auto& c : s.per_class) pc[ClassTable::Name(c.id)] = std::isfinite(c.iou) ? nlohmann::json(c.iou) : nlohmann::json();
     j["semantics"]["iou"] = pc;
@@ -89,7 +85,7 @@ struct NetEval {
     const auto s = confusion.Scores();
     const auto r = refined.Result();
     char buf[512];
-    int n = std::snprintf(buf, sizeof buf, "mIoU(1-8) %.4f OA %.4f | depth rel %.4f RMS %.3f m", MeanIou(s, 1, 8),
+    int n = std::snprintf(buf, sizeof buf, "mIoU(1-8) %.4f OA %.4f | depth rel %.4f RMS %.3f m", MeanIou(s, false),
                           s.overall_accuracy, r.abs_rel, r.rms_m);
     if (with_raw) {
       const auto a = raw_sparse.Result(), b = raw_filled.Result(), c = refined_on_raw.Result();

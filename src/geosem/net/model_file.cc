@@ -207,6 +207,14 @@ ModelFileInfo ReadModelFileInfo(const std::string& path) {
   return ReadMeta(archive, path);
 }
 
+void CopyWeights(MultiTaskNet& src, MultiTaskNet& dst) {
+  torch::NoGradGuard ng;
+  auto p = dst->named_parameters();
+  for (auto& q : src->named_parameters()) p[q.key()].copy_(q.value());
+  auto b = dst->named_buffers();
+  for (auto& q : src->named_buffers()) b[q.key()].copy_(q.value());
+}
+
 void RewriteWorkingResolution(const std::string& in, int width, int height, const std::string& out) {
   ModelFileInfo info;
   MultiTaskNet src = LoadModelFile(in, &info);
@@ -215,13 +223,7 @@ void RewriteWorkingResolution(const std::string& in, int width, int height, cons
   c.work_height = height;
   c.Check();
   MultiTaskNet dst(c);
-  {
-    torch::NoGradGuard ng;
-    auto p = dst->named_parameters();
-    for (auto& q : src->named_parameters()) p[q.key()].copy_(q.value());
-    auto b = dst->named_buffers();
-    for (auto& q : src->named_buffers()) b[q.key()].copy_(q.value());
-  }
+  CopyWeights(src, dst);
   nlohmann::json extra = nlohmann::json::parse(info.info_json);
   extra["working_resolution_changed"] = {{"from", {info.config.work_width, info.config.work_height}},
                                          {"to", {width, height}}};

@@ -20,6 +20,9 @@ MultiTaskNet ReadModel(torch::serialize::InputArchive& archive, const std::strin
 void SaveModelFile(const std::string& path, MultiTaskNet& net, const std::string& info_json, bool half = true);
 MultiTaskNet LoadModelFile(const std::string& path, ModelFileInfo* info = nullptr);
 
+// Copies every parameter and buffer of `src` into the same-named one of `dst` (same architecture).
+void CopyWeights(MultiTaskNet& src, MultiTaskNet& dst);
+
 // Opens a LibTorch archive; throws geosem::Error naming the file when it is missing, truncated
 // or not an archive.
 void OpenArchive(torch::serialize::InputArchive& archive, const std::string& path);

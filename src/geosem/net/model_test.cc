@@ -245,24 +245,18 @@ TEST(ModelFile, BadFilesAreOneLineErrorsNamingTheFile) {
   }
   expect_named(dir.path() + "/ckpt_bad.pt", "not a geosem model file");
   // Meta of one width with the weights of another: the weight is named with both shapes.
-  {
+  // The weights of `stored` under the meta of `declared`.
+  auto write_mismatched = [&](const ModelConfig& stored, const ModelConfig& declared, const std::string& path) {
     torch::serialize::OutputArchive ar;
-    MultiTaskNet wide(Tiny(0.125));
-    WriteModel(ar, wide, "{}", true);
-    ar.write("geosem_meta", c10::IValue(std::string(
-                                "{\"format\":\"geosem-model\",\"version\":1,\"config\":" + Tiny(0.0625).ToJson() + "}")));
-    SaveArchiveAtomic(ar, dir.path() + "/mixed.pt");
-  }
+    MultiTaskNet net_stored(stored);
+    WriteModel(ar, net_stored, "{}", true);
+    ar.write("geosem_meta", c10::IValue("{\"format\":\"geosem-model\",\"version\":1,\"config\":" + declared.ToJson() + "}"));
+    SaveArchiveAtomic(ar, path);
+  };
+  write_mismatched(Tiny(0.125), Tiny(0.0625), dir.path() + "/mixed.pt");
   expect_named(dir.path() + "/mixed.pt", "has shape");
   // Another class count declared than stored.
-  {
-    torch::serialize::OutputArchive ar;
-    MultiTaskNet five(Tiny(0.0625, 5));
-    WriteModel(ar, five, "{}", true);
-    ar.write("geosem_meta", c10::IValue(std::string(
-                                "{\"format\":\"geosem-model\",\"version\":1,\"config\":" + Tiny(0.0625, 9).ToJson() + "}")));
-    SaveArchiveAtomic(ar, dir.path() + "/classes.pt");
-  }
+  write_mismatched(Tiny(0.0625, 5), Tiny(0.0625, 9), dir.path() + "/classes.pt");
   expect_named(dir.path() + "/classes.pt", "9 classes");
   // Another architecture.
   {

@@ -73,8 +73,9 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
 
   const cv::Mat rgb_w = ResizeRgb(rgb, w, h);
   cv::Mat lam_w, mask_w;
-  const DepthImage empty_depth(W, H, 0.f);
-  const DepthImage& raw_full = raw.empty() ? empty_depth : raw;
+  DepthImage no_depth;  // only allocated when there is no raw depth at all
+  if (raw.empty()) no_depth = DepthImage(W, H, 0.f);
+  const DepthImage& raw_full = raw.empty() ? no_depth : raw;
   RawDepthToLambda(raw_full, w, h, &lam_w, &mask_w);
   torch::Tensor rgb_t = RgbToTensor(rgb_w.ptr<uint8_t>(), w, h).unsqueeze(0);
   torch::Tensor lam_t = torch::from_blob(lam_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();

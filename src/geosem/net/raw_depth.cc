@@ -10,6 +10,7 @@
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/progress.h"
+#include "geosem/io/png.h"
 
 namespace geosem::net {
 
@@ -129,19 +130,17 @@ std::vector<DepthImage> CachedRawDepth(const io::Sequence& seq, const std::vecto
   Progress progress("raw depth " + options.method + " " + seq.name(), misses, "frames", show_progress && misses > 0);
   tbb::parallel_for(size_t(0), jobs.size(), [&](size_t i) {
     const auto [cam, frame] = jobs[i];
-    int w = 0, h = 0;
     if (hit[i]) {
-      // The cache file has the left image's size.
-      const io::View v = seq.LoadView(cam, frame, io::ViewParts{false, false, false});
+      // The cache file has the left image's size (read from the PNG header only).
+      int w = 0, h = 0;
+      io::ReadPngSize(seq.Path(cam, frame, io::kImageSuffix), &w, &h);
       try {
-        out[i] = io::ReadDmap(CacheFile(dir, cam, frame), v.camera.width, v.camera.height);
+        out[i] = io::ReadDmap(CacheFile(dir, cam, frame), w, h);
         return;
       } catch (const Error&) {
         hit[i] = 0;  // unreadable entry: recompute
       }
     }
-    (void)w;
-    (void)h;
     const io::StereoFrame f = seq.LoadStereo(cam, frame, parts);
     out[i] = ComputeRawDepth(f, options, seq.Path(cam, frame, io::kImageSuffix));
     io::WriteDmap(CacheFile(dir, cam, frame), out[i]);

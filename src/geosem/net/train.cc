@@ -92,8 +92,8 @@ using Jobs = std::vector<std::pair<int, int>>;
 // The (left cam, frame) jobs of a sequence, after checking that every needed file exists.
 Jobs SequenceJobs(const io::Sequence& seq, const std::vector<int>& cams, bool need_gt_depth) {
   Jobs jobs;
+  const auto cams_here = seq.cameras();
   for (int k : cams) {
-    const auto cams_here = seq.cameras();
     if (std::find(cams_here.begin(), cams_here.end(), k) == cams_here.end()) continue;
     for (int f : seq.frames(k)) {
       for (const char* suf : {io::kImageSuffix, io::kCamSuffix, io::kLabelSuffix, io::kDepthSuffix}) {
@@ -145,7 +145,6 @@ void MakeSample(const TrainImage& im, const TrainOptions& o, uint64_t key, Batch
   cv::Mat M = (cv::Mat_<double>(2, 3) << 1.0 / s, 0, x0 + 0.5 / s - 0.5, 0, 1.0 / s, y0 + 0.5 / s - 0.5);
   if (flip) M = (cv::Mat_<double>(2, 3) << -1.0 / s, 0, x0 + (cw - 0.5) / s - 0.5, 0, 1.0 / s, y0 + 0.5 / s - 0.5);
   const int warp = cv::WARP_INVERSE_MAP;
-  const int interp = s < 1 ? cv::INTER_AREA : cv::INTER_LINEAR;
   cv::Mat rgb, lab, gt, ml, m;
   cv::warpAffine(im.rgb, rgb, M, cv::Size(cw, ch), cv::INTER_LINEAR | warp, cv::BORDER_REFLECT);
   cv::warpAffine(im.labels, lab, M, cv::Size(cw, ch), cv::INTER_NEAREST | warp, cv::BORDER_CONSTANT, 0);
@@ -154,7 +153,6 @@ void MakeSample(const TrainImage& im, const TrainOptions& o, uint64_t key, Batch
   cv::warpAffine(im.mask, m, M, cv::Size(cw, ch), cv::INTER_LINEAR | warp, cv::BORDER_CONSTANT, 0);
   cv::Mat fill;
   if (!im.fill.empty()) cv::warpAffine(im.fill, fill, M, cv::Size(cw, ch), cv::INTER_LINEAR | warp, cv::BORDER_REFLECT);
-  (void)interp;
   // Colour jitter on floats.
   cv::Mat f;
   rgb.convertTo(f, CV_32FC3);
@@ -373,13 +371,7 @@ TrainResult Train(const TrainOptions& o) {
     torch::serialize::InputArchive mar;
     GEOSEM_CHECK(ar.try_read("model", mar), ckpt_path, ": checkpoint has no model");
     MultiTaskNet loaded = ReadModel(mar, ckpt_path);
-    {
-      torch::NoGradGuard ng;
-      auto dst = net->named_parameters();
-      for (auto& p : loaded->named_parameters()) dst[p.key()].copy_(p.value());
-      auto dstb = net->named_buffers();
-      for (auto& b : loaded->named_buffers()) dstb[b.key()].copy_(b.value());
-    }
+    CopyWeights(loaded, net);
     torch::serialize::InputArchive oar;
     GEOSEM_CHECK(ar.try_read("optim", oar), ckpt_path, ": checkpoint has no optimiser state");
     opt.load(oar);
