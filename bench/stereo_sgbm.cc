@@ -81,7 +81,7 @@ BENCHMARK(BM_Sgbm)->Apply(SgbmArgs)->Unit(benchmark::kMillisecond)->UseRealTime(
 // arg 0 = already rectified; 1 = right camera turned 0.5 degrees, so the pair is rectified first.
 void BM_DepthFromStereo(benchmark::State& state) {
   const Pair& p = GetPair(1);
-  io::StereoFrame f;
+  StereoFrame f;
   f.left.rgb = p.left;
   f.right.rgb = p.right;
   f.left.camera = f.right.camera = PinholeCamera(457.0, 457.0, 319.5, 239.5, kW, kH);

@@ -124,7 +124,7 @@ int RunFuse(const FuseArgs& args) {
     parts.rgb = false;
     parts.depth = args.depth == "gt";
     parts.labels = args.labels == "gt";
-    io::View view = seq.LoadView(cam, frame, parts);
+    View view = seq.LoadView(cam, frame, parts);
     const int w = view.camera.width, h = view.camera.height;
     if (args.depth == "gt") {
       GEOSEM_CHECK(!view.depth.empty(), seq.Path(cam, frame, io::kDepthSuffix), ": missing (--depth gt)");

@@ -101,7 +101,7 @@ int RunInfer(const InferArgs& a) {
     const io::Sequence& seq = seqs[j.seq];
     const int cam = j.cam, frame = j.frame;
     const std::string out_dir = single ? a.out : a.out + "/" + seq.name();
-    const io::StereoFrame f = seq.LoadStereo(cam, frame, io::ViewParts{true, true, true});
+    const StereoFrame f = seq.LoadStereo(cam, frame, io::ViewParts{true, true, true});
     Stopwatch sw;
     const DepthImage rawd = net::ComputeRawDepth(f, raw, seq.Path(cam, frame, io::kImageSuffix));
     stereo_ms.push_back(sw.ElapsedMs());

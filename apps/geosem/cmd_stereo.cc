@@ -178,7 +178,7 @@ int RunSequence(const StereoArgs& a) {
   auto work = [&] {
     tbb::parallel_for(size_t(0), jobs.size(), [&](size_t i) {
       const Job& j = jobs[i];
-      const io::StereoFrame frame = seq.LoadStereo(j.cam, j.frame, parts);
+      const StereoFrame frame = seq.LoadStereo(j.cam, j.frame, parts);
       Stopwatch watch;
       const stereo::StereoDepthResult res =
           stereo::ComputeStereoDepth(frame, *matcher, depth_options, seq.Path(j.cam, j.frame, io::kImageSuffix));

@@ -45,9 +45,9 @@ TEST(GardenEval, RendererAgreesWithSynthRenderer) {
   o.sensor_noise = false;
   o.show_progress = false;
   o.write_gt_model = false;
-  const std::vector<io::View> views = synth::RenderSyntheticViews(o, {0, 3, 7});
+  const std::vector<View> views = synth::RenderSyntheticViews(o, {0, 3, 7});
   ASSERT_EQ(views.size(), 3u);
-  for (const io::View& v : views) {
+  for (const View& v : views) {
     ASSERT_FALSE(v.labels.empty());
     ASSERT_FALSE(v.depth.empty());
     const RenderedView r = scene.Render(v.camera, v.cam_from_world);

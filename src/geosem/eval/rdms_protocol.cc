@@ -254,7 +254,7 @@ RdmsSemantic EvaluateRdmsSemantics(const MeshScene& scene, const io::Sequence& s
     io::ViewParts parts;
     parts.rgb = false;
     parts.depth = false;
-    const io::View v = sequence.LoadView(cam, frame, parts);
+    const View v = sequence.LoadView(cam, frame, parts);
     const std::string where = sequence.Path(cam, frame, io::kLabelSuffix);
     covered += AccumulateRenderedLabels(scene, v.camera, v.cam_from_world, v.labels, options, &m, where.c_str());
     ++r.views;

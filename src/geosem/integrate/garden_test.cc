@@ -145,7 +145,7 @@ TEST(Garden, SyntheticDatasetGtDepthAndLabels) {
   parts.rgb = false;
   for (int frame : seq.frames())
     for (int cam : seq.cameras()) {
-      io::View v = seq.LoadView(cam, frame, parts);
+      View v = seq.LoadView(cam, frame, parts);
       ASSERT_FALSE(v.depth.empty());
       ASSERT_FALSE(v.labels.empty());
       for (uint8_t& l : v.labels.vec()) l = ClassTable::ToChallengeId(l);
@@ -246,7 +246,7 @@ TEST(Garden, SyntheticWholeLoopTable5) {
   IntegratorOptions io_opts;
   io_opts.max_range = 5.0;
   TsdfIntegrator integ(io_opts);
-  for (io::View& v : synth::RenderSyntheticViews(so, {0, 2, 4, 6, 8})) {
+  for (View& v : synth::RenderSyntheticViews(so, {0, 2, 4, 6, 8})) {
     ASSERT_FALSE(v.depth.empty());
     for (uint8_t& l : v.labels.vec()) l = ClassTable::ToChallengeId(l);
     integ.Integrate(&map, v.depth, v.camera, v.cam_from_world, {nullptr, &v.labels});

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "geosem/core/camera.h"
+#include "geosem/core/frame.h"
 #include "geosem/core/image.h"
 #include "geosem/core/pose.h"
 
@@ -64,21 +65,9 @@ std::vector<Rgb8> LabelPalette();
 // Writes a palette PNG whose palette holds the ClassTable colours at their ids.
 void WriteLabelPng(const std::string& path, const LabelImage& labels);
 
-// One camera image with everything known about it. Optional parts are empty when absent or not
-// requested.
-struct View {
-  int cam = -1;
-  int frame = -1;
-  ImageRgb rgb;
-  PinholeCamera camera;
-  Rigid3d cam_from_world;
-  LabelImage labels;  // GT labels (_gtr.png) when present
-  DepthImage depth;   // GT depth (_dmap.bin) when present
-};
-
-struct StereoFrame {
-  View left, right;  // left = vcam_2i, right = vcam_2i+1
-};
+// The frame types (View, StereoFrame) live in core/frame.h; aliases keep View working.
+using geosem::StereoFrame;
+using geosem::View;
 
 struct ViewParts {
   bool rgb = true;

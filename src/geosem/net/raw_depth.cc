@@ -45,7 +45,7 @@ std::string RawDepthOptions::ToString() const {
   return os.str();
 }
 
-DepthImage ComputeRawDepth(const io::StereoFrame& frame, const RawDepthOptions& options, const std::string& where) {
+DepthImage ComputeRawDepth(const StereoFrame& frame, const RawDepthOptions& options, const std::string& where) {
   if (options.method == "gt") {
     GEOSEM_CHECK(!frame.left.depth.empty(), where, ": raw depth 'gt' needs the GT depth (_dmap.bin) of the left image");
     return frame.left.depth;
@@ -141,7 +141,7 @@ std::vector<DepthImage> CachedRawDepth(const io::Sequence& seq, const std::vecto
         hit[i] = 0;  // unreadable entry: recompute
       }
     }
-    const io::StereoFrame f = seq.LoadStereo(cam, frame, parts);
+    const StereoFrame f = seq.LoadStereo(cam, frame, parts);
     out[i] = ComputeRawDepth(f, options, seq.Path(cam, frame, io::kImageSuffix));
     io::WriteDmap(CacheFile(dir, cam, frame), out[i]);
     progress.Advance();

@@ -32,7 +32,7 @@ struct RawDepthOptions {
 };
 
 // Raw depth of one frame, computed now (no cache). `where` names the frame in errors.
-DepthImage ComputeRawDepth(const io::StereoFrame& frame, const RawDepthOptions& options, const std::string& where);
+DepthImage ComputeRawDepth(const StereoFrame& frame, const RawDepthOptions& options, const std::string& where);
 
 // Raw depth of the given (left cam, frame) pairs of `seq`, from the cache or computed (in
 // parallel) and cached. Returns one image per job, in order.

@@ -49,7 +49,7 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   eval::DepthEvaluator refined, raw_filled(fill), raw_sparse, refined_on_raw;
   for (int cam : {0, 2, 4, 6, 8}) {
     for (int frame : seq.frames(cam)) {
-      const io::StereoFrame f = seq.LoadStereo(cam, frame);
+      const StereoFrame f = seq.LoadStereo(cam, frame);
       const DepthImage r = ComputeRawDepth(f, raw, "test");
       const Prediction p = pred.Predict(f.left.rgb, r);
       cm.AddImages(f.left.labels, p.labels);

@@ -323,7 +323,7 @@ TrainResult Train(const TrainOptions& o) {
     for (size_t s = 0; s < seqs.size(); ++s) {
       const std::vector<DepthImage> raws = CachedRawDepth(seqs[s], seq_jobs[s], o.raw, o.progress);
       tbb::parallel_for(size_t(0), seq_jobs[s].size(), [&](size_t i) {
-        const io::View v = seqs[s].LoadView(seq_jobs[s][i].first, seq_jobs[s][i].second);
+        const View v = seqs[s].LoadView(seq_jobs[s][i].first, seq_jobs[s][i].second);
         const std::string where = seqs[s].Path(v.cam, v.frame, io::kImageSuffix);
         GEOSEM_CHECK(!v.labels.empty(), seqs[s].Path(v.cam, v.frame, io::kLabelSuffix), ": missing labels");
         GEOSEM_CHECK(v.labels.SameSize(v.rgb), seqs[s].Path(v.cam, v.frame, io::kLabelSuffix), ": size differs from ", where);

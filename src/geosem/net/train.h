@@ -30,7 +30,7 @@ namespace geosem::net {
 // One held-out frame for validation: the left view (RGB, GT labels, GT depth) and its raw depth.
 struct EvalFrame {
   std::string name;  // "<sequence>/vcam_k_fNNNNN"
-  io::View view;
+  View view;
   DepthImage raw;
 };
 

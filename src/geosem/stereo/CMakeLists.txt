@@ -1,1 +1,1 @@
-geosem_auto_module(stereo DEPS geosem::io ${OpenCV_LIBS} TBB::tbb TEST_DEPS geosem::eval geosem::synth)
+geosem_auto_module(stereo DEPS geosem::core ${OpenCV_LIBS} TBB::tbb TEST_DEPS geosem::io geosem::eval geosem::synth)

@@ -68,11 +68,11 @@ DepthImage RectifiedDisparityToLeftDepth(const DisparityImage& rectified_dispari
   return depth;
 }
 
-StereoDepthResult ComputeStereoDepth(const io::StereoFrame& frame, const StereoMatcher& matcher,
+StereoDepthResult ComputeStereoDepth(const StereoFrame& frame, const StereoMatcher& matcher,
                                      const StereoDepthOptions& options, const std::string& where) {
   options.Check();
-  const io::View& l = frame.left;
-  const io::View& r = frame.right;
+  const View& l = frame.left;
+  const View& r = frame.right;
   GEOSEM_CHECK(!l.rgb.empty(), where, ": left image is empty");
   GEOSEM_CHECK(!r.rgb.empty(), where, ": right image is empty");
   GEOSEM_CHECK(l.rgb.SameSize(r.rgb), where, ": left image is ", l.rgb.width(), "x", l.rgb.height(), " but right image is ",
@@ -92,7 +92,7 @@ StereoDepthResult ComputeStereoDepth(const io::StereoFrame& frame, const StereoM
   return result;
 }
 
-DepthImage DepthFromStereo(const io::StereoFrame& frame, const StereoMatcher& matcher, const StereoDepthOptions& options,
+DepthImage DepthFromStereo(const StereoFrame& frame, const StereoMatcher& matcher, const StereoDepthOptions& options,
                            const std::string& where) {
   return ComputeStereoDepth(frame, matcher, options, where).depth;
 }

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "geosem/core/image.h"
-#include "geosem/io/rdms.h"
+#include "geosem/core/frame.h"
 #include "geosem/stereo/matcher.h"
 #include "geosem/stereo/rectify.h"
 
@@ -44,9 +44,9 @@ struct StereoDepthResult {
 // converts to depth in the left camera. Throws geosem::Error on images of different sizes, empty
 // images, images whose size differs from their cameras, or an unusable pair geometry.
 // Thread safe if the matcher is.
-StereoDepthResult ComputeStereoDepth(const io::StereoFrame& frame, const StereoMatcher& matcher,
+StereoDepthResult ComputeStereoDepth(const StereoFrame& frame, const StereoMatcher& matcher,
                                      const StereoDepthOptions& options = {}, const std::string& where = "stereo frame");
-DepthImage DepthFromStereo(const io::StereoFrame& frame, const StereoMatcher& matcher,
+DepthImage DepthFromStereo(const StereoFrame& frame, const StereoMatcher& matcher,
                            const StereoDepthOptions& options = {}, const std::string& where = "stereo frame");
 
 }  // namespace geosem::stereo

@@ -174,7 +174,7 @@ TEST(Rectify, RemapTablesInvertLeftToRectified) {
 TEST(DepthFromStereo, RecoversPlaneDepthThroughRectification) {
   const Rig rig;
   const Plane plane;
-  io::StereoFrame frame;
+  StereoFrame frame;
   DepthImage gt;
   frame.left.rgb = Render(rig.left, rig.left_cam_from_world, plane, &gt);
   frame.left.camera = rig.left;
@@ -211,7 +211,7 @@ TEST(DepthFromStereo, RecoversPlaneDepthThroughRectification) {
   EXPECT_GT(double(good) / valid, 0.9);
 
   // Without rectification (pretending the pair is rectified) the same matcher does much worse.
-  io::StereoFrame fake = frame;
+  StereoFrame fake = frame;
   fake.right.camera = rig.left;
   fake.right.cam_from_world = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-kRightCentre.norm(), 0, 0));
   const DepthImage naive = DepthFromStereo(fake, *matcher);
@@ -288,7 +288,7 @@ TEST(Rectify, RejectsUnusableGeometry) {
   PinholeCamera small = cam;
   small.width = 300;
   EXPECT_THROW(ComputeRectification(cam, id, small, Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-0.1, 0, 0))), Error);
-  io::StereoFrame frame;
+  StereoFrame frame;
   frame.left.camera = frame.right.camera = cam;
   frame.right.cam_from_world = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-0.1, 0, 0));
   frame.left.rgb = ImageRgb(320, 240);

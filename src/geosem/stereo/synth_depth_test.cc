@@ -15,8 +15,8 @@
 namespace geosem::stereo {
 namespace {
 
-const io::StereoFrame& Garden() {
-  static const io::StereoFrame frame = [] {
+const StereoFrame& Garden() {
+  static const StereoFrame frame = [] {
     synth::SynthOptions o;
     o.scene = 1;
     o.env = "clear";
@@ -24,8 +24,8 @@ const io::StereoFrame& Garden() {
     o.show_progress = false;
     o.write_gt_model = false;
     o.ao_samples = 0;  // no ambient-occlusion rays: cheaper to render, same geometry
-    const std::vector<io::View> views = synth::RenderSyntheticViews(o, {0, 1});
-    io::StereoFrame f;
+    const std::vector<View> views = synth::RenderSyntheticViews(o, {0, 1});
+    StereoFrame f;
     for (const auto& v : views) (v.cam == 0 ? f.left : f.right) = v;
     return f;
   }();

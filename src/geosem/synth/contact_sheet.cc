@@ -114,7 +114,7 @@ ImageRgb MakeContactSheet(const std::vector<std::string>& paths, const ContactSh
         const int frame = frames[nf == 1 ? 0 : k * (frames.size() - 1) / (nf - 1)];
         std::vector<ImageRgb> tiles;
         for (int cam : options.cams) {
-          const io::View v = seq.LoadView(cam, frame);
+          const View v = seq.LoadView(cam, frame);
           const int factor = std::max(1, v.rgb.width() / options.tile_width);
           tiles.push_back(ShrinkRgb(v.rgb, factor));
           const ImageRgb labels = v.labels.empty() ? ImageRgb(v.rgb.width(), v.rgb.height()) : ColorizeLabels(v.labels);

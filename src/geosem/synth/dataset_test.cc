@@ -72,7 +72,7 @@ TEST_F(WrittenDataset, DepthBackProjectsOntoGtCloudWithSameLabel) {
   for (uint8_t l : cloud.labels) ASSERT_TRUE(l >= 1 && l <= 8) << int(l);
   const io::Sequence seq = io::Sequence::Open(SeqDir());
   // Only GT points near the rig matter: keep those within 15 m to make the tree smaller.
-  const io::View v0 = seq.LoadView(0, 1);
+  const View v0 = seq.LoadView(0, 1);
   const Eigen::Vector3f c0 = CameraCenterInWorld(v0.cam_from_world).cast<float>();
   std::vector<Eigen::Vector3f> near;
   std::vector<uint8_t> near_labels;
@@ -85,7 +85,7 @@ TEST_F(WrittenDataset, DepthBackProjectsOntoGtCloudWithSameLabel) {
   std::vector<double> dist;
   size_t same = 0, total = 0, sky = 0;
   for (int cam = 0; cam < 10; ++cam) {
-    const io::View v = seq.LoadView(cam, 1);
+    const View v = seq.LoadView(cam, 1);
     ASSERT_EQ(v.depth.width(), 320);
     const Rigid3d world_from_cam = v.cam_from_world.Inverse();
     for (int y = 1; y < v.depth.height(); y += 3)
@@ -115,7 +115,7 @@ TEST_F(WrittenDataset, DepthBackProjectsOntoGtCloudWithSameLabel) {
   EXPECT_GE(double(same) / total, 0.95);
   // A wrong pose must fail: shift the cameras by 5 cm and the distances grow.
   std::vector<double> shifted;
-  const io::View v = seq.LoadView(0, 1);
+  const View v = seq.LoadView(0, 1);
   const Rigid3d world_from_cam = v.cam_from_world.Inverse();
   for (int y = 2; y < v.depth.height(); y += 4)
     for (int x = 2; x < v.depth.width(); x += 4) {
@@ -136,7 +136,7 @@ TEST_F(WrittenDataset, RightImageWarpsOntoLeftWithGtDepth) {
   std::vector<double> diff_true, diff_wrong;
   size_t occluded = 0, visible = 0;
   for (int pair = 0; pair < 5; ++pair) {
-    const io::StereoFrame f = seq.LoadStereo(2 * pair, 1);
+    const StereoFrame f = seq.LoadStereo(2 * pair, 1);
     const Rigid3d right_from_left = f.right.cam_from_world * f.left.cam_from_world.Inverse();
     auto sample = [&](const ImageRgb& im, double u, double v, double* out) {
       const int x0 = static_cast<int>(std::floor(u)), y0 = static_cast<int>(std::floor(v));
@@ -218,7 +218,7 @@ TEST(SynthDeterminism, SameOptionsGiveIdenticalFilesAndScenesDiffer) {
   ASSERT_EQ(views.size(), 10u);
   const io::Sequence seq_a = io::Sequence::Open(a.path() + "/sunset_0007");
   for (const auto& v : views) {
-    const io::View w = seq_a.LoadView(v.cam, v.frame);
+    const View w = seq_a.LoadView(v.cam, v.frame);
     EXPECT_TRUE(w.rgb == v.rgb) << v.cam;
     EXPECT_TRUE(w.labels == v.labels) << v.cam;
     EXPECT_TRUE(w.depth == v.depth) << v.cam;
@@ -228,8 +228,8 @@ TEST(SynthDeterminism, SameOptionsGiveIdenticalFilesAndScenesDiffer) {
   // Another scene: different images, labels and GT cloud.
   o.scene = 8;
   WriteSyntheticDataset(c.path(), o);
-  const io::View va = io::Sequence::Open(a.path() + "/sunset_0007").LoadView(0, 1);
-  const io::View vc = io::Sequence::Open(c.path() + "/sunset_0008").LoadView(0, 1);
+  const View va = io::Sequence::Open(a.path() + "/sunset_0007").LoadView(0, 1);
+  const View vc = io::Sequence::Open(c.path() + "/sunset_0008").LoadView(0, 1);
   size_t label_diff = 0;
   for (size_t i = 0; i < va.labels.size(); ++i) label_diff += va.labels.data()[i] != vc.labels.data()[i];
   EXPECT_GT(label_diff, va.labels.size() / 10);

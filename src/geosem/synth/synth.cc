@@ -101,10 +101,10 @@ uint64_t NoiseSeed(int scene, int cam, int frame) {
   return Hash(0x5E75012ull, static_cast<uint64_t>(scene), static_cast<uint64_t>(cam), static_cast<uint64_t>(frame));
 }
 
-std::vector<io::View> RenderSyntheticViews(const SynthOptions& options, const std::vector<int>& cams) {
+std::vector<View> RenderSyntheticViews(const SynthOptions& options, const std::vector<int>& cams) {
   options.Check();
   for (int c : cams) GEOSEM_CHECK(c >= 0 && c < kRigCameras, "synth: camera index must be in 0..9, got ", c);
-  std::vector<io::View> views;
+  std::vector<View> views;
   InArena(options.threads, [&] {
     const Garden garden = BuildGarden(options.scene);
     const GardenRenderer renderer(garden, options.threads);
@@ -116,7 +116,7 @@ std::vector<io::View> RenderSyntheticViews(const SynthOptions& options, const st
       const ViewJob& j = jobs[i];
       RenderedView r = renderer.Render(camera, j.cam_from_world, env, NoiseSeed(options.scene, j.cam, j.frame),
                                        MakeRenderOptions(options));
-      io::View& v = views[i];
+      View& v = views[i];
       v.cam = j.cam;
       v.frame = j.frame;
       v.camera = camera;

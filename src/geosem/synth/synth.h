@@ -49,7 +49,7 @@ void WriteSyntheticDataset(const std::string& out_root, const SynthOptions& opti
 // them, numbered from options.first_frame) the cameras in `cams` (empty = all ten). Each View
 // has rgb, camera, cam_from_world, GT labels and GT depth. Deterministic like the writer: a
 // view equals what WriteSyntheticDataset writes for the same options.
-std::vector<io::View> RenderSyntheticViews(const SynthOptions& options, const std::vector<int>& cams = {});
+std::vector<View> RenderSyntheticViews(const SynthOptions& options, const std::vector<int>& cams = {});
 
 // The sensor-noise seed of one image (a hash of scene, camera and frame).
 uint64_t NoiseSeed(int scene, int cam, int frame);
