@@ -16,23 +16,14 @@
 #include "geosem/io/rdms.h"
 #include "geosem/stereo/factory.h"
 #include "geosem/stereo/depth.h"
+#include "geosem/stereo/raw_depth.h"
 
 namespace geosem::net {
 
-struct RawDepthOptions {
-  std::string method = "sgbm";   // sgbm | elas | gt (GT depth as the "raw" input, for ablations)
-  int num_disparities = 64;      // disparities searched (0.5 m at the 3 cm, fx 457 rig is 27 px)
-  double min_depth_m = 0.3;      // stereo depths below become invalid
-  double max_depth_m = 40.0;     // stereo depths above become invalid (sub-pixel disparities)
-
-  void Check() const;            // throws geosem::Error naming the bad field
-  std::string ToString() const;  // every setting that changes the result (the cache key)
-  stereo::MatcherConfig Matcher() const;
-  stereo::StereoDepthOptions Depth() const;
-};
-
-// Raw depth of one frame, computed now (no cache). `where` names the frame in errors.
-DepthImage ComputeRawDepth(const StereoFrame& frame, const RawDepthOptions& options, const std::string& where);
+// The stereo settings and the per-frame computation live in stereo/raw_depth.h (torch-free, used
+// by the pipeline too).
+using stereo::ComputeRawDepth;
+using stereo::RawDepthOptions;
 
 // Raw depth of the given (left cam, frame) pairs of `seq`, from the cache or computed (in
 // parallel) and cached. Returns one image per job, in order.

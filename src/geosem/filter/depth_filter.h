@@ -1,0 +1,62 @@
+// Depth filters applied to a predicted depth map before fusion (the paper's Sec. 3.3): they set
+// removed pixels to 0 (invalid), so the integrator never fuses them.
+//
+//  1. Background: pixels whose class is Background (ClassTable::kBackground, sky and everything
+//     beyond the garden) are removed; the network's depth there is a guess, not a surface.
+//  2. Gradient: pixels on depth discontinuities are removed. The gradient is measured relative
+//     to depth, so one threshold works at every range:
+//         g(x, y) = sqrt(gx^2 + gy^2) / d(x, y),
+//         gx = (d(x+1, y) - d(x-1, y)) / 2   (central difference, in metres per pixel; one-sided
+//                                            where a neighbour is invalid or off the image; 0
+//                                            where both are),  gy likewise along y.
+//     A pixel is removed when g > max_relative_gradient (the paper's 0.05). For a plane at depth
+//     d seen at angle theta from its normal, g = tan(theta) / f (f the focal length in pixels):
+//     with f = 457 px, 0.05 removes only surfaces seen within 2.5 degrees of grazing, and keeps
+//     any surface seen more frontally, at every depth; the mixed pixels that interpolate across an
+//     occlusion boundary (depth jumping by 10-50 % between neighbours) are removed.
+//  3. Erosion: every valid pixel within erosion_radius pixels (Euclidean disc) of a pixel removed
+//     by 1-2, or of an invalid input pixel, is removed as well: the boundaries of valid regions,
+//     where stereo and the network are least reliable, shrink by the radius.
+// Invalid input pixels (0, negative, NaN, inf) stay invalid (they are set to 0).
+#pragma once
+
+#include <cstddef>
+#include <string>
+
+#include "geosem/core/image.h"
+
+namespace geosem::filter {
+
+struct DepthFilterOptions {
+  bool remove_background = true;       // needs labels; without them nothing is removed by this step
+  double max_relative_gradient = 0.0;  // 0 = off; the paper's gradient filter: 0.05
+  int erosion_radius = 0;              // pixels; 0 = off
+
+  // The named presets of `geosem run --filter`: none | gradient | erosion (gradient + erosion
+  // by `radius`). Background removal is on in all three.
+  static DepthFilterOptions Preset(const std::string& name, double gradient = 0.05, int radius = 2);
+
+  void Check() const;  // throws geosem::Error naming the bad field
+  std::string ToString() const;
+};
+
+struct FilterStats {
+  size_t pixels = 0;
+  size_t invalid_input = 0;       // invalid before filtering
+  size_t removed_background = 0;  // valid pixels labelled Background
+  size_t removed_gradient = 0;    // valid non-Background pixels above the gradient threshold
+  size_t removed_erosion = 0;     // valid pixels removed by the erosion only
+  size_t kept = 0;                // valid after filtering
+};
+
+// Filters `depth` in place. `labels` (ClassTable ids, challenge ids or raw ids > 9 counted as
+// Background) may be null or empty: then the Background step is skipped. Throws geosem::Error if
+// the label image's size differs from the depth map's. Deterministic and single threaded
+// (about 2 ms for 640x480).
+FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const DepthFilterOptions& options);
+
+// The relative gradient g of every pixel (0 where d is invalid), as defined above; exposed for
+// tests and plots.
+Image<float> RelativeDepthGradient(const DepthImage& depth);
+
+}  // namespace geosem::filter

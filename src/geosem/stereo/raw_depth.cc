@@ -1,0 +1,48 @@
+#include "geosem/stereo/raw_depth.h"
+
+#include <sstream>
+
+#include "geosem/core/error.h"
+
+namespace geosem::stereo {
+
+void RawDepthOptions::Check() const {
+  GEOSEM_CHECK(method == "sgbm" || method == "elas" || method == "gt", "raw depth method must be sgbm, elas or gt, got '",
+               method, "'");
+  GEOSEM_CHECK(num_disparities > 0, "raw depth num_disparities must be > 0, got ", num_disparities);
+  GEOSEM_CHECK(min_depth_m >= 0 && max_depth_m > min_depth_m, "raw depth range must satisfy 0 <= min < max, got ",
+               min_depth_m, "..", max_depth_m);
+}
+
+MatcherConfig RawDepthOptions::Matcher() const {
+  MatcherConfig c;
+  c.num_disparities = num_disparities;
+  c.Check();
+  return c;
+}
+
+StereoDepthOptions RawDepthOptions::Depth() const {
+  StereoDepthOptions d;
+  d.min_depth_m = min_depth_m;
+  d.max_depth_m = max_depth_m;
+  return d;
+}
+
+std::string RawDepthOptions::ToString() const {
+  std::ostringstream os;
+  if (method == "gt") return "method=gt";
+  os << Matcher().ToString(method) << " min_depth=" << min_depth_m << " max_depth=" << max_depth_m;
+  return os.str();
+}
+
+DepthImage ComputeRawDepth(const StereoFrame& frame, const RawDepthOptions& options, const std::string& where) {
+  if (options.method == "gt") {
+    GEOSEM_CHECK(!frame.left.depth.empty(), where, ": raw depth 'gt' needs the GT depth (_dmap.bin) of the left image");
+    return frame.left.depth;
+  }
+  // Matchers are cheap to make; one per call keeps this thread safe.
+  const auto matcher = CreateMatcher(options.method, options.Matcher());
+  return DepthFromStereo(frame, *matcher, options.Depth(), where);
+}
+
+}  // namespace geosem::stereo

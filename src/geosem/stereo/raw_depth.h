@@ -1,0 +1,32 @@
+// Raw depth: the stereo depth the network takes as input (and the pipeline fuses as "sgbm" /
+// "elas"), with the exact settings the shipped models were trained with. "gt" hands the frame's
+// GT depth through (ablations). The settings' ToString is the key of training's stereo cache
+// (net/raw_depth.h) and is stored in every model file, so inference computes its input exactly
+// as training did.
+#pragma once
+
+#include <string>
+
+#include "geosem/core/frame.h"
+#include "geosem/core/image.h"
+#include "geosem/stereo/depth.h"
+#include "geosem/stereo/factory.h"
+
+namespace geosem::stereo {
+
+struct RawDepthOptions {
+  std::string method = "sgbm";   // sgbm | elas | gt (GT depth as the "raw" input, for ablations)
+  int num_disparities = 64;      // disparities searched (0.5 m at the 3 cm, fx 457 rig is 27 px)
+  double min_depth_m = 0.3;      // stereo depths below become invalid
+  double max_depth_m = 40.0;     // stereo depths above become invalid (sub-pixel disparities)
+
+  void Check() const;            // throws geosem::Error naming the bad field
+  std::string ToString() const;  // every setting that changes the result (the cache key)
+  MatcherConfig Matcher() const;
+  StereoDepthOptions Depth() const;
+};
+
+// Raw depth of one frame, computed now (no cache); thread safe. `where` names the frame in errors.
+DepthImage ComputeRawDepth(const StereoFrame& frame, const RawDepthOptions& options, const std::string& where);
+
+}  // namespace geosem::stereo
