@@ -6,7 +6,8 @@
 // Writes OUT/mesh.ply (binary, class colours, vertex property `label`), OUT/submission.ply (3DRMS
 // format: ASCII, per-face colour, labels 1-8), OUT/map.gstsdf (map/map_io.h) and
 // OUT/timings.json (integrate_ms per depth map, mesh_ms, counts, bytes).
-// --depth DIR / --labels DIR read DIR/vcam_k/vcam_k_fNNNNN_dmap.bin / _sem.png.
+// --depth DIR / --labels DIR read DIR/vcam_k/vcam_k_fNNNNN_dmap.bin / _sem.png (_scores.bin with
+// --scores). The per-frame loop is pipeline::Mapper (geosem run is the full pipeline).
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -27,6 +28,8 @@
 #include "geosem/io/rdms.h"
 #include "geosem/map/map_io.h"
 #include "geosem/mesh/mesher.h"
+#include "geosem/pipeline/mapper.h"
+#include "geosem/pipeline/sequence_source.h"
 
 namespace {
 
@@ -52,6 +55,7 @@ struct FuseArgs {
   double max_jump = 0.0;                // mesher: max distance jump across a crossing (voxels, 0 = off)
   int alloc_stride = 4;                 // block allocation pixel stride
   int threads = 0;                      // 0 = all cores
+  bool scores = false;                  // --labels DIR: fuse _scores.bin probabilities, not _sem.png
   bool quiet = false;                   // no progress line
 
   void Check() const {
@@ -72,107 +76,62 @@ struct FuseArgs {
 
 int RunFuse(const FuseArgs& args) {
   args.Check();
-  TsdfMapOptions map_opts;
-  map_opts.voxel_size = args.voxel;
-  if (args.labels == "none") map_opts.class_ids.clear();
-  map_opts.semantic_fusion = args.bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
-  IntegratorOptions int_opts;
-  int_opts.min_range = args.range[0];
-  int_opts.max_range = args.range[1];
-  int_opts.truncation = args.trunc;
-  int_opts.weighting = args.weighting == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
-  int_opts.max_weight = args.max_weight;
-  int_opts.alloc_stride = args.alloc_stride;
-  int_opts.threads = args.threads;
-  MeshOptions mesh_opts;
-  mesh_opts.max_crossing_jump = args.max_jump;
-  mesh_opts.threads = args.threads;
-  map_opts.Check();
-  int_opts.Check(args.voxel);
-  mesh_opts.Check();
+  // The per-frame loop is the pipeline's Mapper with given depth and labels, no stereo, no
+  // network and no depth filter (same maps and meshes, byte for byte, as before it moved there).
+  pipeline::MapperOptions o;
+  o.depth = args.depth == "gt" ? "gt" : "given";
+  o.labels = args.labels == "gt" || args.labels == "none" ? args.labels : "given";
+  o.filter = filter::DepthFilterOptions::Preset("none");
+  o.filter.remove_background = false;
+  o.map.voxel_size = args.voxel;
+  o.map.semantic_fusion = args.bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
+  o.integrate.min_range = args.range[0];
+  o.integrate.max_range = args.range[1];
+  o.integrate.truncation = args.trunc;
+  o.integrate.weighting = args.weighting == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
+  o.integrate.max_weight = args.max_weight;
+  o.integrate.alloc_stride = args.alloc_stride;
+  o.mesh.max_crossing_jump = args.max_jump;
+  o.min_weight = args.min_weight;
+  o.incremental = args.incremental;
+  o.overlap = false;
+  o.threads = args.threads;
+  pipeline::Mapper mapper(o);
 
   const io::Sequence seq = io::Sequence::Open(args.sequence);
-  const std::vector<int> seq_cams = seq.cameras();
-  for (int c : args.cams)
-    GEOSEM_CHECK(std::binary_search(seq_cams.begin(), seq_cams.end(), c), seq.dir(), ": --cams: no vcam_", c,
-                 " folder");
-  // (camera, frame) jobs in frame order.
-  std::vector<std::pair<int, int>> jobs;
-  const std::vector<int> all_frames = seq.frames();
-  int kept = 0;
-  for (int f : all_frames) {
-    if (args.first_frame >= 0 && f < args.first_frame) continue;
-    if (args.last_frame >= 0 && f > args.last_frame) continue;
-    if (kept++ % args.frame_step != 0) continue;
-    for (int c : args.cams) {
-      const std::vector<int> fr = seq.frames(c);
-      if (std::binary_search(fr.begin(), fr.end(), f)) jobs.emplace_back(c, f);
-    }
-  }
-  GEOSEM_CHECK(!jobs.empty(), seq.dir(), ": no frames to fuse for cameras and frame range given");
+  pipeline::SequenceSourceOptions so;
+  so.cams = args.cams;
+  so.stereo = false;
+  so.rgb = false;
+  so.gt_depth = args.depth == "gt";
+  so.gt_labels = args.labels == "gt";
+  if (o.depth == "given") so.depth_dir = args.depth;
+  if (o.labels == "given") so.labels_dir = args.labels;
+  so.scores = args.scores;
+  so.first_frame = args.first_frame;
+  so.last_frame = args.last_frame;
+  so.frame_step = args.frame_step;
+  pipeline::SequenceSource source(seq, so);
   EnsureDirectory(args.out);
 
-  TsdfMap map(map_opts);
-  TsdfIntegrator integrator(int_opts);
-  IncrementalMesher mesher(mesh_opts);
   std::vector<double> integrate_ms, mesh_update_ms, load_ms;
-  size_t nonfinite = 0, used = 0;
-  Progress progress("fuse", jobs.size(), "depth maps", !args.quiet);
-  for (const auto& [cam, frame] : jobs) {
-    Stopwatch load_watch;
-    io::ViewParts parts;
-    parts.rgb = false;
-    parts.depth = args.depth == "gt";
-    parts.labels = args.labels == "gt";
-    View view = seq.LoadView(cam, frame, parts);
-    const int w = view.camera.width, h = view.camera.height;
-    if (args.depth == "gt") {
-      GEOSEM_CHECK(!view.depth.empty(), seq.Path(cam, frame, io::kDepthSuffix), ": missing (--depth gt)");
-    } else {
-      view.depth = io::ReadDmap(io::FramePath(args.depth, cam, frame, io::kDepthSuffix), w, h);
-    }
-    LabelImage labels;
-    if (args.labels == "gt") {
-      GEOSEM_CHECK(!view.labels.empty(), seq.Path(cam, frame, io::kLabelSuffix), ": missing (--labels gt)");
-      labels = std::move(view.labels);
-    } else if (args.labels != "none") {
-      const std::string p = io::FramePath(args.labels, cam, frame, io::kPredLabelSuffix);
-      labels = io::ReadLabelPng(p);
-      GEOSEM_CHECK(labels.SameSize(w, h), p, ": label image is ", labels.width(), "x", labels.height(), ", expected ",
-                   w, "x", h);
-    }
-    // Ids above 9 (real 2017 data: 11) are Background for the challenge.
-    for (uint8_t& l : labels.vec()) l = ClassTable::ToChallengeId(l);
-    load_ms.push_back(load_watch.ElapsedMs());
-    SemanticFrame sem;
-    if (!labels.empty()) sem.labels = &labels;
-    Stopwatch watch;
-    const IntegrateStats st = integrator.Integrate(&map, view.depth, view.camera, view.cam_from_world, sem);
-    integrate_ms.push_back(watch.ElapsedMs());
-    nonfinite += st.pixels_nonfinite;
-    used += st.pixels_used;
-    if (args.incremental) {
-      Stopwatch mw;
-      mesher.Update(&map);
-      mesh_update_ms.push_back(mw.ElapsedMs());
-    }
-    progress.Advance();
-  }
+  Progress progress("fuse", source.size(), "depth maps", !args.quiet);
+  mapper.ProcessStream(
+      [&](pipeline::FrameInput* in) {
+        Stopwatch w;
+        const bool more = source.Next(in);
+        if (more) load_ms.push_back(w.ElapsedMs());
+        return more;
+      },
+      [&](pipeline::FrameReport& r) {
+        integrate_ms.push_back(r.times.integrate_ms);
+        if (args.incremental) mesh_update_ms.push_back(r.times.mesh_ms);
+        progress.Advance();
+      });
   progress.Finish();
-
-  const size_t blocks_before_filter = map.num_blocks();
-  Stopwatch filter_watch;
-  const size_t filtered = FilterLowWeightVoxels(&map, args.min_weight);
-  const double filter_ms = filter_watch.ElapsedMs();
-  Stopwatch mesh_watch;
-  TriangleMesh mesh;
-  if (args.incremental) {
-    mesher.Update(&map);
-    mesh = mesher.Assemble();
-  } else {
-    mesh = ExtractMesh(map, mesh_opts);
-  }
-  const double mesh_ms = mesh_watch.ElapsedMs();
+  const TriangleMesh mesh = mapper.Finish();
+  const pipeline::MapperSummary& sum = mapper.summary();
+  const TsdfMap& map = mapper.map();
   GEOSEM_CHECK(mesh.num_faces() > 0, "the fused map has no surface (", map.num_blocks(),
                " blocks); check --range, --cams and the depth maps");
 
@@ -181,25 +140,25 @@ int RunFuse(const FuseArgs& args) {
   WriteLabelledMeshPly(mesh_path, mesh);
   const TriangleMesh sub = MakeSubmissionMesh(mesh);
   {
-    io::PlyWriteOptions o;
-    o.format = io::PlyFormat::kAscii;
-    io::WritePlyMesh(sub_path, sub, o);
+    io::PlyWriteOptions po;
+    po.format = io::PlyFormat::kAscii;
+    io::WritePlyMesh(sub_path, sub, po);
   }
   SaveMap(map_path, map);
 
   nlohmann::json j;
   j["integrate_ms"] = integrate_ms;
   j["integrate_ms_median"] = Median(integrate_ms);
-  j["mesh_ms"] = mesh_ms;
+  j["mesh_ms"] = sum.final_mesh_ms;
   if (args.incremental) j["mesh_update_ms"] = mesh_update_ms;
-  j["filter_ms"] = filter_ms;
+  j["filter_ms"] = sum.filter_weight_ms;
   j["load_ms_median"] = Median(load_ms);
-  j["depth_maps"] = jobs.size();
-  j["pixels_used"] = used;
-  j["pixels_nonfinite"] = nonfinite;
+  j["depth_maps"] = source.size();
+  j["pixels_used"] = sum.pixels_used;
+  j["pixels_nonfinite"] = sum.pixels_nonfinite;
   j["blocks"] = map.num_blocks();
-  j["blocks_before_filter"] = blocks_before_filter;
-  j["voxels_filtered"] = filtered;
+  j["blocks_before_filter"] = sum.blocks_before_filter;
+  j["voxels_filtered"] = sum.voxels_filtered;
   j["voxels_allocated"] = map.num_voxels_allocated();
   j["voxels_observed"] = map.num_voxels_observed();
   j["bytes_per_voxel"] = map.bytes_per_voxel();
@@ -208,14 +167,15 @@ int RunFuse(const FuseArgs& args) {
   j["mesh_vertices"] = mesh.num_vertices();
   j["mesh_faces"] = mesh.num_faces();
   j["submission_faces"] = sub.num_faces();
-  j["map_options"] = map_opts.ToString();
-  j["integrator_options"] = int_opts.ToString();
+  j["map_options"] = mapper.options().map.ToString();
+  j["integrator_options"] = mapper.options().integrate.ToString();
+  j["mapper_options"] = mapper.options().ToString();
   const std::string text = j.dump(2) + "\n";
   WriteFileAtomic(json_path, text.data(), text.size());
   std::printf("fused %zu depth maps: %d blocks, %zu observed voxels (%zu B/voxel), mesh %zu vertices %zu faces; "
               "integrate median %.1f ms, mesh %.1f ms -> %s\n",
-              jobs.size(), map.num_blocks(), map.num_voxels_observed(), map.bytes_per_voxel(), mesh.num_vertices(),
-              mesh.num_faces(), Median(integrate_ms), mesh_ms, args.out.c_str());
+              source.size(), map.num_blocks(), map.num_voxels_observed(), map.bytes_per_voxel(), mesh.num_vertices(),
+              mesh.num_faces(), Median(integrate_ms), sum.final_mesh_ms, args.out.c_str());
   return 0;
 }
 
@@ -248,6 +208,8 @@ geosem::cli::Registrar reg(
            ->default_val(0.0);
        app.add_option("--alloc-stride", a->alloc_stride, "Block allocation pixel stride")->default_val(4);
        app.add_option("--threads", a->threads, "Worker threads (0 = all cores)")->default_val(0);
+       app.add_flag("--scores", a->scores,
+                    "--labels DIR: fuse the class probabilities of DIR/vcam_k/..._scores.bin (geosem infer --scores)");
        app.add_flag("--quiet", a->quiet, "No progress line");
        return [a] { return RunFuse(*a); };
      }});

@@ -1,0 +1,11 @@
+# pipeline/: the online mapper (stereo -> network -> filters -> fusion -> mesh, frame by frame)
+# and its sequence source. The network stage is linked when net/ is built (GEOSEM_WITH_TORCH).
+set(pipeline_deps geosem::filter geosem::stereo geosem::integrate geosem::mesh geosem::io TBB::tbb)
+if(TARGET geosem_net)
+  list(APPEND pipeline_deps geosem::net)
+endif()
+set(pipeline_test_deps geosem::eval nanoflann::nanoflann)
+if(TARGET geosem_synth)
+  list(APPEND pipeline_test_deps geosem::synth)
+endif()
+geosem_auto_module(pipeline DEPS ${pipeline_deps} TEST_DEPS ${pipeline_test_deps})

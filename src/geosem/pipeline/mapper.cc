@@ -1,0 +1,357 @@
+#include "geosem/pipeline/mapper.h"
+
+#include <tbb/parallel_pipeline.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "geosem/core/class_table.h"
+#include "geosem/core/error.h"
+#include "geosem/core/timing.h"
+
+#ifdef GEOSEM_HAVE_TORCH
+#include "geosem/net/model_file.h"
+#include "geosem/net/predictor.h"
+#endif
+
+namespace geosem::pipeline {
+
+namespace {
+
+bool FilterIsNoOp(const filter::DepthFilterOptions& f, bool have_labels) {
+  return !(f.remove_background && have_labels) && f.max_relative_gradient <= 0 && f.erosion_radius <= 0;
+}
+
+LabelImage ArgmaxLabels(const ClassScores& s, const std::vector<uint8_t>& ids) {
+  LabelImage l(s.width, s.height, 0);
+  for (int y = 0; y < s.height; ++y)
+    for (int x = 0; x < s.width; ++x) {
+      const float* p = s.pixel(x, y);
+      int best = 0;
+      for (int c = 1; c < s.num_classes; ++c)
+        if (p[c] > p[best]) best = c;
+      l(x, y) = ids[best];
+    }
+  return l;
+}
+
+}  // namespace
+
+void MapperOptions::Check() const {
+  GEOSEM_CHECK(depth == "net" || depth == "sgbm" || depth == "elas" || depth == "gt" || depth == "given",
+               "--depth expects net, sgbm, elas or gt, got '", depth, "'");
+  GEOSEM_CHECK(labels == "net" || labels == "gt" || labels == "none" || labels == "given",
+               "--labels expects net, gt or none, got '", labels, "'");
+  GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "--min-weight must be >= 0, got ", min_weight);
+  GEOSEM_CHECK(net_threads >= 0, "--net-threads must be >= 0, got ", net_threads);
+  GEOSEM_CHECK(threads >= 0, "--threads must be >= 0, got ", threads);
+  filter.Check();
+  map.Check();
+  integrate.Check(map.voxel_size);
+  mesh.Check();
+  if (depth == "sgbm" || depth == "elas") stereo.Check();
+}
+
+std::string MapperOptions::ToString() const {
+  std::ostringstream os;
+  os << "depth=" << depth << " labels=" << labels << " fuse_scores=" << fuse_scores << " model=" << model
+     << " net_threads=" << net_threads << " flip_average=" << flip_average << " stereo={" << stereo.ToString()
+     << "} filter={" << filter.ToString() << "} map={" << map.ToString() << "} integrate={"
+     << integrate.ToString() << "} mesh={min_weight=" << mesh.min_weight
+     << " max_crossing_jump=" << mesh.max_crossing_jump << "} min_weight=" << min_weight
+     << " incremental=" << incremental << " overlap=" << overlap << " skip_bad_frames=" << skip_bad_frames
+     << " threads=" << threads;
+  return os.str();
+}
+
+struct Mapper::Impl {
+  TsdfMap map;
+  TsdfIntegrator integrator;
+  IncrementalMesher mesher;
+  stereo::RawDepthOptions net_raw;   // the network's input stereo (the model's settings)
+  stereo::RawDepthOptions fuse_raw;  // depth = sgbm | elas
+  bool finished = false;
+  int next_index = 0;
+#ifdef GEOSEM_HAVE_TORCH
+  std::unique_ptr<net::DepthSemanticsPredictor> predictor;
+#endif
+  std::string model_path, model_description;
+
+  Impl(const MapperOptions& o, const IntegratorOptions& io, const MeshOptions& mo)
+      : map(o.map), integrator(io), mesher(mo) {}
+};
+
+struct Mapper::Work {
+  FrameInput in;
+  FrameReport rep;
+  Stopwatch watch;        // started when the frame's first stage began
+  DepthImage net_raw;     // the network's raw input (may equal rep.raw_depth)
+  DepthImage net_depth;
+  LabelImage net_labels;
+  ClassScores net_scores;
+};
+
+Mapper::Mapper(const MapperOptions& options) : options_(options) {
+  MapperOptions& o = options_;
+  if (o.labels == "none") o.map.class_ids.clear();
+  o.integrate.threads = o.threads;
+  o.mesh.threads = o.threads;
+  o.Check();
+  impl_ = std::make_unique<Impl>(o, o.integrate, o.mesh);
+  impl_->fuse_raw = o.stereo;
+  if (o.depth == "sgbm" || o.depth == "elas") impl_->fuse_raw.method = o.depth;
+  if (o.NeedsNetwork()) {
+#ifdef GEOSEM_HAVE_TORCH
+    impl_->model_path = o.model.empty() ? net::DefaultModelPath() : o.model;
+    net::PredictorOptions po;
+    po.threads = o.net_threads;
+    po.scores = o.labels == "net" && o.fuse_scores;
+    po.flip_average = o.flip_average;
+    impl_->predictor = std::make_unique<net::DepthSemanticsPredictor>(
+        net::DepthSemanticsPredictor::Load(impl_->model_path, po));
+    const net::ModelConfig& cfg = impl_->predictor->config();
+    impl_->model_description = cfg.ToJson();
+    if (o.labels == "net") {
+      // Channel c of the network is class id c + 1; the map's channel c must be the same class.
+      std::vector<uint8_t> ids;
+      for (int c = 0; c < cfg.num_classes; ++c) ids.push_back(static_cast<uint8_t>(c + 1));
+      GEOSEM_CHECK(ids == o.map.class_ids, impl_->model_path, ": the model predicts ", cfg.num_classes,
+                   " classes (ids 1..", cfg.num_classes, "), the map fuses ", o.map.class_ids.size(),
+                   " (a model for another class table)");
+    }
+    stereo::RawDepthOptions raw;
+    raw.method = cfg.depth_input;
+    GEOSEM_CHECK(raw.method != "gt", impl_->model_path,
+                 ": the model was trained on GT depth input; the pipeline needs a stereo-input model");
+    GEOSEM_CHECK(cfg.stereo_config.empty() || raw.ToString() == cfg.stereo_config, impl_->model_path,
+                 ": the model's stereo settings (", cfg.stereo_config, ") differ from this build's (", raw.ToString(),
+                 ")");
+    impl_->net_raw = raw;
+#else
+    Fail("--depth/--labels net: this geosem was built without LibTorch (GEOSEM_WITH_TORCH=OFF); use --depth "
+         "sgbm|elas|gt and --labels gt|none");
+#endif
+  }
+}
+
+Mapper::~Mapper() = default;
+
+const TsdfMap& Mapper::map() const { return impl_->map; }
+std::string Mapper::model_path() const { return impl_->model_path; }
+std::string Mapper::model_description() const { return impl_->model_description; }
+
+void Mapper::RunStereo(Work* w) {
+  if (w->rep.skipped || !options_.NeedsStereo()) return;
+  Stopwatch sw;
+  const bool net = options_.NeedsNetwork();
+  const bool fuse = options_.depth == "sgbm" || options_.depth == "elas";
+  const std::string& where = w->rep.where;
+  if (net) w->net_raw = stereo::ComputeRawDepth(w->in.pair, impl_->net_raw, where);
+  if (fuse) {
+    if (net && impl_->fuse_raw.ToString() == impl_->net_raw.ToString())
+      w->rep.raw_depth = w->net_raw;
+    else
+      w->rep.raw_depth = stereo::ComputeRawDepth(w->in.pair, impl_->fuse_raw, where);
+  } else {
+    w->rep.raw_depth = w->net_raw;
+  }
+  w->rep.times.stereo_ms = sw.ElapsedMs();
+}
+
+void Mapper::RunNetwork(Work* w) {
+  if (w->rep.skipped || !options_.NeedsNetwork()) return;
+#ifdef GEOSEM_HAVE_TORCH
+  Stopwatch sw;
+  net::Prediction p = impl_->predictor->Predict(w->in.pair.left.rgb, w->net_raw);
+  w->net_depth = std::move(p.depth);
+  w->net_labels = std::move(p.labels);
+  w->net_scores = std::move(p.scores);
+  w->rep.times.net_ms = sw.ElapsedMs();
+#endif
+}
+
+void Mapper::RunFuse(Work* w) {
+  if (w->rep.skipped) return;
+  FrameReport& r = w->rep;
+  const View& left = w->in.pair.left;
+  const int W = left.camera.width, H = left.camera.height;
+  // The depth to fuse.
+  const std::string& d = options_.depth;
+  if (d == "net") {
+    r.depth = std::move(w->net_depth);
+  } else if (d == "sgbm" || d == "elas") {
+    r.depth = r.raw_depth;
+  } else if (d == "gt") {
+    GEOSEM_CHECK(!left.depth.empty(), r.where, ": no GT depth (_dmap.bin) for --depth gt");
+    r.depth = left.depth;
+  } else {
+    GEOSEM_CHECK(!w->in.depth.empty(), r.where, ": no depth map given");
+    r.depth = std::move(w->in.depth);
+  }
+  GEOSEM_CHECK(r.depth.SameSize(W, H), r.where, ": depth map is ", r.depth.width(), "x", r.depth.height(),
+               ", the camera's image is ", W, "x", H);
+  // The labels (or probabilities) to fuse.
+  const ClassScores* scores = nullptr;
+  const std::string& l = options_.labels;
+  if (l == "net") {
+    r.labels = std::move(w->net_labels);
+    if (options_.fuse_scores) scores = &w->net_scores;
+  } else if (l == "gt") {
+    GEOSEM_CHECK(!left.labels.empty(), r.where, ": no GT labels (_gtr.png) for --labels gt");
+    r.labels = left.labels;
+  } else if (l == "given") {
+    if (!w->in.scores.data.empty()) {
+      GEOSEM_CHECK(w->in.scores.width == W && w->in.scores.height == H &&
+                       w->in.scores.num_classes == impl_->map.num_classes(),
+                   r.where, ": class scores are ", w->in.scores.width, "x", w->in.scores.height, "x",
+                   w->in.scores.num_classes, ", expected ", W, "x", H, "x", impl_->map.num_classes());
+      scores = &w->in.scores;
+      r.labels = ArgmaxLabels(w->in.scores, impl_->map.class_ids());
+    } else {
+      r.labels = std::move(w->in.labels);
+    }
+  }
+  if (!r.labels.empty()) {
+    GEOSEM_CHECK(r.labels.SameSize(W, H), r.where, ": label image is ", r.labels.width(), "x", r.labels.height(),
+                 ", expected ", W, "x", H);
+    // Ids above 9 (real 2017 data: 11) are Background for the challenge.
+    for (uint8_t& v : r.labels.vec()) v = ClassTable::ToChallengeId(v);
+  }
+  r.gt_labels = left.labels;
+  r.gt_depth = left.depth;
+  // Filters.
+  Stopwatch fw;
+  r.fused_depth = r.depth;
+  if (!FilterIsNoOp(options_.filter, !r.labels.empty()))
+    r.filter = filter::FilterDepth(&r.fused_depth, r.labels.empty() ? nullptr : &r.labels, options_.filter);
+  r.times.filter_ms = fw.ElapsedMs();
+  // Fusion.
+  SemanticFrame sem;
+  if (scores)
+    sem.scores = scores;
+  else if (!r.labels.empty())
+    sem.labels = &r.labels;
+  Stopwatch iw;
+  r.integrate = impl_->integrator.Integrate(&impl_->map, r.fused_depth, left.camera, left.cam_from_world, sem);
+  r.times.integrate_ms = iw.ElapsedMs();
+  if (options_.incremental) {
+    Stopwatch mw;
+    impl_->mesher.Update(&impl_->map);
+    r.times.mesh_ms = mw.ElapsedMs();
+  }
+  summary_.pixels_used += r.integrate.pixels_used;
+  summary_.pixels_nonfinite += r.integrate.pixels_nonfinite;
+}
+
+FrameReport Mapper::Process(FrameInput input) {
+  FrameReport out;
+  ProcessStream(
+      [&, done = false](FrameInput* in) mutable {
+        if (done) return false;
+        *in = std::move(input);
+        done = true;
+        return true;
+      },
+      [&](FrameReport& r) { out = std::move(r); });
+  return out;
+}
+
+void Mapper::ProcessStream(const NextFn& next, const FrameFn& on_frame) {
+  GEOSEM_CHECK(!impl_->finished, "Mapper: frames given after Finish()");
+  using WorkPtr = std::shared_ptr<Work>;
+  Stopwatch wall;
+  const bool skip = options_.skip_bad_frames;
+  // Runs one stage; with skip_bad_frames a geosem::Error marks the frame skipped instead.
+  auto guarded = [skip](Work* w, auto&& fn) {
+    if (w->rep.skipped) return;
+    if (!skip) return fn();
+    try {
+      fn();
+    } catch (const Error& e) {
+      w->rep.skipped = true;
+      w->rep.error = e.what();
+    }
+  };
+  bool end = false;
+  tbb::parallel_pipeline(
+      options_.overlap ? 3 : 1,
+      tbb::make_filter<void, WorkPtr>(tbb::filter_mode::serial_in_order,
+                                      [&](tbb::flow_control& fc) -> WorkPtr {
+                                        if (end) {
+                                          fc.stop();
+                                          return nullptr;
+                                        }
+                                        auto w = std::make_shared<Work>();
+                                        w->rep.index = impl_->next_index;
+                                        bool more = false;
+                                        if (skip) {
+                                          try {
+                                            more = next(&w->in);
+                                          } catch (const Error& e) {
+                                            more = true;
+                                            w->rep.skipped = true;
+                                            w->rep.error = e.what();
+                                          }
+                                        } else {
+                                          more = next(&w->in);
+                                        }
+                                        if (!more) {
+                                          end = true;
+                                          fc.stop();
+                                          return nullptr;
+                                        }
+                                        ++impl_->next_index;
+                                        w->rep.times.load_ms = w->watch.ElapsedMs();
+                                        w->rep.cam = w->in.pair.left.cam;
+                                        w->rep.frame = w->in.pair.left.frame;
+                                        w->rep.where = w->in.where;
+                                        return w;
+                                      }) &
+          tbb::make_filter<WorkPtr, WorkPtr>(tbb::filter_mode::serial_in_order,
+                                             [&](WorkPtr w) {
+                                               guarded(w.get(), [&] { RunStereo(w.get()); });
+                                               return w;
+                                             }) &
+          tbb::make_filter<WorkPtr, WorkPtr>(tbb::filter_mode::serial_in_order,
+                                             [&](WorkPtr w) {
+                                               guarded(w.get(), [&] { RunNetwork(w.get()); });
+                                               return w;
+                                             }) &
+          tbb::make_filter<WorkPtr, void>(tbb::filter_mode::serial_in_order, [&](WorkPtr w) {
+            guarded(w.get(), [&] { RunFuse(w.get()); });
+            ++summary_.frames;
+            if (w->rep.skipped) {
+              ++summary_.skipped;
+              summary_.skipped_frames.push_back(w->rep.error);
+            }
+            w->rep.times.frame_ms = w->watch.ElapsedMs();
+            on_frame(w->rep);
+          }));
+  summary_.wall_ms += wall.ElapsedMs();
+}
+
+TriangleMesh Mapper::Finish() {
+  GEOSEM_CHECK(!impl_->finished, "Mapper: Finish() called twice");
+  impl_->finished = true;
+  summary_.blocks_before_filter = impl_->map.num_blocks();
+  Stopwatch fw;
+  summary_.voxels_filtered = FilterLowWeightVoxels(&impl_->map, options_.min_weight);
+  summary_.filter_weight_ms = fw.ElapsedMs();
+  Stopwatch mw;
+  TriangleMesh mesh;
+  if (options_.incremental) {
+    impl_->mesher.Update(&impl_->map);
+    mesh = impl_->mesher.Assemble();
+  } else {
+    mesh = ExtractMesh(impl_->map, options_.mesh);
+  }
+  summary_.final_mesh_ms = mw.ElapsedMs();
+  return mesh;
+}
+
+TriangleMesh Mapper::CurrentMesh() {
+  if (options_.incremental) return impl_->mesher.Assemble();
+  return ExtractMesh(impl_->map, options_.mesh);
+}
+
+}  // namespace geosem::pipeline

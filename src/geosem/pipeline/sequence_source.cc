@@ -1,0 +1,88 @@
+#include "geosem/pipeline/sequence_source.h"
+
+#include <algorithm>
+#include <set>
+
+#include "geosem/core/error.h"
+#include "geosem/io/class_scores.h"
+
+namespace geosem::pipeline {
+
+void SequenceSourceOptions::Check() const {
+  GEOSEM_CHECK(!cams.empty(), "--pairs / --cams is empty");
+  std::set<int> seen;
+  for (int c : cams) {
+    GEOSEM_CHECK(c >= 0, "--cams: camera index ", c, " is negative");
+    GEOSEM_CHECK(seen.insert(c).second, "--pairs / --cams: camera ", c, " given twice");
+    if (stereo) GEOSEM_CHECK(c % 2 == 0, "--pairs: camera ", c, " is not the left camera of a pair");
+  }
+  GEOSEM_CHECK(frame_step >= 1, "--frame-step must be >= 1, got ", frame_step);
+  GEOSEM_CHECK(first_frame < 0 || last_frame < 0 || first_frame <= last_frame, "--first-frame ", first_frame,
+               " is after --last-frame ", last_frame);
+}
+
+SequenceSource::SequenceSource(const io::Sequence& seq, const SequenceSourceOptions& options)
+    : seq_(seq), options_(options) {
+  options_.Check();
+  const std::vector<int> seq_cams = seq.cameras();
+  for (int c : options_.cams) {
+    GEOSEM_CHECK(std::binary_search(seq_cams.begin(), seq_cams.end(), c), seq.dir(), ": no vcam_", c, " folder");
+    if (options_.stereo)
+      GEOSEM_CHECK(std::binary_search(seq_cams.begin(), seq_cams.end(), c + 1), seq.dir(), ": no vcam_", c + 1,
+                   " folder (the right camera of pair ", c / 2, ")");
+  }
+  int kept = 0;
+  for (int f : seq.frames()) {
+    if (options_.first_frame >= 0 && f < options_.first_frame) continue;
+    if (options_.last_frame >= 0 && f > options_.last_frame) continue;
+    if (kept++ % options_.frame_step != 0) continue;
+    for (int c : options_.cams) {
+      const std::vector<int> fr = seq.frames(c);
+      if (std::binary_search(fr.begin(), fr.end(), f)) jobs_.emplace_back(c, f);
+    }
+  }
+  GEOSEM_CHECK(!jobs_.empty(), seq.dir(), ": no frames to map for the cameras and frame range given");
+}
+
+bool SequenceSource::Next(FrameInput* in) {
+  if (next_ >= jobs_.size()) return false;
+  const auto [cam, frame] = jobs_[next_++];
+  *in = FrameInput();
+  in->where = seq_.name() + "/" + io::FrameStem(cam, frame);
+  io::ViewParts parts;
+  parts.rgb = options_.rgb;
+  parts.depth = options_.gt_depth;
+  parts.labels = options_.gt_labels;
+  in->pair.left = seq_.LoadView(cam, frame, parts);
+  const int w = in->pair.left.camera.width, h = in->pair.left.camera.height;
+  if (options_.stereo) {
+    io::ViewParts rp;
+    rp.depth = rp.labels = false;
+    GEOSEM_CHECK(seq_.Has(cam + 1, frame, io::kImageSuffix), seq_.Path(cam + 1, frame, io::kImageSuffix),
+                 ": missing (the right image of ", in->where, ")");
+    in->pair.right = seq_.LoadView(cam + 1, frame, rp);
+    GEOSEM_CHECK(in->pair.right.camera.width == w && in->pair.right.camera.height == h,
+                 seq_.Path(cam + 1, frame, io::kImageSuffix), ": right image is ", in->pair.right.camera.width, "x",
+                 in->pair.right.camera.height, ", the left is ", w, "x", h);
+  }
+  if (!options_.depth_dir.empty())
+    in->depth = io::ReadDmap(io::FramePath(options_.depth_dir, cam, frame, io::kDepthSuffix), w, h);
+  if (!options_.labels_dir.empty()) {
+    if (options_.scores) {
+      const std::string p = io::FramePath(options_.labels_dir, cam, frame, io::kScoresSuffix);
+      int first_id = 1;
+      in->scores = io::ReadClassScores(p, &first_id);
+      GEOSEM_CHECK(first_id == 1, p, ": class scores start at id ", first_id, ", the map's classes at 1");
+      GEOSEM_CHECK(in->scores.width == w && in->scores.height == h, p, ": scores are ", in->scores.width, "x",
+                   in->scores.height, ", expected ", w, "x", h);
+    } else {
+      const std::string p = io::FramePath(options_.labels_dir, cam, frame, io::kPredLabelSuffix);
+      in->labels = io::ReadLabelPng(p);
+      GEOSEM_CHECK(in->labels.SameSize(w, h), p, ": label image is ", in->labels.width(), "x", in->labels.height(),
+                   ", expected ", w, "x", h);
+    }
+  }
+  return true;
+}
+
+}  // namespace geosem::pipeline

@@ -1,0 +1,51 @@
+// Frames of a 3DRMS-layout sequence, in the order a rig delivers them, as Mapper inputs: for
+// every selected frame number, the selected cameras in the order given.
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "geosem/io/rdms.h"
+#include "geosem/pipeline/mapper.h"
+
+namespace geosem::pipeline {
+
+struct SequenceSourceOptions {
+  std::vector<int> cams = {0, 2, 4, 6, 8};  // the views to map (left cameras of the pairs for stereo)
+  bool stereo = true;      // load the right camera (cam + 1) too; a frame without it is an error
+  bool rgb = true;         // load the left RGB image (stereo and the network need it)
+  bool gt_depth = true;    // load the GT depth when the sequence has it
+  bool gt_labels = true;   // load the GT labels when the sequence has it
+  std::string depth_dir;   // depth = given: DIR/vcam_k/vcam_k_fNNNNN_dmap.bin
+  std::string labels_dir;  // labels = given: DIR/vcam_k/vcam_k_fNNNNN_sem.png (or _scores.bin)
+  bool scores = false;     // read _scores.bin (probabilities) from labels_dir instead of _sem.png
+  int first_frame = -1;    // frame numbers in [first, last] (-1 = open), every frame_step-th
+  int last_frame = -1;
+  int frame_step = 1;
+
+  void Check() const;  // throws geosem::Error naming the flag
+};
+
+class SequenceSource {
+ public:
+  // Throws geosem::Error when a camera is not in the sequence, a pair's right camera is missing,
+  // or no frame is left to map.
+  SequenceSource(const io::Sequence& seq, const SequenceSourceOptions& options);
+
+  // (camera, frame) of every input, in order.
+  const std::vector<std::pair<int, int>>& jobs() const { return jobs_; }
+  size_t size() const { return jobs_.size(); }
+
+  // Loads the next input (false at the end). Advances even when loading throws, so a caller
+  // that skips bad frames goes on with the next one.
+  bool Next(FrameInput* input);
+
+ private:
+  const io::Sequence& seq_;
+  SequenceSourceOptions options_;
+  std::vector<std::pair<int, int>> jobs_;
+  size_t next_ = 0;
+};
+
+}  // namespace geosem::pipeline
