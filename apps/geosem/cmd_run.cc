@@ -1,0 +1,330 @@
+// geosem run: the online pipeline on a sequence, pair by pair (docs/pipeline.md).
+//
+//   geosem run --sequence DIR [--model FILE] [--depth net|sgbm|elas|gt] [--labels net|gt|none]
+//              [--voxel 0.03] [--range 0.5,5] [--filter none|gradient|erosion] [--pairs 0,1,2,3,4]
+//              --out OUT
+//
+// Defaults are the paper's best setting: network depth and labels (class probabilities fused),
+// Background + gradient filter, 3 cm voxels, 0.5-5 m. Writes
+//   OUT/mesh.ply          binary PLY, class colours, vertex property `label`
+//   OUT/submission.ply    the 3DRMS submission (ASCII, per-face colour, labels 1-8)
+//   OUT/map.gstsdf        the semantic TSDF (map/map_io.h)
+//   OUT/timings.json      frame_ms (per stereo pair, first stage to mesh update) and one list per
+//                         stage (load_ms, stereo_ms, net_ms, filter_ms, integrate_ms, mesh_ms),
+//                         per_pair_ms (wall / pairs), medians
+//   OUT/metrics.json      2D metrics of the fused inputs when the sequence has GT depth + labels
+//   OUT/submission.eval.json, OUT/heat/   3D evaluation (eval mesh) when the GT cloud exists
+//   OUT/frames/vcam_k/    sample frames: _dmap.bin (depth before filters), _fused_dmap.bin,
+//                         _raw_dmap.bin (stereo), _sem.png (labels)
+//   OUT/run.json          the command, every option, counts; written last: a folder without it
+//                         is an unfinished run (a rerun replaces it)
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "command.h"
+#include "eval_mesh_cmd.h"
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/core/progress.h"
+#include "geosem/core/timing.h"
+#include "geosem/io/ply.h"
+#include "geosem/io/rdms.h"
+#include "geosem/map/map_io.h"
+#include "geosem/mesh/mesher.h"
+#include "geosem/pipeline/mapper.h"
+#include "geosem/pipeline/sequence_source.h"
+#include "net_eval.h"
+
+namespace {
+
+using namespace geosem;
+namespace fs = std::filesystem;
+
+struct RunArgs {
+  std::string sequence;
+  std::string out;
+  std::string filter = "gradient";
+  std::vector<int> pairs = {0, 1, 2, 3, 4};
+  std::vector<double> range = {0.5, 5.0};
+  bool hard_labels = false;
+  int save_frames = 5;
+  bool no_eval = false;
+  std::string gt;  // GT cloud (default: <sequence root>/model_10mm_<scene>.ply when it exists)
+  bool quiet = false;
+  bool bayes = false;
+  bool no_overlap = false;
+  std::string command_line;
+};
+
+std::vector<double> StageList(const std::vector<pipeline::FrameReport>& r, double pipeline::StageTimes::*f) {
+  std::vector<double> v;
+  for (const auto& x : r) v.push_back(x.times.*f);
+  return v;
+}
+
+// The command as typed (from /proc/self/cmdline), for run.json.
+std::string CommandLine() {
+  std::FILE* f = std::fopen("/proc/self/cmdline", "rb");
+  if (!f) return "";
+  std::string s;
+  for (int c; (c = std::fgetc(f)) != EOF;) s += c ? static_cast<char>(c) : ' ';
+  std::fclose(f);
+  while (!s.empty() && s.back() == ' ') s.pop_back();
+  return s;
+}
+
+void CheckOutputNotInput(const std::string& out, const std::string& seq) {
+  std::error_code ec;
+  const fs::path o = fs::weakly_canonical(out, ec), s = fs::weakly_canonical(seq, ec);
+  const std::string os = o.string() + "/", ss = s.string() + "/";
+  GEOSEM_CHECK(os.compare(0, ss.size(), ss) != 0 && ss.compare(0, os.size(), os) != 0, "--out ", out,
+               " and --sequence ", seq, " overlap: the run would write into its input");
+}
+
+int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSourceOptions so) {
+  GEOSEM_CHECK(!a.sequence.empty(), "--sequence is required");
+  GEOSEM_CHECK(!a.out.empty(), "--out is required");
+  GEOSEM_CHECK(FileExists(a.sequence), a.sequence, ": sequence folder does not exist (--sequence)");
+  GEOSEM_CHECK(a.range.size() == 2, "--range expects min,max");
+  GEOSEM_CHECK(a.save_frames >= 0, "--save-frames must be >= 0, got ", a.save_frames);
+  GEOSEM_CHECK(a.gt.empty() || FileExists(a.gt), a.gt, ": GT cloud does not exist (--gt)");
+  CheckOutputNotInput(a.out, a.sequence);
+  o.integrate.min_range = a.range[0];
+  o.integrate.max_range = a.range[1];
+  {
+    const filter::DepthFilterOptions preset = filter::DepthFilterOptions::Preset(
+        a.filter, o.filter.max_relative_gradient > 0 ? o.filter.max_relative_gradient : 0.05,
+        o.filter.erosion_radius > 0 ? o.filter.erosion_radius : 2);
+    o.filter = preset;
+  }
+  o.fuse_scores = !a.hard_labels;
+  o.overlap = !a.no_overlap;
+  if (a.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
+  so.cams.clear();
+  for (int p : a.pairs) {
+    GEOSEM_CHECK(p >= 0, "--pairs: pair ", p, " is negative");
+    so.cams.push_back(2 * p);
+  }
+  so.stereo = o.NeedsStereo();
+  so.rgb = o.NeedsStereo();
+
+  const io::Sequence seq = io::Sequence::Open(a.sequence);
+  pipeline::SequenceSource source(seq, so);
+  pipeline::Mapper mapper(o);
+  EnsureDirectory(a.out);
+  // A previous run's completion record goes first: from here on the folder is unfinished.
+  std::remove((a.out + "/run.json").c_str());
+
+  // Sample frames saved for the report: evenly spread over the stream.
+  const size_t n = source.size();
+  const size_t every = a.save_frames > 0 ? std::max<size_t>(1, n / static_cast<size_t>(a.save_frames)) : 0;
+  cli::NetEval ev2d;
+  eval::DepthEvaluator fused_eval(cli::NetEval::Opts(false));
+  bool have_2d = false, have_raw = false;
+  std::vector<pipeline::FrameReport> reports;  // timings and counts only (images released)
+  Stopwatch stream_watch;
+  std::vector<double> done_at;
+  Progress progress("run", n, "pairs", !a.quiet);
+  mapper.ProcessStream([&](pipeline::FrameInput* in) { return source.Next(in); },
+                       [&](pipeline::FrameReport& r) {
+                         done_at.push_back(stream_watch.ElapsedMs());
+                         if (r.skipped) {
+                           std::fprintf(stderr, "\ngeosem run: skipped %s: %s\n", r.where.c_str(), r.error.c_str());
+                         } else {
+                           if (!r.gt_labels.empty() && !r.labels.empty()) {
+                             ev2d.Add(r.gt_labels, r.gt_depth, r.labels, r.depth,
+                                      r.raw_depth.empty() ? nullptr : &r.raw_depth, r.where);
+                             if (!r.gt_depth.empty())
+                               fused_eval.Add(r.fused_depth, cli::NetEval::SurfaceDepth(r.gt_depth, r.gt_labels),
+                                              r.where);
+                             have_2d = true;
+                             have_raw = have_raw || !r.raw_depth.empty();
+                           }
+                           if (every > 0 && r.index % every == 0 && r.index / every < static_cast<size_t>(a.save_frames)) {
+                             const std::string dir = a.out + "/frames";
+                             const std::string stem = io::FramePath(dir, r.cam, r.frame, "");
+                             EnsureDirectory(fs::path(stem).parent_path().string());
+                             io::WriteDmap(stem + "_dmap.bin", r.depth);
+                             io::WriteDmap(stem + "_fused_dmap.bin", r.fused_depth);
+                             if (!r.raw_depth.empty()) io::WriteDmap(stem + "_raw_dmap.bin", r.raw_depth);
+                             if (!r.labels.empty()) io::WriteLabelPng(stem + "_sem.png", r.labels);
+                           }
+                         }
+                         r.raw_depth = r.depth = r.fused_depth = r.gt_depth = DepthImage();
+                         r.labels = r.gt_labels = LabelImage();
+                         reports.push_back(std::move(r));
+                         progress.Advance();
+                       });
+  progress.Finish();
+  const double stream_ms = stream_watch.ElapsedMs();
+  const TriangleMesh mesh = mapper.Finish();
+  const pipeline::MapperSummary& sum = mapper.summary();
+  const TsdfMap& map = mapper.map();
+  GEOSEM_CHECK(sum.skipped < sum.frames, seq.dir(), ": every frame failed (", sum.skipped, " skipped)");
+  GEOSEM_CHECK(mesh.num_faces() > 0, "the map has no surface (", map.num_blocks(),
+               " blocks); check --range, --pairs, --filter and the depth source");
+
+  const std::string mesh_path = a.out + "/mesh.ply", sub_path = a.out + "/submission.ply";
+  WriteLabelledMeshPly(mesh_path, mesh);
+  const TriangleMesh sub = MakeSubmissionMesh(mesh);
+  {
+    io::PlyWriteOptions po;
+    po.format = io::PlyFormat::kAscii;
+    io::WritePlyMesh(sub_path, sub, po);
+  }
+  SaveMap(a.out + "/map" + kMapFileExtension, map);
+
+  // Timings.
+  nlohmann::json t;
+  auto list = [&](double pipeline::StageTimes::*f) { return StageList(reports, f); };
+  const std::vector<std::pair<const char*, double pipeline::StageTimes::*>> stages = {
+      {"frame_ms", &pipeline::StageTimes::frame_ms},         {"load_ms", &pipeline::StageTimes::load_ms},
+      {"stereo_ms", &pipeline::StageTimes::stereo_ms},       {"net_ms", &pipeline::StageTimes::net_ms},
+      {"filter_ms", &pipeline::StageTimes::filter_ms},       {"integrate_ms", &pipeline::StageTimes::integrate_ms},
+      {"mesh_ms", &pipeline::StageTimes::mesh_ms}};
+  nlohmann::json med;
+  for (const auto& [name, f] : stages) {
+    const std::vector<double> v = list(f);
+    t[name] = v;
+    med[name] = Median(v);
+  }
+  std::vector<double> interval;
+  for (size_t i = 0; i < done_at.size(); ++i) interval.push_back(done_at[i] - (i ? done_at[i - 1] : 0.0));
+  t["frame_interval_ms"] = interval;
+  t["median"] = med;
+  t["pairs"] = sum.frames;
+  t["stream_ms"] = stream_ms;
+  t["per_pair_ms"] = stream_ms / std::max<size_t>(1, sum.frames);
+  t["evidence_filter_ms"] = sum.filter_weight_ms;
+  t["final_mesh_ms"] = sum.final_mesh_ms;
+  t["overlap"] = o.overlap;
+  t["frame_ms_definition"] =
+      "wall time of one stereo pair from the start of its first stage (load) to its mesh update; with overlap "
+      "it includes waiting for the previous pair's stages; per_pair_ms = stream wall time / pairs";
+  {
+    const std::string text = t.dump(2) + "\n";
+    WriteFileAtomic(a.out + "/timings.json", text.data(), text.size());
+  }
+  // 2D metrics.
+  if (have_2d) {
+    nlohmann::json m = ev2d.Json(have_raw);
+    m["depth_fused"] = cli::NetEval::DepthJson(fused_eval.Result());
+    m["depth_fused_note"] = "the depth after the filters (what was fused), on its own pixels";
+    m["depth_source"] = o.depth;
+    m["labels_source"] = o.labels;
+    m["sequence"] = a.sequence;
+    m["frames"] = sum.frames - sum.skipped;
+    const std::string text = m.dump(2) + "\n";
+    WriteFileAtomic(a.out + "/metrics.json", text.data(), text.size());
+    std::printf("2D: %s\n", ev2d.Line(have_raw).c_str());
+  }
+  // 3D evaluation against the GT cloud.
+  std::string gt = a.gt;
+  if (gt.empty() && !seq.scene().empty()) {
+    const std::string p = io::GtModelPath(seq.root(), seq.scene());
+    if (FileExists(p)) gt = p;
+  }
+  nlohmann::json eval_json = nullptr;
+  if (!a.no_eval && !gt.empty()) {
+    cli::EvalMeshArgs e;
+    e.mesh = sub_path;
+    e.gt = gt;
+    e.heatmaps = a.out + "/heat";
+    e.quiet = a.quiet;
+    cli::RunEvalMesh(e);
+    eval_json = a.out + "/submission.eval.json";
+  }
+  // The completion record, last.
+  nlohmann::json r;
+  r["complete"] = true;
+  r["command"] = a.command_line;
+  r["sequence"] = a.sequence;
+  r["gt"] = gt.empty() ? nlohmann::json(nullptr) : nlohmann::json(gt);
+  r["options"] = o.ToString();
+  r["filter"] = a.filter;
+  r["pairs"] = a.pairs;
+  r["model"] = mapper.model_path().empty() ? nlohmann::json(nullptr) : nlohmann::json(mapper.model_path());
+  r["model_config"] = mapper.model_description().empty() ? nlohmann::json(nullptr)
+                                                         : nlohmann::json::parse(mapper.model_description());
+  r["frames"] = sum.frames;
+  r["skipped"] = sum.skipped;
+  r["skipped_frames"] = sum.skipped_frames;
+  r["pixels_used"] = sum.pixels_used;
+  r["blocks"] = map.num_blocks();
+  r["voxels_observed"] = map.num_voxels_observed();
+  r["voxels_filtered"] = sum.voxels_filtered;
+  r["map_memory_bytes"] = map.memory_bytes();
+  r["mesh_vertices"] = mesh.num_vertices();
+  r["mesh_faces"] = mesh.num_faces();
+  r["submission_faces"] = sub.num_faces();
+  r["eval"] = eval_json;
+  r["files"] = {"mesh.ply", "submission.ply", std::string("map") + kMapFileExtension, "timings.json"};
+  {
+    const std::string text = r.dump(2) + "\n";
+    WriteFileAtomic(a.out + "/run.json", text.data(), text.size());
+  }
+  std::printf("run: %zu pairs (%zu skipped), %.0f ms per pair (median frame %.0f ms: stereo %.0f, net %.0f, filter "
+              "%.1f, integrate %.1f, mesh %.1f), mesh %zu vertices %zu faces -> %s\n",
+              sum.frames, sum.skipped, stream_ms / std::max<size_t>(1, sum.frames), med["frame_ms"].get<double>(),
+              med["stereo_ms"].get<double>(), med["net_ms"].get<double>(), med["filter_ms"].get<double>(),
+              med["integrate_ms"].get<double>(), med["mesh_ms"].get<double>(), mesh.num_vertices(), mesh.num_faces(),
+              a.out.c_str());
+  return 0;
+}
+
+geosem::cli::Registrar reg(
+    {"run", "The online pipeline: stereo -> network -> filters -> semantic fusion -> mesh, pair by pair",
+     [](CLI::App& app) -> geosem::cli::RunFn {
+       auto a = std::make_shared<RunArgs>();
+       // Flags bind straight onto the library's options; their defaults are the structs' own.
+       auto o = std::make_shared<pipeline::MapperOptions>();
+       auto so = std::make_shared<pipeline::SequenceSourceOptions>();
+       app.add_option("--sequence", a->sequence, "Sequence folder (<env>_<scene> with vcam_<k>/)")->required();
+       app.add_option("--out", a->out, "Output folder")->required();
+       app.add_option("--model", o->model, "Network model file (default: the shipped models/multitask_sgbm.pt)");
+       app.add_option("--depth", o->depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
+       app.add_option("--labels", o->labels, "Labels fused: net, gt or none")->capture_default_str();
+       app.add_option("--voxel", o->map.voxel_size, "Voxel size in metres")->capture_default_str();
+       app.add_option("--trunc", o->integrate.truncation, "Truncation in metres (0 = 3 voxels)")->capture_default_str();
+       app.add_option("--range", a->range, "Depth range min,max in metres")->delimiter(',')->expected(2)
+           ->default_str("0.5,5");
+       app.add_option("--filter", a->filter, "Depth filter: none, gradient (Background + |grad d|/d) or erosion")
+           ->capture_default_str();
+       app.add_option("--gradient", o->filter.max_relative_gradient,
+                      "Relative depth-gradient threshold of the gradient filter (default 0.05)");
+       app.add_option("--erosion-radius", o->filter.erosion_radius, "Erosion radius in pixels (default 2)");
+       app.add_option("--pairs", a->pairs, "Stereo pairs of the rig to use (pair i = vcam_2i, vcam_2i+1)")
+           ->delimiter(',')->default_str("0,1,2,3,4");
+       app.add_option("--first-frame", so->first_frame, "First frame number (-1 = from the start)")
+           ->capture_default_str();
+       app.add_option("--last-frame", so->last_frame, "Last frame number (-1 = to the end)")->capture_default_str();
+       app.add_option("--frame-step", so->frame_step, "Use every n-th rig position")->capture_default_str();
+       app.add_option("--min-weight", o->min_weight, "Evidence filter: remove voxels below this weight at the end")
+           ->capture_default_str();
+       app.add_option("--max-weight", o->integrate.max_weight, "Weight cap in observations")->capture_default_str();
+       app.add_flag("--hard-labels", a->hard_labels, "Fuse the network's argmax labels, not its probabilities");
+       app.add_flag("--bayes", a->bayes, "Bayesian log-probability label fusion instead of averaging");
+       app.add_flag("--flip-average", o->flip_average, "Network mirror test-time averaging (2x network time)");
+       app.add_flag("--no-overlap", a->no_overlap, "Run the stages one after the other (same map)");
+       app.add_flag("--skip-bad-frames", o->skip_bad_frames, "Report and skip a frame that fails, go on");
+       app.add_option("--threads", o->threads, "Integration / meshing threads (0 = all cores)")->capture_default_str();
+       app.add_option("--net-threads", o->net_threads, "LibTorch threads (0 = all cores)")->capture_default_str();
+       app.add_option("--save-frames", a->save_frames, "Sample frames written to OUT/frames (0 = none)")
+           ->capture_default_str();
+       app.add_option("--gt", a->gt, "GT cloud for the 3D evaluation (default: the sequence's model_10mm_*.ply)");
+       app.add_flag("--no-eval", a->no_eval, "Skip the 3D evaluation");
+       app.add_flag("--quiet", a->quiet, "No progress line");
+       return [a, o, so] {
+         a->command_line = CommandLine();
+         return RunRun(*a, *o, *so);
+       };
+     }});
+
+}  // namespace

@@ -1,0 +1,278 @@
+// The Mapper against independent references: a hand-written per-frame loop over the integrator
+// (GT depth + labels must give the identical map and mesh), the sequential run (the overlapped
+// stream must give the identical map), and bad inputs (one error naming the frame).
+#include "geosem/pipeline/mapper.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+#include "geosem/core/class_table.h"
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/core/testing.h"
+#include "geosem/integrate/integrator.h"
+#include "geosem/io/png.h"
+#include "geosem/io/rdms.h"
+#include "geosem/map/map_io.h"
+#include "geosem/mesh/mesher.h"
+#include "geosem/pipeline/sequence_source.h"
+#include "geosem/synth/synth.h"
+
+namespace geosem::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A short synthetic sequence (3 rig positions, 320x240), written once for all tests.
+class MapperTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    tmp_ = new testing::TempDir("mapper");
+    synth::SynthOptions so;
+    so.scene = 3;
+    so.frames = 3;
+    so.width = 320;
+    so.height = 240;
+    so.ao_samples = 0;
+    so.sensor_noise = false;
+    so.blur = 0;
+    so.write_gt_model = false;
+    so.show_progress = false;
+    synth::WriteSyntheticDataset(tmp_->path(), so);
+    seq_dir_ = tmp_->path() + "/" + so.SequenceName();
+  }
+  static void TearDownTestSuite() {
+    delete tmp_;
+    tmp_ = nullptr;
+  }
+  static testing::TempDir* tmp_;
+  static std::string seq_dir_;
+};
+testing::TempDir* MapperTest::tmp_ = nullptr;
+std::string MapperTest::seq_dir_;
+
+std::string MapBytes(const TsdfMap& map, const std::string& dir, const std::string& name) {
+  const std::string p = dir + "/" + name + kMapFileExtension;
+  SaveMap(p, map);
+  return ReadFileText(p);
+}
+
+// Runs the Mapper over a source, sequentially or overlapped.
+void RunAll(Mapper* m, SequenceSource* src) {
+  m->ProcessStream([&](FrameInput* in) { return src->Next(in); }, [](FrameReport&) {});
+}
+
+TEST_F(MapperTest, GtDepthAndLabelsReproduceAHandWrittenIntegratorLoop) {
+  const io::Sequence seq = io::Sequence::Open(seq_dir_);
+  // Reference: the loop geosem fuse ran before the Mapper existed.
+  TsdfMapOptions mo;
+  IntegratorOptions io_opts;
+  TsdfMap ref_map(mo);
+  TsdfIntegrator integ(io_opts);
+  io::ViewParts parts;
+  parts.rgb = false;
+  size_t views = 0;
+  for (int f : seq.frames())
+    for (int c : {0, 2, 4, 6, 8}) {
+      View v = seq.LoadView(c, f, parts);
+      for (uint8_t& l : v.labels.vec()) l = ClassTable::ToChallengeId(l);
+      integ.Integrate(&ref_map, v.depth, v.camera, v.cam_from_world, {nullptr, &v.labels});
+      ++views;
+    }
+  FilterLowWeightVoxels(&ref_map, 2.0);
+  const TriangleMesh ref_mesh = ExtractMesh(ref_map);
+
+  MapperOptions o;
+  o.depth = "gt";
+  o.labels = "gt";
+  o.filter = filter::DepthFilterOptions::Preset("none");
+  o.filter.remove_background = false;
+  o.incremental = false;
+  Mapper m(o);
+  SequenceSourceOptions so;
+  so.stereo = false;
+  so.rgb = false;
+  SequenceSource src(seq, so);
+  ASSERT_EQ(src.size(), views);
+  RunAll(&m, &src);
+  const TriangleMesh mesh = m.Finish();
+  EXPECT_EQ(m.summary().frames, views);
+  EXPECT_EQ(MapBytes(m.map(), tmp_->path(), "mapper"), MapBytes(ref_map, tmp_->path(), "ref"));
+  ASSERT_GT(mesh.num_faces(), 1000u);
+  EXPECT_EQ(mesh.vertices, ref_mesh.vertices);
+  EXPECT_EQ(mesh.faces, ref_mesh.faces);
+  EXPECT_EQ(mesh.vertex_labels, ref_mesh.vertex_labels);
+}
+
+TEST_F(MapperTest, IncrementalMeshEqualsOneShotExtraction) {
+  const io::Sequence seq = io::Sequence::Open(seq_dir_);
+  TriangleMesh meshes[2];
+  for (int inc = 0; inc < 2; ++inc) {
+    MapperOptions o;
+    o.depth = "gt";
+    o.labels = "gt";
+    o.incremental = inc == 1;
+    Mapper m(o);
+    SequenceSourceOptions so;
+    so.stereo = false;
+    SequenceSource src(seq, so);
+    RunAll(&m, &src);
+    meshes[inc] = m.Finish();
+  }
+  ASSERT_GT(meshes[0].num_faces(), 1000u);
+  EXPECT_EQ(meshes[0].vertices, meshes[1].vertices);
+  EXPECT_EQ(meshes[0].faces, meshes[1].faces);
+}
+
+TEST_F(MapperTest, OverlappedStreamGivesTheSequentialMap) {
+  // SGBM depth (the stereo stage runs), GT labels, the gradient filter: every stage but the
+  // network (tested with it in the torch build's pipeline garden test).
+  const io::Sequence seq = io::Sequence::Open(seq_dir_);
+  std::string bytes[2];
+  size_t faces[2];
+  for (int overlap = 0; overlap < 2; ++overlap) {
+    MapperOptions o;
+    o.depth = "sgbm";
+    o.labels = "gt";
+    o.overlap = overlap == 1;
+    Mapper m(o);
+    SequenceSourceOptions so;
+    SequenceSource src(seq, so);
+    std::vector<int> order;
+    m.ProcessStream([&](FrameInput* in) { return src.Next(in); },
+                    [&](FrameReport& r) {
+                      order.push_back(r.index);
+                      EXPECT_GT(r.times.stereo_ms, 0.0);
+                      EXPECT_FALSE(r.raw_depth.empty());
+                      EXPECT_GT(r.filter.removed_gradient + r.filter.removed_background, 0u) << r.where;
+                    });
+    for (size_t i = 0; i < order.size(); ++i) EXPECT_EQ(order[i], static_cast<int>(i));
+    faces[overlap] = m.Finish().num_faces();
+    bytes[overlap] = MapBytes(m.map(), tmp_->path(), "overlap" + std::to_string(overlap));
+  }
+  EXPECT_GT(faces[0], 1000u);
+  EXPECT_EQ(faces[0], faces[1]);
+  EXPECT_TRUE(bytes[0] == bytes[1]);
+}
+
+TEST_F(MapperTest, GradientFilterRemovesPixelsTheUnfilteredRunFuses) {
+  const io::Sequence seq = io::Sequence::Open(seq_dir_);
+  size_t used[2];
+  for (int f = 0; f < 2; ++f) {
+    MapperOptions o;
+    o.depth = "gt";
+    o.labels = "gt";
+    o.filter = filter::DepthFilterOptions::Preset(f ? "gradient" : "none");
+    Mapper m(o);
+    SequenceSourceOptions so;
+    so.stereo = false;
+    SequenceSource src(seq, so);
+    RunAll(&m, &src);
+    m.Finish();
+    used[f] = m.summary().pixels_used;
+  }
+  EXPECT_LT(used[1], used[0]);
+  EXPECT_GT(used[1], used[0] / 2);  // discontinuities are a small part of an image
+}
+
+TEST_F(MapperTest, BadFramesNameTheFrameOrAreSkipped) {
+  // A copy of the sequence with the right image of one pair removed.
+  const std::string bad = tmp_->path() + "/bad_seq";
+  fs::remove_all(bad);
+  fs::copy(seq_dir_, bad, fs::copy_options::recursive);
+  const io::Sequence seq0 = io::Sequence::Open(bad);
+  const int f1 = seq0.frames()[1];
+  fs::remove(seq0.Path(3, f1, io::kImageSuffix));
+  const io::Sequence seq = io::Sequence::Open(bad);
+  MapperOptions o;
+  o.depth = "sgbm";
+  o.labels = "gt";
+  {
+    Mapper m(o);
+    SequenceSource src(seq, SequenceSourceOptions{});
+    try {
+      RunAll(&m, &src);
+      FAIL() << "no error";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(io::FrameStem(3, f1)), std::string::npos) << e.what();
+    }
+  }
+  o.skip_bad_frames = true;
+  Mapper m(o);
+  SequenceSource src(seq, SequenceSourceOptions{});
+  size_t skipped = 0, total = 0;
+  m.ProcessStream([&](FrameInput* in) { return src.Next(in); },
+                  [&](FrameReport& r) {
+                    ++total;
+                    if (r.skipped) {
+                      ++skipped;
+                      EXPECT_EQ(r.where, seq.name() + "/" + io::FrameStem(2, f1));
+                      EXPECT_NE(r.error.find("missing"), std::string::npos) << r.error;
+                    }
+                  });
+  EXPECT_EQ(skipped, 1u);
+  EXPECT_EQ(total, src.size());
+  EXPECT_EQ(m.summary().skipped, 1u);
+  EXPECT_GT(m.Finish().num_faces(), 1000u);
+}
+
+TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
+  const io::Sequence seq = io::Sequence::Open(seq_dir_);
+  SequenceSource src(seq, SequenceSourceOptions{});
+  FrameInput in;
+  ASSERT_TRUE(src.Next(&in));
+  in.pair.right.cam_from_world = in.pair.left.cam_from_world;  // both eyes at one place
+  in.where = "zero_baseline_frame";
+  MapperOptions o;
+  o.depth = "sgbm";
+  o.labels = "gt";
+  Mapper m(o);
+  try {
+    m.Process(std::move(in));
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("zero_baseline_frame"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(MapperTest, OptionErrorsNameTheFlag) {
+  MapperOptions o;
+  o.depth = "lidar";
+  EXPECT_THROW({ Mapper m(o); }, Error);
+  try {
+    Mapper m(o);
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--depth"), std::string::npos);
+  }
+  SequenceSourceOptions so;
+  so.cams = {0, 0};
+  EXPECT_THROW(so.Check(), Error);
+  so.cams = {1};
+  EXPECT_THROW(so.Check(), Error);  // not a left camera
+}
+
+TEST_F(MapperTest, GivenDepthOfAnotherSizeIsAnError) {
+  const io::Sequence seq = io::Sequence::Open(seq_dir_);
+  SequenceSourceOptions so;
+  so.stereo = false;
+  SequenceSource src(seq, so);
+  FrameInput in;
+  ASSERT_TRUE(src.Next(&in));
+  in.depth = DepthImage(10, 10, 1.0f);
+  in.where = "small_depth";
+  MapperOptions o;
+  o.depth = "given";
+  o.labels = "gt";
+  Mapper m(o);
+  try {
+    m.Process(std::move(in));
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("small_depth: depth map is 10x10"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace geosem::pipeline
