@@ -3,7 +3,12 @@
 #include <tbb/parallel_pipeline.h>
 
 #include <cmath>
+#include <condition_variable>
+#include <exception>
+#include <functional>
+#include <mutex>
 #include <sstream>
+#include <thread>
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
@@ -34,6 +39,59 @@ LabelImage ArgmaxLabels(const ClassScores& s, const std::vector<uint8_t>& ids) {
     }
   return l;
 }
+
+// One long-lived thread that runs jobs handed to it, one at a time. The network runs here: LibTorch's
+// intra-op pool (OpenMP) is bound to the thread that calls it, and a pipeline stage runs on any
+// TBB worker; calling the network from ever new threads would build a new OpenMP team for each
+// (measured: 2.5 s instead of 70 ms per frame, the old teams spinning).
+class DedicatedThread {
+ public:
+  DedicatedThread() : thread_([this] { Loop(); }) {}
+  ~DedicatedThread() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+  // Runs `job` on the thread and waits for it; rethrows what it threw.
+  void Run(std::function<void()> job) {
+    std::unique_lock<std::mutex> lock(mu_);
+    job_ = std::move(job);
+    error_ = nullptr;
+    pending_ = true;
+    cv_.notify_all();
+    cv_.wait(lock, [this] { return !pending_; });
+    if (error_) std::rethrow_exception(error_);
+  }
+
+ private:
+  void Loop() {
+    std::unique_lock<std::mutex> lock(mu_);
+    for (;;) {
+      cv_.wait(lock, [this] { return pending_ || stop_; });
+      if (stop_) return;
+      lock.unlock();
+      std::exception_ptr err;
+      try {
+        job_();
+      } catch (...) {
+        err = std::current_exception();
+      }
+      lock.lock();
+      error_ = err;
+      pending_ = false;
+      cv_.notify_all();
+    }
+  }
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::function<void()> job_;
+  std::exception_ptr error_;
+  bool pending_ = false, stop_ = false;
+  std::thread thread_;
+};
 
 }  // namespace
 
@@ -74,6 +132,7 @@ struct Mapper::Impl {
   int next_index = 0;
 #ifdef GEOSEM_HAVE_TORCH
   std::unique_ptr<net::DepthSemanticsPredictor> predictor;
+  std::unique_ptr<DedicatedThread> net_thread;  // every network call runs here
 #endif
   std::string model_path, model_description;
 
@@ -107,8 +166,11 @@ Mapper::Mapper(const MapperOptions& options) : options_(options) {
     po.threads = o.net_threads;
     po.scores = o.labels == "net" && o.fuse_scores;
     po.flip_average = o.flip_average;
-    impl_->predictor = std::make_unique<net::DepthSemanticsPredictor>(
-        net::DepthSemanticsPredictor::Load(impl_->model_path, po));
+    impl_->net_thread = std::make_unique<DedicatedThread>();
+    impl_->net_thread->Run([&] {
+      impl_->predictor = std::make_unique<net::DepthSemanticsPredictor>(
+          net::DepthSemanticsPredictor::Load(impl_->model_path, po));
+    });
     const net::ModelConfig& cfg = impl_->predictor->config();
     impl_->model_description = cfg.ToJson();
     if (o.labels == "net") {
@@ -162,7 +224,8 @@ void Mapper::RunNetwork(Work* w) {
   if (w->rep.skipped || !options_.NeedsNetwork()) return;
 #ifdef GEOSEM_HAVE_TORCH
   Stopwatch sw;
-  net::Prediction p = impl_->predictor->Predict(w->in.pair.left.rgb, w->net_raw);
+  net::Prediction p;
+  impl_->net_thread->Run([&] { p = impl_->predictor->Predict(w->in.pair.left.rgb, w->net_raw); });
   w->net_depth = std::move(p.depth);
   w->net_labels = std::move(p.labels);
   w->net_scores = std::move(p.scores);
