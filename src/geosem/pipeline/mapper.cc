@@ -269,7 +269,7 @@ void Mapper::RunFuse(Work* w) {
                    r.where, ": class scores are ", w->in.scores.width, "x", w->in.scores.height, "x",
                    w->in.scores.num_classes, ", expected ", W, "x", H, "x", impl_->map.num_classes());
       scores = &w->in.scores;
-      r.labels = ArgmaxLabels(w->in.scores, impl_->map.class_ids());
+      r.labels = w->in.labels.empty() ? ArgmaxLabels(w->in.scores, impl_->map.class_ids()) : std::move(w->in.labels);
     } else {
       r.labels = std::move(w->in.labels);
     }
@@ -302,6 +302,7 @@ void Mapper::RunFuse(Work* w) {
     impl_->mesher.Update(&impl_->map);
     r.times.mesh_ms = mw.ElapsedMs();
   }
+  if (options_.keep_scores && scores) r.scores = *scores;
   summary_.pixels_used += r.integrate.pixels_used;
   summary_.pixels_nonfinite += r.integrate.pixels_nonfinite;
 }

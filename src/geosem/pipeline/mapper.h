@@ -64,6 +64,7 @@ struct MapperOptions {
   bool overlap = true;         // ProcessStream overlaps stages (same map either way)
   bool skip_bad_frames = false;  // a frame that fails is reported and skipped, the run goes on
   int threads = 0;             // integration / meshing threads (0 = all cores)
+  bool keep_scores = false;    // hand the fused class probabilities out in FrameReport::scores
 
   void Check() const;  // throws geosem::Error naming the flag (--depth, --labels, ...)
   // Every setting, one "key=value" per field, for the run's JSON.
@@ -80,7 +81,8 @@ struct FrameInput {
   StereoFrame pair;
   DepthImage depth;    // depth = "given"
   LabelImage labels;   // labels = "given" (hard labels)
-  ClassScores scores;  // labels = "given" (probabilities; wins over `labels` when not empty)
+  ClassScores scores;  // labels = "given" (probabilities: fused; `labels`, when also given, are
+                       // what the filters use, else the argmax of the probabilities)
   std::string where;   // names the frame in errors, e.g. "clear_0288/vcam_0_f00001"
 };
 
@@ -108,6 +110,7 @@ struct FrameReport {
   DepthImage depth;          // the depth given to the filters (network / stereo / gt / given)
   DepthImage fused_depth;    // after the filters: what was fused
   LabelImage labels;         // the labels fused (argmax for probabilities); empty for none
+  ClassScores scores;        // the probabilities fused (only with MapperOptions::keep_scores)
   LabelImage gt_labels;      // from the input, when present
   DepthImage gt_depth;
 };

@@ -1,0 +1,559 @@
+// geosem experiment table4|table5|fig5|timings: the paper's 3D experiments on a held-out garden
+// (docs/pipeline.md "Experiments").
+//
+//   geosem experiment table4 --out DIR [--sequence SEQ | --scene 288 --frames 10] [--model M]
+//
+// Data: --sequence, or scene 0288 (never trained on) rendered into DIR/data once (clear light,
+// 640x480, --frames rig positions x 5 stereo pairs). Stereo and the network run once per frame
+// (all five pairs); every setting then fuses those same predictions (the pipeline's Mapper with
+// given depth and probabilities, identical to `geosem run`'s network path) and is scored
+// against the GT cloud with eval/ (Table 4 distances, 3DRMS protocol, Table 5, and the fraction
+// of submission vertices whose label is the nearest GT point's). Each finished setting is kept
+// in DIR/runs/<name>.json, so a killed experiment resumes where it stopped; a setting whose
+// options changed is recomputed. Writes DIR/<table>.json and DIR/<table>.md (fig5: .json, .dat,
+// .png through gnuplot when installed).
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "command.h"
+#include "geosem/core/class_table.h"
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/core/progress.h"
+#include "geosem/core/timing.h"
+#include "geosem/eval/mesh_eval.h"
+#include "geosem/eval/point_index.h"
+#include "geosem/io/ply.h"
+#include "geosem/io/rdms.h"
+#include "geosem/mesh/mesher.h"
+#include "geosem/pipeline/mapper.h"
+#include "geosem/pipeline/sequence_source.h"
+#include "geosem/stereo/raw_depth.h"
+#include "geosem/synth/synth.h"
+
+namespace {
+
+using namespace geosem;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+struct ExpArgs {
+  std::string out;
+  std::string sequence;
+  int scene = 288;
+  std::string env = "clear";
+  int frames = 10;
+  std::string model;
+  std::vector<int> pairs = {0, 1, 2, 3, 4};
+  double gradient = 0.05;
+  int erosion_radius = 2;
+  bool quiet = false;
+};
+
+// One frame's inputs, computed once: what every setting fuses.
+struct CachedFrame {
+  View left;              // camera, pose, GT depth and labels
+  std::string where;
+  DepthImage sgbm, elas;  // raw stereo
+  DepthImage net_depth;
+  LabelImage net_labels;
+  ClassScores net_scores;
+};
+
+struct Setting {
+  std::string name;
+  std::string depth = "net";   // net | sgbm | elas | gt
+  std::string labels = "net";  // net | gt
+  std::string filter = "gradient";
+  double max_range = 5.0;
+  double voxel = 0.03;
+  std::string Key(const ExpArgs& a) const {
+    std::ostringstream os;
+    os << "depth=" << depth << " labels=" << labels << " filter=" << filter << " range=0.5," << max_range
+       << " voxel=" << voxel << " gradient=" << a.gradient << " erosion=" << a.erosion_radius << " frames=" << a.frames;
+    return os.str();
+  }
+};
+
+class Experiment {
+ public:
+  explicit Experiment(const ExpArgs& a) : a_(a) {
+    GEOSEM_CHECK(!a.out.empty(), "--out is required");
+    GEOSEM_CHECK(a.frames >= 1 && a.frames <= 200, "--frames must be in 1..200, got ", a.frames);
+    EnsureDirectory(a.out + "/runs");
+    seq_dir_ = a.sequence.empty() ? EnsureData() : a.sequence;
+    seq_.emplace(io::Sequence::Open(seq_dir_));
+    gt_path_ = io::GtModelPath(seq_->root(), seq_->scene());
+    GEOSEM_CHECK(FileExists(gt_path_), gt_path_, ": GT cloud missing (needed by every experiment)");
+  }
+
+  // The result of one setting: from DIR/runs/<name>.json when its key matches, else computed.
+  json Run(const Setting& s) {
+    const std::string path = a_.out + "/runs/" + s.name + ".json";
+    if (FileExists(path)) {
+      try {
+        json j = json::parse(ReadFileText(path));
+        if (j.value("key", "") == s.Key(a_)) return j;
+      } catch (const std::exception&) {
+      }  // unreadable or stale: recomputed
+    }
+    LoadFrames(s.depth == "elas");
+    pipeline::MapperOptions o;
+    o.depth = "given";
+    o.labels = "given";
+    o.filter = filter::DepthFilterOptions::Preset(s.filter, a_.gradient, a_.erosion_radius);
+    o.integrate.max_range = s.max_range;
+    o.map.voxel_size = s.voxel;
+    pipeline::Mapper m(o);
+    size_t next = 0;
+    Stopwatch fuse_watch;
+    m.ProcessStream(
+        [&](pipeline::FrameInput* in) {
+          if (next >= frames_.size()) return false;
+          const CachedFrame& f = frames_[next++];
+          *in = pipeline::FrameInput();
+          in->pair.left = f.left;
+          in->where = f.where;
+          in->depth = s.depth == "net" ? f.net_depth
+                      : s.depth == "sgbm" ? f.sgbm
+                      : s.depth == "elas" ? f.elas
+                                          : f.left.depth;
+          if (s.labels == "net") {
+            in->scores = f.net_scores;
+            in->labels = f.net_labels;
+          } else {
+            in->labels = f.left.labels;
+          }
+          return true;
+        },
+        [](pipeline::FrameReport&) {});
+    const TriangleMesh mesh = m.Finish();
+    const double fuse_ms = fuse_watch.ElapsedMs();
+    GEOSEM_CHECK(mesh.num_faces() > 0, s.name, ": the map has no surface");
+    const TriangleMesh sub = MakeSubmissionMesh(mesh);
+    const PointCloud& gt = Gt();
+    eval::EvalMeshOptions eo;
+    eo.mesh_name = s.name;
+    eo.gt_name = gt_path_;
+    const eval::MeshEvalReport rep = eval::EvaluateMesh(gt, sub, eo);
+    json j;
+    j["key"] = s.Key(a_);
+    j["name"] = s.name;
+    j["setting"] = {{"depth", s.depth}, {"labels", s.labels}, {"filter", s.filter},
+                    {"range_m", {0.5, s.max_range}}, {"voxel_m", s.voxel}};
+    const json e = eval::ReportToJson(rep);
+    j["table4"] = e["table4"];
+    j["rdms"] = e["rdms"];
+    if (e.contains("table5")) {
+      json t5 = e["table5"];
+      for (const char* part : {"full", "cropped"})
+        if (t5.contains(part)) t5[part].erase("confusion");
+      j["table5"] = t5;
+    }
+    j["mesh_faces"] = mesh.num_faces();
+    j["submission_faces"] = sub.num_faces();
+    j["vertex_label_agreement"] = VertexLabelAgreement(sub, gt);
+    j["fuse_ms"] = fuse_ms;
+    j["frames"] = frames_.size();
+    const std::string text = j.dump(2) + "\n";
+    WriteFileAtomic(path, text.data(), text.size());
+    return j;
+  }
+
+  const std::string& sequence_dir() const { return seq_dir_; }
+  const io::Sequence& sequence() const { return *seq_; }
+  const ExpArgs& args() const { return a_; }
+
+ private:
+  std::string EnsureData() {
+    synth::SynthOptions so;
+    so.scene = a_.scene;
+    so.env = a_.env;
+    so.frames = a_.frames;
+    so.show_progress = !a_.quiet;
+    const std::string root = a_.out + "/data";
+    const std::string dir = root + "/" + so.SequenceName();
+    const std::string stamp = root + "/.complete-" + so.SequenceName() + "-" + std::to_string(a_.frames);
+    if (!FileExists(stamp)) {
+      if (!a_.quiet)
+        std::fprintf(stderr, "[experiment] rendering scene %04d (%s, %d rig positions) into %s\n", a_.scene,
+                     a_.env.c_str(), a_.frames, root.c_str());
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+      synth::WriteSyntheticDataset(root, so);
+      WriteFileAtomic(stamp, "ok\n", 3);
+    }
+    return dir;
+  }
+
+  const PointCloud& Gt() {
+    if (!gt_) gt_ = io::ReadPlyPointCloud(gt_path_);
+    return *gt_;
+  }
+
+  // Fraction of submission vertices whose label equals the label of the nearest GT point.
+  double VertexLabelAgreement(const TriangleMesh& sub, const PointCloud& gt) {
+    if (!gt_index_) gt_index_ = std::make_unique<eval::PointIndex>(gt.points);
+    if (sub.vertex_labels.empty() && sub.face_labels.empty()) return NAN;
+    // Submission meshes carry face labels; a vertex takes the label of the first face using it.
+    std::vector<uint8_t> vl(sub.num_vertices(), 0);
+    if (!sub.vertex_labels.empty()) {
+      vl = sub.vertex_labels;
+    } else {
+      for (size_t f = 0; f < sub.faces.size(); ++f)
+        for (int k = 0; k < 3; ++k)
+          if (!vl[sub.faces[f][k]]) vl[sub.faces[f][k]] = sub.face_labels[f];
+    }
+    const std::vector<int64_t> nn = gt_index_->NearestIndices(sub.vertices);
+    size_t ok = 0, n = 0;
+    for (size_t i = 0; i < nn.size(); ++i) {
+      if (!vl[i] || nn[i] < 0) continue;
+      ++n;
+      ok += ClassTable::ToChallengeId(gt.labels[nn[i]]) == vl[i];
+    }
+    return n ? static_cast<double>(ok) / n : NAN;
+  }
+
+  void LoadFrames(bool need_elas) {
+    if (!frames_.empty() && (!need_elas || have_elas_)) return;
+    const bool first = frames_.empty();
+    pipeline::SequenceSourceOptions so;
+    so.cams.clear();
+    for (int p : a_.pairs) so.cams.push_back(2 * p);
+    pipeline::SequenceSource src(*seq_, so);
+    std::unique_ptr<pipeline::Mapper> net;
+    if (first) {
+      pipeline::MapperOptions o;  // network depth + probabilities; its fusion is not used
+      o.model = a_.model;
+      o.keep_scores = true;
+      o.filter = filter::DepthFilterOptions::Preset("none");
+      o.incremental = false;
+      net = std::make_unique<pipeline::Mapper>(o);
+    }
+    stereo::RawDepthOptions elas;
+    elas.method = "elas";
+    Progress progress(first ? "experiment: stereo + network" : "experiment: ELAS", src.size(), "pairs", !a_.quiet);
+    size_t i = 0;
+    pipeline::FrameInput in;
+    while (src.Next(&in)) {
+      if (first) {
+        CachedFrame f;
+        f.left = in.pair.left;
+        f.left.rgb = ImageRgb();
+        f.where = in.where;
+        StereoFrame pair = in.pair;
+        pipeline::FrameReport r = net->Process(std::move(in));
+        f.sgbm = std::move(r.raw_depth);
+        f.net_depth = std::move(r.depth);
+        f.net_labels = std::move(r.labels);
+        f.net_scores = std::move(r.scores);
+        if (need_elas) f.elas = stereo::ComputeRawDepth(pair, elas, f.where);
+        frames_.push_back(std::move(f));
+      } else {
+        frames_[i].elas = stereo::ComputeRawDepth(in.pair, elas, in.where);
+      }
+      ++i;
+      progress.Advance();
+    }
+    progress.Finish();
+    have_elas_ = have_elas_ || need_elas;
+  }
+
+  ExpArgs a_;
+  std::string seq_dir_, gt_path_;
+  std::optional<io::Sequence> seq_;
+  std::optional<PointCloud> gt_;
+  std::unique_ptr<eval::PointIndex> gt_index_;
+  std::vector<CachedFrame> frames_;
+  bool have_elas_ = false;
+};
+
+void WriteText(const std::string& path, const std::string& text) { WriteFileAtomic(path, text.data(), text.size()); }
+
+double Get(const json& j, std::initializer_list<const char*> keys) {
+  const json* p = &j;
+  for (const char* k : keys) {
+    if (!p->contains(k)) return NAN;
+    p = &(*p)[k];
+  }
+  return p->is_number() ? p->get<double>() : NAN;
+}
+
+std::string Fmt(double v, const char* f = "%.3f") {
+  if (!std::isfinite(v)) return "-";
+  char b[32];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+// The settings of Tables 4 and 5: filters x ranges with the network, and the depth baselines
+// (GT labels, no filter, 5 m) that set the scale.
+std::vector<Setting> TableSettings() {
+  std::vector<Setting> s;
+  for (const char* f : {"none", "gradient", "erosion"})
+    for (double r : {5.0, 10.0}) {
+      Setting x;
+      x.filter = f;
+      x.max_range = r;
+      x.name = std::string("net_") + f + "_" + Fmt(r, "%.0f") + "m";
+      s.push_back(x);
+    }
+  for (const char* d : {"gt", "elas", "sgbm"}) {
+    Setting x;
+    x.depth = d;
+    x.labels = "gt";
+    x.filter = "none";
+    x.name = std::string(d) + "_depth_gt_labels_none_5m";
+    s.push_back(x);
+  }
+  return s;
+}
+
+json RunAll(Experiment& e, const std::vector<Setting>& settings, const char* what) {
+  json rows = json::array();
+  Progress progress(std::string("experiment ") + what, settings.size(), "settings", !e.args().quiet);
+  for (const Setting& s : settings) {
+    rows.push_back(e.Run(s));
+    progress.Advance();
+  }
+  progress.Finish();
+  return rows;
+}
+
+double GtCompleteness(const json& rows, const char* part) {
+  for (const auto& r : rows)
+    if (r["name"] == "gt_depth_gt_labels_none_5m") return Get(r, {"table4", part, "gt_to_rec", "frac_below"});
+  return NAN;
+}
+
+int RunTable4(const ExpArgs& a) {
+  Experiment e(a);
+  const json rows = RunAll(e, TableSettings(), "table4");
+  std::ostringstream md;
+  md << "# Table 4: geometry of the fused mesh (" << e.sequence().name() << ", " << a.frames << " rig positions x "
+     << a.pairs.size() << " pairs, 3 cm voxels)\n\n"
+     << "Distances in metres between the 3DRMS submission mesh (faces labelled 1-8) and the GT cloud. "
+     << "rec->GT: accuracy (mean distance, % of mesh points within 5 cm); GT->rec: completeness (mean distance, % of "
+        "GT points within 5 cm; 'of GT depth' = that % over the same % for GT depth on the same frames). "
+     << "3DRMS protocol: accuracy = 90 % quantile of rec->GT distances, completeness = % of GT points within 5 cm "
+        "(after the 1 cm grid and crop). Cropped: z < 1 m.\n\n";
+  for (const char* part : {"full", "cropped"}) {
+    const double gtc = GtCompleteness(rows, part);
+    md << "## " << (std::string(part) == "full" ? "Full scene" : "Cropped (z < 1 m)") << "\n\n"
+       << "| setting | rec->GT mean | rec->GT % < 5 cm | GT->rec mean | GT->rec % < 5 cm | of GT depth |"
+       << (std::string(part) == "full" ? " 3DRMS accuracy (m) | 3DRMS completeness | label agreement |" : "") << "\n"
+       << "|---|---|---|---|---|---|" << (std::string(part) == "full" ? "---|---|---|" : "") << "\n";
+    for (const auto& r : rows) {
+      const double comp = Get(r, {"table4", part, "gt_to_rec", "frac_below"});
+      md << "| " << r["name"].get<std::string>() << " | " << Fmt(Get(r, {"table4", part, "rec_to_gt", "mean"}))
+         << " | " << Fmt(100 * Get(r, {"table4", part, "rec_to_gt", "frac_below"}), "%.1f")
+         << " | " << Fmt(Get(r, {"table4", part, "gt_to_rec", "mean"})) << " | " << Fmt(100 * comp, "%.1f") << " | "
+         << Fmt(100 * comp / gtc, "%.0f %%") << " |";
+      if (std::string(part) == "full")
+        md << " " << Fmt(Get(r, {"rdms", "accuracy_m"})) << " | " << Fmt(100 * Get(r, {"rdms", "completeness"}), "%.1f %%")
+           << " | " << Fmt(100 * Get(r, {"vertex_label_agreement"}), "%.1f %%") << " |";
+      md << "\n";
+    }
+    md << "\n";
+  }
+  json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"pairs", a.pairs}, {"rows", rows}};
+  WriteText(a.out + "/table4.json", out.dump(2) + "\n");
+  WriteText(a.out + "/table4.md", md.str());
+  std::fputs(md.str().c_str(), stdout);
+  return 0;
+}
+
+int RunTable5(const ExpArgs& a) {
+  Experiment e(a);
+  const json rows = RunAll(e, TableSettings(), "table5");
+  std::ostringstream md;
+  md << "# Table 5: 3D semantics of the fused mesh (" << e.sequence().name() << ")\n\n"
+     << "Every GT point takes the label of the nearest submission-mesh vertex (the paper's protocol); OA, mean "
+        "class accuracy and mean IoU over classes 1-8. 'vertex agreement': fraction of mesh vertices whose label is "
+        "the nearest GT point's.\n\n"
+     << "| setting | OA full | mean acc. full | mIoU full | OA cropped | mean acc. cropped | mIoU cropped | vertex "
+        "agreement |\n|---|---|---|---|---|---|---|---|\n";
+  for (const auto& r : rows)
+    md << "| " << r["name"].get<std::string>() << " | " << Fmt(Get(r, {"table5", "full", "overall_accuracy"}))
+       << " | " << Fmt(Get(r, {"table5", "full", "mean_accuracy"})) << " | "
+       << Fmt(Get(r, {"table5", "full", "mean_iou"})) << " | " << Fmt(Get(r, {"table5", "cropped", "overall_accuracy"}))
+       << " | " << Fmt(Get(r, {"table5", "cropped", "mean_accuracy"})) << " | "
+       << Fmt(Get(r, {"table5", "cropped", "mean_iou"})) << " | " << Fmt(Get(r, {"vertex_label_agreement"})) << " |\n";
+  json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"rows", rows}};
+  WriteText(a.out + "/table5.json", out.dump(2) + "\n");
+  WriteText(a.out + "/table5.md", md.str());
+  std::fputs(md.str().c_str(), stdout);
+  return 0;
+}
+
+bool HaveGnuplot() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
+
+int RunFig5(const ExpArgs& a) {
+  Experiment e(a);
+  const std::vector<double> ranges = {2, 3, 4, 5, 7, 10, 15};
+  std::vector<Setting> settings;
+  for (const char* f : {"none", "gradient", "erosion"})
+    for (double r : ranges) {
+      Setting x;
+      x.filter = f;
+      x.max_range = r;
+      x.name = std::string("net_") + f + "_" + Fmt(r, "%.0f") + "m";
+      settings.push_back(x);
+    }
+  const json rows = RunAll(e, settings, "fig5");
+  json curves = json::object();
+  std::ostringstream dat, md;
+  md << "# Fig. 5: completeness vs accuracy as the clipping range grows (" << e.sequence().name() << ")\n\n"
+     << "| filter | max range (m) | accuracy: rec->GT % < 5 cm | completeness: GT->rec % < 5 cm | 3DRMS accuracy (m) |\n"
+     << "|---|---|---|---|---|\n";
+  for (const char* f : {"none", "gradient", "erosion"}) {
+    json c = json::array();
+    dat << "# filter " << f << "\n# range_m accuracy_pct completeness_pct rdms_accuracy_m\n";
+    for (const auto& r : rows) {
+      if (r["setting"]["filter"] != f) continue;
+      const double rng = r["setting"]["range_m"][1].get<double>();
+      const double acc = 100 * Get(r, {"table4", "full", "rec_to_gt", "frac_below"});
+      const double comp = 100 * Get(r, {"table4", "full", "gt_to_rec", "frac_below"});
+      const double racc = Get(r, {"rdms", "accuracy_m"});
+      c.push_back({{"range_m", rng}, {"accuracy_pct_5cm", acc}, {"completeness_pct_5cm", comp}, {"rdms_accuracy_m", racc}});
+      dat << rng << " " << acc << " " << comp << " " << racc << "\n";
+      md << "| " << f << " | " << Fmt(rng, "%.0f") << " | " << Fmt(acc, "%.1f") << " | " << Fmt(comp, "%.1f") << " | "
+         << Fmt(racc) << " |\n";
+    }
+    dat << "\n\n";
+    curves[f] = c;
+  }
+  WriteText(a.out + "/fig5.dat", dat.str());
+  json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"curves", curves}};
+  WriteText(a.out + "/fig5.json", out.dump(2) + "\n");
+  if (HaveGnuplot()) {
+    std::ostringstream gp;
+    gp << "set terminal png size 800,600\nset output '" << a.out << "/fig5.png'\n"
+       << "set title 'Completeness vs accuracy as the clipping range grows (labels: max range, m)'\n"
+       << "set xlabel 'completeness: GT points within 5 cm (%)'\nset ylabel 'accuracy: mesh points within 5 cm of GT (%)'\n"
+       << "set key bottom left\nset grid\n"
+       << "plot '" << a.out << "/fig5.dat' index 0 using 3:2 with linespoints title 'no filter', "
+       << "'' index 1 using 3:2 with linespoints title 'gradient', "
+       << "'' index 2 using 3:2 with linespoints title 'gradient + erosion', "
+       << "'' index 0 using 3:2:(sprintf('%d', $1)) with labels offset 1,1 notitle\n";
+    WriteText(a.out + "/fig5.gp", gp.str());
+    GEOSEM_CHECK(std::system(("gnuplot '" + a.out + "/fig5.gp'").c_str()) == 0, a.out, "/fig5.gp: gnuplot failed");
+    md << "\n![Fig. 5](fig5.png)\n";
+  } else {
+    md << "\n(gnuplot not installed: no fig5.png; the curves are in fig5.dat / fig5.json)\n";
+  }
+  WriteText(a.out + "/fig5.md", md.str());
+  std::fputs(md.str().c_str(), stdout);
+  return 0;
+}
+
+// Timings: the real pipeline (stereo, network, filters, integration, meshing) at 3 / 5 / 10 cm
+// and 5 / 10 m, on the first rig positions of the sequence.
+int RunTimings(const ExpArgs& a, int timing_frames) {
+  Experiment e(a);
+  json rows = json::array();
+  std::ostringstream md;
+  md << "# Timings of the online pipeline (" << e.sequence().name() << ", " << timing_frames << " rig positions x "
+     << a.pairs.size() << " pairs; medians in ms per stereo pair; this machine's cores: all)\n\n"
+     << "| voxel | range | stereo | network | filters | integration | mesh update | frame (latency) | per pair "
+        "(throughput) | final mesh |\n|---|---|---|---|---|---|---|---|---|---|\n";
+  for (double voxel : {0.03, 0.05, 0.10})
+    for (double range : {5.0, 10.0}) {
+      pipeline::MapperOptions o;
+      o.model = a.model;
+      o.map.voxel_size = voxel;
+      o.integrate.max_range = range;
+      o.filter = filter::DepthFilterOptions::Preset("gradient", a.gradient, a.erosion_radius);
+      pipeline::Mapper m(o);
+      pipeline::SequenceSourceOptions so;
+      so.cams.clear();
+      for (int p : a.pairs) so.cams.push_back(2 * p);
+      so.last_frame = e.sequence().frames().front() + timing_frames - 1;
+      pipeline::SequenceSource src(e.sequence(), so);
+      std::map<std::string, std::vector<double>> t;
+      Progress progress("experiment timings", src.size(), "pairs", !a.quiet);
+      Stopwatch wall;
+      m.ProcessStream([&](pipeline::FrameInput* in) { return src.Next(in); },
+                      [&](pipeline::FrameReport& r) {
+                        t["stereo_ms"].push_back(r.times.stereo_ms);
+                        t["net_ms"].push_back(r.times.net_ms);
+                        t["filter_ms"].push_back(r.times.filter_ms);
+                        t["integrate_ms"].push_back(r.times.integrate_ms);
+                        t["mesh_ms"].push_back(r.times.mesh_ms);
+                        t["frame_ms"].push_back(r.times.frame_ms);
+                        progress.Advance();
+                      });
+      progress.Finish();
+      const double per_pair = wall.ElapsedMs() / src.size();
+      m.Finish();
+      json row = {{"voxel_m", voxel}, {"max_range_m", range}, {"pairs", src.size()}, {"per_pair_ms", per_pair},
+                  {"final_mesh_ms", m.summary().final_mesh_ms}};
+      for (const auto& [k, v] : t) row[k + "_median"] = Median(v);
+      rows.push_back(row);
+      md << "| " << Fmt(voxel * 100, "%.0f cm") << " | " << Fmt(range, "%.0f m") << " | "
+         << Fmt(row["stereo_ms_median"], "%.0f") << " | " << Fmt(row["net_ms_median"], "%.0f") << " | "
+         << Fmt(row["filter_ms_median"], "%.1f") << " | " << Fmt(row["integrate_ms_median"], "%.1f") << " | "
+         << Fmt(row["mesh_ms_median"], "%.1f") << " | " << Fmt(row["frame_ms_median"], "%.0f") << " | "
+         << Fmt(per_pair, "%.0f") << " | " << Fmt(m.summary().final_mesh_ms, "%.0f") << " |\n";
+    }
+  json out = {{"sequence", e.sequence_dir()}, {"frames", timing_frames}, {"rows", rows}};
+  WriteText(a.out + "/timings.json", out.dump(2) + "\n");
+  WriteText(a.out + "/timings.md", md.str());
+  std::fputs(md.str().c_str(), stdout);
+  return 0;
+}
+
+void AddCommon(CLI::App& app, ExpArgs* a) {
+  app.add_option("--out", a->out, "Experiment folder (data, runs/, tables)")->required();
+  app.add_option("--sequence", a->sequence, "Sequence with GT (default: render --scene into OUT/data)");
+  app.add_option("--scene", a->scene, "Garden scene to render (0288 is held out from training)")->capture_default_str();
+  app.add_option("--env", a->env, "Lighting of the rendered garden")->capture_default_str();
+  app.add_option("--frames", a->frames, "Rig positions to render / use")->capture_default_str();
+  app.add_option("--model", a->model, "Network model (default: the shipped one)");
+  app.add_option("--pairs", a->pairs, "Stereo pairs of the rig")->delimiter(',')->default_str("0,1,2,3,4");
+  app.add_option("--gradient", a->gradient, "Gradient filter threshold (|grad d|/d)")->capture_default_str();
+  app.add_option("--erosion-radius", a->erosion_radius, "Erosion radius (pixels)")->capture_default_str();
+  app.add_flag("--quiet", a->quiet, "No progress lines");
+}
+
+geosem::cli::Registrar r4({"experiment table4", "Paper Table 4: geometry for filters x ranges (+ depth baselines)",
+                           [](CLI::App& app) -> geosem::cli::RunFn {
+                             auto a = std::make_shared<ExpArgs>();
+                             AddCommon(app, a.get());
+                             return [a] { return RunTable4(*a); };
+                           }});
+geosem::cli::Registrar r5({"experiment table5", "Paper Table 5: 3D semantics for the Table 4 settings",
+                           [](CLI::App& app) -> geosem::cli::RunFn {
+                             auto a = std::make_shared<ExpArgs>();
+                             AddCommon(app, a.get());
+                             return [a] { return RunTable5(*a); };
+                           }});
+geosem::cli::Registrar rf({"experiment fig5", "Paper Fig. 5: completeness vs accuracy over the clipping range",
+                           [](CLI::App& app) -> geosem::cli::RunFn {
+                             auto a = std::make_shared<ExpArgs>();
+                             AddCommon(app, a.get());
+                             return [a] { return RunFig5(*a); };
+                           }});
+geosem::cli::Registrar rt({"experiment timings", "Per-stage timings at 3/5/10 cm and 5/10 m",
+                           [](CLI::App& app) -> geosem::cli::RunFn {
+                             auto a = std::make_shared<ExpArgs>();
+                             auto tf = std::make_shared<int>(4);
+                             AddCommon(app, a.get());
+                             app.add_option("--timing-frames", *tf, "Rig positions timed per setting")
+                                 ->capture_default_str();
+                             return [a, tf] { return RunTimings(*a, *tf); };
+                           }});
+
+}  // namespace
