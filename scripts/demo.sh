@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
-# The demo: installs dependencies, builds geosem and runs it on a small synthetic garden:
-#   render (2 rig positions x 10 cameras, GT cloud, overview, contact sheet)
-#   -> SGBM stereo + the shipped multi-task network (models/multitask_sgbm.pt): refined depth and
-#      class maps for the 10 left images, with their 2D metrics (demo-out/net/metrics.json)
-#   -> semantic TSDF fusion of the network's depth and labels (3 cm, 0.5-5 m) -> labelled mesh
-#      and 3DRMS submission, evaluated against the GT cloud (Tables 4, 5, the 3DRMS protocol,
-#      error heat-map clouds)
-#   -> for comparison, the same fusion from ELAS stereo depth with GT labels.
-# Writes everything under demo-out/ (override with GEOSEM_DEMO_OUT). About 30 s after the build.
+# The demo: installs dependencies, builds geosem and runs the online pipeline on a small garden:
+#   render scene 0288 (held out from training; 6 rig positions x 10 cameras, GT cloud, overview,
+#   contact sheet) unless already there
+#   -> geosem run: per stereo pair SGBM stereo -> the shipped multi-task network
+#      (models/multitask_sgbm.pt: refined depth + class probabilities) -> Background and depth-
+#      gradient filter -> semantic TSDF fusion (3 cm, 0.5-5 m) -> incremental mesh. No ground
+#      truth anywhere in the chain. Evaluated against the GT cloud (Tables 4, 5, 3DRMS protocol,
+#      heat maps), with 2D metrics of the network, per-stage timings and a top view of the mesh
+#      beside the GT (demo-out/run/top_view.png).
+#   -> for comparison, raw ELAS stereo depth fused with GT labels (demo-out/run_elas_gt_labels).
+# Writes everything under demo-out/ (override with GEOSEM_DEMO_OUT). About 2 minutes after the build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
@@ -15,23 +17,31 @@ cmake -S . -B build -G Ninja -DGEOSEM_BUILD_TESTS=ON -DGEOSEM_WITH_TORCH=${GEOSE
 cmake --build build -j "$(nproc)" --target geosem
 OUT=${GEOSEM_DEMO_OUT:-demo-out}
 B=./build/geosem
-# Scene 0288 is held out: the shipped network never saw it in training.
-$B demo --out "$OUT" --scene 288 --env clear
+FRAMES=${GEOSEM_DEMO_FRAMES:-6}
 SEQ="$OUT/data/clear_0288"
-if [ -f build/CMakeCache.txt ] && grep -q "GEOSEM_WITH_TORCH:BOOL=ON" build/CMakeCache.txt; then
-  # Stereo + network -> fusion of the network's depth and labels: no ground truth in the map.
-  $B infer --sequence "$SEQ" --out "$OUT/net" --quiet
-  $B fuse --sequence "$SEQ" --depth "$OUT/net" --labels "$OUT/net" --out "$OUT/fused" --quiet
-  $B eval mesh --mesh "$OUT/fused/submission.ply" --gt "$OUT/data/model_10mm_0288.ply" --heatmaps "$OUT/fused/heat"
-  echo "[demo] network: $OUT/net/vcam_k/*_sem.png (classes), *_dmap.bin/.png (refined depth), metrics.json, timings.json"
-  echo "[demo] fused mesh (network depth + labels): $OUT/fused/mesh.ply (class colours, vertex label),"
-  echo "       submission: $OUT/fused/submission.ply, evaluation: $OUT/fused/submission.eval.json,"
-  echo "       heat maps: $OUT/fused/heat/{gt_to_mesh,mesh_to_gt}.ply"
-else
-  echo "[demo] built without LibTorch (GEOSEM_WITH_TORCH=OFF): skipping the network"
+GT="$OUT/data/model_10mm_0288.ply"
+# Scene 0288 is held out: the shipped network never saw it in training.
+if [ ! -f "$OUT/data/.demo-frames-$FRAMES" ]; then
+  if [ -d "$OUT/data" ]; then
+    # Only a garden this script rendered (it leaves a marker) is replaced.
+    ls "$OUT"/data/.demo-frames-* >/dev/null 2>&1 || { echo "demo: $OUT/data exists and was not written by the demo; set GEOSEM_DEMO_OUT" >&2; exit 2; }
+    rm -rf "$OUT/data"
+  fi
+  $B demo --out "$OUT" --scene 288 --env clear --frames "$FRAMES"
+  touch "$OUT/data/.demo-frames-$FRAMES"
 fi
-# Comparison: ELAS stereo depth with GT labels.
-$B stereo --sequence "$SEQ" --method elas --out "$OUT/stereo" --quiet
-$B fuse --sequence "$SEQ" --depth "$OUT/stereo" --labels gt --out "$OUT/fused_gt_labels" --quiet
-$B eval mesh --mesh "$OUT/fused_gt_labels/submission.ply" --gt "$OUT/data/model_10mm_0288.ply"
-echo "[demo] comparison (ELAS depth + GT labels): $OUT/fused_gt_labels/"
+if [ -f build/CMakeCache.txt ] && grep -q "GEOSEM_WITH_TORCH:BOOL=ON" build/CMakeCache.txt; then
+  # The paper's best setting (the defaults): network depth and labels, gradient filter, 3 cm, 0.5-5 m.
+  $B run --sequence "$SEQ" --out "$OUT/run"
+else
+  echo "[demo] built without LibTorch (GEOSEM_WITH_TORCH=OFF): the pipeline runs on ELAS depth and GT labels"
+  $B run --sequence "$SEQ" --depth elas --labels gt --out "$OUT/run"
+fi
+$B render --mesh "$OUT/run/mesh.ply" --gt "$GT" --out "$OUT/run/top_view.png"
+# Comparison: raw ELAS stereo depth with GT labels, no filter.
+$B run --sequence "$SEQ" --depth elas --labels gt --filter none --out "$OUT/run_elas_gt_labels" --quiet --save-frames 0 \
+  | grep -E "3DRMS|accuracy|^run:"
+echo "[demo] pipeline output: $OUT/run/ (mesh.ply: class colours + vertex label; submission.ply; map.gstsdf;"
+echo "       timings.json; metrics.json: 2D; submission.eval.json + heat/: 3D; frames/: sample depth + labels;"
+echo "       top_view.png: the mesh from above beside the GT cloud)"
+echo "[demo] comparison (raw ELAS depth + GT labels): $OUT/run_elas_gt_labels/"

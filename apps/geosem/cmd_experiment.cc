@@ -59,6 +59,7 @@ struct ExpArgs {
   std::vector<int> pairs = {0, 1, 2, 3, 4};
   double gradient = 0.05;
   int erosion_radius = 2;
+  double min_weight = 2.0;
   bool quiet = false;
 };
 
@@ -79,10 +80,17 @@ struct Setting {
   std::string filter = "gradient";
   double max_range = 5.0;
   double voxel = 0.03;
+  double gradient = -1;    // -1: the experiment's --gradient
+  int erosion_radius = -1; // -1: the experiment's --erosion-radius
+  double min_weight = -1;  // -1: the experiment's --min-weight
+  double Gradient(const ExpArgs& a) const { return gradient >= 0 ? gradient : a.gradient; }
+  int Radius(const ExpArgs& a) const { return erosion_radius >= 0 ? erosion_radius : a.erosion_radius; }
+  double MinWeight(const ExpArgs& a) const { return min_weight >= 0 ? min_weight : a.min_weight; }
   std::string Key(const ExpArgs& a) const {
     std::ostringstream os;
     os << "depth=" << depth << " labels=" << labels << " filter=" << filter << " range=0.5," << max_range
-       << " voxel=" << voxel << " gradient=" << a.gradient << " erosion=" << a.erosion_radius << " frames=" << a.frames;
+       << " voxel=" << voxel << " gradient=" << Gradient(a) << " erosion=" << Radius(a)
+       << " min_weight=" << MinWeight(a) << " frames=" << a.frames << " pairs=" << a.pairs.size();
     return os.str();
   }
 };
@@ -113,9 +121,10 @@ class Experiment {
     pipeline::MapperOptions o;
     o.depth = "given";
     o.labels = "given";
-    o.filter = filter::DepthFilterOptions::Preset(s.filter, a_.gradient, a_.erosion_radius);
+    o.filter = filter::DepthFilterOptions::Preset(s.filter, s.Gradient(a_), s.Radius(a_));
     o.integrate.max_range = s.max_range;
     o.map.voxel_size = s.voxel;
+    o.min_weight = s.MinWeight(a_);
     pipeline::Mapper m(o);
     size_t next = 0;
     Stopwatch fuse_watch;
@@ -151,8 +160,10 @@ class Experiment {
     json j;
     j["key"] = s.Key(a_);
     j["name"] = s.name;
-    j["setting"] = {{"depth", s.depth}, {"labels", s.labels}, {"filter", s.filter},
-                    {"range_m", {0.5, s.max_range}}, {"voxel_m", s.voxel}};
+    j["setting"] = {{"depth", s.depth},          {"labels", s.labels},
+                    {"filter", s.filter},        {"range_m", {0.5, s.max_range}},
+                    {"voxel_m", s.voxel},        {"gradient", s.Gradient(a_)},
+                    {"erosion_radius", s.Radius(a_)}, {"min_weight", s.MinWeight(a_)}};
     const json e = eval::ReportToJson(rep);
     j["table4"] = e["table4"];
     j["rdms"] = e["rdms"];
@@ -515,6 +526,51 @@ int RunTimings(const ExpArgs& a, int timing_frames) {
   return 0;
 }
 
+// Ablation sweep of the filter and fusion knobs with network depth and labels: every combination
+// of the lists given.
+struct SweepArgs {
+  std::vector<double> gradients = {0.02, 0.03, 0.05};
+  std::vector<int> radii = {0, 2, 4};
+  std::vector<double> min_weights = {2};
+  std::vector<double> ranges = {5};
+};
+
+int RunSweep(const ExpArgs& a, const SweepArgs& sw) {
+  Experiment e(a);
+  std::vector<Setting> settings;
+  for (double g : sw.gradients)
+    for (int r : sw.radii)
+      for (double mw : sw.min_weights)
+        for (double rng : sw.ranges) {
+          Setting x;
+          x.filter = r > 0 ? "erosion" : (g > 0 ? "gradient" : "none");
+          x.gradient = g;
+          x.erosion_radius = r;
+          x.min_weight = mw;
+          x.max_range = rng;
+          x.name = "sweep_g" + Fmt(g, "%.3f") + "_r" + std::to_string(r) + "_w" + Fmt(mw, "%.0f") + "_" +
+                   Fmt(rng, "%.0f") + "m";
+          settings.push_back(x);
+        }
+  const json rows = RunAll(e, settings, "sweep");
+  std::ostringstream md;
+  md << "# Filter / fusion sweep (" << e.sequence().name() << ", network depth and labels)\n\n"
+     << "| gradient | erosion r | min weight | range | 3DRMS accuracy (m) | 3DRMS completeness | rec->GT % < 5 cm | "
+        "GT->rec % < 5 cm | label agreement |\n|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& r : rows)
+    md << "| " << Fmt(r["setting"]["gradient"], "%.3f") << " | " << r["setting"]["erosion_radius"].get<int>() << " | "
+       << Fmt(r["setting"]["min_weight"], "%.0f") << " | " << Fmt(r["setting"]["range_m"][1], "%.0f") << " | "
+       << Fmt(Get(r, {"rdms", "accuracy_m"})) << " | " << Fmt(100 * Get(r, {"rdms", "completeness"}), "%.1f %%")
+       << " | " << Fmt(100 * Get(r, {"table4", "full", "rec_to_gt", "frac_below"}), "%.1f") << " | "
+       << Fmt(100 * Get(r, {"table4", "full", "gt_to_rec", "frac_below"}), "%.1f") << " | "
+       << Fmt(100 * Get(r, {"vertex_label_agreement"}), "%.1f %%") << " |\n";
+  json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"rows", rows}};
+  WriteText(a.out + "/sweep.json", out.dump(2) + "\n");
+  WriteText(a.out + "/sweep.md", md.str());
+  std::fputs(md.str().c_str(), stdout);
+  return 0;
+}
+
 void AddCommon(CLI::App& app, ExpArgs* a) {
   app.add_option("--out", a->out, "Experiment folder (data, runs/, tables)")->required();
   app.add_option("--sequence", a->sequence, "Sequence with GT (default: render --scene into OUT/data)");
@@ -525,6 +581,8 @@ void AddCommon(CLI::App& app, ExpArgs* a) {
   app.add_option("--pairs", a->pairs, "Stereo pairs of the rig")->delimiter(',')->default_str("0,1,2,3,4");
   app.add_option("--gradient", a->gradient, "Gradient filter threshold (|grad d|/d)")->capture_default_str();
   app.add_option("--erosion-radius", a->erosion_radius, "Erosion radius (pixels)")->capture_default_str();
+  app.add_option("--min-weight", a->min_weight, "Evidence filter: voxels below this weight removed")
+      ->capture_default_str();
   app.add_flag("--quiet", a->quiet, "No progress lines");
 }
 
@@ -545,6 +603,17 @@ geosem::cli::Registrar rf({"experiment fig5", "Paper Fig. 5: completeness vs acc
                              auto a = std::make_shared<ExpArgs>();
                              AddCommon(app, a.get());
                              return [a] { return RunFig5(*a); };
+                           }});
+geosem::cli::Registrar rs({"experiment sweep", "Ablation sweep: gradient threshold x erosion radius x min weight x range",
+                           [](CLI::App& app) -> geosem::cli::RunFn {
+                             auto a = std::make_shared<ExpArgs>();
+                             auto sw = std::make_shared<SweepArgs>();
+                             AddCommon(app, a.get());
+                             app.add_option("--gradients", sw->gradients, "Gradient thresholds")->delimiter(',');
+                             app.add_option("--radii", sw->radii, "Erosion radii (pixels)")->delimiter(',');
+                             app.add_option("--min-weights", sw->min_weights, "Evidence-filter weights")->delimiter(',');
+                             app.add_option("--ranges", sw->ranges, "Max ranges (m)")->delimiter(',');
+                             return [a, sw] { return RunSweep(*a, *sw); };
                            }});
 geosem::cli::Registrar rt({"experiment timings", "Per-stage timings at 3/5/10 cm and 5/10 m",
                            [](CLI::App& app) -> geosem::cli::RunFn {
