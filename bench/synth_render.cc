@@ -3,10 +3,10 @@
 // thread count given as the benchmark argument (target: >= 5 images/s on 2 threads).
 // The garden and its Embree scene are built once, outside the timed loop.
 #include <benchmark/benchmark.h>
-#include <tbb/task_arena.h>
 
 #include <memory>
 
+#include "geosem/core/parallel.h"
 #include "geosem/synth/garden.h"
 #include "geosem/synth/render.h"
 #include "geosem/synth/rig.h"
@@ -32,11 +32,11 @@ void BM_RenderView(benchmark::State& state, const std::string& env_name) {
   Fixture& f = F();
   const Environment env = MakeEnvironment(env_name, 1);
   const PinholeCamera camera = PinholeCamera::FromHorizontalFov(70 * M_PI / 180, 640, 480);
-  tbb::task_arena arena(threads);
+  const ThreadLimit limit(threads);
   size_t i = 0;
   for (auto _ : state) {
     const auto poses = RigCameraPoses(f.traj[(i / 10) % f.traj.size()], RigOptions{});
-    arena.execute([&] {
+    limit.Run([&] {
       RenderedView v = f.renderer.Render(camera, poses[i % 10], env, NoiseSeed(1, static_cast<int>(i % 10), 1));
       benchmark::DoNotOptimize(v.rgb.data());
     });
@@ -49,13 +49,13 @@ void BM_RenderGtOnly(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   Fixture& f = F();
   const PinholeCamera camera = PinholeCamera::FromHorizontalFov(70 * M_PI / 180, 640, 480);
-  tbb::task_arena arena(threads);
+  const ThreadLimit limit(threads);
   size_t i = 0;
   for (auto _ : state) {
     const auto poses = RigCameraPoses(f.traj[0], RigOptions{});
     LabelImage labels;
     DepthImage depth;
-    arena.execute([&] { f.renderer.RenderGt(camera, poses[i % 10], &labels, &depth); });
+    limit.Run([&] { f.renderer.RenderGt(camera, poses[i % 10], &labels, &depth); });
     ++i;
   }
   state.counters["images_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);

@@ -7,7 +7,6 @@
 //                 [--preset middlebury|robotics] --out D.pfm
 //       writes the left disparity as PFM (invalid = inf) and D.png (colourised disparity).
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <atomic>
 #include <cmath>
@@ -23,6 +22,7 @@
 #include "command.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/parallel.h"
 #include "geosem/core/progress.h"
 #include "geosem/core/timing.h"
 #include "geosem/io/pfm.h"
@@ -195,12 +195,7 @@ int RunSequence(const StereoArgs& a) {
       progress.Advance();
     });
   };
-  if (a.threads > 0) {
-    tbb::task_arena arena(a.threads);
-    arena.execute(work);
-  } else {
-    work();
-  }
+  RunWithThreadLimit(a.threads, work);
   progress.Finish();
   double mean_density = 0;
   for (double d : density) mean_density += d / density.size();

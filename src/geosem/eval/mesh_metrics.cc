@@ -5,7 +5,6 @@
 #include <limits>
 
 #include "geosem/core/error.h"
-#include "geosem/eval/parallel.h"
 #include "geosem/io/ply.h"
 
 namespace geosem::eval {

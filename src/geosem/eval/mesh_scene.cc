@@ -7,7 +7,7 @@
 #include <string>
 
 #include "geosem/core/error.h"
-#include "geosem/eval/parallel.h"
+#include "geosem/core/parallel.h"
 
 namespace geosem::eval {
 
@@ -182,7 +182,7 @@ ClosestResult MeshScene::Closest(const Eigen::Vector3f& p, float max_distance) c
 
 std::vector<float> MeshScene::Distances(const std::vector<Eigen::Vector3f>& points, int threads) const {
   std::vector<float> out(points.size());
-  detail::ParallelRanges(points.size(), threads, 1024, [&](size_t b, size_t e) {
+  ParallelFor(points.size(), threads, 1024, [&](size_t b, size_t e) {
     for (size_t i = b; i < e; ++i) out[i] = Closest(points[i]).distance;
   });
   return out;
@@ -199,7 +199,7 @@ RenderedView MeshScene::Render(const PinholeCamera& camera, const Rigid3d& cam_f
   out.face_index = Image<int32_t>(w, h, -1);
   const Eigen::Matrix3d world_from_cam_R = cam_from_world.R().transpose();
   const Eigen::Vector3d origin = CameraCenterInWorld(cam_from_world);
-  detail::ParallelRanges(static_cast<size_t>(h), options.threads, 4, [&](size_t y0, size_t y1) {
+  ParallelFor(static_cast<size_t>(h), options.threads, 4, [&](size_t y0, size_t y1) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     for (size_t yy = y0; yy < y1; ++yy) {

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <nanoflann.hpp>
 
-#include "geosem/eval/parallel.h"
+#include "geosem/core/parallel.h"
 
 namespace geosem::eval {
 
@@ -51,7 +51,7 @@ Neighbor PointIndex::Nearest(const Eigen::Vector3f& p) const {
 std::vector<float> PointIndex::Distances(const std::vector<Eigen::Vector3f>& queries, int threads) const {
   std::vector<float> out(queries.size(), std::numeric_limits<float>::infinity());
   if (!impl_) return out;
-  detail::ParallelRanges(queries.size(), threads, 2048, [&](size_t b, size_t e) {
+  ParallelFor(queries.size(), threads, 2048, [&](size_t b, size_t e) {
     for (size_t i = b; i < e; ++i) out[i] = Nearest(queries[i]).distance;
   });
   return out;
@@ -60,7 +60,7 @@ std::vector<float> PointIndex::Distances(const std::vector<Eigen::Vector3f>& que
 std::vector<int64_t> PointIndex::NearestIndices(const std::vector<Eigen::Vector3f>& queries, int threads) const {
   std::vector<int64_t> out(queries.size(), -1);
   if (!impl_) return out;
-  detail::ParallelRanges(queries.size(), threads, 2048, [&](size_t b, size_t e) {
+  ParallelFor(queries.size(), threads, 2048, [&](size_t b, size_t e) {
     for (size_t i = b; i < e; ++i) out[i] = Nearest(queries[i]).index;
   });
   return out;

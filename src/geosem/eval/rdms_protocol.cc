@@ -7,8 +7,8 @@
 #include <limits>
 
 #include "geosem/core/error.h"
+#include "geosem/core/parallel.h"
 #include "geosem/core/progress.h"
-#include "geosem/eval/parallel.h"
 #include "geosem/eval/point_index.h"
 #include "geosem/io/rdms.h"
 
@@ -66,7 +66,7 @@ std::vector<Eigen::Vector3f> SampleMeshSurface(const TriangleMesh& mesh, double 
   auto corner = [&](size_t f, int k) { return mesh.vertices[mesh.faces[f][k]].cast<double>(); };
   // Pass 1: per-face counts (the stream's first draw decides the fractional point).
   std::vector<uint64_t> offset(nf + 1, 0);
-  detail::ParallelRanges(nf, threads, 4096, [&](size_t b, size_t e) {
+  ParallelFor(nf, threads, 4096, [&](size_t b, size_t e) {
     for (size_t f = b; f < e; ++f) {
       const Eigen::Vector3d a = corner(f, 0);
       const double area = 0.5 * (corner(f, 1) - a).cross(corner(f, 2) - a).norm();
@@ -79,7 +79,7 @@ std::vector<Eigen::Vector3f> SampleMeshSurface(const TriangleMesh& mesh, double 
   for (size_t f = 0; f < nf; ++f) offset[f + 1] += offset[f];
   std::vector<Eigen::Vector3f> out(offset[nf]);
   // Pass 2: the points (same stream, continued).
-  detail::ParallelRanges(nf, threads, 4096, [&](size_t b, size_t e) {
+  ParallelFor(nf, threads, 4096, [&](size_t b, size_t e) {
     for (size_t f = b; f < e; ++f) {
       uint64_t s = FaceStream(seed, f);
       Uniform(s);
@@ -127,7 +127,7 @@ std::vector<size_t> GridSubsampleIndices(const std::vector<Eigen::Vector3f>& poi
   if ((span.array() < (int64_t{1} << 21)).all()) {
     // Cells fit a 63-bit key: sort (key, index) pairs, then pick the best point of each run.
     std::vector<std::pair<uint64_t, size_t>> e(points.size());
-    detail::ParallelRanges(points.size(), threads, 8192, [&](size_t b, size_t end) {
+    ParallelFor(points.size(), threads, 8192, [&](size_t b, size_t end) {
       for (size_t i = b; i < end; ++i) {
         const Eigen::Matrix<int64_t, 3, 1> k = cell[i] - lo;
         e[i] = {(static_cast<uint64_t>(k.x()) << 42) | (static_cast<uint64_t>(k.y()) << 21) | static_cast<uint64_t>(k.z()),

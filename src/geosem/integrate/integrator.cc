@@ -1,9 +1,6 @@
 #include "geosem/integrate/integrator.h"
 
-#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
@@ -20,6 +17,7 @@
 #endif
 
 #include "geosem/core/error.h"
+#include "geosem/core/parallel.h"
 #include "geosem/core/timing.h"
 
 namespace geosem {
@@ -422,7 +420,7 @@ bool IntegratorVectorPathAvailable() {
 }
 
 struct TsdfIntegrator::Impl {
-  std::unique_ptr<tbb::task_arena> arena;
+  ThreadLimit limit;  // IntegratorOptions::threads, one arena for every frame
   std::vector<uint8_t> touched_flag;
   std::vector<int32_t> touched;
   std::vector<uint64_t> new_keys;
@@ -432,10 +430,7 @@ struct TsdfIntegrator::Impl {
 
 TsdfIntegrator::TsdfIntegrator(const IntegratorOptions& options) : options_(options), impl_(new Impl) {
   GEOSEM_CHECK(options.threads >= 0, "IntegratorOptions.threads: expected >= 0, got ", options.threads);
-  if (options.threads > 0)
-    impl_->arena = std::make_unique<tbb::task_arena>(options.threads);
-  else
-    impl_->arena = std::make_unique<tbb::task_arena>();
+  impl_->limit = ThreadLimit(options.threads);
 }
 
 TsdfIntegrator::~TsdfIntegrator() = default;
@@ -467,7 +462,7 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
   const uint8_t* lab = use_labels ? sem.labels->data() : nullptr;
   const bool vector_path = options_.vectorize && IntegratorVectorPathAvailable();
 
-  im.arena->execute([&] {
+  im.limit.Run([&] {
     // ---- Block allocation from the truncation band of every used pixel.
     Stopwatch alloc_watch;
     const Rigid3d world_from_cam = pose.Inverse();
@@ -486,9 +481,9 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
     auto pixel_pass = [&](auto class_count) {
       constexpr int kC = decltype(class_count)::value;
       const int CC = kC > 0 ? kC : C;
-      tbb::parallel_for(tbb::blocked_range<int>(0, H, 4), [&](const tbb::blocked_range<int>& r) {
+      ParallelFor(static_cast<size_t>(H), 0, 4, [&](size_t y0, size_t y1) {
         AllocLocal& L = alloc_locals.local();
-        for (int y = r.begin(); y < r.end(); ++y) {
+        for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
           const float* drow = depth.row(y);
           const bool cast_row = y % stride == 0;
           const Eigen::Vector3d row0 =
@@ -589,8 +584,8 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
       if (use_scores && bayes) im.log_probs.resize(stats.pixels * C);
       if (inv_sq) im.pixel_w.assign(stats.pixels + 1, 0);  // +1: the vector path's 32-bit gathers
       const float logmin = static_cast<float>(std::log(options_.min_probability));
-      tbb::parallel_for(tbb::blocked_range<int>(0, H, 8), [&](const tbb::blocked_range<int>& r) {
-        for (int y = r.begin(); y < r.end(); ++y) {
+      ParallelFor(static_cast<size_t>(H), 0, 8, [&](size_t y0, size_t y1) {
+        for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
           const float* drow = depth.row(y);
           for (int x = 0; x < W; ++x) {
             const float d = drow[x];
@@ -686,30 +681,29 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
     // The class count is a compile-time constant for the default 9 classes (unrolled loops).
     auto update_all = [&](auto class_count) {
       constexpr int kC = decltype(class_count)::value;
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, im.touched.size(), 2),
-                        [&](const tbb::blocked_range<size_t>& r) {
-                          UpdateLocal& U = upd_locals.local();
-                          for (size_t ti = r.begin(); ti < r.end(); ++ti) {
-                            const int32_t slot = im.touched[ti];
-                            if (slot >= first_new_slot) map->ZeroBlock(slot);
-                            const Eigen::Vector3d origin_w =
-                                map->block_index(slot).cast<double>() * (TsdfMap::kBlockSide * vs);
-                            const Eigen::Vector3f base = (Rcw * origin_w + pose.translation).cast<float>();
-                            int16_t* dist = map->distance(slot);
-                            uint16_t* wgt = map->weight(slot);
-                            uint16_t* semw = map->sem_weight(slot);
-                            uint16_t* scores = C > 0 ? map->scores(slot) : nullptr;
-                            size_t updated;
+      ParallelFor(im.touched.size(), 0, 2, [&](size_t t0, size_t t1) {
+        UpdateLocal& U = upd_locals.local();
+        for (size_t ti = t0; ti < t1; ++ti) {
+          const int32_t slot = im.touched[ti];
+          if (slot >= first_new_slot) map->ZeroBlock(slot);
+          const Eigen::Vector3d origin_w =
+              map->block_index(slot).cast<double>() * (TsdfMap::kBlockSide * vs);
+          const Eigen::Vector3f base = (Rcw * origin_w + pose.translation).cast<float>();
+          int16_t* dist = map->distance(slot);
+          uint16_t* wgt = map->weight(slot);
+          uint16_t* semw = map->sem_weight(slot);
+          uint16_t* scores = C > 0 ? map->scores(slot) : nullptr;
+          size_t updated;
 #if GEOSEM_INTEGRATE_AVX2
-                            if (vector_path)
-                              updated = UpdateBlockAvx2<kC>(P, base, dist, wgt, semw, scores);
-                            else
+          if (vector_path)
+            updated = UpdateBlockAvx2<kC>(P, base, dist, wgt, semw, scores);
+          else
 #endif
-                              updated = UpdateBlockScalar<kC>(P, base, dist, wgt, semw, scores);
-                            if (updated) map->SetDirty(slot);
-                            U.voxels += updated;
-                          }
-                        });
+            updated = UpdateBlockScalar<kC>(P, base, dist, wgt, semw, scores);
+          if (updated) map->SetDirty(slot);
+          U.voxels += updated;
+        }
+      });
     };
     if (C == 9)
       update_all(std::integral_constant<int, 9>{});

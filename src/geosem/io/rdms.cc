@@ -1,7 +1,6 @@
 #include "geosem/io/rdms.h"
 
 #include <algorithm>
-#include <atomic>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -11,11 +10,11 @@
 #include <map>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/parallel.h"
 #include "geosem/core/progress.h"
 #include "geosem/io/ply.h"
 #include "geosem/io/png.h"
@@ -494,9 +493,9 @@ CheckReport CheckDataset(const std::string& path, bool show_progress) {
   // Frames are checked in parallel; each writes its own report, merged in order afterwards so
   // the problem list does not depend on thread timing.
   std::vector<CheckReport> parts(tasks.size());
-  std::atomic<size_t> next{0};
-  auto worker = [&] {
-    for (size_t i = next++; i < tasks.size(); i = next++) {
+  // At most 8 threads, all cores below that.
+  ParallelFor(tasks.size(), std::min(ResolveThreads(0), 8), 1, [&](size_t b, size_t e) {
+    for (size_t i = b; i < e; ++i) {
       try {
         CheckFrame(*tasks[i].seq, tasks[i].cam, tasks[i].frame, &parts[i]);
       } catch (...) {
@@ -505,13 +504,7 @@ CheckReport CheckDataset(const std::string& path, bool show_progress) {
       }
       progress.Advance();
     }
-  };
-  const size_t n_threads =
-      std::max<size_t>(1, std::min<size_t>({tasks.size(), std::thread::hardware_concurrency(), 8}));
-  std::vector<std::thread> pool;
-  for (size_t t = 1; t < n_threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
+  });
   for (auto& p : parts) {
     report.files_checked += p.files_checked;
     report.problems.insert(report.problems.end(), p.problems.begin(), p.problems.end());

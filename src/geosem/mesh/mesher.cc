@@ -1,15 +1,12 @@
 #include "geosem/mesh/mesher.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
-
 #include <algorithm>
 #include <cmath>
 #include <unordered_set>
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
+#include "geosem/core/parallel.h"
 #include "geosem/io/ply.h"
 #include "geosem/mesh/marching_cubes.h"
 
@@ -156,17 +153,9 @@ IncrementalMesher::IncrementalMesher(const MeshOptions& options) : options_(opti
 
 void IncrementalMesher::MeshBlocks(const TsdfMap& map, const std::vector<int32_t>& slots) {
   std::vector<BlockMesh> results(slots.size());
-  auto body = [&] {
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, slots.size(), 4), [&](const tbb::blocked_range<size_t>& r) {
-      for (size_t i = r.begin(); i < r.end(); ++i) results[i] = MeshBlock(map, slots[i], options_);
-    });
-  };
-  if (options_.threads > 0) {
-    tbb::task_arena arena(options_.threads);
-    arena.execute(body);
-  } else {
-    body();
-  }
+  ParallelFor(slots.size(), options_.threads, 4, [&](size_t b, size_t e) {
+    for (size_t i = b; i < e; ++i) results[i] = MeshBlock(map, slots[i], options_);
+  });
   for (size_t i = 0; i < slots.size(); ++i) {
     const uint64_t key = map.block_key(slots[i]);
     if (results[i].faces.empty()) meshes_.erase(key);

@@ -2,10 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <thread>
 #include <opencv2/imgproc.hpp>
 
 #include "geosem/core/error.h"
+#include "geosem/core/parallel.h"
 #include "geosem/core/timing.h"
 #include "geosem/net/model_io.h"
 #include "geosem/net/predictor_impl.h"
@@ -42,7 +42,7 @@ DepthSemanticsPredictor MakePredictor(MultiTaskNet net, const PredictorOptions& 
   impl->work_height = options.work_height ? options.work_height : net->config().work_height;
   // LibTorch's own default thread count is not the core count here (measured 2.4x slower on 2
   // cores), so 0 means all cores.
-  torch::set_num_threads(options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency())));
+  torch::set_num_threads(ResolveThreads(options.threads));
   // Denormal floats make CPU convolutions many times slower; flush them to zero.
   at::globalContext().setFlushDenormal(true);
   return DepthSemanticsPredictor(impl);

@@ -13,11 +13,11 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <sstream>
-#include <thread>
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/parallel.h"
 #include "geosem/core/progress.h"
 #include "geosem/core/timing.h"
 #include "geosem/net/model.h"
@@ -293,7 +293,7 @@ TrainResult Train(const TrainOptions& o) {
   o.Check();
   Stopwatch wall;
   TrainResult result;
-  torch::set_num_threads(o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency()));
+  torch::set_num_threads(ResolveThreads(o.threads));
   const torch::Device device = ParseDevice(o.device);
   const std::string ckpt_path = o.checkpoint.empty() ? o.out + ".ckpt" : o.checkpoint;
   // Output folders must be writable before hours of work.

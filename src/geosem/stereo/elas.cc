@@ -3,10 +3,7 @@
 
 #include <emmintrin.h>
 #include <immintrin.h>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -18,6 +15,7 @@
 #include <vector>
 
 #include "geosem/core/error.h"
+#include "geosem/core/parallel.h"
 #include "geosem/core/timing.h"
 
 namespace geosem::stereo {
@@ -192,13 +190,6 @@ bool HasAvx2() {
 #endif
 }
 
-// Runs body(begin, end) over [0, n) in parallel chunks of at least `grain`.
-template <typename F>
-void ParallelRange(int n, int grain, F&& body) {
-  tbb::parallel_for(tbb::blocked_range<int>(0, n, grain),
-                    [&](const tbb::blocked_range<int>& r) { body(r.begin(), r.end()); });
-}
-
 // Descriptor layout: 13 horizontal Sobel responses on a diamond of radius 2 around the pixel and
 // 3 vertical responses at (u-1..u+1, v).
 constexpr int kDuOff[13][2] = {{0, -2}, {-1, -1}, {0, -1}, {1, -1}, {-2, 0}, {-1, 0}, {0, 0},
@@ -262,7 +253,7 @@ void ComputeDescriptors(const ImageGray& img, std::vector<uint8_t>* du_buf, std:
   Ensure(dv_buf, n);
   uint8_t* du = du_buf->data();
   uint8_t* dv = dv_buf->data();
-  ParallelRange(h, 8, [&](int r0, int r1) {
+  ParallelFor(h, 0, 8, [&](int r0, int r1) {
     for (int v = r0; v < r1; ++v) {
       const uint8_t* rm = img.row(std::max(v - 1, 0));
       const uint8_t* rc = img.row(v);
@@ -281,7 +272,7 @@ void ComputeDescriptors(const ImageGray& img, std::vector<uint8_t>* du_buf, std:
   d->w = w;
   d->h = h;
   Ensure(&d->data, n * kDescBytes);
-  ParallelRange(h, 8, [&](int r0, int r1) {
+  ParallelFor(h, 0, 8, [&](int r0, int r1) {
     for (int v = r0; v < r1; ++v) {
       uint8_t* out = d->data.data() + static_cast<size_t>(v) * w * kDescBytes;
       const bool inner_row = v >= 2 && v + 2 < h;
@@ -395,7 +386,7 @@ SupportGrid MatchSupportGrid(const Descriptors& L, const Descriptors& R, const E
   g.gh = (h - 1) / step + 1;
   g.d.assign(static_cast<size_t>(g.gw) * g.gh, -1);
   const int m = kSupportOff;
-  ParallelRange(g.gh, 1, [&](int j0, int j1) {
+  ParallelFor(g.gh, 0, 1, [&](int j0, int j1) {
     std::vector<int> costs(o.disp_max - o.disp_min + 2);
     for (int j = j0; j < j1; ++j) {
       const int v = j * step;
@@ -429,7 +420,7 @@ SupportGrid MatchSupportGrid(const Descriptors& L, const Descriptors& R, const E
 void RemoveInconsistent(SupportGrid* g, const ElasOptions& o) {
   const SupportGrid in = *g;
   const int r = o.incon_window_size;
-  ParallelRange(g->gh, 1, [&](int j0, int j1) {
+  ParallelFor(g->gh, 0, 1, [&](int j0, int j1) {
     for (int j = j0; j < j1; ++j) {
       for (int i = 0; i < g->gw; ++i) {
         const int d = in.at(i, j);
@@ -461,19 +452,22 @@ void RemoveRedundant(SupportGrid* g, const ElasOptions& o) {
     }
     return false;
   };
-  tbb::parallel_for(0, g->gw, [&](int i) {
-    for (int j = 0; j < g->gh; ++j) {
-      const int d = g->at(i, j);
-      if (d < 0) continue;
-      if (similar_within(i, j, 0, -1, d) && similar_within(i, j, 0, 1, d)) g->at(i, j) = -1;
-    }
+  // Each column (then each row) reads and writes only itself: any split gives the same grid.
+  ParallelFor(g->gw, 0, 1, [&](int i0, int i1) {
+    for (int i = i0; i < i1; ++i)
+      for (int j = 0; j < g->gh; ++j) {
+        const int d = g->at(i, j);
+        if (d < 0) continue;
+        if (similar_within(i, j, 0, -1, d) && similar_within(i, j, 0, 1, d)) g->at(i, j) = -1;
+      }
   });
-  tbb::parallel_for(0, g->gh, [&](int j) {
-    for (int i = 0; i < g->gw; ++i) {
-      const int d = g->at(i, j);
-      if (d < 0) continue;
-      if (similar_within(i, j, -1, 0, d) && similar_within(i, j, 1, 0, d)) g->at(i, j) = -1;
-    }
+  ParallelFor(g->gh, 0, 1, [&](int j0, int j1) {
+    for (int j = j0; j < j1; ++j)
+      for (int i = 0; i < g->gw; ++i) {
+        const int d = g->at(i, j);
+        if (d < 0) continue;
+        if (similar_within(i, j, -1, 0, d) && similar_within(i, j, 1, 0, d)) g->at(i, j) = -1;
+      }
   });
 }
 
@@ -705,7 +699,7 @@ void DenseMatch(const Descriptors& a, const Descriptors& b, int sign, const Tria
   const PriorTable prior_table(o);
   const int* const prior_e = prior_table.e.data();
   const int prior_last = static_cast<int>(prior_table.e.size()) - 1;
-  ParallelRange(h, 4, [&](int r0, int r1) {
+  ParallelFor(h, 0, 4, [&](int r0, int r1) {
     std::vector<int> tri_row(w);
     for (int v = r0; v < r1; ++v) {
       if (v % stride) continue;
@@ -783,7 +777,7 @@ void UpsampleStride2(float* d, int w, int h) {
 void ConsistencyCheck(const float* a, const float* b, int w, int h, int sign, float thr,
                       DisparityImage* out) {
   *out = DisparityImage(w, h, kInvalidDisparity);
-  ParallelRange(h, 8, [&](int r0, int r1) {
+  ParallelFor(h, 0, 8, [&](int r0, int r1) {
     for (int v = r0; v < r1; ++v) {
       const float* ar = a + static_cast<size_t>(v) * w;
       const float* br = b + static_cast<size_t>(v) * w;
@@ -867,10 +861,10 @@ void InterpolateLine(float* base, int n, ptrdiff_t stride, int max_gap, bool ext
 void GapInterpolation(DisparityImage* disp, int max_gap) {
   if (max_gap <= 0) return;
   const int w = disp->width(), h = disp->height();
-  ParallelRange(h, 8, [&](int r0, int r1) {
+  ParallelFor(h, 0, 8, [&](int r0, int r1) {
     for (int v = r0; v < r1; ++v) InterpolateLine(disp->row(v), w, 1, max_gap, max_gap >= w);
   });
-  ParallelRange(w, 16, [&](int c0, int c1) {
+  ParallelFor(w, 0, 16, [&](int c0, int c1) {
     for (int u = c0; u < c1; ++u) InterpolateLine(disp->data() + u, h, w, max_gap, max_gap >= h);
   });
 }
@@ -885,7 +879,7 @@ void SeparablePass(DisparityImage* disp, std::vector<float>* tmp_buf, bool horiz
   Ensure(tmp_buf, n);
   float* tmp = tmp_buf->data();
   std::copy(disp->data(), disp->data() + n, tmp);
-  ParallelRange(h, 8, [&](int r0, int r1) {
+  ParallelFor(h, 0, 8, [&](int r0, int r1) {
     for (int v = r0; v < r1; ++v) {
       float* out = disp->row(v);
       const float* in_row = tmp + static_cast<size_t>(v) * w;
@@ -1012,16 +1006,6 @@ void WithWorkspace(F&& f) {
   tls.in_use = false;
 }
 
-template <typename F>
-void InArena(int num_threads, F&& f) {
-  if (num_threads > 0) {
-    tbb::task_arena arena(num_threads);
-    arena.execute(f);
-  } else {
-    f();
-  }
-}
-
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -1035,7 +1019,7 @@ std::vector<ElasSupportPoint> ElasMatcher::SupportPoints(const ImageGray& left,
   CheckInputs(left, right, options_);
   std::vector<ElasSupportPoint> out;
   WithWorkspace([&](Workspace* ws) {
-    InArena(options_.num_threads, [&] { out = ComputeSparse(left, right, options_, ws); });
+    RunWithThreadLimit(options_.num_threads, [&] { out = ComputeSparse(left, right, options_, ws); });
   });
   return out;
 }
@@ -1052,7 +1036,7 @@ void ElasMatcher::ComputeLeftRight(const ImageGray& left, const ImageGray& right
   CheckInputs(left, right, o);
   ScopedTimer total("stereo/elas");
   WithWorkspace([&](Workspace* ws) {
-    InArena(o.num_threads, [&] {
+    RunWithThreadLimit(o.num_threads, [&] {
       const int w = left.width(), h = left.height();
       const std::vector<ElasSupportPoint> support = ComputeSparse(left, right, o, ws);
       Stopwatch dense_watch;

@@ -1,13 +1,12 @@
 #include "geosem/synth/contact_sheet.h"
 
-#include <tbb/task_arena.h>
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
+#include "geosem/core/parallel.h"
 #include "geosem/io/png.h"
 #include "geosem/io/rdms.h"
 #include "geosem/synth/garden.h"
@@ -148,12 +147,7 @@ ImageRgb RenderGardenOverview(int scene, const std::string& env_name, int width,
     const RenderedView v = renderer.Render(camera, cam_from_world, env, 0, ro);
     out = HorizontalConcat({v.rgb, ColorizeLabels(v.labels)});
   };
-  if (threads > 0) {
-    tbb::task_arena arena(threads);
-    arena.execute(work);
-  } else {
-    work();
-  }
+  RunWithThreadLimit(threads, work);
   return out;
 }
 

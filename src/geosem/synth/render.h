@@ -74,7 +74,8 @@ class GardenRenderer {
   GardenRenderer& operator=(const GardenRenderer&) = delete;
 
   // Renders one view. `noise_seed` seeds the sensor noise (use a hash of scene, camera, frame).
-  // Thread safe; parallel over rows with TBB (run it in a tbb::task_arena to limit threads).
+  // Thread safe; parallel over rows with TBB (run it inside RunWithThreadLimit of core/parallel.h to
+  // limit threads).
   RenderedView Render(const PinholeCamera& camera, const Rigid3d& cam_from_world, const Environment& env,
                       uint64_t noise_seed, const RenderOptions& options = {}) const;
 

@@ -1,7 +1,6 @@
 #include "geosem/synth/synth.h"
 
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 #include <tbb/task_group.h>
 
 #include <algorithm>
@@ -11,6 +10,7 @@
 
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/parallel.h"
 #include "geosem/core/progress.h"
 #include "geosem/core/timing.h"
 #include "geosem/io/ply.h"
@@ -58,16 +58,6 @@ std::vector<ViewJob> PlanViews(const SynthOptions& o, const Garden& garden, cons
   return jobs;
 }
 
-template <typename F>
-void InArena(int threads, F&& f) {
-  if (threads > 0) {
-    tbb::task_arena arena(threads);
-    arena.execute(f);
-  } else {
-    f();
-  }
-}
-
 }  // namespace
 
 void SynthOptions::Check() const {
@@ -105,7 +95,7 @@ std::vector<View> RenderSyntheticViews(const SynthOptions& options, const std::v
   options.Check();
   for (int c : cams) GEOSEM_CHECK(c >= 0 && c < kRigCameras, "synth: camera index must be in 0..9, got ", c);
   std::vector<View> views;
-  InArena(options.threads, [&] {
+  RunWithThreadLimit(options.threads, [&] {
     const Garden garden = BuildGarden(options.scene);
     const GardenRenderer renderer(garden, options.threads);
     const Environment env = MakeEnvironment(options.env, options.scene);
@@ -137,7 +127,7 @@ void WriteSyntheticDataset(const std::string& out_root, const SynthOptions& opti
   EnsureDirectory(seq_dir);
   for (int c = 0; c < kRigCameras; ++c) EnsureDirectory(seq_dir + "/vcam_" + std::to_string(c));
 
-  InArena(options.threads, [&] {
+  RunWithThreadLimit(options.threads, [&] {
     Stopwatch watch;
     const Garden garden = BuildGarden(options.scene);
     const GardenRenderer renderer(garden, options.threads);
