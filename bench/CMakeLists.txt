@@ -1,4 +1,5 @@
-# Every bench/<x>.cc becomes bench_<x>, linked against all geosem modules.
+# Every bench/<x>.cc becomes bench_<x>, linked against all geosem modules and the test support
+# library geosem_testing_scenes.
 # bench/<x>_open3d.cc are side-by-side runs against Open3D, built with -DGEOSEM_BENCH_OPEN3D=ON.
 file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 set(all_mods)
@@ -7,6 +8,7 @@ foreach(mod core io synth stereo filter map integrate mesh eval pipeline)
     list(APPEND all_mods geosem_${mod})
   endif()
 endforeach()
+list(APPEND all_mods geosem_testing_scenes)  # AnalyticScene frames (fusion_frames.h)
 if(GEOSEM_BENCH_OPEN3D)
   find_package(Open3D REQUIRED)
 endif()

@@ -11,8 +11,8 @@
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
-#include "geosem/integrate/analytic_scene.h"
 #include "geosem/io/png.h"
+#include "geosem/testing/analytic_scene.h"
 
 namespace geosem::bench {
 

@@ -1,6 +1,6 @@
-# integrate/: projective semantic TSDF integration. The synthetic-garden test needs synth/ (added
-# before this module when present).
-set(integrate_test_deps geosem::io geosem::mesh geosem::eval nanoflann::nanoflann)
+# integrate/: projective semantic TSDF integration. Tests use the analytic scenes of testing/; the
+# synthetic-garden test needs synth/ too (added before this module when present).
+set(integrate_test_deps geosem::testing_scenes geosem::io geosem::mesh geosem::eval nanoflann::nanoflann)
 if(TARGET geosem_synth)
   list(APPEND integrate_test_deps geosem::synth)
 endif()

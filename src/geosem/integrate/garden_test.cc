@@ -1,7 +1,7 @@
 // Fusing ground-truth depth and labels of a garden: the mesh must lie on the true surfaces
 // (>= 98% of vertices within 5 cm; for the synthetic dataset, of the submission mesh's vertices)
 // and carry the true labels (3D semantic OA >= 0.97 over the GT points within 5 cm of the mesh).
-// Gardens: the analytic one (integrate/analytic_scene.h, exact distances) and, when synth/ is
+// Gardens: the analytic one (testing/analytic_scene.h, exact distances) and, when synth/ is
 // built, (a) a short synthetic 3DRMS-layout dataset read back through io/ with its GT cloud
 // model_10mm_<scene>.ply, whose mesh.ply and submission.ply must give the same Table 5 through
 // eval/, and (b) a whole loop of the synthetic garden rendered in memory, where Table 5 over all
@@ -20,11 +20,11 @@
 #include "geosem/eval/mesh_eval.h"
 #include "geosem/eval/mesh_scene.h"
 #include "geosem/eval/point_index.h"
-#include "geosem/integrate/analytic_scene.h"
 #include "geosem/integrate/integrator.h"
 #include "geosem/io/ply.h"
 #include "geosem/io/rdms.h"
 #include "geosem/mesh/mesher.h"
+#include "geosem/testing/analytic_scene.h"
 #ifdef GEOSEM_HAVE_SYNTH
 #include "geosem/synth/garden.h"
 #include "geosem/synth/synth.h"

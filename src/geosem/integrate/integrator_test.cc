@@ -7,9 +7,9 @@
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
-#include "geosem/integrate/analytic_scene.h"
 #include "geosem/integrate/reference_integrator.h"
 #include "geosem/map/map_io.h"
+#include "geosem/testing/analytic_scene.h"
 
 namespace geosem {
 namespace {

@@ -8,11 +8,11 @@
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/testing.h"
-#include "geosem/integrate/analytic_scene.h"
 #include "geosem/integrate/integrator.h"
 #include "geosem/io/ply.h"
 #include "geosem/mesh/marching_cubes.h"
 #include "geosem/mesh/mesher.h"
+#include "geosem/testing/analytic_scene.h"
 
 namespace geosem {
 namespace {

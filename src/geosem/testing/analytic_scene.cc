@@ -1,4 +1,4 @@
-#include "geosem/integrate/analytic_scene.h"
+#include "geosem/testing/analytic_scene.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,7 @@
 // Analytic scenes with exact geometry and labels (planes, spheres, axis-aligned boxes): ray-cast
 // depth and label maps, and the exact signed distance, for tests and benchmarks of fusion.
+// Test support (library geosem::testing_scenes, built with the tests or the benchmarks): no
+// module library and not the geosem app link it.
 #pragma once
 
 #include <Eigen/Core>
