@@ -172,6 +172,33 @@ TEST(Mesher, IncrementalEqualsFullAfterLocalChange) {
   ExpectClosedOriented(a);
 }
 
+TEST(Mesher, SameMeshForAnyThreadCount) {
+  TsdfMapOptions mo;
+  mo.voxel_size = 0.05;
+  TsdfMap map(mo);
+  const Eigen::Vector3d c(0.2, 0.1, 0.0), c2(0.9, 0.8, 0.1);
+  FillMap(
+      &map, c - Eigen::Vector3d::Constant(1.2), c + Eigen::Vector3d::Constant(1.2), 0.15,
+      [&](const Eigen::Vector3d& p) { return std::min((p - c).norm() - 0.8, (p - c2).norm() - 0.3); },
+      [&](const Eigen::Vector3d& p) { return p.z() > 0.3 ? ClassTable::kTopiary : ClassTable::kGrass; });
+  TriangleMesh first;
+  for (int threads : {1, 2, 3, 0}) {
+    MeshOptions o;
+    o.threads = threads;
+    IncrementalMesher mesher(o);
+    mesher.UpdateAll(map);
+    const TriangleMesh m = mesher.Assemble();
+    ASSERT_GT(m.num_faces(), 0u);
+    if (threads == 1) {
+      first = m;
+      continue;
+    }
+    EXPECT_EQ(m.vertices, first.vertices) << threads << " threads";
+    EXPECT_EQ(m.faces, first.faces) << threads << " threads";
+    EXPECT_EQ(m.vertex_labels, first.vertex_labels) << threads << " threads";
+  }
+}
+
 TEST(Mesher, WritesLabelledPlyAndSubmission) {
   TsdfMapOptions mo;
   mo.voxel_size = 0.05;
