@@ -5,9 +5,6 @@ if(TARGET geosem_synth)
   list(APPEND integrate_test_deps geosem::synth)
 endif()
 geosem_auto_module(integrate DEPS geosem::map TBB::tbb TEST_DEPS ${integrate_test_deps})
-if(TARGET geosem_synth AND TARGET test_integrate_garden)
-  target_compile_definitions(test_integrate_garden PRIVATE GEOSEM_HAVE_SYNTH=1)
-endif()
 # The scalar and the AVX2 voxel updates must round identically: no fused multiply-adds, whatever
 # -march the build uses (GEOSEM_NATIVE).
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")

@@ -24,6 +24,8 @@
 #include "geosem/io/ply.h"
 #include "geosem/io/rdms.h"
 #include "geosem/mesh/mesher.h"
+#include "geosem/pipeline/mapper.h"
+#include "geosem/pipeline/sequence_source.h"
 #include "geosem/testing/analytic_scene.h"
 #ifdef GEOSEM_HAVE_SYNTH
 #include "geosem/synth/garden.h"
@@ -135,24 +137,26 @@ TEST(Garden, SyntheticDatasetGtDepthAndLabels) {
   so.show_progress = false;
   synth::WriteSyntheticDataset(root.string(), so);
   const io::Sequence seq = io::Sequence::Open((root / ("clear_" + so.SceneName())).string());
-  TsdfMapOptions mo;
-  mo.voxel_size = 0.03;
-  TsdfMap map(mo);
-  IntegratorOptions io_opts;
-  io_opts.max_range = 5.0;
-  TsdfIntegrator integ(io_opts);
-  io::ViewParts parts;
-  parts.rgb = false;
-  for (int frame : seq.frames())
-    for (int cam : seq.cameras()) {
-      View v = seq.LoadView(cam, frame, parts);
-      ASSERT_FALSE(v.depth.empty());
-      ASSERT_FALSE(v.labels.empty());
-      for (uint8_t& l : v.labels.vec()) l = ClassTable::ToChallengeId(l);
-      integ.Integrate(&map, v.depth, v.camera, v.cam_from_world, {nullptr, &v.labels});
-    }
-  FilterLowWeightVoxels(&map, 2.0);
-  const TriangleMesh mesh = ExtractMesh(map);
+  // Through the pipeline, as `geosem fuse` / `geosem run --depth gt --labels gt --filter none` run it.
+  pipeline::MapperOptions po;
+  po.depth = "gt";
+  po.labels = "gt";
+  po.filter = filter::DepthFilterOptions::Preset("none");
+  po.filter.remove_background = false;
+  po.incremental = false;
+  pipeline::Mapper mapper(po);
+  pipeline::SequenceSourceOptions sso;
+  sso.cams.clear();
+  for (int cam : seq.cameras()) sso.cams.push_back(cam);  // all ten cameras
+  sso.stereo = false;
+  sso.rgb = false;
+  pipeline::SequenceSource source(seq, sso);
+  mapper.ProcessStream([&](pipeline::FrameInput* in) { return source.Next(in); },
+                       [](pipeline::FrameReport& r) {
+                         ASSERT_FALSE(r.gt_depth.empty());
+                         ASSERT_FALSE(r.gt_labels.empty());
+                       });
+  const TriangleMesh mesh = mapper.Finish();
   ASSERT_GT(mesh.num_vertices(), 5000u);
   const PointCloud gt = io::ReadPlyPointCloud(io::GtModelPath(root.string(), so.SceneName()));
   ASSERT_EQ(gt.labels.size(), gt.size());
