@@ -1,0 +1,623 @@
+#include "geosem/report/page.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <sstream>
+
+#include "geosem/core/class_table.h"
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/core/timing.h"
+#include "geosem/eval/mesh_metrics.h"
+#include "geosem/io/ply.h"
+#include "geosem/io/png.h"
+#include "geosem/io/rdms.h"
+#include "geosem/report/images.h"
+#include "geosem/stereo/visualize.h"
+
+namespace geosem::report {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+void ReportOptions::Check() const {
+  GEOSEM_CHECK(!out.empty(), "report: --out must name a folder");
+  GEOSEM_CHECK(sample_frames >= 0 && sample_frames <= 50, "report: --frames must be in 0..50, got ", sample_frames);
+  GEOSEM_CHECK(top_down_width >= 64 && top_down_width <= 8192, "report: top-down width must be in 64..8192, got ",
+               top_down_width);
+  GEOSEM_CHECK(depth_error_max_m > 0, "report: depth error scale must be > 0 m");
+  GEOSEM_CHECK(viewer_js.empty() || FileExists(viewer_js), viewer_js, ": viewer bundle does not exist");
+  viewer.Check();
+}
+
+std::string HtmlEscape(const std::string& s) {
+  std::string o;
+  o.reserve(s.size());
+  for (char c : s) {
+    switch (c) {
+      case '&': o += "&amp;"; break;
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '"': o += "&quot;"; break;
+      case '\'': o += "&#39;"; break;
+      default: o += c;
+    }
+  }
+  return o;
+}
+
+namespace {
+
+std::string Fmt(const char* f, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+const char* kPalette[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"};
+
+std::string Hex(const Rgb8& c) {
+  char b[8];
+  std::snprintf(b, sizeof b, "#%02x%02x%02x", c.r, c.g, c.b);
+  return b;
+}
+
+// ---- SVG charts ---------------------------------------------------------------------------
+
+struct Series {
+  std::string name;
+  std::vector<double> x, y;  // NaN y: gap
+  std::vector<std::string> point_labels;
+  bool markers = false;
+  bool line = true;
+};
+struct ChartOptions {
+  std::string title, xlabel, ylabel;
+  bool log_x = false;
+  std::optional<double> ymin, ymax;
+};
+
+std::vector<double> NiceTicks(double lo, double hi, int n) {
+  std::vector<double> t;
+  if (!(hi > lo)) return {lo};
+  const double raw = (hi - lo) / n, mag = std::pow(10, std::floor(std::log10(raw)));
+  double step = mag;
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * mag >= raw) { step = m * mag; break; }
+  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) t.push_back(std::abs(v) < 1e-12 ? 0 : v);
+  return t;
+}
+
+std::string SvgChart(const std::vector<Series>& series, const ChartOptions& o) {
+  const double W = 540, H = 330, L = 62, R = 14, T = 28, B = 46;
+  double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+  for (const Series& s : series)
+    for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
+      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i]) || (o.log_x && s.x[i] <= 0)) continue;
+      x0 = std::min(x0, s.x[i]), x1 = std::max(x1, s.x[i]), y0 = std::min(y0, s.y[i]), y1 = std::max(y1, s.y[i]);
+    }
+  if (!std::isfinite(x0)) return "<p class=\"missing\">" + HtmlEscape(o.title) + ": no data points.</p>";
+  if (o.ymin) y0 = *o.ymin;
+  if (o.ymax) y1 = *o.ymax;
+  if (y1 <= y0) y1 = y0 + 1;
+  if (x1 <= x0) x1 = x0 + 1;
+  if (!o.ymin) y0 -= 0.05 * (y1 - y0);
+  auto fx = [&](double x) {
+    const double t = o.log_x ? (std::log10(x) - std::log10(x0)) / (std::log10(x1) - std::log10(x0)) : (x - x0) / (x1 - x0);
+    return L + t * (W - L - R);
+  };
+  auto fy = [&](double y) { return T + (1 - (y - y0) / (y1 - y0)) * (H - T - B); };
+  std::ostringstream s;
+  s << "<svg class=\"chart\" viewBox=\"0 0 " << W << " " << H << "\" width=\"" << W << "\" height=\"" << H
+    << "\" xmlns=\"http://www.w3.org/2000/svg\" font-family=\"sans-serif\" font-size=\"11\">";
+  s << "<text x=\"" << W / 2 << "\" y=\"16\" text-anchor=\"middle\" font-weight=\"bold\" font-size=\"13\">"
+    << HtmlEscape(o.title) << "</text>";
+  s << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << W - L - R << "\" height=\"" << H - T - B
+    << "\" fill=\"none\" stroke=\"#999\"/>";
+  std::vector<double> xt;
+  if (o.log_x) {
+    for (int e = static_cast<int>(std::floor(std::log10(x0))); e <= static_cast<int>(std::ceil(std::log10(x1))); ++e)
+      for (double m : {1.0, 2.0, 5.0}) {
+        const double v = m * std::pow(10, e);
+        if (v >= x0 * 0.999 && v <= x1 * 1.001) xt.push_back(v);
+      }
+  } else {
+    xt = NiceTicks(x0, x1, 6);
+  }
+  for (double v : xt)
+    s << "<line x1=\"" << fx(v) << "\" x2=\"" << fx(v) << "\" y1=\"" << T << "\" y2=\"" << H - B
+      << "\" stroke=\"#eee\"/><text x=\"" << fx(v) << "\" y=\"" << H - B + 14 << "\" text-anchor=\"middle\">"
+      << Fmt("%g", v) << "</text>";
+  for (double v : NiceTicks(y0, y1, 5))
+    s << "<line x1=\"" << L << "\" x2=\"" << W - R << "\" y1=\"" << fy(v) << "\" y2=\"" << fy(v)
+      << "\" stroke=\"#eee\"/><text x=\"" << L - 5 << "\" y=\"" << fy(v) + 4 << "\" text-anchor=\"end\">"
+      << Fmt("%g", v) << "</text>";
+  s << "<text x=\"" << (L + W - R) / 2 << "\" y=\"" << H - 8 << "\" text-anchor=\"middle\">" << HtmlEscape(o.xlabel)
+    << "</text>";
+  s << "<text transform=\"translate(14," << (T + H - B) / 2 << ") rotate(-90)\" text-anchor=\"middle\">"
+    << HtmlEscape(o.ylabel) << "</text>";
+  for (size_t k = 0; k < series.size(); ++k) {
+    const Series& sr = series[k];
+    const char* col = kPalette[k % 8];
+    std::string path;
+    bool pen = false;
+    for (size_t i = 0; i < sr.x.size() && i < sr.y.size(); ++i) {
+      if (!std::isfinite(sr.y[i]) || !std::isfinite(sr.x[i]) || (o.log_x && sr.x[i] <= 0)) { pen = false; continue; }
+      path += (pen ? " L" : " M") + Fmt("%.1f", fx(sr.x[i])) + "," + Fmt("%.1f", fy(sr.y[i]));
+      pen = true;
+    }
+    if (sr.line && !path.empty())
+      s << "<path d=\"" << path << "\" fill=\"none\" stroke=\"" << col << "\" stroke-width=\"1.8\"/>";
+    if (sr.markers)
+      for (size_t i = 0; i < sr.x.size() && i < sr.y.size(); ++i) {
+        if (!std::isfinite(sr.y[i]) || !std::isfinite(sr.x[i])) continue;
+        s << "<circle cx=\"" << fx(sr.x[i]) << "\" cy=\"" << fy(sr.y[i]) << "\" r=\"3\" fill=\"" << col << "\">";
+        if (i < sr.point_labels.size()) s << "<title>" << HtmlEscape(sr.point_labels[i]) << "</title>";
+        s << "</circle>";
+        if (i < sr.point_labels.size())
+          s << "<text x=\"" << fx(sr.x[i]) + 4 << "\" y=\"" << fy(sr.y[i]) - 4 << "\" font-size=\"9\" fill=\"" << col
+            << "\">" << HtmlEscape(sr.point_labels[i]) << "</text>";
+      }
+    s << "<rect x=\"" << L + 8 << "\" y=\"" << T + 8 + 14 * k << "\" width=\"10\" height=\"10\" fill=\"" << col
+      << "\"/><text x=\"" << L + 22 << "\" y=\"" << T + 17 + 14 * k << "\">" << HtmlEscape(sr.name) << "</text>";
+  }
+  s << "</svg>";
+  return s.str();
+}
+
+std::vector<double> Numbers(const json& a) {
+  std::vector<double> v;
+  if (!a.is_array()) return v;
+  for (const json& e : a) v.push_back(e.is_number() ? e.get<double>() : NAN);
+  return v;
+}
+
+// ---- page parts ---------------------------------------------------------------------------
+
+const char* kCss = R"CSS(
+body{font-family:system-ui,sans-serif;margin:0;color:#222;background:#fafafa}
+header{background:#234;color:#fff;padding:12px 20px}header h1{margin:0;font-size:20px}
+header a{color:#cde}nav{padding:6px 20px;background:#e8ecf0;font-size:14px}nav a{margin-right:12px}
+main{padding:0 20px 40px}section{margin:18px 0;padding:10px 14px;background:#fff;border:1px solid #ddd;border-radius:6px}
+h2{font-size:17px;margin:4px 0 10px}h3{font-size:14px;margin:10px 0 6px}
+table{border-collapse:collapse;font-size:13px;margin:4px 0}td,th{border:1px solid #ddd;padding:3px 8px;text-align:right}
+th{background:#f0f2f4}td:first-child,th:first-child{text-align:left}
+.better{color:#087b2b}.worse{color:#b3261e}.missing{color:#8a5a00;font-style:italic}
+.views{display:flex;gap:8px;flex-wrap:wrap}.view{flex:1 1 420px;min-width:320px;position:relative}
+.view canvas{width:100%;height:520px;display:block;background:#20242a;border-radius:4px}
+.view .stats{font-size:12px;margin-top:3px}.viewer-controls{font-size:13px;margin:6px 0;display:flex;flex-wrap:wrap;gap:14px;align-items:center}
+.legend span.sw{display:inline-block;width:12px;height:12px;vertical-align:middle;margin-right:3px;border:1px solid #888}
+.legend label{margin-right:10px;white-space:nowrap}.heatbar{display:inline-block;width:160px;height:12px;vertical-align:middle;
+background:linear-gradient(to right,#0000ff,#00ffff,#00ff00,#ffff00,#ff0000)}
+.plots{display:flex;flex-wrap:wrap;gap:10px}.panel{display:inline-block;margin:2px;text-align:center;font-size:11px}
+.panel img{width:240px;display:block;image-rendering:pixelated}.frames{display:flex;flex-wrap:wrap}
+td.cm{min-width:34px}ul.missing-list{margin:4px 0;font-size:13px}
+)CSS";
+
+struct RunAssets {
+  std::optional<ViewerMesh> viewer;
+  std::string data_js;  // relative path
+  std::string top_down_png;
+  std::vector<std::string> ply_files;
+};
+
+std::string Cell(const std::optional<double>& v, const std::string& f) {
+  return v && std::isfinite(*v) ? Fmt(f.c_str(), *v) : "&ndash;";
+}
+
+std::string MetricTables(const std::vector<std::vector<MetricSection>>& per_run, const std::vector<LoadedRun>& runs) {
+  std::ostringstream h;
+  const size_t nsec = per_run[0].size();
+  for (size_t s = 0; s < nsec; ++s) {
+    const MetricSection& first = per_run[0][s];
+    h << "<section id=\"" << first.id << "\"><h2>" << HtmlEscape(first.title) << "</h2>";
+    // Row names in first-seen order over all runs.
+    std::vector<std::string> names;
+    std::map<std::string, MetricRow> proto;
+    for (const auto& sections : per_run)
+      for (const MetricRow& r : sections[s].rows)
+        if (proto.emplace(r.name, r).second) names.push_back(r.name);
+    for (size_t k = 0; k < runs.size(); ++k)
+      if (!per_run[k][s].missing.empty())
+        h << "<p class=\"missing\">" << (runs.size() > 1 ? HtmlEscape(runs[k].name) + ": " : "") << "missing &mdash; "
+          << HtmlEscape(per_run[k][s].missing) << "</p>";
+    if (names.empty()) {
+      h << "</section>";
+      continue;
+    }
+    h << "<table class=\"metrics\"><tr><th>metric</th>";
+    for (const auto& r : runs) h << "<th>" << HtmlEscape(r.name) << "</th>";
+    for (size_t k = 1; k < runs.size(); ++k) h << "<th>" << HtmlEscape(runs[k].name) << " &minus; " << HtmlEscape(runs[0].name) << "</th>";
+    h << "</tr>";
+    for (const std::string& n : names) {
+      const MetricRow& p = proto[n];
+      h << "<tr><td>" << HtmlEscape(n) << "</td>";
+      std::vector<std::optional<double>> vals;
+      for (const auto& sections : per_run) {
+        std::optional<double> v;
+        for (const MetricRow& r : sections[s].rows)
+          if (r.name == n) v = r.value;
+        vals.push_back(v);
+        h << "<td>" << Cell(v, p.format) << "</td>";
+      }
+      for (size_t k = 1; k < vals.size(); ++k) {
+        if (vals[k] && vals[0] && std::isfinite(*vals[k]) && std::isfinite(*vals[0])) {
+          const double d = *vals[k] - *vals[0];
+          const bool better = p.higher_is_better ? d > 0 : d < 0;
+          h << "<td class=\"" << (d == 0 ? "" : better ? "better" : "worse") << "\">" << (d > 0 ? "+" : "")
+            << Fmt(p.format.c_str(), d) << "</td>";
+        } else {
+          h << "<td>&ndash;</td>";
+        }
+      }
+      h << "</tr>";
+    }
+    h << "</table></section>";
+  }
+  return h.str();
+}
+
+std::string ConfusionTable(const json& cm, const std::string& title) {
+  if (!cm.is_array() || cm.empty()) return "";
+  std::ostringstream h;
+  h << "<h3>" << HtmlEscape(title) << "</h3><table class=\"confusion\"><tr><th>GT \\ predicted</th>";
+  const size_t n = cm.size();
+  std::vector<size_t> used;
+  for (size_t i = 0; i < n; ++i) {
+    double row = 0, col = 0;
+    for (size_t j = 0; j < n; ++j) row += cm[i][j].get<double>(), col += cm[j][i].get<double>();
+    if (row > 0 || col > 0) used.push_back(i);
+  }
+  for (size_t j : used) h << "<th>" << HtmlEscape(ClassTable::Name(static_cast<uint8_t>(j))) << "</th>";
+  h << "</tr>";
+  for (size_t i : used) {
+    double row = 0;
+    for (size_t j = 0; j < n; ++j) row += cm[i][j].get<double>();
+    h << "<tr><td>" << HtmlEscape(ClassTable::Name(static_cast<uint8_t>(i))) << "</td>";
+    for (size_t j : used) {
+      const double f = row > 0 ? cm[i][j].get<double>() / row : 0;
+      const int shade = static_cast<int>(255 - 200 * f);
+      h << "<td class=\"cm\" style=\"background:rgb(" << shade << "," << shade << ",255)\" title=\""
+        << Fmt("%.0f", cm[i][j].get<double>()) << " points\">" << (row > 0 ? Fmt("%.2f", f) : "") << "</td>";
+    }
+    h << "</tr>";
+  }
+  h << "</table><p style=\"font-size:12px\">Rows normalised (each GT class sums to 1); hover a cell for its count.</p>";
+  return h.str();
+}
+
+void WritePng(const std::string& out, const std::string& rel, const ImageRgb& img, ReportSummary* sum) {
+  io::WritePngRgb(out + "/" + rel, img);
+  sum->written.push_back(rel);
+}
+
+std::string FramePanels(const LoadedRun& r, int index, const ReportOptions& o, ReportSummary* sum) {
+  std::ostringstream h;
+  if (r.frames_dir.empty()) return "<p class=\"missing\">" + HtmlEscape(r.name) + ": no prediction frames.</p>";
+  std::optional<io::Sequence> seq;
+  if (!r.sequence.empty()) seq = io::Sequence::Open(r.sequence);
+  const auto frames = SampleFrames(r.frames_dir, o.sample_frames);
+  if (frames.empty()) return "<p class=\"missing\">" + HtmlEscape(r.name) + ": the frames folder has no frames.</p>";
+  h << "<h3>" << HtmlEscape(r.name) << "</h3>";
+  if (!seq) h << "<p class=\"missing\">No sequence: RGB, GT labels and depth error are not shown.</p>";
+  for (const auto& [cam, frame] : frames) {
+    const std::string stem = "img/run" + std::to_string(index) + "_" + io::FrameStem(cam, frame);
+    int w = 0, hgt = 0;
+    if (seq && seq->Has(cam, frame, io::kImageSuffix)) io::ReadPngSize(seq->Path(cam, frame, io::kImageSuffix), &w, &hgt);
+    const std::string sem = io::FramePath(r.frames_dir, cam, frame, io::kPredLabelSuffix);
+    if (w == 0 && FileExists(sem)) io::ReadPngSize(sem, &w, &hgt);
+    h << "<div class=\"frames\"><div class=\"panel\" style=\"writing-mode:vertical-rl\">" << io::FrameStem(cam, frame)
+      << "</div>";
+    auto panel = [&](const std::string& suffix, const std::string& caption, const ImageRgb& img) {
+      WritePng(o.out, stem + suffix, img, sum);
+      h << "<div class=\"panel\"><img src=\"" << stem + suffix << "\" alt=\"" << HtmlEscape(caption) << "\">"
+        << HtmlEscape(caption) << "</div>";
+    };
+    if (seq && seq->Has(cam, frame, io::kImageSuffix)) panel("_rgb.png", "RGB", io::ReadPngRgb(seq->Path(cam, frame, io::kImageSuffix)));
+    if (seq && seq->Has(cam, frame, io::kLabelSuffix)) {
+      LabelImage l = io::ReadLabelPng(seq->Path(cam, frame, io::kLabelSuffix));
+      for (auto& v : l.vec()) v = ClassTable::ToChallengeId(v);
+      panel("_gt_labels.png", "GT labels", ColorizeLabels(l));
+    }
+    if (FileExists(sem)) panel("_pred_labels.png", "predicted labels", ColorizeLabels(io::ReadLabelPng(sem)));
+    std::optional<DepthImage> gt, refined;
+    if (w > 0) {
+      if (seq && seq->Has(cam, frame, io::kDepthSuffix)) gt = io::ReadDmap(seq->Path(cam, frame, io::kDepthSuffix), w, hgt);
+      const std::string raw = io::FramePath(r.frames_dir, cam, frame, "_raw_dmap.bin");
+      if (FileExists(raw)) panel("_raw_depth.png", "raw depth", stereo::ColorizeDepth(io::ReadDmap(raw, w, hgt), 0.5f, 10.f));
+      const std::string ref = io::FramePath(r.frames_dir, cam, frame, io::kDepthSuffix);
+      if (FileExists(ref)) {
+        refined = io::ReadDmap(ref, w, hgt);
+        panel("_refined_depth.png", "refined depth", stereo::ColorizeDepth(*refined, 0.5f, 10.f));
+      }
+      if (gt && refined)
+        panel("_depth_error.png", "|refined - GT| 0.." + Fmt("%.2f", o.depth_error_max_m) + " m",
+              DepthErrorImage(*refined, *gt, o.depth_error_max_m));
+    }
+    h << "</div>";
+  }
+  return h.str();
+}
+
+std::string PlotsSection(const std::vector<LoadedRun>& runs) {
+  std::ostringstream h;
+  const bool multi = runs.size() > 1;
+  auto prefix = [&](const LoadedRun& r) { return multi ? r.name + ": " : std::string(); };
+  // Fig. 4
+  h << "<section id=\"fig4\"><h2>Depth error per method (Fig. 4)</h2>";
+  std::vector<Series> cdf, rms;
+  for (const LoadedRun& r : runs) {
+    const json c = DepthCurves(r);
+    if (c.is_null()) {
+      h << "<p class=\"missing\">" << HtmlEscape(prefix(r))
+        << "missing &mdash; no metrics.json `depth_curves` and no prediction frames with a GT sequence.</p>";
+      continue;
+    }
+    for (const auto& [m, v] : c.items()) {
+      if (v.contains("source")) h << "<p style=\"font-size:12px\">" << HtmlEscape(prefix(r) + m) << ": "
+                                  << HtmlEscape(v["source"].get<std::string>()) << "</p>";
+      Series s;
+      s.name = prefix(r) + m;
+      s.x = Numbers(v.value("cdf_thresholds_m", json::array()));
+      s.y = Numbers(v.value("cdf", json::array()));
+      cdf.push_back(s);
+      Series b;
+      b.name = s.name;
+      const std::vector<double> e = Numbers(v.value("bin_edges_m", json::array()));
+      b.y = Numbers(v.value("rms_per_bin", json::array()));
+      for (size_t i = 0; i + 1 < e.size(); ++i) b.x.push_back(0.5 * (e[i] + e[i + 1]));
+      b.markers = true;
+      rms.push_back(b);
+    }
+  }
+  if (!cdf.empty()) {
+    h << "<div class=\"plots\">"
+      << SvgChart(cdf, {"Depth error CDF", "absolute depth error (m)", "fraction of GT pixels", true, 0.0, 1.0})
+      << SvgChart(rms, {"RMS depth error per GT-distance bin", "GT distance (m, bin centre)", "RMS error (m)", false, 0.0, std::nullopt})
+      << "</div>";
+  }
+  h << "</section>";
+  // Fig. 5
+  h << "<section id=\"fig5\"><h2>Completeness versus accuracy over clipping range (Fig. 5)</h2>";
+  std::vector<Series> f5;
+  for (const LoadedRun& r : runs) {
+    if (!r.fig5) {
+      h << "<p class=\"missing\">" << HtmlEscape(prefix(r)) << "missing &mdash; no fig5.json.</p>";
+      continue;
+    }
+    const json& j = r.fig5->contains("filters") ? (*r.fig5)["filters"] : *r.fig5;
+    for (const auto& [filter, pts] : j.items()) {
+      if (!pts.is_array()) continue;
+      Series s;
+      s.name = prefix(r) + filter;
+      s.markers = true;
+      for (const json& p : pts) {
+        if (!p.is_object()) continue;
+        s.x.push_back(p.value("accuracy", NAN));
+        s.y.push_back(p.value("completeness", NAN));
+        s.point_labels.push_back(Fmt("%g m", p.value("range_m", NAN)));
+      }
+      f5.push_back(s);
+    }
+  }
+  if (!f5.empty()) h << SvgChart(f5, {"Completeness vs accuracy (labels: clipping range)", "accuracy (m)", "completeness", false, std::nullopt, std::nullopt});
+  h << "</section>";
+  // Timings
+  h << "<section id=\"frame-timings\"><h2>Per-frame timings</h2>";
+  std::vector<Series> ts;
+  for (const LoadedRun& r : runs) {
+    bool any = false;
+    for (const auto* t : {&r.timings, &r.pred_timings}) {
+      if (!*t || !(*t)->is_object()) continue;
+      for (const auto& [k, v] : (*t)->items()) {
+        if (!v.is_array() || v.size() < 2 || !v[0].is_number() || k.size() < 3 || k.compare(k.size() - 3, 3, "_ms")) continue;
+        Series s;
+        s.name = prefix(r) + k;
+        s.y = Numbers(v);
+        for (size_t i = 0; i < s.y.size(); ++i) s.x.push_back(static_cast<double>(i));
+        ts.push_back(s);
+        any = true;
+      }
+    }
+    if (!any) h << "<p class=\"missing\">" << HtmlEscape(prefix(r)) << "missing &mdash; no per-frame lists in timings.json.</p>";
+  }
+  if (!ts.empty()) h << SvgChart(ts, {"Per-frame timings", "frame (stereo pair)", "ms", false, 0.0, std::nullopt});
+  h << "</section>";
+  // Confusion matrices
+  h << "<section id=\"confusion\"><h2>Confusion matrices</h2>";
+  for (const LoadedRun& r : runs) {
+    bool any = false;
+    if (r.metrics && r.metrics->contains("semantics") && (*r.metrics)["semantics"].contains("confusion")) {
+      h << ConfusionTable((*r.metrics)["semantics"]["confusion"], prefix(r) + "2D semantics (pixels)");
+      any = true;
+    }
+    if (r.eval && r.eval->contains("table5") && (*r.eval)["table5"].contains("full") &&
+        (*r.eval)["table5"]["full"].contains("confusion")) {
+      h << ConfusionTable((*r.eval)["table5"]["full"]["confusion"], prefix(r) + "3D semantics, GT points (Table 5, full)");
+      any = true;
+    }
+    if (!any) h << "<p class=\"missing\">" << HtmlEscape(prefix(r)) << "missing &mdash; no confusion matrix in metrics.json or submission.eval.json.</p>";
+  }
+  h << "</section>";
+  return h.str();
+}
+
+}  // namespace
+
+ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOptions& o) {
+  o.Check();
+  GEOSEM_CHECK(!runs.empty(), "report: at least one --run is required");
+  EnsureDirectory(o.out);
+  EnsureDirectory(o.out + "/data");
+  EnsureDirectory(o.out + "/img");
+  ReportSummary sum;
+  std::vector<RunAssets> assets(runs.size());
+  sum.faces_full.assign(runs.size(), 0);
+  sum.faces_shown.assign(runs.size(), 0);
+
+  for (size_t k = 0; k < runs.size(); ++k) {
+    const LoadedRun& r = runs[k];
+    if (r.mesh_path.empty()) continue;
+    Stopwatch sw;
+    TriangleMesh mesh = io::ReadPlyMesh(r.mesh_path);
+    std::optional<PointCloud> m2g, g2m;
+    if (!r.heat_mesh_to_gt.empty()) m2g = io::ReadPlyPointCloud(r.heat_mesh_to_gt);
+    if (!r.heat_gt_to_mesh.empty()) g2m = io::ReadPlyPointCloud(r.heat_gt_to_mesh);
+    ViewerDataOptions vo = o.viewer;
+    if (r.eval && r.eval->contains("heatmaps") && (*r.eval)["heatmaps"].is_object() &&
+        (*r.eval)["heatmaps"].contains("scale_max_m"))
+      vo.scale_max_m = (*r.eval)["heatmaps"]["scale_max_m"].get<float>();
+    ViewerMesh v = MakeViewerMesh(std::move(mesh), m2g ? &*m2g : nullptr, g2m ? &*g2m : nullptr, vo);
+    sum.faces_full[k] = v.full_faces;
+    sum.faces_shown[k] = v.mesh.faces.size();
+    const std::string tag = "run" + std::to_string(k);
+    json meta = {{"name", r.name}, {"mesh", r.mesh_path}, {"has_vertex_error", !v.vertex_error.empty()}};
+    if (!o.viewer_js.empty()) {
+      assets[k].data_js = "data/" + tag + ".js";
+      const std::string js = ViewerDataScript(static_cast<int>(k), v, meta);
+      WriteFileAtomic(o.out + "/" + assets[k].data_js, js.data(), js.size());
+      sum.written.push_back(assets[k].data_js);
+    }
+    if (WriteHeatMeshPly(o.out + "/data/" + tag + "_mesh_rec_to_gt.ply", v)) assets[k].ply_files.push_back("data/" + tag + "_mesh_rec_to_gt.ply");
+    if (WriteGtHeatCloudPly(o.out + "/data/" + tag + "_gt_to_mesh.ply", v)) assets[k].ply_files.push_back("data/" + tag + "_gt_to_mesh.ply");
+    for (const auto& p : assets[k].ply_files) sum.written.push_back(p);
+    assets[k].top_down_png = "img/" + tag + "_top_classes.png";
+    WritePng(o.out, assets[k].top_down_png, RenderTopDown(v.mesh, {}, o.top_down_width), &sum);
+    if (!v.vertex_error.empty()) {
+      std::vector<Rgb8> c(v.vertex_error.size());
+      for (size_t i = 0; i < c.size(); ++i) c[i] = eval::ErrorColor(v.vertex_error[i], v.scale_max_m);
+      WritePng(o.out, "img/" + tag + "_top_rec_to_gt.png", RenderTopDown(v.mesh, c, o.top_down_width), &sum);
+    }
+    assets[k].viewer = std::move(v);
+    if (!o.quiet)
+      std::fprintf(stderr, "geosem report: %s: mesh %zu triangles (%zu shown) in %.0f ms\n", r.name.c_str(),
+                   sum.faces_full[k], sum.faces_shown[k], sw.ElapsedMs());
+  }
+  if (!o.viewer_js.empty()) {
+    const std::vector<uint8_t> js = ReadFileBytes(o.viewer_js);
+    WriteFileAtomic(o.out + "/viewer.js", js.data(), js.size());
+    sum.written.push_back("viewer.js");
+  }
+
+  std::vector<std::vector<MetricSection>> per_run;
+  for (const LoadedRun& r : runs) per_run.push_back(CollectMetrics(r));
+
+  std::ostringstream h;
+  const std::time_t now = std::time(nullptr);
+  char date[64];
+  std::strftime(date, sizeof date, "%Y-%m-%d %H:%M", std::localtime(&now));
+  std::string title = "geosem report: ";
+  for (size_t k = 0; k < runs.size(); ++k) title += (k ? " vs " : "") + runs[k].name;
+  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" << HtmlEscape(title)
+    << "</title><style>" << kCss << "</style></head><body>\n";
+  h << "<header><h1>" << HtmlEscape(title) << "</h1><div style=\"font-size:12px\">generated " << date
+    << " by geosem report";
+  for (const LoadedRun& r : runs) h << " &middot; " << HtmlEscape(r.name) << ": <code>" << HtmlEscape(r.dir) << "</code>";
+  h << "</div></header>\n<nav><a href=\"#map\">3D map</a><a href=\"#sem2d\">2D semantics</a><a href=\"#depth\">depth</a>"
+       "<a href=\"#geom3d\">3D geometry</a><a href=\"#rdms\">3DRMS</a><a href=\"#sem3d\">3D semantics</a>"
+       "<a href=\"#timings\">timings</a><a href=\"#fig4\">Fig. 4</a><a href=\"#fig5\">Fig. 5</a>"
+       "<a href=\"#frame-timings\">per-frame</a><a href=\"#confusion\">confusion</a><a href=\"#frames\">frames</a></nav>\n<main>\n";
+  // What is missing.
+  h << "<section id=\"missing\"><h2>What this report has</h2>";
+  for (const LoadedRun& r : runs) {
+    h << "<div><b>" << HtmlEscape(r.name) << "</b>: ";
+    if (r.missing.empty()) h << "every part is present.";
+    else {
+      h << "missing parts:<ul class=\"missing-list\">";
+      for (const auto& m : r.missing) h << "<li class=\"missing\">" << HtmlEscape(m) << "</li>";
+      h << "</ul>";
+    }
+    h << "</div>";
+  }
+  h << "</section>\n";
+
+  // 3D map.
+  h << "<section id=\"map\"><h2>3D map</h2>";
+  h << "<div class=\"legend\" id=\"legend\"><b>Classes</b> (click to show / hide): ";
+  for (const ClassInfo& c : ClassTable::All()) {
+    if (c.id == ClassTable::kUnknown) continue;
+    h << "<label><input type=\"checkbox\" class=\"class-toggle\" data-class=\"" << int(c.id) << "\" checked"
+      << (o.viewer_js.empty() ? " disabled" : "") << "><span class=\"sw\" style=\"background:" << Hex(c.color)
+      << "\"></span>" << HtmlEscape(c.name) << "</label>";
+  }
+  h << "</div>";
+  const float scale = assets[0].viewer ? assets[0].viewer->scale_max_m : o.viewer.scale_max_m;
+  h << "<div class=\"viewer-controls\">";
+  if (!o.viewer_js.empty()) {
+    h << "<span><b>Colour</b>: <label><input type=\"radio\" name=\"colour-mode\" value=\"classes\" checked> classes</label> "
+         "<label><input type=\"radio\" name=\"colour-mode\" value=\"rec_to_gt\"> error reconstruction&rarr;GT</label> "
+         "<label><input type=\"radio\" name=\"colour-mode\" value=\"gt_to_rec\"> error GT&rarr;reconstruction (GT points)</label></span>"
+         "<button id=\"reset-view\">reset view</button>";
+  }
+  h << "<span>heat map: 0 <span class=\"heatbar\"></span> &ge; " << Fmt("%.3g", scale) << " m (magenta: no distance)</span></div>";
+  if (o.viewer_js.empty())
+    h << "<p class=\"missing\">Interactive viewer unavailable: " << HtmlEscape(o.viewer_missing_reason)
+      << ". The top-down renders below show the mesh.</p>";
+  h << "<div class=\"views\" id=\"views\">";
+  for (size_t k = 0; k < runs.size(); ++k) {
+    h << "<div class=\"view\" data-run=\"" << k << "\">";
+    if (runs.size() > 1) h << "<b>" << HtmlEscape(runs[k].name) << "</b>";
+    if (!assets[k].viewer) {
+      h << "<p class=\"missing\">No mesh in this run folder.</p></div>";
+      continue;
+    }
+    const ViewerMesh& v = *assets[k].viewer;
+    if (!o.viewer_js.empty()) h << "<canvas id=\"canvas-" << k << "\"></canvas>";
+    h << "<div class=\"stats\">mesh <code>" << HtmlEscape(runs[k].mesh_path) << "</code>: <span id=\"vert-count-" << k
+      << "\">" << v.full_vertices << "</span> vertices, <span id=\"tri-count-" << k << "\">" << v.full_faces
+      << "</span> triangles";
+    if (v.mesh.faces.size() != v.full_faces)
+      h << " (viewer shows a decimated copy: " << v.mesh.vertices.size() << " vertices, " << v.mesh.faces.size()
+        << " triangles)";
+    if (!v.gt_points.empty())
+      h << "; GT heat map " << v.full_gt_points << " points (" << v.gt_points.size() << " shown)";
+    h << " <span class=\"frame-info\" id=\"frame-info-" << k << "\"></span>";
+    if (!assets[k].ply_files.empty()) {
+      h << "<br>standard PLY (MeshLab / CloudCompare):";
+      for (const auto& p : assets[k].ply_files) h << " <a href=\"" << p << "\">" << p << "</a>";
+    }
+    h << "</div></div>";
+  }
+  h << "</div>";
+  h << "<h3>Top-down view (no script needed)</h3><div class=\"frames\">";
+  for (size_t k = 0; k < runs.size(); ++k) {
+    if (assets[k].top_down_png.empty()) continue;
+    h << "<div class=\"panel\"><img style=\"width:440px\" src=\"" << assets[k].top_down_png << "\" alt=\"top-down classes\">"
+      << HtmlEscape(runs[k].name) << ": classes</div>";
+    const std::string heat = "img/run" + std::to_string(k) + "_top_rec_to_gt.png";
+    if (assets[k].viewer && !assets[k].viewer->vertex_error.empty())
+      h << "<div class=\"panel\"><img style=\"width:440px\" src=\"" << heat << "\" alt=\"top-down error\">"
+        << HtmlEscape(runs[k].name) << ": error reconstruction&rarr;GT</div>";
+  }
+  h << "</div></section>\n";
+
+  h << MetricTables(per_run, runs) << "\n";
+  h << PlotsSection(runs) << "\n";
+  h << "<section id=\"frames\"><h2>Sample frames</h2>";
+  for (size_t k = 0; k < runs.size(); ++k) h << FramePanels(runs[k], static_cast<int>(k), o, &sum);
+  h << "</section>\n</main>\n";
+  // Classes for the viewer, from the class table.
+  json classes = json::array();
+  for (const ClassInfo& c : ClassTable::All()) classes.push_back({{"id", c.id}, {"name", c.name}, {"color", {c.color.r, c.color.g, c.color.b}}});
+  h << "<script>window.GEOSEM_CLASSES = " << classes.dump() << ";</script>\n";
+  if (!o.viewer_js.empty()) {
+    for (const RunAssets& a : assets)
+      if (!a.data_js.empty()) h << "<script src=\"" << a.data_js << "\"></script>\n";
+    h << "<script src=\"viewer.js\"></script>\n";
+  }
+  h << "</body></html>\n";
+  const std::string page = h.str();
+  sum.index_html = o.out + "/index.html";
+  WriteFileAtomic(sum.index_html, page.data(), page.size());
+  sum.written.push_back("index.html");
+  for (const auto& w : sum.written) sum.bytes += fs::file_size(o.out + "/" + w);
+  return sum;
+}
+
+}  // namespace geosem::report

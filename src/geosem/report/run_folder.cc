@@ -1,0 +1,315 @@
+#include "geosem/report/run_folder.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <regex>
+
+#include "geosem/core/class_table.h"
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/io/png.h"
+#include "geosem/io/rdms.h"
+
+namespace geosem::report {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::optional<json> ReadJsonIf(const std::string& path) {
+  if (!FileExists(path) || fs::is_directory(path)) return std::nullopt;
+  try {
+    return json::parse(ReadFileText(path));
+  } catch (const json::exception& e) {
+    GEOSEM_CHECK(false, path, ": not valid JSON (", e.what(), ")");
+  }
+  return std::nullopt;
+}
+
+bool HasVcam(const std::string& dir) {
+  if (dir.empty() || !fs::is_directory(dir)) return false;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.is_directory() && e.path().filename().string().rfind("vcam_", 0) == 0) return true;
+  return false;
+}
+
+const json* At(const std::optional<json>& j, std::initializer_list<const char*> path) {
+  if (!j) return nullptr;
+  const json* p = &*j;
+  for (const char* k : path) {
+    if (!p->is_object() || !p->contains(k)) return nullptr;
+    p = &(*p)[k];
+  }
+  return p;
+}
+
+std::optional<double> Num(const std::optional<json>& j, std::initializer_list<const char*> path) {
+  const json* p = At(j, path);
+  if (!p || !p->is_number()) return std::nullopt;
+  return p->get<double>();
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+}  // namespace
+
+LoadedRun LoadRun(const RunInputs& in) {
+  GEOSEM_CHECK(!in.dir.empty(), "report: --run needs a folder");
+  GEOSEM_CHECK(fs::is_directory(in.dir), in.dir, ": run folder does not exist (--run)");
+  LoadedRun r;
+  r.dir = in.dir;
+  r.name = in.name.empty() ? fs::path(in.dir).lexically_normal().filename().string() : in.name;
+  if (r.name.empty() || r.name == ".") r.name = fs::absolute(in.dir).lexically_normal().parent_path().filename().string();
+  const std::string d = in.dir + "/";
+
+  if (FileExists(d + "mesh.ply")) r.mesh_path = d + "mesh.ply";
+  else if (FileExists(d + "submission.ply")) r.mesh_path = d + "submission.ply";
+  else r.missing.push_back("no mesh (mesh.ply or submission.ply): no 3D view");
+
+  r.timings = ReadJsonIf(d + "timings.json");
+  if (!r.timings) r.missing.push_back("no timings.json: no per-stage timings");
+  r.run = ReadJsonIf(d + "run.json");
+  r.eval = ReadJsonIf(d + "submission.eval.json");
+  if (!r.eval) r.eval = ReadJsonIf(d + "mesh.eval.json");
+  if (!r.eval)
+    r.missing.push_back("no submission.eval.json (geosem eval mesh): no 3D geometry, 3DRMS or 3D semantics metrics");
+  if (FileExists(d + "heat/mesh_to_gt.ply")) r.heat_mesh_to_gt = d + "heat/mesh_to_gt.ply";
+  if (FileExists(d + "heat/gt_to_mesh.ply")) r.heat_gt_to_mesh = d + "heat/gt_to_mesh.ply";
+  if (r.heat_mesh_to_gt.empty() && r.heat_gt_to_mesh.empty())
+    r.missing.push_back("no heat/ folder (eval mesh --heatmaps): no error heat maps");
+
+  r.metrics = ReadJsonIf(d + "metrics.json");
+  if (!in.pred.empty()) {
+    GEOSEM_CHECK(fs::is_directory(in.pred), in.pred, ": prediction folder does not exist (--pred)");
+    if (!r.metrics) r.metrics = ReadJsonIf(in.pred + "/metrics.json");
+    r.pred_timings = ReadJsonIf(in.pred + "/timings.json");
+  }
+  if (!r.metrics) r.missing.push_back("no metrics.json (geosem infer / run): no 2D semantics and depth metrics");
+
+  if (HasVcam(d + "frames")) r.frames_dir = d + "frames";
+  else if (HasVcam(in.pred)) r.frames_dir = in.pred;
+  else if (HasVcam(in.dir)) r.frames_dir = in.dir;
+  else r.missing.push_back("no prediction frames (frames/vcam_k/): no image panels");
+
+  std::string seq = in.sequence;
+  if (seq.empty()) {
+    const json* s = At(r.run, {"sequence"});
+    if (!s || !s->is_string()) s = At(r.metrics, {"sequence"});
+    if (s && s->is_string()) seq = s->get<std::string>();
+  }
+  if (!seq.empty() && !fs::is_directory(seq)) {
+    r.missing.push_back("sequence " + seq + " not found: no RGB / GT panels");
+    seq.clear();
+  } else if (seq.empty()) {
+    r.missing.push_back("no sequence (run.json `sequence` or --sequence): no RGB / GT panels, no computed depth curves");
+  }
+  if (!in.sequence.empty()) GEOSEM_CHECK(!seq.empty(), in.sequence, ": sequence folder does not exist (--sequence)");
+  r.sequence = seq;
+
+  const std::string fig5 = in.fig5.empty() ? d + "fig5.json" : in.fig5;
+  if (!in.fig5.empty()) GEOSEM_CHECK(FileExists(in.fig5), in.fig5, ": fig5 JSON does not exist (--fig5)");
+  r.fig5 = ReadJsonIf(fig5);
+  if (!r.fig5) r.missing.push_back("no fig5.json: no completeness-versus-accuracy plot");
+  return r;
+}
+
+std::vector<MetricSection> CollectMetrics(const LoadedRun& r) {
+  std::vector<MetricSection> out;
+  {
+    MetricSection s{"sem2d", "2D semantics (network, per pixel)", {}, ""};
+    if (At(r.metrics, {"semantics"})) {
+      s.rows.push_back({"overall accuracy", Num(r.metrics, {"semantics", "overall_accuracy"})});
+      s.rows.push_back({"mean accuracy", Num(r.metrics, {"semantics", "mean_accuracy"})});
+      s.rows.push_back({"mIoU classes 1-8", Num(r.metrics, {"semantics", "miou_1_8"})});
+      if (const json* iou = At(r.metrics, {"semantics", "iou"}))
+        for (const ClassInfo& c : ClassTable::All())
+          if (iou->contains(c.name) && (*iou)[c.name].is_number())
+            s.rows.push_back({std::string("IoU ") + c.name, (*iou)[c.name].get<double>()});
+    } else {
+      s.missing = "metrics.json with `semantics` is missing";
+    }
+    out.push_back(s);
+  }
+  {
+    MetricSection s{"depth", "Depth (per pixel, against GT)", {}, ""};
+    if (r.metrics) {
+      for (const auto& [key, val] : r.metrics->items()) {
+        if (key.rfind("depth_", 0) != 0 || !val.is_object() || !val.contains("abs_rel")) continue;
+        const std::string m = key.substr(6);
+        s.rows.push_back({m + ": abs rel", Num(r.metrics, {key.c_str(), "abs_rel"}), "%.4f", false});
+        s.rows.push_back({m + ": MAE (m)", Num(r.metrics, {key.c_str(), "mae_m"}), "%.4f", false});
+        s.rows.push_back({m + ": RMS (m)", Num(r.metrics, {key.c_str(), "rms_m"}), "%.4f", false});
+        s.rows.push_back({m + ": density", Num(r.metrics, {key.c_str(), "density"}), "%.3f", true});
+      }
+    }
+    if (s.rows.empty()) s.missing = "metrics.json with depth_* entries is missing";
+    out.push_back(s);
+  }
+  {
+    MetricSection s{"geom3d", "3D geometry (Table 4)", {}, ""};
+    for (const char* scope : {"full", "cropped"}) {
+      if (!At(r.eval, {"table4", scope})) continue;
+      const std::string p = std::string(scope) + ": ";
+      s.rows.push_back({p + "rec->GT mean (m)", Num(r.eval, {"table4", scope, "rec_to_gt", "mean"}), "%.4f", false});
+      s.rows.push_back({p + "rec->GT median (m)", Num(r.eval, {"table4", scope, "rec_to_gt", "median"}), "%.4f", false});
+      s.rows.push_back({p + "rec->GT RMS (m)", Num(r.eval, {"table4", scope, "rec_to_gt", "rms"}), "%.4f", false});
+      s.rows.push_back({p + "rec->GT % < threshold", Num(r.eval, {"table4", scope, "rec_to_gt", "frac_below"}), "%.4f"});
+      s.rows.push_back({p + "GT->rec mean (m)", Num(r.eval, {"table4", scope, "gt_to_rec", "mean"}), "%.4f", false});
+      s.rows.push_back({p + "GT->rec median (m)", Num(r.eval, {"table4", scope, "gt_to_rec", "median"}), "%.4f", false});
+      s.rows.push_back({p + "GT->rec % < threshold", Num(r.eval, {"table4", scope, "gt_to_rec", "frac_below"}), "%.4f"});
+    }
+    if (s.rows.empty()) s.missing = "submission.eval.json (geosem eval mesh) is missing";
+    out.push_back(s);
+  }
+  {
+    MetricSection s{"rdms", "3DRMS protocol", {}, ""};
+    if (At(r.eval, {"rdms"}) && !At(r.eval, {"rdms"})->is_null()) {
+      s.rows.push_back({"accuracy (m, 90% quantile rec->GT)", Num(r.eval, {"rdms", "accuracy_m"}), "%.4f", false});
+      s.rows.push_back({"completeness (GT within threshold)", Num(r.eval, {"rdms", "completeness"}), "%.4f", true});
+      if (auto t = Num(r.eval, {"rdms", "gt_to_mesh", "threshold"})) s.rows.push_back({"threshold (m)", t, "%.3f"});
+      if (const json* sem = At(r.eval, {"rdms_semantic"}); sem && sem->is_object())
+        for (const auto& [k, v] : sem->items())
+          if (v.is_number()) s.rows.push_back({"semantic " + k, v.get<double>()});
+    } else {
+      s.missing = At(r.eval, {"rdms"}) ? "eval ran with --no-protocol" : "submission.eval.json is missing";
+    }
+    out.push_back(s);
+  }
+  {
+    MetricSection s{"sem3d", "3D semantics (Table 5)", {}, ""};
+    for (const char* scope : {"full", "cropped"}) {
+      if (!At(r.eval, {"table5", scope})) continue;
+      const std::string p = std::string(scope) + ": ";
+      s.rows.push_back({p + "overall accuracy", Num(r.eval, {"table5", scope, "overall_accuracy"})});
+      s.rows.push_back({p + "mean accuracy", Num(r.eval, {"table5", scope, "mean_accuracy"})});
+      s.rows.push_back({p + "mean IoU", Num(r.eval, {"table5", scope, "mean_iou"})});
+    }
+    if (const json* pc = At(r.eval, {"table5", "full", "per_class"}); pc && pc->is_array())
+      for (const json& c : *pc)
+        if (c.contains("name") && c.contains("iou") && c["iou"].is_number())
+          s.rows.push_back({"full: IoU " + c["name"].get<std::string>(), c["iou"].get<double>()});
+    if (s.rows.empty()) s.missing = r.eval ? "Table 5 was skipped (mesh without labels)" : "submission.eval.json is missing";
+    out.push_back(s);
+  }
+  {
+    MetricSection s{"timings", "Per-stage timings (ms)", {}, ""};
+    auto add_lists = [&](const std::optional<json>& t, const std::string& prefix) {
+      if (!t || !t->is_object()) return;
+      for (const auto& [k, v] : t->items()) {
+        if (k.size() < 3 || k.compare(k.size() - 3, 3, "_ms") != 0) continue;
+        if (v.is_number()) {
+          s.rows.push_back({prefix + k, v.get<double>(), "%.1f", false});
+        } else if (v.is_array() && !v.empty() && v[0].is_number()) {
+          std::vector<double> x;
+          double sum = 0;
+          for (const json& e : v)
+            if (e.is_number()) x.push_back(e.get<double>()), sum += e.get<double>();
+          s.rows.push_back({prefix + k + " median", Median(x), "%.1f", false});
+          s.rows.push_back({prefix + k + " total", sum, "%.1f", false});
+        }
+      }
+    };
+    add_lists(r.timings, "");
+    add_lists(r.pred_timings, "infer: ");
+    if (const json* t = At(r.eval, {"timings_ms"}); t && t->is_object())
+      for (const auto& [k, v] : t->items())
+        if (v.is_number()) s.rows.push_back({"eval: " + k, v.get<double>(), "%.1f", false});
+    if (s.rows.empty()) s.missing = "timings.json is missing";
+    out.push_back(s);
+  }
+  return out;
+}
+
+std::vector<std::pair<int, int>> SampleFrames(const std::string& frames_dir, int max) {
+  std::vector<std::pair<int, int>> all;
+  if (frames_dir.empty() || max <= 0) return all;
+  const std::regex re(R"(vcam_(\d+)_f(\d+)_(dmap\.bin|sem\.png))");
+  for (const auto& cam : fs::directory_iterator(frames_dir)) {
+    if (!cam.is_directory()) continue;
+    for (const auto& f : fs::directory_iterator(cam.path())) {
+      std::smatch m;
+      const std::string n = f.path().filename().string();
+      if (std::regex_match(n, m, re)) all.emplace_back(std::stoi(m[1]), std::stoi(m[2]));
+    }
+  }
+  std::sort(all.begin(), all.end());
+  all.erase(std::unique(all.begin(), all.end()), all.end());
+  if (static_cast<int>(all.size()) <= max) return all;
+  std::vector<std::pair<int, int>> out;
+  for (int i = 0; i < max; ++i) out.push_back(all[static_cast<size_t>(i) * all.size() / max]);
+  return out;
+}
+
+json DepthCurves(const LoadedRun& r, int max_frames) {
+  if (const json* c = At(r.metrics, {"depth_curves"}); c && c->is_object() && !c->empty()) return *c;
+  if (r.frames_dir.empty() || r.sequence.empty()) return nullptr;
+  const io::Sequence seq = io::Sequence::Open(r.sequence);
+  const std::vector<double> thresholds = [] {
+    std::vector<double> t;
+    for (int i = 0; i <= 40; ++i) t.push_back(0.005 * std::pow(10.0, i * 2.0 / 40));  // 5 mm .. 0.5 m, log
+    return t;
+  }();
+  const std::vector<double> edges = {0.5, 1, 2, 3, 4, 5, 6, 8, 10};
+  struct Acc {
+    std::vector<double> errors;  // |pred - gt| (inf: no prediction)
+    std::vector<double> sq;      // per bin sum of squares
+    std::vector<size_t> n;
+  };
+  std::map<std::string, Acc> acc;
+  const std::vector<std::pair<std::string, std::string>> methods = {{"refined", "_dmap.bin"}, {"raw", "_raw_dmap.bin"}};
+  for (const auto& [cam, frame] : SampleFrames(r.frames_dir, max_frames)) {
+    if (!seq.Has(cam, frame, io::kDepthSuffix) || !seq.Has(cam, frame, io::kLabelSuffix) ||
+        !seq.Has(cam, frame, io::kImageSuffix))
+      continue;
+    int w = 0, h = 0;
+    io::ReadPngSize(seq.Path(cam, frame, io::kImageSuffix), &w, &h);
+    const DepthImage gt = io::ReadDmap(seq.Path(cam, frame, io::kDepthSuffix), w, h);
+    const LabelImage lab = io::ReadLabelPng(seq.Path(cam, frame, io::kLabelSuffix));
+    for (const auto& [name, suffix] : methods) {
+      const std::string p = io::FramePath(r.frames_dir, cam, frame, suffix.c_str());
+      if (!FileExists(p)) continue;
+      const DepthImage pred = io::ReadDmap(p, w, h);
+      Acc& a = acc[name];
+      a.sq.resize(edges.size() - 1, 0.0);
+      a.n.resize(edges.size() - 1, 0);
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          const float g = gt(x, y);
+          const uint8_t c = ClassTable::ToChallengeId(lab(x, y));
+          if (!(g >= 0.5f && g <= 10.f) || c < 1 || c > 8) continue;
+          const float q = pred(x, y);
+          if (!(q > 0) || !std::isfinite(q)) {
+            a.errors.push_back(std::numeric_limits<double>::infinity());
+            continue;
+          }
+          const double e = std::abs(static_cast<double>(q) - g);
+          a.errors.push_back(e);
+          const size_t b = static_cast<size_t>(std::upper_bound(edges.begin(), edges.end(), g) - edges.begin());
+          if (b >= 1 && b < edges.size()) a.sq[b - 1] += e * e, ++a.n[b - 1];
+        }
+    }
+  }
+  if (acc.empty()) return nullptr;
+  json out = json::object();
+  for (auto& [name, a] : acc) {
+    std::sort(a.errors.begin(), a.errors.end());
+    json cdf = json::array(), rms = json::array();
+    for (double t : thresholds)
+      cdf.push_back(static_cast<double>(std::upper_bound(a.errors.begin(), a.errors.end(), t) - a.errors.begin()) /
+                    std::max<size_t>(1, a.errors.size()));
+    for (size_t b = 0; b + 1 < edges.size(); ++b)
+      rms.push_back(a.n[b] ? json(std::sqrt(a.sq[b] / a.n[b])) : json(nullptr));
+    out[name] = {{"cdf_thresholds_m", thresholds}, {"cdf", cdf}, {"bin_edges_m", edges}, {"rms_per_bin", rms},
+                 {"pixels", a.errors.size()}, {"source", "computed by geosem report from the sample frames"}};
+  }
+  return out;
+}
+
+}  // namespace geosem::report
