@@ -15,6 +15,7 @@ option(GEOSEM_BENCH_OPEN3D "Build side-by-side benchmarks against Open3D (libope
 option(GEOSEM_WITH_TORCH "Build the LibTorch network module (net/): geosem train / infer" ON)
 option(GEOSEM_SANITIZE "Build everything with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(GEOSEM_WERROR "Treat warnings as errors" OFF)
+option(GEOSEM_WEB "Bundle the report 3D viewer from web/ (npm ci + esbuild) when npm is found" ON)
 option(GEOSEM_NATIVE "Compile with -march=native (off: portable x86-64-v2 + runtime-safe SIMD)" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
@@ -57,6 +58,9 @@ foreach(mod core io synth stereo filter map integrate mesh net eval pipeline rep
     add_subdirectory(src/geosem/${mod})
   endif()
 endforeach()
+if(GEOSEM_WEB)
+  add_subdirectory(web)
+endif()
 add_subdirectory(apps/geosem)
 if(GEOSEM_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)

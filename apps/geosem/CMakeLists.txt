@@ -11,3 +11,9 @@ target_link_libraries(geosem PRIVATE geosem_options ${GEOSEM_APP_DEPS} CLI11::CL
 target_include_directories(geosem PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # The binary lands at build/geosem.
 set_target_properties(geosem PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+# The report viewer bundle (web/), when npm was found: built before the binary, whose default
+# --viewer-js is build/web/viewer.js.
+if(TARGET geosem_web)
+  add_dependencies(geosem geosem_web)
+  target_compile_definitions(geosem PRIVATE GEOSEM_WEB_BUNDLE="${GEOSEM_WEB_BUNDLE}")
+endif()

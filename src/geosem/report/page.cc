@@ -559,7 +559,7 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
   if (o.viewer_js.empty())
     h << "<p class=\"missing\">Interactive viewer unavailable: " << HtmlEscape(o.viewer_missing_reason)
       << ". The top-down renders below show the mesh.</p>";
-  h << "<div class=\"views\" id=\"views\">";
+  h << "<div id=\"viewer-status\" class=\"missing\"></div><div class=\"views\" id=\"views\">";
   for (size_t k = 0; k < runs.size(); ++k) {
     h << "<div class=\"view\" data-run=\"" << k << "\">";
     if (runs.size() > 1) h << "<b>" << HtmlEscape(runs[k].name) << "</b>";

@@ -1,0 +1,249 @@
+// The 3D viewer of `geosem report` (bundled by esbuild into viewer.js, copied into each report).
+// Reads window.GEOSEM_RUNS[k] (data/runK.js: counts, layout and a base64 binary blob written by
+// src/geosem/report/viewer_data.cc) and window.GEOSEM_CLASSES (class ids, names, colours from the
+// C++ class table), and draws each run into canvas#canvas-K. All views share one camera (linked
+// views when two runs are compared). Renders on demand only: nothing is drawn while idle.
+import * as THREE from 'three';
+import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
+
+const BACKGROUND = 0x20242a;
+
+function status(msg) {
+  const el = document.getElementById('viewer-status');
+  if (el) el.textContent = msg;
+}
+
+function decodeBase64(s) {
+  const bin = atob(s);
+  const out = new Uint8Array(bin.length);
+  for (let i = 0; i < bin.length; ++i) out[i] = bin.charCodeAt(i);
+  return out;
+}
+
+// The heat-map ramp of eval ErrorColor: 0 blue, 0.25 cyan, 0.5 green, 0.75 yellow, 1 red; 255 = unknown (magenta).
+const RAMP = [[0, 0, 1], [0, 1, 1], [0, 1, 0], [1, 1, 0], [1, 0, 0]];
+function heatColor(q, out, i) {
+  if (q === 255) { out[i] = 1; out[i + 1] = 0; out[i + 2] = 1; return; }
+  const t = (q / 254) * 4;
+  const k = Math.min(3, Math.floor(t));
+  const f = t - k;
+  for (let c = 0; c < 3; ++c) out[i + c] = RAMP[k][c] * (1 - f) + RAMP[k + 1][c] * f;
+}
+
+function dequantise(bytes, offset, n, lo, hi) {
+  const q = new Uint16Array(bytes.buffer, bytes.byteOffset + offset, n * 3);
+  const p = new Float32Array(n * 3);
+  for (let i = 0; i < n; ++i)
+    for (let c = 0; c < 3; ++c) p[3 * i + c] = lo[c] + (hi[c] - lo[c]) * (q[3 * i + c] / 65535);
+  return p;
+}
+
+function buildRun(run, classColors) {
+  const bytes = decodeBase64(run.blob);
+  if (bytes.length !== run.layout.bytes) throw new Error(`run ${run.name}: blob has ${bytes.length} bytes, expected ${run.layout.bytes}`);
+  const L = run.layout, nv = run.vertices, nf = run.faces;
+  const positions = dequantise(bytes, L.positions, nv, run.box_min, run.box_max);
+  const allIndex = new Uint32Array(bytes.buffer, bytes.byteOffset + L.indices, nf * 3);
+  const vlabels = new Uint8Array(bytes.buffer, bytes.byteOffset + L.vertex_labels, nv);
+  const flabels = new Uint8Array(bytes.buffer, bytes.byteOffset + L.face_labels, nf);
+  const classCol = new Float32Array(nv * 3);
+  for (let i = 0; i < nv; ++i) {
+    const c = classColors[vlabels[i]] || [0, 0, 0];
+    classCol[3 * i] = c[0]; classCol[3 * i + 1] = c[1]; classCol[3 * i + 2] = c[2];
+  }
+  let heatCol = null;
+  if (L.vertex_error >= 0) {
+    heatCol = new Float32Array(nv * 3);
+    const e = new Uint8Array(bytes.buffer, bytes.byteOffset + L.vertex_error, nv);
+    for (let i = 0; i < nv; ++i) heatColor(e[i], heatCol, 3 * i);
+  }
+  const greyCol = new Float32Array(nv * 3).fill(0.62);
+  const geom = new THREE.BufferGeometry();
+  geom.setAttribute('position', new THREE.BufferAttribute(positions, 3));
+  geom.setAttribute('color', new THREE.BufferAttribute(classCol, 3));
+  geom.setIndex(new THREE.BufferAttribute(new Uint32Array(allIndex), 1));
+  geom.computeVertexNormals();
+  geom.computeBoundingSphere();
+  const mesh = new THREE.Mesh(geom, new THREE.MeshLambertMaterial({ vertexColors: true, side: THREE.DoubleSide }));
+  let points = null;
+  if (L.gt_points >= 0 && run.gt_points > 0) {
+    const pg = new THREE.BufferGeometry();
+    pg.setAttribute('position', new THREE.BufferAttribute(dequantise(bytes, L.gt_points, run.gt_points, run.box_min, run.box_max), 3));
+    const col = new Float32Array(run.gt_points * 3);
+    const e = new Uint8Array(bytes.buffer, bytes.byteOffset + L.gt_error, run.gt_points);
+    for (let i = 0; i < run.gt_points; ++i) heatColor(e[i], col, 3 * i);
+    pg.setAttribute('color', new THREE.BufferAttribute(col, 3));
+    points = new THREE.Points(pg, new THREE.PointsMaterial({ size: 2, sizeAttenuation: false, vertexColors: true }));
+    points.visible = false;
+  }
+  return { run, geom, mesh, points, allIndex, flabels, classCol, heatCol, greyCol };
+}
+
+function setVisibleClasses(v, visible) {
+  const idx = new Uint32Array(v.allIndex.length);
+  let n = 0;
+  for (let f = 0; f < v.flabels.length; ++f) {
+    if (!visible.has(v.flabels[f])) continue;
+    idx[n++] = v.allIndex[3 * f]; idx[n++] = v.allIndex[3 * f + 1]; idx[n++] = v.allIndex[3 * f + 2];
+  }
+  v.geom.setIndex(new THREE.BufferAttribute(idx.slice(0, n), 1));
+  return n / 3;
+}
+
+function setMode(v, mode) {
+  const col = mode === 'rec_to_gt' ? (v.heatCol || v.greyCol) : mode === 'gt_to_rec' ? v.greyCol : v.classCol;
+  v.geom.setAttribute('color', new THREE.BufferAttribute(col, 3));
+  if (v.points) v.points.visible = mode === 'gt_to_rec';
+}
+
+function main() {
+  const runs = window.GEOSEM_RUNS || [];
+  const classColors = [];
+  for (const c of window.GEOSEM_CLASSES || []) classColors[c.id] = c.color.map((x) => x / 255);
+  const camera = new THREE.PerspectiveCamera(50, 1, 0.01, 1000);
+  camera.up.set(0, 0, 1);
+  const views = [];
+  const box = new THREE.Box3();
+  runs.forEach((run, k) => {
+    if (!run) return;
+    const canvas = document.getElementById(`canvas-${k}`);
+    if (!canvas) return;
+    const v = buildRun(run, classColors);
+    const scene = new THREE.Scene();
+    scene.background = new THREE.Color(BACKGROUND);
+    scene.add(new THREE.HemisphereLight(0xffffff, 0x444444, 1.6));
+    const sun = new THREE.DirectionalLight(0xffffff, 1.4);
+    sun.position.set(0.4, -0.6, 1);
+    scene.add(sun);
+    scene.add(v.mesh);
+    if (v.points) scene.add(v.points);
+    const renderer = new THREE.WebGLRenderer({ canvas, antialias: false });
+    renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+    const controls = new OrbitControls(camera, canvas);
+    controls.enableDamping = false;
+    Object.assign(v, { k, scene, renderer, controls, canvas });
+    v.geom.computeBoundingBox();
+    box.union(v.geom.boundingBox);  // the mesh, not the (larger) GT cloud
+    views.push(v);
+    const info = document.getElementById(`frame-info-${k}`);
+    if (info) info.textContent = `(viewer: ${run.faces} triangles drawn)`;
+  });
+  if (views.length === 0) { status('no mesh to show'); return; }
+
+  let pending = false;
+  function renderAll() {
+    for (const v of views) v.renderer.render(v.scene, camera);
+  }
+  function requestRender() {
+    if (pending) return;
+    pending = true;
+    requestAnimationFrame(() => { pending = false; renderAll(); });
+  }
+  function resize() {
+    for (const v of views) {
+      const w = v.canvas.clientWidth, h = v.canvas.clientHeight;
+      if (w && h) v.renderer.setSize(w, h, false);
+    }
+    const c = views[0].canvas;
+    camera.aspect = c.clientWidth && c.clientHeight ? c.clientWidth / c.clientHeight : 1;
+    camera.updateProjectionMatrix();
+    requestRender();
+  }
+  const centre = box.getCenter(new THREE.Vector3());
+  const radius = Math.max(0.1, box.getSize(new THREE.Vector3()).length() / 2);
+  function resetView() {
+    camera.position.copy(centre).add(new THREE.Vector3(0, -1.1 * radius, 0.9 * radius));
+    camera.near = radius / 500; camera.far = radius * 20;
+    camera.updateProjectionMatrix();
+    for (const v of views) { v.controls.target.copy(centre); v.controls.update(); }
+    requestRender();
+  }
+  // Linked views: whichever controls moved, the others take its target; the camera is shared.
+  for (const v of views)
+    v.controls.addEventListener('change', () => {
+      for (const o of views) if (o !== v) o.controls.target.copy(v.controls.target);
+      requestRender();
+    });
+  new ResizeObserver(resize).observe(views[0].canvas);
+  window.addEventListener('resize', resize);
+
+  const visible = new Set((window.GEOSEM_CLASSES || []).map((c) => c.id));
+  document.querySelectorAll('input.class-toggle').forEach((el) =>
+    el.addEventListener('change', () => {
+      const id = Number(el.dataset.class);
+      if (el.checked) visible.add(id); else visible.delete(id);
+      for (const v of views) {
+        const n = setVisibleClasses(v, visible);
+        const info = document.getElementById(`frame-info-${v.k}`);
+        if (info) info.textContent = `(viewer: ${n} triangles drawn)`;
+      }
+      requestRender();
+    }));
+  document.querySelectorAll('input[name=colour-mode]').forEach((el) =>
+    el.addEventListener('change', () => {
+      for (const v of views) setMode(v, el.value);
+      requestRender();
+    }));
+  const reset = document.getElementById('reset-view');
+  if (reset) reset.addEventListener('click', resetView);
+
+  resize();
+  resetView();
+  renderAll();
+
+  // Hooks for the browser test and for measuring: frame times of an orbit, background pixels.
+  window.geosemViewer = {
+    views: views.length,
+    trianglesDrawn: views.map((v) => v.geom.index.count / 3),
+    // Orbits the camera by `frames` steps, one per animation frame; returns per-frame times (ms)
+    // between animation frames and the CPU+GPU time of each render (readPixels waits for it).
+    orbit(frames = 60) {
+      return new Promise((resolve) => {
+        const gap = [], work = [];
+        let last = null, i = 0;
+        const target = views[0].controls.target.clone();
+        const offset = camera.position.clone().sub(target);
+        const px = new Uint8Array(4);
+        function step(t) {
+          if (last !== null) gap.push(t - last);
+          last = t;
+          offset.applyAxisAngle(new THREE.Vector3(0, 0, 1), (2 * Math.PI) / frames);
+          camera.position.copy(target).add(offset);
+          camera.lookAt(target);
+          const t0 = performance.now();
+          renderAll();
+          const gl = views[0].renderer.getContext();
+          gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+          work.push(performance.now() - t0);
+          if (++i <= frames) requestAnimationFrame(step);
+          else { resetView(); resolve({ gap, work }); }
+        }
+        requestAnimationFrame(step);
+      });
+    },
+    // Fraction of canvas pixels of view k that differ from the background after a render.
+    nonBackgroundFraction(k = 0) {
+      const v = views[k];
+      renderAll();
+      const gl = v.renderer.getContext();
+      const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+      const buf = new Uint8Array(w * h * 4);
+      gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, buf);
+      const br = (BACKGROUND >> 16) & 255, bgc = (BACKGROUND >> 8) & 255, bb = BACKGROUND & 255;
+      let n = 0;
+      for (let i = 0; i < buf.length; i += 4)
+        if (Math.abs(buf[i] - br) > 3 || Math.abs(buf[i + 1] - bgc) > 3 || Math.abs(buf[i + 2] - bb) > 3) ++n;
+      return n / (w * h);
+    },
+    setMode(mode) { for (const v of views) setMode(v, mode); renderAll(); },
+  };
+  document.body.dataset.viewerReady = '1';
+  status('');
+}
+
+try {
+  main();
+} catch (e) {
+  console.error('geosem viewer:', e);
+  status(`viewer error: ${e.message}`);
+}
