@@ -1,0 +1,222 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "geosem/core/class_table.h"
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+#include "geosem/core/testing.h"
+#include "geosem/eval/mesh_metrics.h"
+#include "geosem/io/ply.h"
+#include "geosem/report/images.h"
+#include "geosem/report/page.h"
+#include "geosem/report/run_folder.h"
+#include "geosem/report/viewer_data.h"
+
+namespace geosem::report {
+namespace {
+
+// An n x n grid of unit-ish squares (2 n^2 triangles) on z = 0, labels by column band.
+TriangleMesh Grid(int n, float size = 4.f) {
+  TriangleMesh m;
+  for (int y = 0; y <= n; ++y)
+    for (int x = 0; x <= n; ++x) {
+      m.vertices.emplace_back(size * x / n, size * y / n, 0.1f * std::sin(x * 0.3f));
+      m.vertex_labels.push_back(static_cast<uint8_t>(1 + (x * 8) / (n + 1)));
+    }
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) {
+      const int a = y * (n + 1) + x, b = a + 1, c = a + n + 1, d = c + 1;
+      m.faces.emplace_back(a, b, d);
+      m.faces.emplace_back(a, d, c);
+      m.face_labels.push_back(m.vertex_labels[a]);
+      m.face_labels.push_back(m.vertex_labels[a]);
+    }
+  return m;
+}
+
+TEST(Base64, RoundTripsEveryLength) {
+  for (size_t n = 0; n < 40; ++n) {
+    std::vector<uint8_t> d(n);
+    for (size_t i = 0; i < n; ++i) d[i] = static_cast<uint8_t>(i * 37 + 11);
+    const std::string s = Base64Encode(d.data(), d.size());
+    EXPECT_EQ(s.size() % 4, 0u);
+    EXPECT_EQ(Base64Decode(s), d) << n;
+  }
+  EXPECT_EQ(Base64Encode(reinterpret_cast<const uint8_t*>("Man"), 3), "TWFu");
+  EXPECT_THROW(Base64Decode("TWF"), Error);
+  EXPECT_THROW(Base64Decode("T!Fu"), Error);
+}
+
+TEST(Decimate, SmallMeshUnchanged) {
+  const TriangleMesh m = Grid(10);
+  const TriangleMesh d = DecimateMesh(m, 1000);
+  EXPECT_EQ(d.faces, m.faces);
+  EXPECT_EQ(d.vertices.size(), m.vertices.size());
+}
+
+TEST(Decimate, ReachesTargetKeepsAttributes) {
+  const TriangleMesh m = Grid(150);  // 45000 faces
+  const TriangleMesh d = DecimateMesh(m, 5000);
+  EXPECT_LE(d.faces.size(), 5000u);
+  EXPECT_GT(d.faces.size(), 1500u);  // not collapsed to nothing
+  ASSERT_EQ(d.vertex_labels.size(), d.vertices.size());
+  ASSERT_EQ(d.face_labels.size(), d.faces.size());
+  for (const auto& f : d.faces) {
+    EXPECT_NE(f[0], f[1]);
+    EXPECT_NE(f[1], f[2]);
+    EXPECT_NE(f[0], f[2]);
+    for (int k = 0; k < 3; ++k) ASSERT_LT(static_cast<size_t>(f[k]), d.vertices.size());
+  }
+}
+
+TEST(ViewerMesh, DecimationKeepsTheFullCountAndHeatMapsMap) {
+  const TriangleMesh m = Grid(150);
+  PointCloud m2g;  // rec -> GT error: x / 40 m at each vertex
+  m2g.points = m.vertices;
+  for (const auto& p : m.vertices) m2g.scalars.push_back(p.x() / 40.f);
+  PointCloud g2m;
+  for (int i = 0; i < 5000; ++i) {
+    g2m.points.emplace_back(0.001f * i, 1.f, 0.f);
+    g2m.scalars.push_back(0.02f);
+  }
+  ViewerDataOptions o;
+  o.max_faces = 5000;
+  o.max_gt_points = 1000;
+  const ViewerMesh v = MakeViewerMesh(m, &m2g, &g2m, o);
+  EXPECT_EQ(v.full_faces, m.faces.size());
+  EXPECT_EQ(v.full_vertices, m.vertices.size());
+  EXPECT_LE(v.mesh.faces.size(), 5000u);
+  EXPECT_EQ(v.full_gt_points, 5000u);
+  EXPECT_EQ(v.gt_points.size(), 1000u);
+  ASSERT_EQ(v.vertex_error.size(), v.mesh.vertices.size());
+  for (size_t i = 0; i < v.mesh.vertices.size(); ++i)
+    EXPECT_NEAR(v.vertex_error[i], v.mesh.vertices[i].x() / 40.f, 0.01f);  // nearest original vertex
+
+  // Pack / unpack round trip.
+  BlobLayout l;
+  const std::vector<uint8_t> blob = PackViewerBlob(v, &l);
+  EXPECT_EQ(blob.size(), l.bytes);
+  EXPECT_EQ(l.positions % 4, 0);
+  EXPECT_EQ(l.indices % 4, 0);
+  const ViewerMesh u = UnpackViewerBlob(blob, l, v.mesh.vertices.size(), v.mesh.faces.size(), v.gt_points.size(), v.scale_max_m);
+  EXPECT_EQ(u.mesh.faces, v.mesh.faces);
+  EXPECT_EQ(u.mesh.vertex_labels, v.mesh.vertex_labels);
+  const float q = 4.f / 65535.f;  // quantisation step of the 4 m box
+  for (size_t i = 0; i < v.mesh.vertices.size(); ++i) EXPECT_LT((u.mesh.vertices[i] - v.mesh.vertices[i]).norm(), 2 * q);
+  for (size_t i = 0; i < v.vertex_error.size(); ++i)
+    EXPECT_NEAR(u.vertex_error[i], std::min(v.vertex_error[i], v.scale_max_m), v.scale_max_m / 254.f);
+
+  // The data script carries counts and a blob of the right size.
+  const std::string js = ViewerDataScript(0, v, {{"name", "t"}});
+  const std::string key = ".blob = \"";
+  const size_t at = js.find(key);
+  ASSERT_NE(at, std::string::npos);
+  const size_t end = js.find('"', at + key.size());
+  ASSERT_NE(end, std::string::npos);
+  EXPECT_EQ(Base64Decode(js.substr(at + key.size(), end - at - key.size())).size(), l.bytes);
+  EXPECT_NE(js.find("\"full_faces\":45000"), std::string::npos);
+}
+
+TEST(ViewerMesh, HeatMapsReadBackAsStandardPly) {
+  testing::TempDir dir("report_ply");
+  const TriangleMesh m = Grid(20);
+  PointCloud m2g;
+  m2g.points = m.vertices;
+  for (const auto& p : m.vertices) m2g.scalars.push_back(p.x() / 40.f);
+  PointCloud g2m = m2g;
+  const ViewerMesh v = MakeViewerMesh(m, &m2g, &g2m, {});
+  ASSERT_TRUE(WriteHeatMeshPly(dir / "mesh.ply", v));
+  ASSERT_TRUE(WriteGtHeatCloudPly(dir / "gt.ply", v));
+  // A plain PLY header that MeshLab / CloudCompare read: standard element and property names.
+  const std::string head = ReadFileText(dir / "mesh.ply").substr(0, 400);
+  EXPECT_EQ(head.rfind("ply\nformat binary_little_endian 1.0\n", 0), 0u);
+  for (const char* p : {"element vertex 441", "property float x", "property uchar red", "property uchar green",
+                        "property uchar blue", "element face 800", "property list uchar int vertex_indices"})
+    EXPECT_NE(head.find(p), std::string::npos) << p;
+  const TriangleMesh back = io::ReadPlyMesh(dir / "mesh.ply");
+  EXPECT_EQ(back.faces, v.mesh.faces);
+  ASSERT_EQ(back.vertex_colors.size(), v.mesh.vertices.size());
+  for (size_t i = 0; i < back.vertex_colors.size(); ++i)
+    EXPECT_EQ(back.vertex_colors[i], eval::ErrorColor(v.vertex_error[i], v.scale_max_m));
+  EXPECT_EQ(back.vertex_labels, v.mesh.vertex_labels);
+  const PointCloud gt = io::ReadPlyPointCloud(dir / "gt.ply");
+  ASSERT_EQ(gt.size(), v.gt_points.size());
+  ASSERT_EQ(gt.scalars.size(), gt.size());
+  for (size_t i = 0; i < gt.size(); ++i) EXPECT_FLOAT_EQ(gt.scalars[i], v.gt_error[i]);
+  EXPECT_NE(ReadFileText(dir / "gt.ply").substr(0, 300).find("property float error"), std::string::npos);
+}
+
+TEST(ViewerMesh, LabelsFromFaceLabelsOrColours) {
+  TriangleMesh m = Grid(4);
+  m.vertex_labels.clear();
+  const ViewerMesh v = MakeViewerMesh(m, nullptr, nullptr, {});
+  ASSERT_EQ(v.mesh.vertex_labels.size(), m.vertices.size());
+  EXPECT_EQ(v.mesh.vertex_labels[0], m.face_labels[0]);
+  TriangleMesh c = Grid(4);
+  c.vertex_labels.clear();
+  c.face_labels.clear();
+  c.face_colors.assign(c.faces.size(), ClassTable::Color(ClassTable::kHedge));
+  const ViewerMesh w = MakeViewerMesh(c, nullptr, nullptr, {});
+  EXPECT_EQ(w.mesh.vertex_labels[0], ClassTable::kHedge);
+}
+
+TEST(Images, TopDownDrawsTheMesh) {
+  const TriangleMesh m = Grid(10);
+  const ImageRgb img = RenderTopDown(m, {}, 100);
+  EXPECT_EQ(img.width(), 100);
+  size_t coloured = 0;
+  for (const Rgb8& p : img.vec()) coloured += p != Rgb8{255, 255, 255};
+  EXPECT_GT(coloured, img.size() / 2);
+}
+
+TEST(Page, WritesTablesAndSaysWhatIsMissing) {
+  testing::TempDir dir("report_page");
+  const std::string run = dir / "run";
+  std::filesystem::create_directories(run);
+  io::WritePlyMesh(run + "/mesh.ply", Grid(30));
+  const std::string timings = R"({"integrate_ms":[1,2,3],"mesh_ms":4.5,"frame_ms":[10,11,12]})";
+  WriteFileAtomic(run + "/timings.json", timings.data(), timings.size());
+  const std::string eval = R"({"rdms":{"accuracy_m":0.035,"completeness":0.15},
+    "table4":{"full":{"rec_to_gt":{"mean":0.02},"gt_to_rec":{"mean":1.7}}},
+    "table5":{"full":{"overall_accuracy":0.5,"confusion":[[0,0],[0,5]]}}})";
+  WriteFileAtomic(run + "/submission.eval.json", eval.data(), eval.size());
+  const std::string fig5 = R"({"sky filter":[{"range_m":5,"accuracy":0.03,"completeness":0.4},{"range_m":10,"accuracy":0.05,"completeness":0.6}]})";
+  WriteFileAtomic(run + "/fig5.json", fig5.data(), fig5.size());
+  const LoadedRun r = LoadRun({run});
+  EXPECT_FALSE(r.mesh_path.empty());
+  EXPECT_TRUE(r.fig5.has_value());
+  EXPECT_TRUE(r.frames_dir.empty());
+  ReportOptions o;
+  o.out = dir / "out";
+  o.quiet = true;
+  const ReportSummary s = WriteReport({r, r}, o);
+  ASSERT_EQ(s.faces_full.size(), 2u);
+  EXPECT_EQ(s.faces_full[0], 1800u);
+  const std::string html = ReadFileText(s.index_html);
+  for (const char* w : {"accuracy", "completeness", "Interactive viewer unavailable", "metrics.json", "tri-count-0\">1800<",
+                        "Per-frame timings", "Completeness vs accuracy", "<svg", "run &minus; run"})
+    EXPECT_NE(html.find(w), std::string::npos) << w;
+  EXPECT_TRUE(FileExists(dir / "out/img/run0_top_classes.png"));
+  EXPECT_FALSE(FileExists(dir / "out/viewer.js"));
+
+  // With a viewer bundle the data file and the script tags appear.
+  WriteFileAtomic(dir / "viewer.js", "//", 2);
+  o.viewer_js = dir / "viewer.js";
+  o.out = dir / "out2";
+  WriteReport({r}, o);
+  EXPECT_TRUE(FileExists(dir / "out2/viewer.js"));
+  EXPECT_TRUE(FileExists(dir / "out2/data/run0.js"));
+  EXPECT_NE(ReadFileText(dir / "out2/index.html").find("<script src=\"data/run0.js\">"), std::string::npos);
+}
+
+TEST(Page, MissingRunFolderIsAnError) {
+  EXPECT_THROW(LoadRun({"/nonexistent/run"}), Error);
+  testing::TempDir dir("report_badjson");
+  WriteFileAtomic(dir / "timings.json", "{not json", 9);
+  EXPECT_THROW(LoadRun({dir.path()}), Error);
+}
+
+}  // namespace
+}  // namespace geosem::report
