@@ -2,6 +2,9 @@
 # Installs every Debian 12 package that geosem's build, tests, benchmarks and demo need.
 # LibTorch (libtorch-dev 1.13, CPU) runs on OpenBLAS (libopenblas0-pthread): with Debian's default
 # reference BLAS it is several times slower.
+# nodejs + npm build the report's 3D viewer (web/: `npm ci` from web/package-lock.json runs in the
+# build); chromium runs the report's browser test (ctest report/browser). Without them geosem still
+# builds, reports fall back to tables and PNGs, and the browser test is skipped.
 # Idempotent: packages already installed are skipped without touching apt.
 #   scripts/install-deps.sh            build + tests + demo
 #   scripts/install-deps.sh --bench    also Open3D (side-by-side benchmarks)
@@ -12,7 +15,10 @@ PACKAGES=(
   libeigen3-dev libtbb-dev libpng-dev libopencv-dev libembree-dev libnanoflann-dev
   libcli11-dev libspdlog-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev libopenblas0-pthread
+  nodejs chromium
 )
+# Debian's npm package; a NodeSource nodejs ships npm itself and conflicts with it.
+command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
 for arg in "$@"; do
   case "$arg" in
     --bench) PACKAGES+=(libopen3d-dev) ;;
