@@ -33,6 +33,7 @@
 #include "geosem/core/fs.h"
 #include "geosem/core/progress.h"
 #include "geosem/core/timing.h"
+#include "geosem/eval/class_colors.h"
 #include "geosem/eval/mesh_eval.h"
 #include "geosem/eval/point_index.h"
 #include "geosem/io/ply.h"
@@ -60,6 +61,7 @@ struct ExpArgs {
   double gradient = 0.05;
   int erosion_radius = 2;
   double min_weight = 2.0;
+  bool stereo_support = false;
   bool quiet = false;
 };
 
@@ -83,6 +85,8 @@ struct Setting {
   double gradient = -1;    // -1: the experiment's --gradient
   int erosion_radius = -1; // -1: the experiment's --erosion-radius
   double min_weight = -1;  // -1: the experiment's --min-weight
+  int support = -1;        // -1: the experiment's --stereo-support; 0 / 1
+  bool Support(const ExpArgs& a) const { return support >= 0 ? support == 1 : a.stereo_support; }
   double Gradient(const ExpArgs& a) const { return gradient >= 0 ? gradient : a.gradient; }
   int Radius(const ExpArgs& a) const { return erosion_radius >= 0 ? erosion_radius : a.erosion_radius; }
   double MinWeight(const ExpArgs& a) const { return min_weight >= 0 ? min_weight : a.min_weight; }
@@ -90,7 +94,8 @@ struct Setting {
     std::ostringstream os;
     os << "depth=" << depth << " labels=" << labels << " filter=" << filter << " range=0.5," << max_range
        << " voxel=" << voxel << " gradient=" << Gradient(a) << " erosion=" << Radius(a)
-       << " min_weight=" << MinWeight(a) << " frames=" << a.frames << " pairs=" << a.pairs.size();
+       << " min_weight=" << MinWeight(a) << " support=" << Support(a) << " frames=" << a.frames
+       << " pairs=" << a.pairs.size();
     return os.str();
   }
 };
@@ -125,6 +130,7 @@ class Experiment {
     o.integrate.max_range = s.max_range;
     o.map.voxel_size = s.voxel;
     o.min_weight = s.MinWeight(a_);
+    o.filter.require_stereo_support = s.Support(a_) && s.depth == "net";
     pipeline::Mapper m(o);
     size_t next = 0;
     Stopwatch fuse_watch;
@@ -139,6 +145,7 @@ class Experiment {
                       : s.depth == "sgbm" ? f.sgbm
                       : s.depth == "elas" ? f.elas
                                           : f.left.depth;
+          if (s.depth == "net") in->raw_depth = f.sgbm;
           if (s.labels == "net") {
             in->scores = f.net_scores;
             in->labels = f.net_labels;
@@ -163,7 +170,8 @@ class Experiment {
     j["setting"] = {{"depth", s.depth},          {"labels", s.labels},
                     {"filter", s.filter},        {"range_m", {0.5, s.max_range}},
                     {"voxel_m", s.voxel},        {"gradient", s.Gradient(a_)},
-                    {"erosion_radius", s.Radius(a_)}, {"min_weight", s.MinWeight(a_)}};
+                    {"erosion_radius", s.Radius(a_)}, {"min_weight", s.MinWeight(a_)},
+                    {"stereo_support", s.Support(a_)}};
     const json e = eval::ReportToJson(rep);
     j["table4"] = e["table4"];
     j["rdms"] = e["rdms"];
@@ -215,8 +223,9 @@ class Experiment {
   }
 
   // Fraction of submission vertices whose label equals the label of the nearest GT point.
-  double VertexLabelAgreement(const TriangleMesh& sub, const PointCloud& gt) {
+  double VertexLabelAgreement(TriangleMesh sub, const PointCloud& gt) {
     if (!gt_index_) gt_index_ = std::make_unique<eval::PointIndex>(gt.points);
+    if (sub.vertex_labels.empty() && sub.face_labels.empty()) eval::LabelsFromClassColors(&sub, "submission");
     if (sub.vertex_labels.empty() && sub.face_labels.empty()) return NAN;
     // Submission meshes carry face labels; a vertex takes the label of the first face using it.
     std::vector<uint8_t> vl(sub.num_vertices(), 0);
@@ -533,6 +542,7 @@ struct SweepArgs {
   std::vector<int> radii = {0, 2, 4};
   std::vector<double> min_weights = {2};
   std::vector<double> ranges = {5};
+  std::vector<int> supports = {0};
 };
 
 int RunSweep(const ExpArgs& a, const SweepArgs& sw) {
@@ -541,25 +551,28 @@ int RunSweep(const ExpArgs& a, const SweepArgs& sw) {
   for (double g : sw.gradients)
     for (int r : sw.radii)
       for (double mw : sw.min_weights)
-        for (double rng : sw.ranges) {
+        for (double rng : sw.ranges)
+          for (int sup : sw.supports) {
           Setting x;
+          x.support = sup;
           x.filter = r > 0 ? "erosion" : (g > 0 ? "gradient" : "none");
           x.gradient = g;
           x.erosion_radius = r;
           x.min_weight = mw;
           x.max_range = rng;
           x.name = "sweep_g" + Fmt(g, "%.3f") + "_r" + std::to_string(r) + "_w" + Fmt(mw, "%.0f") + "_" +
-                   Fmt(rng, "%.0f") + "m";
+                   Fmt(rng, "%.0f") + "m" + (sup ? "_support" : "");
           settings.push_back(x);
         }
   const json rows = RunAll(e, settings, "sweep");
   std::ostringstream md;
   md << "# Filter / fusion sweep (" << e.sequence().name() << ", network depth and labels)\n\n"
-     << "| gradient | erosion r | min weight | range | 3DRMS accuracy (m) | 3DRMS completeness | rec->GT % < 5 cm | "
-        "GT->rec % < 5 cm | label agreement |\n|---|---|---|---|---|---|---|---|---|\n";
+     << "| gradient | erosion r | min weight | support | range | 3DRMS accuracy (m) | 3DRMS completeness | rec->GT % < 5 cm | "
+        "GT->rec % < 5 cm | label agreement |\n|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : rows)
     md << "| " << Fmt(r["setting"]["gradient"], "%.3f") << " | " << r["setting"]["erosion_radius"].get<int>() << " | "
-       << Fmt(r["setting"]["min_weight"], "%.0f") << " | " << Fmt(r["setting"]["range_m"][1], "%.0f") << " | "
+       << Fmt(r["setting"]["min_weight"], "%.0f") << " | " << (r["setting"].value("stereo_support", false) ? "yes" : "no")
+       << " | " << Fmt(r["setting"]["range_m"][1], "%.0f") << " | "
        << Fmt(Get(r, {"rdms", "accuracy_m"})) << " | " << Fmt(100 * Get(r, {"rdms", "completeness"}), "%.1f %%")
        << " | " << Fmt(100 * Get(r, {"table4", "full", "rec_to_gt", "frac_below"}), "%.1f") << " | "
        << Fmt(100 * Get(r, {"table4", "full", "gt_to_rec", "frac_below"}), "%.1f") << " | "
@@ -583,6 +596,8 @@ void AddCommon(CLI::App& app, ExpArgs* a) {
   app.add_option("--erosion-radius", a->erosion_radius, "Erosion radius (pixels)")->capture_default_str();
   app.add_option("--min-weight", a->min_weight, "Evidence filter: voxels below this weight removed")
       ->capture_default_str();
+  app.add_flag("--stereo-support", a->stereo_support,
+               "Network depth only where the raw stereo depth is valid (the stereo-support filter)");
   app.add_flag("--quiet", a->quiet, "No progress lines");
 }
 
@@ -613,6 +628,8 @@ geosem::cli::Registrar rs({"experiment sweep", "Ablation sweep: gradient thresho
                              app.add_option("--radii", sw->radii, "Erosion radii (pixels)")->delimiter(',');
                              app.add_option("--min-weights", sw->min_weights, "Evidence-filter weights")->delimiter(',');
                              app.add_option("--ranges", sw->ranges, "Max ranges (m)")->delimiter(',');
+                             app.add_option("--supports", sw->supports, "Stereo-support filter off/on: 0,1")
+                                 ->delimiter(',');
                              return [a, sw] { return RunSweep(*a, *sw); };
                            }});
 geosem::cli::Registrar rt({"experiment timings", "Per-stage timings at 3/5/10 cm and 5/10 m",

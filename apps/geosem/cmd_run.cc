@@ -60,6 +60,7 @@ struct RunArgs {
   bool quiet = false;
   bool bayes = false;
   bool no_overlap = false;
+  bool stereo_support = false;
   std::string command_line;
 };
 
@@ -104,6 +105,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
         o.filter.erosion_radius > 0 ? o.filter.erosion_radius : 2);
     o.filter = preset;
   }
+  o.filter.require_stereo_support = a.stereo_support;
   o.fuse_scores = !a.hard_labels;
   o.overlap = !a.no_overlap;
   if (a.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
@@ -300,6 +302,8 @@ geosem::cli::Registrar reg(
        app.add_option("--gradient", o->filter.max_relative_gradient,
                       "Relative depth-gradient threshold of the gradient filter (default 0.05)");
        app.add_option("--erosion-radius", o->filter.erosion_radius, "Erosion radius in pixels (default 2)");
+       app.add_flag("--stereo-support", a->stereo_support,
+                    "Filter: fuse network depth only where the raw stereo depth is valid");
        app.add_option("--pairs", a->pairs, "Stereo pairs of the rig to use (pair i = vcam_2i, vcam_2i+1)")
            ->delimiter(',')->default_str("0,1,2,3,4");
        app.add_option("--first-frame", so->first_frame, "First frame number (-1 = from the start)")

@@ -48,7 +48,7 @@ void DepthFilterOptions::Check() const {
 std::string DepthFilterOptions::ToString() const {
   std::ostringstream os;
   os << "remove_background=" << (remove_background ? 1 : 0) << " max_relative_gradient=" << max_relative_gradient
-     << " erosion_radius=" << erosion_radius;
+     << " erosion_radius=" << erosion_radius << " require_stereo_support=" << (require_stereo_support ? 1 : 0);
   return os.str();
 }
 
@@ -73,7 +73,8 @@ Image<float> RelativeDepthGradient(const DepthImage& depth) {
   return g;
 }
 
-FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const DepthFilterOptions& options) {
+FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const DepthFilterOptions& options,
+                        const DepthImage* raw) {
   options.Check();
   GEOSEM_CHECK(depth != nullptr, "FilterDepth: null depth");
   const int W = depth->width(), H = depth->height();
@@ -83,7 +84,8 @@ FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const Depth
                  ", depth map is ", W, "x", H);
   FilterStats st;
   st.pixels = depth->size();
-  // 0 = keep, 1 = invalid input, 2 = background, 3 = gradient (all seeds of the erosion).
+  // 0 = keep, 1 = invalid input, 2 = background, 3 = gradient, 4 = no stereo support (all seeds
+  // of the erosion).
   std::vector<uint8_t> removed(depth->size(), 0);
   float* d = depth->data();
   for (size_t i = 0; i < depth->size(); ++i)
@@ -108,6 +110,16 @@ FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const Depth
       if (!removed[i] && g.data()[i] > t) {
         removed[i] = 3;
         ++st.removed_gradient;
+      }
+  }
+  if (options.require_stereo_support && raw != nullptr && !raw->empty()) {
+    GEOSEM_CHECK(raw->SameSize(*depth), "depth filter: raw depth is ", raw->width(), "x", raw->height(),
+                 ", depth map is ", W, "x", H);
+    const float* r = raw->data();
+    for (size_t i = 0; i < depth->size(); ++i)
+      if (!removed[i] && !Valid(r[i])) {
+        removed[i] = 4;
+        ++st.removed_unsupported;
       }
   }
   std::vector<uint8_t> eroded;

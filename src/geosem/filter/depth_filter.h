@@ -14,6 +14,10 @@
 //     with f = 457 px, 0.05 removes only surfaces seen within 2.5 degrees of grazing, and keeps
 //     any surface seen more frontally, at every depth; the mixed pixels that interpolate across an
 //     occlusion boundary (depth jumping by 10-50 % between neighbours) are removed.
+//  2b. Stereo support (optional): pixels where the raw stereo depth the network refined is
+//     invalid (its holes: occlusions, texture-less areas, beyond the disparity range) are removed;
+//     there the network extrapolates, and its error is several times that on stereo pixels
+//     (docs/pipeline.md). Needs the raw depth; without it nothing is removed by this step.
 //  3. Erosion: every valid pixel within erosion_radius pixels (Euclidean disc) of a pixel removed
 //     by 1-2, or of an invalid input pixel, is removed as well: the boundaries of valid regions,
 //     where stereo and the network are least reliable, shrink by the radius.
@@ -31,6 +35,7 @@ struct DepthFilterOptions {
   bool remove_background = true;       // needs labels; without them nothing is removed by this step
   double max_relative_gradient = 0.0;  // 0 = off; the paper's gradient filter: 0.05
   int erosion_radius = 0;              // pixels; 0 = off
+  bool require_stereo_support = false; // remove pixels without raw stereo depth (step 2b)
 
   // The named presets of `geosem run --filter`: none | gradient | erosion (gradient + erosion
   // by `radius`). Background removal is on in all three.
@@ -45,6 +50,7 @@ struct FilterStats {
   size_t invalid_input = 0;       // invalid before filtering
   size_t removed_background = 0;  // valid pixels labelled Background
   size_t removed_gradient = 0;    // valid non-Background pixels above the gradient threshold
+  size_t removed_unsupported = 0; // valid pixels left without raw stereo depth
   size_t removed_erosion = 0;     // valid pixels removed by the erosion only
   size_t kept = 0;                // valid after filtering
 };
@@ -53,7 +59,9 @@ struct FilterStats {
 // Background) may be null or empty: then the Background step is skipped. Throws geosem::Error if
 // the label image's size differs from the depth map's. Deterministic and single threaded
 // (about 2 ms for 640x480).
-FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const DepthFilterOptions& options);
+// `raw` (may be null or empty: step 2b skipped) is the raw stereo depth, same size.
+FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const DepthFilterOptions& options,
+                        const DepthImage* raw = nullptr);
 
 // The relative gradient g of every pixel (0 where d is invalid), as defined above; exposed for
 // tests and plots.

@@ -24,7 +24,8 @@ namespace geosem::pipeline {
 namespace {
 
 bool FilterIsNoOp(const filter::DepthFilterOptions& f, bool have_labels) {
-  return !(f.remove_background && have_labels) && f.max_relative_gradient <= 0 && f.erosion_radius <= 0;
+  return !(f.remove_background && have_labels) && f.max_relative_gradient <= 0 && f.erosion_radius <= 0 &&
+         !f.require_stereo_support;
 }
 
 LabelImage ArgmaxLabels(const ClassScores& s, const std::vector<uint8_t>& ids) {
@@ -286,7 +287,8 @@ void Mapper::RunFuse(Work* w) {
   Stopwatch fw;
   r.fused_depth = r.depth;
   if (!FilterIsNoOp(options_.filter, !r.labels.empty()))
-    r.filter = filter::FilterDepth(&r.fused_depth, r.labels.empty() ? nullptr : &r.labels, options_.filter);
+    r.filter = filter::FilterDepth(&r.fused_depth, r.labels.empty() ? nullptr : &r.labels, options_.filter,
+                                   w->in.raw_depth.empty() ? &r.raw_depth : &w->in.raw_depth);
   r.times.filter_ms = fw.ElapsedMs();
   // Fusion.
   SemanticFrame sem;

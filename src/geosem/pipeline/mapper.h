@@ -80,6 +80,7 @@ struct MapperOptions {
 struct FrameInput {
   StereoFrame pair;
   DepthImage depth;    // depth = "given"
+  DepthImage raw_depth;  // optional: the raw stereo depth behind a given depth (stereo-support filter)
   LabelImage labels;   // labels = "given" (hard labels)
   ClassScores scores;  // labels = "given" (probabilities: fused; `labels`, when also given, are
                        // what the filters use, else the argmax of the probabilities)
