@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The demo: installs dependencies, builds geosem and runs the online pipeline on a small garden:
-#   render scene 0288 (held out from training; 6 rig positions x 10 cameras, GT cloud, overview,
+#   render scene 0288 (held out from training; 8 rig positions x 10 cameras, GT cloud, overview,
 #   contact sheet) unless already there
 #   -> geosem run: per stereo pair SGBM stereo -> the shipped multi-task network
 #      (models/multitask_sgbm.pt: refined depth + class probabilities) -> Background and depth-
@@ -9,7 +9,8 @@
 #      heat maps), with 2D metrics of the network, per-stage timings and a top view of the mesh
 #      beside the GT (demo-out/run/top_view.png).
 #   -> for comparison, raw ELAS stereo depth fused with GT labels (demo-out/run_elas_gt_labels).
-# Writes everything under demo-out/ (override with GEOSEM_DEMO_OUT). About 2 minutes after the build.
+#   -> geosem report: demo-out/report/index.html, both runs side by side (3D viewer, tables, plots).
+# Writes everything under demo-out/ (override with GEOSEM_DEMO_OUT). About 3 minutes after the build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
@@ -17,7 +18,7 @@ cmake -S . -B build -G Ninja -DGEOSEM_BUILD_TESTS=ON -DGEOSEM_WITH_TORCH=${GEOSE
 cmake --build build -j "$(nproc)" --target geosem
 OUT=${GEOSEM_DEMO_OUT:-demo-out}
 B=./build/geosem
-FRAMES=${GEOSEM_DEMO_FRAMES:-6}
+FRAMES=${GEOSEM_DEMO_FRAMES:-8}
 SEQ="$OUT/data/clear_0288"
 GT="$OUT/data/model_10mm_0288.ply"
 # Scene 0288 is held out: the shipped network never saw it in training.
@@ -45,3 +46,6 @@ echo "[demo] pipeline output: $OUT/run/ (mesh.ply: class colours + vertex label;
 echo "       timings.json; metrics.json: 2D; submission.eval.json + heat/: 3D; frames/: sample depth + labels;"
 echo "       top_view.png: the mesh from above beside the GT cloud)"
 echo "[demo] comparison (raw ELAS depth + GT labels): $OUT/run_elas_gt_labels/"
+# The report: open demo-out/report/index.html in a browser (no server needed).
+$B report --run "$OUT/run" --name pipeline --run "$OUT/run_elas_gt_labels" --name elas_gt_labels --out "$OUT/report"
+echo "[demo] report: $OUT/report/index.html (the network pipeline beside raw ELAS + GT labels)"

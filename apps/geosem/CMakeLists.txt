@@ -17,3 +17,8 @@ if(TARGET geosem_web)
   add_dependencies(geosem geosem_web)
   target_compile_definitions(geosem PRIVATE GEOSEM_WEB_BUNDLE="${GEOSEM_WEB_BUNDLE}")
 endif()
+# Command-level tests (shell scripts driving the binary).
+if(GEOSEM_BUILD_TESTS)
+  add_test(NAME cli/run_killed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/run_killed.sh $<TARGET_FILE:geosem>)
+  set_tests_properties(cli/run_killed PROPERTIES TIMEOUT 300 LABELS cli)
+endif()

@@ -60,7 +60,7 @@ struct ExpArgs {
   std::vector<int> pairs = {0, 1, 2, 3, 4};
   double gradient = 0.05;
   int erosion_radius = 2;
-  double min_weight = 2.0;
+  double min_weight = pipeline::MapperOptions().min_weight;  // the pipeline's default
   bool stereo_support = false;
   bool quiet = false;
 };

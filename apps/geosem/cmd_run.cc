@@ -171,7 +171,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   const TsdfMap& map = mapper.map();
   GEOSEM_CHECK(sum.skipped < sum.frames, seq.dir(), ": every frame failed (", sum.skipped, " skipped)");
   GEOSEM_CHECK(mesh.num_faces() > 0, "the map has no surface (", map.num_blocks(),
-               " blocks); check --range, --pairs, --filter and the depth source");
+               " blocks); check --range, --pairs, --filter, --min-weight (a short sequence sees few surfaces often enough) and the depth source");
 
   const std::string mesh_path = a.out + "/mesh.ply", sub_path = a.out + "/submission.ply";
   WriteLabelledMeshPly(mesh_path, mesh);

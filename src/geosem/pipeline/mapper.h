@@ -59,7 +59,11 @@ struct MapperOptions {
   TsdfMapOptions map;          // voxel 3 cm, classes 1..9, running-average label fusion
   IntegratorOptions integrate; // range 0.5-5 m, truncation 3 voxels
   MeshOptions mesh;
-  double min_weight = 2.0;     // evidence filter before the final mesh (observations; 0 = off)
+  // Evidence filter before the final mesh: voxels observed less than this (observations) are
+  // removed. 4 for the network pipeline: its dense depth makes surfaces seen by one to three
+  // views whose errors fusion cannot average out (docs/pipeline.md, the sweep: 3DRMS accuracy
+  // 0.069 -> 0.038 m for completeness 24.7 -> 17.8 % on 8 rig positions). geosem fuse keeps 2.
+  double min_weight = 4.0;
   bool incremental = true;     // re-mesh touched blocks after every frame (false: mesh at Finish)
   bool overlap = true;         // ProcessStream overlaps stages (same map either way)
   bool skip_bad_frames = false;  // a frame that fails is reported and skipped, the run goes on

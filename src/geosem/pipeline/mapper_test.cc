@@ -85,6 +85,7 @@ TEST_F(MapperTest, GtDepthAndLabelsReproduceAHandWrittenIntegratorLoop) {
   const TriangleMesh ref_mesh = ExtractMesh(ref_map);
 
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "gt";
   o.labels = "gt";
   o.filter = filter::DepthFilterOptions::Preset("none");
@@ -99,7 +100,7 @@ TEST_F(MapperTest, GtDepthAndLabelsReproduceAHandWrittenIntegratorLoop) {
   RunAll(&m, &src);
   const TriangleMesh mesh = m.Finish();
   EXPECT_EQ(m.summary().frames, views);
-  EXPECT_EQ(MapBytes(m.map(), tmp_->path(), "mapper"), MapBytes(ref_map, tmp_->path(), "ref"));
+  EXPECT_TRUE(MapBytes(m.map(), tmp_->path(), "mapper") == MapBytes(ref_map, tmp_->path(), "ref"));
   ASSERT_GT(mesh.num_faces(), 1000u);
   EXPECT_EQ(mesh.vertices, ref_mesh.vertices);
   EXPECT_EQ(mesh.faces, ref_mesh.faces);
@@ -111,6 +112,8 @@ TEST_F(MapperTest, IncrementalMeshEqualsOneShotExtraction) {
   TriangleMesh meshes[2];
   for (int inc = 0; inc < 2; ++inc) {
     MapperOptions o;
+    o.min_weight = 2;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
     o.depth = "gt";
     o.labels = "gt";
     o.incremental = inc == 1;
@@ -134,6 +137,8 @@ TEST_F(MapperTest, OverlappedStreamGivesTheSequentialMap) {
   size_t faces[2];
   for (int overlap = 0; overlap < 2; ++overlap) {
     MapperOptions o;
+    o.min_weight = 2;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
     o.depth = "sgbm";
     o.labels = "gt";
     o.overlap = overlap == 1;
@@ -162,6 +167,8 @@ TEST_F(MapperTest, GradientFilterRemovesPixelsTheUnfilteredRunFuses) {
   size_t used[2];
   for (int f = 0; f < 2; ++f) {
     MapperOptions o;
+    o.min_weight = 2;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
     o.depth = "gt";
     o.labels = "gt";
     o.filter = filter::DepthFilterOptions::Preset(f ? "gradient" : "none");
@@ -187,6 +194,7 @@ TEST_F(MapperTest, BadFramesNameTheFrameOrAreSkipped) {
   fs::remove(seq0.Path(3, f1, io::kImageSuffix));
   const io::Sequence seq = io::Sequence::Open(bad);
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "sgbm";
   o.labels = "gt";
   {
@@ -226,6 +234,7 @@ TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
   in.pair.right.cam_from_world = in.pair.left.cam_from_world;  // both eyes at one place
   in.where = "zero_baseline_frame";
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "sgbm";
   o.labels = "gt";
   Mapper m(o);
@@ -239,6 +248,7 @@ TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
 
 TEST_F(MapperTest, OptionErrorsNameTheFlag) {
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "lidar";
   EXPECT_THROW({ Mapper m(o); }, Error);
   try {
@@ -263,6 +273,7 @@ TEST_F(MapperTest, GivenDepthOfAnotherSizeIsAnError) {
   in.depth = DepthImage(10, 10, 1.0f);
   in.where = "small_depth";
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "given";
   o.labels = "gt";
   Mapper m(o);
