@@ -13,6 +13,7 @@
 #include "geosem/core/fs.h"
 #include "geosem/core/testing.h"
 #include "geosem/integrate/integrator.h"
+#include "geosem/io/class_scores.h"
 #include "geosem/io/png.h"
 #include "geosem/io/rdms.h"
 #include "geosem/map/map_io.h"
@@ -224,6 +225,56 @@ TEST_F(MapperTest, BadFramesNameTheFrameOrAreSkipped) {
   EXPECT_EQ(total, src.size());
   EXPECT_EQ(m.summary().skipped, 1u);
   EXPECT_GT(m.Finish().num_faces(), 1000u);
+}
+
+TEST_F(MapperTest, ScoresFromFilesFuseLikeTheLabelsTheyEncode) {
+  // One-hot _scores.bin files (io/class_scores.h, as geosem infer --scores writes them) of the GT
+  // labels, read back by the source and fused as probabilities, give the map of the hard labels.
+  const io::Sequence seq = io::Sequence::Open(seq_dir_);
+  const std::string dir = tmp_->path() + "/scores";
+  io::ViewParts parts;
+  parts.rgb = parts.depth = false;
+  size_t unknown = 0;
+  for (int f : seq.frames())
+    for (int c : {0, 2, 4, 6, 8}) {
+      const View v = seq.LoadView(c, f, parts);
+      for (uint8_t l : v.labels.vec()) unknown += l == 0;
+      ClassScores sc(v.labels.width(), v.labels.height(), 9);
+      for (int y = 0; y < sc.height; ++y)
+        for (int x = 0; x < sc.width; ++x) {
+          const uint8_t id = ClassTable::ToChallengeId(v.labels(x, y));
+          if (id >= 1) sc.pixel(x, y)[id - 1] = 1.0f;
+          else
+            for (int k = 0; k < 9; ++k) sc.pixel(x, y)[k] = 1.0f / 9;  // Unknown: uniform
+        }
+      fs::create_directories(dir + "/vcam_" + std::to_string(c));
+      io::WriteClassScores(io::FramePath(dir, c, f, io::kScoresSuffix), sc);
+    }
+  std::string bytes[2];
+  for (int from_scores = 0; from_scores < 2; ++from_scores) {
+    MapperOptions o;
+    o.min_weight = 2;
+    o.depth = "gt";
+    o.labels = from_scores ? "given" : "gt";
+    o.filter = filter::DepthFilterOptions::Preset("none");
+    o.filter.remove_background = false;
+    Mapper m(o);
+    SequenceSourceOptions so;
+    so.stereo = false;
+    so.rgb = false;
+    if (from_scores) {
+      so.labels_dir = dir;
+      so.scores = true;
+    }
+    SequenceSource src(seq, so);
+    RunAll(&m, &src);
+    EXPECT_GT(m.Finish().num_faces(), 1000u);
+    bytes[from_scores] = MapBytes(m.map(), tmp_->path(), "scores" + std::to_string(from_scores));
+  }
+  // (Unknown pixels add no evidence as hard labels but uniform evidence as scores; the rendered
+  // GT has none.)
+  ASSERT_EQ(unknown, 0u);
+  EXPECT_TRUE(bytes[0] == bytes[1]);
 }
 
 TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
