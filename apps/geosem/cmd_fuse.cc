@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "command.h"
+#include "map_outputs.h"
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
@@ -135,16 +136,8 @@ int RunFuse(const FuseArgs& args) {
   GEOSEM_CHECK(mesh.num_faces() > 0, "the fused map has no surface (", map.num_blocks(),
                " blocks); check --range, --cams and the depth maps");
 
-  const std::string mesh_path = args.out + "/mesh.ply", sub_path = args.out + "/submission.ply",
-                    map_path = args.out + "/map" + kMapFileExtension, json_path = args.out + "/timings.json";
-  WriteLabelledMeshPly(mesh_path, mesh);
-  const TriangleMesh sub = MakeSubmissionMesh(mesh);
-  {
-    io::PlyWriteOptions po;
-    po.format = io::PlyFormat::kAscii;
-    io::WritePlyMesh(sub_path, sub, po);
-  }
-  SaveMap(map_path, map);
+  const std::string json_path = args.out + "/timings.json";
+  const TriangleMesh sub = cli::WriteMapOutputs(args.out, mesh, map);
 
   nlohmann::json j;
   j["integrate_ms"] = integrate_ms;

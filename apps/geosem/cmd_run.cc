@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "command.h"
+#include "map_outputs.h"
 #include "eval_mesh_cmd.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
@@ -173,15 +174,8 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   GEOSEM_CHECK(mesh.num_faces() > 0, "the map has no surface (", map.num_blocks(),
                " blocks); check --range, --pairs, --filter, --min-weight (a short sequence sees few surfaces often enough) and the depth source");
 
-  const std::string mesh_path = a.out + "/mesh.ply", sub_path = a.out + "/submission.ply";
-  WriteLabelledMeshPly(mesh_path, mesh);
-  const TriangleMesh sub = MakeSubmissionMesh(mesh);
-  {
-    io::PlyWriteOptions po;
-    po.format = io::PlyFormat::kAscii;
-    io::WritePlyMesh(sub_path, sub, po);
-  }
-  SaveMap(a.out + "/map" + kMapFileExtension, map);
+  const std::string sub_path = a.out + "/submission.ply";
+  const TriangleMesh sub = cli::WriteMapOutputs(a.out, mesh, map);
 
   // Timings.
   nlohmann::json t;
