@@ -1,6 +1,9 @@
 // geosem <command> [options]: one binary, a dispatch table of subcommands (command.h).
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <map>
 #include <memory>
@@ -17,6 +20,18 @@ std::vector<Command>& Registry() {
 }  // namespace geosem::cli
 
 int main(int argc, char** argv) {
+#ifdef GEOSEM_HAVE_TORCH
+  // LibTorch's OpenMP threads spin-wait between parallel regions by default. When the cores are
+  // shared with other work (a robot's other processes, a build), a 2-thread forward pass then
+  // takes 5x longer (measured here: 2.75 s instead of 0.55 s per frame with two compilers
+  // running); passive waiting removes that at no measurable cost on idle cores. libgomp reads
+  // OMP_WAIT_POLICY when it is loaded, before main, so geosem sets it and re-executes itself once.
+  // A user's own OMP_WAIT_POLICY is respected.
+  if (std::getenv("OMP_WAIT_POLICY") == nullptr) {
+    setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+    execv("/proc/self/exe", argv);  // returns only on failure: go on with the default policy
+  }
+#endif
   using namespace geosem::cli;
   CLI::App app{"geosem: online semantic 3D mapping from stereo (3DRMS)", "geosem"};
   app.require_subcommand(1);
