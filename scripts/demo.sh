@@ -25,7 +25,11 @@ GT="$OUT/data/model_10mm_0288.ply"
 if [ ! -f "$OUT/data/.demo-frames-$FRAMES" ]; then
   if [ -d "$OUT/data" ]; then
     # Only a garden this script rendered (it leaves a marker) is replaced.
-    ls "$OUT"/data/.demo-frames-* >/dev/null 2>&1 || { echo "demo: $OUT/data exists and was not written by the demo; set GEOSEM_DEMO_OUT" >&2; exit 2; }
+    # (an earlier demo left its marker, or at least its contact sheet beside the data)
+    if ! ls "$OUT"/data/.demo-frames-* >/dev/null 2>&1 && [ ! -f "$OUT/contact_sheet.png" ]; then
+      echo "demo: $OUT/data exists and was not written by the demo; set GEOSEM_DEMO_OUT" >&2
+      exit 2
+    fi
     rm -rf "$OUT/data"
   fi
   $B demo --out "$OUT" --scene 288 --env clear --frames "$FRAMES"
