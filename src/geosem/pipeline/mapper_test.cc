@@ -277,6 +277,24 @@ TEST_F(MapperTest, ScoresFromFilesFuseLikeTheLabelsTheyEncode) {
   EXPECT_TRUE(bytes[0] == bytes[1]);
 }
 
+TEST_F(MapperTest, PairWithImagesOfDifferentSizesIsAnErrorNamingTheFile) {
+  const std::string bad = tmp_->path() + "/bad_size_seq";
+  fs::remove_all(bad);
+  fs::copy(seq_dir_, bad, fs::copy_options::recursive);
+  const io::Sequence seq = io::Sequence::Open(bad);
+  const int f0 = seq.frames()[0];
+  io::WritePngRgb(seq.Path(1, f0, io::kImageSuffix), ImageRgb(160, 120, Rgb8{1, 2, 3}));
+  SequenceSource src(seq, SequenceSourceOptions{});
+  FrameInput in;
+  try {
+    src.Next(&in);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find(io::FrameStem(1, f0) + io::kImageSuffix), std::string::npos) << m;
+  }
+}
+
 TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
   const io::Sequence seq = io::Sequence::Open(seq_dir_);
   SequenceSource src(seq, SequenceSourceOptions{});
