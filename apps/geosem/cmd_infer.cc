@@ -6,6 +6,8 @@
 //   OUT/vcam_k/vcam_k_fNNNNN_dmap.png    colourised refined depth (unless --no-vis)
 //   OUT/timings.json                     infer_ms (network per frame, stereo excluded), stereo_ms
 //   OUT/metrics.json                     2D metrics when the sequence has GT labels and depth
+// A semantics-only model (unet, fusenet) writes no depth files; a depth-only model (fusenet-d,
+// d3net) writes no _sem.png / _scores.bin; a model without a depth input (unet, d3net) runs no stereo.
 #ifdef GEOSEM_HAVE_TORCH
 #include <algorithm>
 #include <cstdio>
@@ -63,9 +65,13 @@ int RunInfer(const InferArgs& a) {
   const net::DepthSemanticsPredictor pred = net::DepthSemanticsPredictor::Load(model_path, po);
   net::RawDepthOptions raw;
   raw.method = a.depth_input.empty() ? pred.config().depth_input : a.depth_input;
+  const bool no_stereo = raw.method == "none";
+  GEOSEM_CHECK(!no_stereo || !pred.config().UsesDepthInput(), "--depth-input none: the ", pred.config().arch,
+               " model needs a raw depth input");
+  if (no_stereo) raw.method = "sgbm";  // unused: the model takes no depth
   raw.num_disparities = a.ndisp;
   raw.Check();
-  if (!pred.config().stereo_config.empty() && raw.ToString() != pred.config().stereo_config)
+  if (!no_stereo && !pred.config().stereo_config.empty() && raw.ToString() != pred.config().stereo_config)
     std::fprintf(stderr, "infer: warning: raw depth '%s' differs from what %s was trained on ('%s')\n",
                  raw.ToString().c_str(), model_path.c_str(), pred.config().stereo_config.c_str());
 
@@ -103,17 +109,17 @@ int RunInfer(const InferArgs& a) {
     const std::string out_dir = single ? a.out : a.out + "/" + seq.name();
     const StereoFrame f = seq.LoadStereo(cam, frame, io::ViewParts{true, true, true});
     Stopwatch sw;
-    const DepthImage rawd = net::ComputeRawDepth(f, raw, seq.Path(cam, frame, io::kImageSuffix));
+    const DepthImage rawd = no_stereo ? DepthImage() : net::ComputeRawDepth(f, raw, seq.Path(cam, frame, io::kImageSuffix));
     stereo_ms.push_back(sw.ElapsedMs());
     const net::Prediction r = pred.Predict(f.left.rgb, rawd);
     infer_ms.push_back(r.net_ms);
-    io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kDepthSuffix), r.depth);
-    io::WriteLabelPng(io::FramePath(out_dir, cam, frame, io::kPredLabelSuffix), r.labels);
-    if (a.scores) io::WriteClassScores(io::FramePath(out_dir, cam, frame, io::kScoresSuffix), r.scores, 1);
-    if (!a.no_vis)
+    if (!r.depth.empty()) io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kDepthSuffix), r.depth);
+    if (!r.labels.empty()) io::WriteLabelPng(io::FramePath(out_dir, cam, frame, io::kPredLabelSuffix), r.labels);
+    if (a.scores && !r.labels.empty()) io::WriteClassScores(io::FramePath(out_dir, cam, frame, io::kScoresSuffix), r.scores, 1);
+    if (!a.no_vis && !r.depth.empty())
       io::WritePngRgb(io::FramePath(out_dir, cam, frame, "_dmap.png"), stereo::ColorizeDepth(r.depth, 0.3f, 10.f));
     if (!f.left.labels.empty() && !f.left.depth.empty()) {
-      ev.Add(f.left.labels, f.left.depth, r.labels, r.depth, &rawd, seq.Path(cam, frame, io::kLabelSuffix));
+      ev.Add(f.left.labels, f.left.depth, r.labels, r.depth, no_stereo ? nullptr : &rawd, seq.Path(cam, frame, io::kLabelSuffix));
       ++evaluated;
     }
     progress.Advance();
@@ -131,15 +137,15 @@ int RunInfer(const InferArgs& a) {
   t["infer_median_ms"] = Median(infer_ms);
   t["stereo_median_ms"] = Median(stereo_ms);
   if (evaluated > 0) {
-    nlohmann::json m = ev.Json(true);
+    nlohmann::json m = ev.Json(!no_stereo);
     m["frames"] = evaluated;
     m["sequence"] = a.sequence;
     m["sequences"] = seq_dirs;
     m["full_res_raw"] = a.full_res_raw;
     m["flip_average"] = a.flip_average;
-    m["raw_method"] = raw.method;
+    m["raw_method"] = no_stereo ? std::string("none") : raw.method;
     WriteFileAtomic(a.out + "/metrics.json", [&](std::ostream& os) { os << m.dump(2) << "\n"; });
-    std::printf("infer: %s\n", ev.Line(true).c_str());
+    std::printf("infer: %s\n", ev.Line(!no_stereo).c_str());
   }
   WriteFileAtomic(a.out + "/timings.json", [&](std::ostream& os) { os << t.dump(2) << "\n"; });
   std::printf("infer: %zu frames, network median %.1f ms per frame (stereo %.1f ms), %s -> %s\n", jobs.size(),
@@ -154,7 +160,7 @@ geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined d
                               app.add_option("--model", a->model, "Model file (default: the shipped models/multitask_sgbm.pt)");
                               app.add_option("--cams", a->cams, "Left cameras of the pairs, e.g. 0,2,4,6,8 (default: all)");
                               app.add_option("--out", a->out, "Output folder")->required();
-                              app.add_option("--depth-input", a->depth_input, "Raw depth: sgbm, elas or gt (default: the model's)");
+                              app.add_option("--depth-input", a->depth_input, "Raw depth: sgbm, elas, gt or none (default: the model's)");
                               app.add_flag("--scores", a->scores, "Also write the quantised class probabilities (_scores.bin)");
                               app.add_flag("--no-vis", a->no_vis, "Do not write the colourised depth PNGs");
                               app.add_option("--threads", a->threads, "LibTorch threads (0 = all cores)")->default_val(0);

@@ -1,5 +1,7 @@
-// geosem train --model multitask --depth-input sgbm|elas|gt --data DIR... [--val DIR...]
-//              --epochs N --out model.pt [--resume]: trains the multi-task network (docs/net.md).
+// geosem train --model multitask|unet|fusenet|fusenet-d|d3net --depth-input sgbm|elas|gt
+//              --data DIR... [--val DIR...] --epochs N --out model.pt [--resume]
+//              [--init model.pt --freeze encoder,depth]: trains the multi-task network or a
+//              baseline (docs/net.md, docs/baselines.md).
 #ifdef GEOSEM_HAVE_TORCH
 #include <cstdio>
 #include <memory>
@@ -29,19 +31,39 @@ struct TrainArgs {
   bool no_hole_prior = false;
   bool no_flip = false;
   bool quiet = false;
+  std::string freeze;
 };
 
 int RunTrain(TrainArgs& a) {
-  GEOSEM_CHECK(a.arch == "multitask", "--model '", a.arch, "': this geosem trains 'multitask' (the baselines are issue 9)");
+  GEOSEM_CHECK(net::ModelConfig::KnownArch(a.arch), "--model '", a.arch,
+               "': must be multitask, unet, fusenet, fusenet-d or d3net");
   net::TrainOptions& o = a.o;
   o.model.arch = a.arch;
   o.model.depth_input = a.depth_input;
   o.model.residual = !a.no_residual;
   o.model.hole_prior = !a.no_hole_prior;
+  if (!o.model.UsesDepthInput()) {  // unet, d3net: RGB only
+    o.model.depth_input = "none";
+    o.model.hole_prior = false;
+  }
+  if (a.arch == "d3net") o.model.residual = false;  // monocular: depth predicted outright
+  o.freeze.clear();
+  if (!a.freeze.empty()) {
+    std::string tok;
+    for (size_t i = 0; i <= a.freeze.size(); ++i) {
+      if (i == a.freeze.size() || a.freeze[i] == ',') {
+        GEOSEM_CHECK(!tok.empty(), "--freeze '", a.freeze, "': empty part name (give e.g. encoder,depth)");
+        o.freeze.push_back(tok);
+        tok.clear();
+      } else {
+        tok += a.freeze[i];
+      }
+    }
+  }
   cli::ParseSize(a.work_size, "--work-size", &o.model.work_width, &o.model.work_height);
   cli::ParseSize(a.crop, "--crop", &o.crop_width, &o.crop_height);
-  o.raw.method = a.depth_input;
-  o.model.stereo_config = o.raw.ToString();
+  o.raw.method = o.model.depth_input == "none" ? "sgbm" : o.model.depth_input;
+  o.model.stereo_config = o.model.depth_input == "none" ? "" : o.raw.ToString();
   o.cams = cli::ParseCamList(a.cams, "");
   o.flip = !a.no_flip;
   o.progress = !a.quiet;
@@ -49,13 +71,14 @@ int RunTrain(TrainArgs& a) {
     cli::NetEval ev;
     for (const auto& f : frames) {
       const net::Prediction r = p.Predict(f.view.rgb, f.raw);
-      ev.Add(f.view.labels, f.view.depth, r.labels, r.depth, &f.raw, f.name);
+      ev.Add(f.view.labels, f.view.depth, r.labels, r.depth, f.raw.empty() ? nullptr : &f.raw, f.name);
     }
     net::ValidationResult v;
-    const nlohmann::json j = ev.Json(true);
+    const nlohmann::json j = ev.Json(!frames.empty() && !frames[0].raw.empty());
     v.json = j.dump();
-    v.score = j["semantics"]["miou_1_8"].get<double>();
-    v.line = ev.Line(true);
+    // Semantics: mIoU; depth-only models: minus the relative depth error.
+    v.score = j.contains("semantics") ? j["semantics"]["miou_1_8"].get<double>() : -j["depth_refined"]["abs_rel"].get<double>();
+    v.line = ev.Line(!frames.empty() && !frames[0].raw.empty());
     return v;
   };
   o.Check();
@@ -71,11 +94,14 @@ int RunTrain(TrainArgs& a) {
   return 0;
 }
 
-geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw stereo depth -> refined depth + semantics)",
+geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw stereo depth -> refined depth + semantics) or a baseline",
                             [](CLI::App& app) -> geosem::cli::RunFn {
                               auto a = std::make_shared<TrainArgs>();
                               net::TrainOptions& o = a->o;
-                              app.add_option("--model", a->arch, "Architecture: multitask")->default_val("multitask");
+                              app.add_option("--model", a->arch, "Architecture: multitask, unet (RGB -> S), fusenet (RGB+D -> S), fusenet-d (RGB+D -> D), d3net (RGB -> D)")->default_val("multitask");
+                              app.add_option("--init", o.init, "Start from this model's weights (same arch, width, classes; transfer)");
+                              app.add_option("--freeze", a->freeze, "Parts kept fixed, comma-separated: encoder, semantics, depth (weights and BatchNorm statistics)");
+                              app.add_option("--max-images", o.max_images, "Use at most N training images, evenly spaced (0 = all)")->default_val(0);
                               app.add_option("--depth-input", a->depth_input, "Raw depth input: sgbm, elas or gt")->default_val("sgbm");
                               app.add_option("--data", o.data, "Training sequences or dataset roots (several allowed)")->required();
                               app.add_option("--val", o.val, "Validation sequences or roots (metrics every epoch)");

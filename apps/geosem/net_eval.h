@@ -2,6 +2,8 @@
 // `geosem infer`): semantics (OA, mean accuracy, mIoU over classes 1-8 and 1-9, per-class IoU)
 // and depth (abs rel, RMS, density over GT-valid pixels of classes 1-8 in 0.5-10 m; the raw
 // stereo input both on its own pixels and hole-filled with the KITTI background interpolation).
+// A semantics-only model (empty predicted depth) adds no depth; a depth-only model (empty
+// predicted labels) adds no semantics; Json / Line then leave that part out.
 #pragma once
 
 #include <cmath>
@@ -18,6 +20,7 @@ namespace geosem::cli {
 struct NetEval {
   eval::ConfusionMatrix confusion;
   eval::DepthEvaluator refined, refined_on_raw, raw_sparse, raw_filled;
+  bool has_semantics = false, has_depth = false;
   NetEval()
       : confusion(), refined(Opts(false)), refined_on_raw(Opts(false)), raw_sparse(Opts(false)), raw_filled(Opts(true)) {}
 
@@ -37,13 +40,19 @@ struct NetEval {
   }
   void Add(const LabelImage& gt_labels, const DepthImage& gt_depth, const LabelImage& pred_labels,
            const DepthImage& pred_depth, const DepthImage* raw, const std::string& where) {
-    LabelImage g = gt_labels;
-    for (auto& v : g.vec()) v = ClassTable::ToChallengeId(v);
-    confusion.AddImages(g, pred_labels, where.c_str());
+    if (!pred_labels.empty()) {
+      LabelImage g = gt_labels;
+      for (auto& v : g.vec()) v = ClassTable::ToChallengeId(v);
+      confusion.AddImages(g, pred_labels, where.c_str());
+      has_semantics = true;
+    }
     if (!gt_depth.empty()) {
       const DepthImage d = SurfaceDepth(gt_depth, gt_labels);
-      refined.Add(pred_depth, d, where);
-      if (raw) {
+      if (!pred_depth.empty()) {
+        refined.Add(pred_depth, d, where);
+        has_depth = true;
+      }
+      if (raw && !pred_depth.empty()) {
         DepthImage on_raw = pred_depth;  // refined depth on the raw input's own pixels
         for (size_t i = 0; i < on_raw.size(); ++i) {
           const float z = raw->data()[i];
@@ -65,13 +74,16 @@ struct NetEval {
   nlohmann::json Json(bool with_raw) const {
     const auto s = confusion.Scores();
     nlohmann::json j;
-    j["semantics"] = {{"overall_accuracy", s.overall_accuracy},
-                      {"mean_accuracy", s.mean_accuracy},
-                      {"miou_1_8", MeanIou(s, false)},
-                      {"miou_1_9", MeanIou(s, true)}};
-    nlohmann::json pc = nlohmann::json::object();
-    for (const auto& c : s.per_class) pc[ClassTable::Name(c.id)] = std::isfinite(c.iou) ? nlohmann::json(c.iou) : nlohmann::json();
-    j["semantics"]["iou"] = pc;
+    if (has_semantics || !has_depth) {
+      j["semantics"] = {{"overall_accuracy", s.overall_accuracy},
+                        {"mean_accuracy", s.mean_accuracy},
+                        {"miou_1_8", MeanIou(s, false)},
+                        {"miou_1_9", MeanIou(s, true)}};
+      nlohmann::json pc = nlohmann::json::object();
+      for (const auto& c : s.per_class) pc[ClassTable::Name(c.id)] = std::isfinite(c.iou) ? nlohmann::json(c.iou) : nlohmann::json();
+      j["semantics"]["iou"] = pc;
+    }
+    if (has_semantics && !has_depth) return j;
     j["depth_protocol"] = "GT-valid pixels of classes 1-8, 0.5-10 m";
     j["depth_refined"] = DepthJson(refined.Result());
     if (with_raw) {
@@ -85,8 +97,14 @@ struct NetEval {
     const auto s = confusion.Scores();
     const auto r = refined.Result();
     char buf[512];
-    int n = std::snprintf(buf, sizeof buf, "mIoU(1-8) %.4f OA %.4f | depth rel %.4f RMS %.3f m", MeanIou(s, false),
-                          s.overall_accuracy, r.abs_rel, r.rms_m);
+    if (has_semantics && !has_depth) {
+      std::snprintf(buf, sizeof buf, "mIoU(1-8) %.4f OA %.4f", MeanIou(s, false), s.overall_accuracy);
+      return buf;
+    }
+    int n = has_semantics || !has_depth
+                ? std::snprintf(buf, sizeof buf, "mIoU(1-8) %.4f OA %.4f | depth rel %.4f RMS %.3f m", MeanIou(s, false),
+                                s.overall_accuracy, r.abs_rel, r.rms_m)
+                : std::snprintf(buf, sizeof buf, "depth rel %.4f RMS %.3f m", r.abs_rel, r.rms_m);
     if (with_raw) {
       const auto a = raw_sparse.Result(), b = raw_filled.Result(), c = refined_on_raw.Result();
       std::snprintf(buf + n, sizeof buf - n,

@@ -53,8 +53,66 @@ std::vector<int64_t> MultiTaskNetImpl::LevelChannels(double width) {
   return out;
 }
 
-MultiTaskNetImpl::MultiTaskNetImpl(const ModelConfig& config) : config_(config) {
-  config_.Check();
+NetImpl::NetImpl(const ModelConfig& config) : config_(config) { config_.Check(); }
+
+std::pair<int64_t, int64_t> NetImpl::PadInputs(torch::Tensor* rgb, torch::Tensor* depth, int64_t m,
+                                               bool needs_depth) const {
+  const std::string& a = config_.arch;
+  GEOSEM_CHECK(rgb->defined() && rgb->dim() == 4 && rgb->size(1) == 3, a, ": rgb must be [B,3,H,W]");
+  const int64_t h = rgb->size(2), w = rgb->size(3);
+  GEOSEM_CHECK(h >= 1 && w >= 1, a, ": empty input");
+  if (needs_depth) {
+    GEOSEM_CHECK(depth->defined() && depth->dim() == 4 && depth->size(1) == 2, a, ": depth must be [B,2,H,W]");
+    GEOSEM_CHECK(depth->size(2) == h && depth->size(3) == w, a, ": rgb and depth sizes differ");
+  }
+  const int64_t ph = (m - h % m) % m, pw = (m - w % m) % m;
+  if (ph || pw) {
+    // Replicate padding needs the padded size <= 2x the input in LibTorch; small images use zeros.
+    const bool replicate = ph < h && pw < w;
+    auto opt = F::PadFuncOptions({0, pw, 0, ph});
+    if (replicate) opt.mode(torch::kReplicate);
+    *rgb = F::pad(*rgb, opt);
+    if (needs_depth) *depth = F::pad(*depth, opt);
+  }
+  return {h, w};
+}
+
+void NetImpl::CropOutputs(NetOutput* out, int64_t h, int64_t w) {
+  if (out->logits.defined() && (out->logits.size(2) != h || out->logits.size(3) != w))
+    out->logits = out->logits.slice(2, 0, h).slice(3, 0, w);
+  if (out->depth_head.defined() && (out->depth_head.size(2) != h || out->depth_head.size(3) != w))
+    out->depth_head = out->depth_head.slice(2, 0, h).slice(3, 0, w);
+}
+
+Net MakeNet(const ModelConfig& config) {
+  config.Check();
+  if (config.arch == "multitask") return std::make_shared<MultiTaskNetImpl>(config);
+  if (config.arch == "unet") return std::make_shared<UNetImpl>(config);
+  if (config.arch == "fusenet") return std::make_shared<FuseNetImpl>(config, false);
+  if (config.arch == "fusenet-d") return std::make_shared<FuseNetImpl>(config, true);
+  if (config.arch == "d3net") return std::make_shared<D3NetImpl>(config);
+  Fail("model arch '", config.arch, "' is not built by this geosem");
+}
+
+namespace {
+std::vector<std::string> Names(const std::string& prefix, int n) {
+  std::vector<std::string> v;
+  for (int i = 0; i < n; ++i) v.push_back(prefix + std::to_string(i));
+  return v;
+}
+std::vector<std::string> Cat(std::vector<std::string> a, const std::vector<std::string>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
+}
+// "Trust the input" start of a depth head: zero correction, outright prediction of 3 m.
+void InitDepthHead(torch::nn::Conv2d& head) {
+  torch::NoGradGuard ng;
+  head->weight.mul_(0.01);
+  head->bias.zero_();
+}
+}  // namespace
+
+MultiTaskNetImpl::MultiTaskNetImpl(const ModelConfig& config) : NetImpl(config) {
   GEOSEM_CHECK(config_.arch == "multitask", "model architecture '", config_.arch, "' is not built by MultiTaskNet");
   const auto ch = LevelChannels(config_.width);
   const int reps[5] = {2, 2, 3, 3, 3};
@@ -66,30 +124,18 @@ MultiTaskNetImpl::MultiTaskNetImpl(const ModelConfig& config) : config_(config) 
   depth_decoder_ = register_module("depth_dec", Decoder(ch));
   sem_head_ = register_module("sem_head", torch::nn::Conv2d(torch::nn::Conv2dOptions(ch[0], config_.num_classes, 1)));
   depth_head_ = register_module("depth_head", torch::nn::Conv2d(torch::nn::Conv2dOptions(ch[0], 2, 1)));
-  // Start from "trust stereo": zero correction, and an outright prediction of 3 m (p = 0).
-  torch::NoGradGuard ng;
-  depth_head_->weight.mul_(0.01);
-  depth_head_->bias.zero_();
+  InitDepthHead(depth_head_);
+}
+
+std::vector<std::pair<std::string, std::vector<std::string>>> MultiTaskNetImpl::Parts() const {
+  return {{"encoder", Cat(Names("rgb", 5), Names("dep", 5))},
+          {"semantics", {"sem_dec", "sem_head"}},
+          {"depth", {"depth_dec", "depth_head"}}};
 }
 
 NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& depth_in) {
-  GEOSEM_CHECK(rgb_in.dim() == 4 && rgb_in.size(1) == 3, "MultiTaskNet: rgb must be [B,3,H,W]");
-  GEOSEM_CHECK(depth_in.dim() == 4 && depth_in.size(1) == 2, "MultiTaskNet: depth must be [B,2,H,W]");
-  GEOSEM_CHECK(rgb_in.size(2) == depth_in.size(2) && rgb_in.size(3) == depth_in.size(3),
-               "MultiTaskNet: rgb and depth sizes differ");
-  const int64_t h = rgb_in.size(2), w = rgb_in.size(3);
-  GEOSEM_CHECK(h >= 1 && w >= 1, "MultiTaskNet: empty input");
-  // Pad to a multiple of 16 (four poolings), replicate borders; crop the outputs back.
-  const int64_t ph = (16 - h % 16) % 16, pw = (16 - w % 16) % 16;
   torch::Tensor rgb = rgb_in, depth = depth_in;
-  if (ph || pw) {
-    // Replicate padding needs the padded size <= 2x the input in LibTorch; small images use zeros.
-    const bool replicate = ph < h && pw < w;
-    auto opt = F::PadFuncOptions({0, pw, 0, ph});
-    if (replicate) opt.mode(torch::kReplicate);
-    rgb = F::pad(rgb, opt);
-    depth = F::pad(depth, opt);
-  }
+  const auto [h, w] = PadInputs(&rgb, &depth, 16, true);  // four poolings
   std::vector<torch::Tensor> skips;
   for (int i = 0; i < 5; ++i) {
     rgb = rgb_blocks_[i](rgb);
@@ -104,10 +150,203 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
   NetOutput out;
   out.logits = sem_head_(sem_decoder_(skips));
   out.depth_head = depth_head_(depth_decoder_(skips));
-  if (ph || pw) {
-    out.logits = out.logits.slice(2, 0, h).slice(3, 0, w);
-    out.depth_head = out.depth_head.slice(2, 0, h).slice(3, 0, w);
+  CropOutputs(&out, h, w);
+  return out;
+}
+
+// ---- U-Net
+
+std::vector<int64_t> UNetImpl::LevelChannels(double width) {
+  const int64_t base[5] = {64, 128, 256, 512, 1024};
+  std::vector<int64_t> out;
+  for (int64_t b : base) out.push_back(std::max<int64_t>(4, int64_t(std::lround(b * width / 4.0)) * 4));
+  return out;
+}
+
+UNetImpl::UNetImpl(const ModelConfig& config) : NetImpl(config) {
+  GEOSEM_CHECK(config_.arch == "unet", "model architecture '", config_.arch, "' is not built by UNet");
+  const auto ch = LevelChannels(config_.width);
+  for (int i = 0; i < 5; ++i) enc_.push_back(register_module("enc" + std::to_string(i), VggBlock(i == 0 ? 3 : ch[i - 1], ch[i], 2)));
+  dec_ = register_module("dec", Decoder(ch));
+  head_ = register_module("sem_head", torch::nn::Conv2d(torch::nn::Conv2dOptions(ch[0], config_.num_classes, 1)));
+}
+
+std::vector<std::pair<std::string, std::vector<std::string>>> UNetImpl::Parts() const {
+  return {{"encoder", Names("enc", 5)}, {"semantics", {"dec", "sem_head"}}};
+}
+
+NetOutput UNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& depth_in) {
+  torch::Tensor rgb = rgb_in, depth;
+  const auto [h, w] = PadInputs(&rgb, &depth, 16, false);
+  std::vector<torch::Tensor> skips;
+  for (int i = 0; i < 5; ++i) {
+    rgb = enc_[i](rgb);
+    skips.push_back(rgb);
+    if (i < 4) rgb = F::max_pool2d(rgb, F::MaxPool2dFuncOptions(2));
   }
+  NetOutput out;
+  out.logits = head_(dec_(skips));
+  CropOutputs(&out, h, w);
+  return out;
+}
+
+// ---- FuseNet (SegNet decoder)
+
+SegNetStageImpl::SegNetStageImpl(int64_t in, int64_t out, int n) {
+  for (int i = 0; i < n; ++i)
+    layers.push_back(register_module("c" + std::to_string(i), ConvBnRelu(in, i + 1 == n ? out : in)));
+}
+
+torch::Tensor SegNetStageImpl::forward(torch::Tensor x) {
+  for (auto& l : layers) x = l(x);
+  return x;
+}
+
+FuseNetImpl::FuseNetImpl(const ModelConfig& config, bool depth_output) : NetImpl(config), depth_output_(depth_output) {
+  GEOSEM_CHECK(config_.arch == (depth_output ? "fusenet-d" : "fusenet"), "model architecture '", config_.arch,
+               "' is not built by FuseNet", depth_output ? "-D" : "");
+  const auto ch = MultiTaskNetImpl::LevelChannels(config_.width);
+  const int reps[5] = {2, 2, 3, 3, 3};
+  for (int i = 0; i < 5; ++i) {
+    rgb_blocks_.push_back(register_module("rgb" + std::to_string(i), VggBlock(i == 0 ? 3 : ch[i - 1], ch[i], reps[i])));
+    depth_blocks_.push_back(register_module("dep" + std::to_string(i), VggBlock(i == 0 ? 2 : ch[i - 1], ch[i], reps[i])));
+  }
+  // Mirrored: level i's stage works at ch[i] and ends at the channels of level i - 1.
+  dec_.resize(5, nullptr);
+  for (int i = 4; i >= 0; --i)
+    dec_[i] = register_module("dec" + std::to_string(i), SegNetStage(ch[i], i > 0 ? ch[i - 1] : ch[0], reps[i]));
+  head_ = register_module(depth_output ? "depth_head" : "sem_head",
+                          torch::nn::Conv2d(torch::nn::Conv2dOptions(ch[0], depth_output ? 2 : config_.num_classes, 1)));
+  if (depth_output) InitDepthHead(head_);
+}
+
+std::vector<std::pair<std::string, std::vector<std::string>>> FuseNetImpl::Parts() const {
+  std::vector<std::string> dec = Names("dec", 5);
+  dec.push_back(depth_output_ ? "depth_head" : "sem_head");
+  return {{"encoder", Cat(Names("rgb", 5), Names("dep", 5))}, {depth_output_ ? "depth" : "semantics", dec}};
+}
+
+NetOutput FuseNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& depth_in) {
+  torch::Tensor rgb = rgb_in, depth = depth_in;
+  const auto [h, w] = PadInputs(&rgb, &depth, 32, true);  // five poolings
+  std::vector<torch::Tensor> indices;
+  std::vector<std::vector<int64_t>> sizes;
+  for (int i = 0; i < 5; ++i) {
+    rgb = rgb_blocks_[i](rgb);
+    depth = depth_blocks_[i](depth);
+    rgb = rgb + depth;
+    sizes.push_back({rgb.size(2), rgb.size(3)});
+    auto [pooled, idx] = F::max_pool2d_with_indices(rgb, F::MaxPool2dFuncOptions(2));
+    rgb = pooled;
+    indices.push_back(idx);
+    if (i < 4) depth = F::max_pool2d(depth, F::MaxPool2dFuncOptions(2));
+  }
+  torch::Tensor x = rgb;
+  for (int i = 4; i >= 0; --i) {
+    x = F::max_unpool2d(x, indices[i], F::MaxUnpool2dFuncOptions(2).output_size(sizes[i]));
+    x = dec_[i](x);
+  }
+  NetOutput out;
+  if (depth_output_) out.depth_head = head_(x);
+  else out.logits = head_(x);
+  CropOutputs(&out, h, w);
+  return out;
+}
+
+// ---- D3-Net (DenseNet encoder, U-Net decoder)
+
+DenseLayerImpl::DenseLayerImpl(int64_t in, int64_t k) {
+  bn1 = register_module("bn1", torch::nn::BatchNorm2d(in));
+  conv1 = register_module("conv1", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, 4 * k, 1).bias(false)));
+  bn2 = register_module("bn2", torch::nn::BatchNorm2d(4 * k));
+  conv2 = register_module("conv2", torch::nn::Conv2d(torch::nn::Conv2dOptions(4 * k, k, 3).padding(1).bias(false)));
+}
+
+torch::Tensor DenseLayerImpl::forward(const torch::Tensor& x) {
+  const torch::Tensor y = conv2(torch::relu(bn2(conv1(torch::relu(bn1(x))))));
+  return torch::cat({x, y}, 1);
+}
+
+D3NetImpl::D3NetImpl(const ModelConfig& config) : NetImpl(config) {
+  GEOSEM_CHECK(config_.arch == "d3net", "model architecture '", config_.arch, "' is not built by D3Net");
+  const int64_t k = std::max<int64_t>(4, std::lround(32 * config_.width));
+  const int64_t c0 = 2 * k;
+  stem_conv_ = register_module("stem_conv", torch::nn::Conv2d(torch::nn::Conv2dOptions(3, c0, 7).stride(2).padding(3).bias(false)));
+  stem_bn_ = register_module("stem_bn", torch::nn::BatchNorm2d(c0));
+  const int layers[4] = {6, 12, 24, 16};
+  std::vector<int64_t> skip_ch = {c0};  // 1/2, 1/4, 1/8, 1/16; then the 1/32 bottleneck
+  int64_t c = c0;
+  for (int b = 0; b < 4; ++b) {
+    std::vector<DenseLayer> block;
+    for (int l = 0; l < layers[b]; ++l) {
+      block.push_back(register_module("block" + std::to_string(b) + "_" + std::to_string(l), DenseLayer(c, k)));
+      c += k;
+    }
+    blocks_.push_back(block);
+    skip_ch.push_back(c);
+    if (b < 3) {
+      const int64_t t = c / 2;
+      trans_.push_back(register_module(
+          "trans" + std::to_string(b),
+          torch::nn::Sequential(torch::nn::BatchNorm2d(c), torch::nn::ReLU(),
+                                torch::nn::Conv2d(torch::nn::Conv2dOptions(c, t, 1).bias(false)),
+                                torch::nn::AvgPool2d(torch::nn::AvgPool2dOptions(2)))));
+      c = t;
+    }
+  }
+  final_bn_ = register_module("final_bn", torch::nn::BatchNorm2d(c));
+  // Decoder: level i (0 = 1/2 .. 3 = 1/16) from the level above (or the 1/32 bottleneck) + skip i.
+  // skip_ch = {c0 (1/2), block0 (1/4), block1 (1/8), block2 (1/16), block3 (1/32)}.
+  const std::vector<int64_t> dch = {c0, std::max<int64_t>(c0, skip_ch[1] / 2), skip_ch[2] / 2, skip_ch[3] / 2};
+  up_.resize(4, nullptr);
+  for (int i = 3; i >= 0; --i) {
+    const int64_t in = i == 3 ? skip_ch[4] : dch[i + 1];
+    up_[i] = register_module("up" + std::to_string(i), VggBlock(in + skip_ch[i], dch[i], 2));
+  }
+  full_ = register_module("up_full", VggBlock(dch[0], dch[0], 1));
+  head_ = register_module("depth_head", torch::nn::Conv2d(torch::nn::Conv2dOptions(dch[0], 2, 1)));
+  InitDepthHead(head_);
+}
+
+std::vector<std::pair<std::string, std::vector<std::string>>> D3NetImpl::Parts() const {
+  std::vector<std::string> enc = {"stem_conv", "stem_bn", "final_bn"};
+  const int layers[4] = {6, 12, 24, 16};
+  for (int b = 0; b < 4; ++b)
+    for (int l = 0; l < layers[b]; ++l) enc.push_back("block" + std::to_string(b) + "_" + std::to_string(l));
+  enc = Cat(enc, Names("trans", 3));
+  return {{"encoder", enc}, {"depth", Cat(Names("up", 4), {"up_full", "depth_head"})}};
+}
+
+NetOutput D3NetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& depth_in) {
+  torch::Tensor x = rgb_in, depth;
+  const auto [h, w] = PadInputs(&x, &depth, 32, false);
+  std::vector<torch::Tensor> skips;
+  x = torch::relu(stem_bn_(stem_conv_(x)));  // 1/2
+  skips.push_back(x);
+  x = F::max_pool2d(x, F::MaxPool2dFuncOptions(3).stride(2).padding(1));  // 1/4
+  for (int b = 0; b < 4; ++b) {
+    for (auto& l : blocks_[b]) x = l(x);
+    if (b < 3) {
+      skips.push_back(x);
+      x = trans_[b]->forward(x);
+    }
+  }
+  x = torch::relu(final_bn_(x));  // 1/32
+  for (int i = 3; i >= 0; --i) {
+    const auto& s = skips[i];
+    x = F::interpolate(x, F::InterpolateFuncOptions()
+                              .size(std::vector<int64_t>{s.size(2), s.size(3)})
+                              .mode(torch::kBilinear)
+                              .align_corners(false));
+    x = up_[i](torch::cat({x, s}, 1));
+  }
+  x = F::interpolate(x, F::InterpolateFuncOptions()
+                            .size(std::vector<int64_t>{x.size(2) * 2, x.size(3) * 2})
+                            .mode(torch::kBilinear)
+                            .align_corners(false));
+  NetOutput out;
+  out.depth_head = head_(full_(x));
+  CropOutputs(&out, h, w);
   return out;
 }
 

@@ -20,7 +20,9 @@
 
 #include <torch/torch.h>
 
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "geosem/net/model_file.h"
@@ -56,26 +58,134 @@ struct DecoderImpl : torch::nn::Module {
 TORCH_MODULE(Decoder);
 
 struct NetOutput {
-  torch::Tensor logits;      // [B, num_classes, H, W]; channel c = class id c + 1
-  torch::Tensor depth_head;  // [B, 2, H, W]: correction c, outright p (see the header comment)
+  torch::Tensor logits;      // [B, num_classes, H, W]; channel c = class id c + 1 (undefined: no semantics)
+  torch::Tensor depth_head;  // [B, 2, H, W]: correction c, outright p (see the header comment; undefined: no depth)
 };
 
-class MultiTaskNetImpl : public torch::nn::Module {
+// Every architecture behind ModelConfig::arch (docs/baselines.md). One interface, so training,
+// model files and the predictor handle all of them the same way:
+//   multitask  RGB + depth -> semantics + depth (the paper's network, MultiTaskNet)
+//   unet       RGB -> semantics (U-Net: 5 levels of 2 conv, skips into a bilinear-upsampling decoder)
+//   fusenet    RGB + depth -> semantics (FuseNet: the two-branch VGG encoder with depth added into
+//              RGB after each block, 5 poolings, SegNet decoder: max-unpooling with the RGB
+//              branch's pooling indices, no skip connections)
+//   fusenet-d  the same network with the 2-channel depth head instead of the class logits
+//   d3net      RGB -> depth (D3-Net: DenseNet-121-style encoder, U-Net decoder; monocular, the
+//              depth head predicts lambda outright: residual must be false)
+// forward(rgb, depth) takes both tensors for every arch; RGB-only archs ignore `depth` (it may be
+// undefined).
+class NetImpl : public torch::nn::Module {
+ public:
+  explicit NetImpl(const ModelConfig& config);
+  ~NetImpl() override = default;
+  // rgb: [B,3,H,W] normalised (RgbToTensor); depth: [B,2,H,W] (EncodeDepthInput) or undefined
+  // for archs that take no depth. Any H, W: inputs are padded and outputs cropped.
+  virtual NetOutput forward(const torch::Tensor& rgb, const torch::Tensor& depth) = 0;
+  const ModelConfig& config() const { return config_; }
+  // The parts `geosem train --freeze` can name, each with the names of its direct child modules:
+  // "encoder", "semantics" (decoder + head) and / or "depth" (decoder + head).
+  virtual std::vector<std::pair<std::string, std::vector<std::string>>> Parts() const = 0;
+
+ protected:
+  // Checks the inputs, pads them to a multiple of `multiple` (replicate borders; zeros for tiny
+  // images). Returns the original H, W.
+  std::pair<int64_t, int64_t> PadInputs(torch::Tensor* rgb, torch::Tensor* depth, int64_t multiple,
+                                        bool needs_depth) const;
+  static void CropOutputs(NetOutput* out, int64_t h, int64_t w);
+  ModelConfig config_;
+};
+using Net = std::shared_ptr<NetImpl>;
+
+// The network of `config.arch` (config is checked; throws geosem::Error).
+Net MakeNet(const ModelConfig& config);
+
+class MultiTaskNetImpl : public NetImpl {
  public:
   explicit MultiTaskNetImpl(const ModelConfig& config);
-  // rgb: [B,3,H,W] normalised (NormalizeRgb); depth: [B,2,H,W] (EncodeDepthInput).
-  NetOutput forward(const torch::Tensor& rgb, const torch::Tensor& depth);
-  const ModelConfig& config() const { return config_; }
+  NetOutput forward(const torch::Tensor& rgb, const torch::Tensor& depth) override;
+  std::vector<std::pair<std::string, std::vector<std::string>>> Parts() const override;
   // Channels of the five encoder levels for this width.
   static std::vector<int64_t> LevelChannels(double width);
 
  private:
-  ModelConfig config_;
   std::vector<VggBlock> rgb_blocks_, depth_blocks_;
   Decoder sem_decoder_{nullptr}, depth_decoder_{nullptr};
   torch::nn::Conv2d sem_head_{nullptr}, depth_head_{nullptr};
 };
 TORCH_MODULE(MultiTaskNet);
+
+// U-Net (Ronneberger et al. 2015) for RGB -> semantics: levels of 2 ConvBnRelu with
+// 64-128-256-512-1024 x width channels, 4 max-poolings, the same decoder as the multi-task
+// network's (bilinear x2 + concatenation with the skip + 2 ConvBnRelu).
+class UNetImpl : public NetImpl {
+ public:
+  explicit UNetImpl(const ModelConfig& config);
+  NetOutput forward(const torch::Tensor& rgb, const torch::Tensor& depth) override;
+  std::vector<std::pair<std::string, std::vector<std::string>>> Parts() const override;
+  static std::vector<int64_t> LevelChannels(double width);
+
+ private:
+  std::vector<VggBlock> enc_;
+  Decoder dec_{nullptr};
+  torch::nn::Conv2d head_{nullptr};
+};
+
+// SegNet decoder stage: max-unpooling (indices of the encoder's pooling), then `n` ConvBnRelu,
+// the last one going to `out` channels.
+struct SegNetStageImpl : torch::nn::Module {
+  SegNetStageImpl(int64_t in, int64_t out, int n);
+  torch::Tensor forward(torch::Tensor x);
+  std::vector<ConvBnRelu> layers;
+};
+TORCH_MODULE(SegNetStage);
+
+// FuseNet (Hazirbas et al. 2016): RGB and depth VGG-16 encoders (blocks of 2, 2, 3, 3, 3 convs),
+// depth features added into the RGB branch after each block, 5 max-poolings; SegNet decoder
+// without skip connections (mirrored blocks of 3, 3, 3, 2, 2 convs after unpooling with the RGB
+// branch's indices). `depth_output` false: class logits (fusenet); true: the depth head
+// (fusenet-d).
+class FuseNetImpl : public NetImpl {
+ public:
+  FuseNetImpl(const ModelConfig& config, bool depth_output);
+  NetOutput forward(const torch::Tensor& rgb, const torch::Tensor& depth) override;
+  std::vector<std::pair<std::string, std::vector<std::string>>> Parts() const override;
+
+ private:
+  bool depth_output_;
+  std::vector<VggBlock> rgb_blocks_, depth_blocks_;
+  std::vector<SegNetStage> dec_;  // dec_[i] unpools to level i
+  torch::nn::Conv2d head_{nullptr};
+};
+
+// DenseNet layer: BN-ReLU-conv1x1 (4k) - BN-ReLU-conv3x3 (k); its output is concatenated to its input.
+struct DenseLayerImpl : torch::nn::Module {
+  DenseLayerImpl(int64_t in, int64_t growth);
+  torch::Tensor forward(const torch::Tensor& x);
+  torch::nn::BatchNorm2d bn1{nullptr}, bn2{nullptr};
+  torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};
+};
+TORCH_MODULE(DenseLayer);
+
+// D3-Net (Carvalho et al. 2018) for RGB -> depth: DenseNet-121 encoder (stem conv7x7/2 + max-pool,
+// dense blocks of 6, 12, 24, 16 layers with growth k = 32 x width, transitions BN-ReLU-conv1x1
+// halving the channels + 2x2 average pooling) and a U-Net decoder over its 1/2 .. 1/32 features,
+// then x2 to full resolution. Monocular: the depth input is ignored; the head predicts lambda
+// outright (ModelConfig::residual = false).
+class D3NetImpl : public NetImpl {
+ public:
+  explicit D3NetImpl(const ModelConfig& config);
+  NetOutput forward(const torch::Tensor& rgb, const torch::Tensor& depth) override;
+  std::vector<std::pair<std::string, std::vector<std::string>>> Parts() const override;
+
+ private:
+  torch::nn::Conv2d stem_conv_{nullptr};
+  torch::nn::BatchNorm2d stem_bn_{nullptr}, final_bn_{nullptr};
+  std::vector<std::vector<DenseLayer>> blocks_;
+  std::vector<torch::nn::Sequential> trans_;
+  std::vector<VggBlock> up_;  // up_[i]: level i (0 = 1/2) from the upsampled level i+1 + skip i
+  VggBlock full_{nullptr};    // full resolution
+  torch::nn::Conv2d head_{nullptr};
+};
 
 // Refined lambda [B,1,H,W] from the raw lambda and mask [B,1,H,W] and the head [B,2,H,W].
 // `fill_lambda` [B,1,H,W] is the hole prior (undefined: kLambdaCenter).

@@ -29,13 +29,18 @@ std::string Key(std::string name) {
 }  // namespace
 
 void ModelConfig::Check() const {
-  GEOSEM_CHECK(arch == "multitask", "model arch must be 'multitask', got '", arch, "'");
+  GEOSEM_CHECK(KnownArch(arch), "model arch must be multitask, unet, fusenet, fusenet-d or d3net, got '", arch, "'");
   GEOSEM_CHECK(width > 0 && width <= 4 && std::isfinite(width), "model width must be in (0, 4], got ", width);
   GEOSEM_CHECK(num_classes >= 2 && num_classes <= 64, "model num_classes must be in 2..64, got ", num_classes);
   GEOSEM_CHECK(work_width >= 16 && work_height >= 16 && work_width <= 4096 && work_height <= 4096,
                "model working resolution must be 16..4096 pixels per side, got ", work_width, "x", work_height);
-  GEOSEM_CHECK(depth_input == "sgbm" || depth_input == "elas" || depth_input == "gt",
-               "model depth_input must be sgbm, elas or gt, got '", depth_input, "'");
+  if (UsesDepthInput())
+    GEOSEM_CHECK(depth_input == "sgbm" || depth_input == "elas" || depth_input == "gt", "model depth_input of ", arch,
+                 " must be sgbm, elas or gt, got '", depth_input, "'");
+  else
+    GEOSEM_CHECK(depth_input == "none", "the ", arch, " model takes no depth input: depth_input must be none, got '",
+                 depth_input, "'");
+  GEOSEM_CHECK(arch != "d3net" || !residual, "the d3net model is monocular: it predicts depth outright (residual must be false)");
 }
 
 std::string ModelConfig::ToJson() const {
@@ -104,7 +109,7 @@ void SaveArchiveAtomic(torch::serialize::OutputArchive& archive, const std::stri
   }
 }
 
-void WriteModel(torch::serialize::OutputArchive& archive, MultiTaskNet& net, const std::string& info_json, bool half) {
+void WriteModel(torch::serialize::OutputArchive& archive, const Net& net, const std::string& info_json, bool half) {
   nlohmann::json meta;
   meta["format"] = "geosem-model";
   meta["version"] = kFormatVersion;
@@ -149,9 +154,9 @@ ModelFileInfo ReadMeta(torch::serialize::InputArchive& archive, const std::strin
 }
 }  // namespace
 
-MultiTaskNet ReadModel(torch::serialize::InputArchive& archive, const std::string& where, ModelFileInfo* info_out) {
+Net ReadModel(torch::serialize::InputArchive& archive, const std::string& where, ModelFileInfo* info_out) {
   const ModelFileInfo info = ReadMeta(archive, where);
-  MultiTaskNet net(info.config);
+  Net net = MakeNet(info.config);
   torch::NoGradGuard ng;
   auto get = [&](const std::string& name, torch::Tensor& dst, bool buffer) {
     torch::Tensor t;
@@ -174,7 +179,7 @@ MultiTaskNet ReadModel(torch::serialize::InputArchive& archive, const std::strin
   return net;
 }
 
-void SaveModelFile(const std::string& path, MultiTaskNet& net, const std::string& info_json, bool half) {
+void SaveModelFile(const std::string& path, const Net& net, const std::string& info_json, bool half) {
   torch::serialize::OutputArchive archive;
   WriteModel(archive, net, info_json, half);
   SaveArchiveAtomic(archive, path);
@@ -193,7 +198,7 @@ bool CheckpointModel(torch::serialize::InputArchive& archive, torch::serialize::
 }
 }  // namespace
 
-MultiTaskNet LoadModelFile(const std::string& path, ModelFileInfo* info) {
+Net LoadModelFile(const std::string& path, ModelFileInfo* info) {
   torch::serialize::InputArchive archive, model;
   OpenArchive(archive, path);
   if (CheckpointModel(archive, &model)) return ReadModel(model, path + " (checkpoint)", info);
@@ -207,7 +212,7 @@ ModelFileInfo ReadModelFileInfo(const std::string& path) {
   return ReadMeta(archive, path);
 }
 
-void CopyWeights(MultiTaskNet& src, MultiTaskNet& dst) {
+void CopyWeights(const Net& src, const Net& dst) {
   torch::NoGradGuard ng;
   auto p = dst->named_parameters();
   for (auto& q : src->named_parameters()) p[q.key()].copy_(q.value());
@@ -217,12 +222,12 @@ void CopyWeights(MultiTaskNet& src, MultiTaskNet& dst) {
 
 void RewriteWorkingResolution(const std::string& in, int width, int height, const std::string& out) {
   ModelFileInfo info;
-  MultiTaskNet src = LoadModelFile(in, &info);
+  Net src = LoadModelFile(in, &info);
   ModelConfig c = info.config;
   c.work_width = width;
   c.work_height = height;
   c.Check();
-  MultiTaskNet dst(c);
+  Net dst = MakeNet(c);
   CopyWeights(src, dst);
   nlohmann::json extra = nlohmann::json::parse(info.info_json);
   extra["working_resolution_changed"] = {{"from", {info.config.work_width, info.config.work_height}},

@@ -1,7 +1,9 @@
 // The network's configuration and model files (LibTorch-free header).
 //
 // A geosem model file (.pt) is a LibTorch archive holding
-//   "geosem_meta"  a JSON string: {"format": "geosem-model", "version": 1, "config": {...}, "info": {...}}
+//   "geosem_meta"  a JSON string: {"format": "geosem-model", "version": 1, "config": {...}, "info": {...}};
+//                  config.arch names the architecture (model.h; files before the baselines are all
+//                  "multitask"), and loading builds that network
 //   "weights"      the parameters and BatchNorm buffers (float16 in shipped files, float32 in
 //                  checkpoints)
 // A training checkpoint (<out>.ckpt) is accepted wherever a model file is (its float32 weights).
@@ -14,7 +16,10 @@
 namespace geosem::net {
 
 struct ModelConfig {
-  std::string arch = "multitask";  // multitask: two-branch FuseNet encoder, two U-Net decoders
+  // multitask: two-branch FuseNet encoder, two U-Net decoders (RGB + depth -> semantics + depth);
+  // baselines (docs/baselines.md): unet (RGB -> semantics), fusenet (RGB + depth -> semantics),
+  // fusenet-d (RGB + depth -> depth), d3net (RGB -> depth, monocular; residual = false)
+  std::string arch = "multitask";
   double width = 0.25;             // channel multiplier on the paper's 64-128-256-512-512
   int num_classes = 9;             // output channels = class ids 1..num_classes (9: Grass..Background)
   bool residual = true;            // depth head corrects the raw depth (false: predicts it outright)
@@ -22,8 +27,17 @@ struct ModelConfig {
                                    // (core/depth_fill.h) instead of a constant 3 m
   int work_width = 320;            // working resolution for inference (images are resized to it)
   int work_height = 240;
-  std::string depth_input = "sgbm";  // what the raw depth input is: sgbm | elas | gt
+  std::string depth_input = "sgbm";  // what the raw depth input is: sgbm | elas | gt; none for the
+                                     // archs without a depth input (unet, d3net)
   std::string stereo_config;         // the stereo settings the raw depth was computed with
+
+  // What the architecture takes and gives.
+  bool UsesDepthInput() const { return arch == "multitask" || arch == "fusenet" || arch == "fusenet-d"; }
+  bool HasSemantics() const { return arch == "multitask" || arch == "unet" || arch == "fusenet"; }
+  bool HasDepth() const { return arch == "multitask" || arch == "fusenet-d" || arch == "d3net"; }
+  static bool KnownArch(const std::string& a) {
+    return a == "multitask" || a == "unet" || a == "fusenet" || a == "fusenet-d" || a == "d3net";
+  }
 
   void Check() const;  // throws geosem::Error naming the bad field
   std::string ToJson() const;

@@ -11,17 +11,22 @@
 namespace geosem::net {
 
 // Writes the meta and the weights into `archive` (float16 weights when `half`).
-void WriteModel(torch::serialize::OutputArchive& archive, MultiTaskNet& net, const std::string& info_json, bool half);
+void WriteModel(torch::serialize::OutputArchive& archive, const Net& net, const std::string& info_json, bool half);
 // Builds a network from the archive's meta and loads its weights (converted to float32).
 // `where` names the file in errors.
-MultiTaskNet ReadModel(torch::serialize::InputArchive& archive, const std::string& where, ModelFileInfo* info = nullptr);
+Net ReadModel(torch::serialize::InputArchive& archive, const std::string& where, ModelFileInfo* info = nullptr);
 
 // Whole files, written atomically (temporary name, then rename).
-void SaveModelFile(const std::string& path, MultiTaskNet& net, const std::string& info_json, bool half = true);
-MultiTaskNet LoadModelFile(const std::string& path, ModelFileInfo* info = nullptr);
+void SaveModelFile(const std::string& path, const Net& net, const std::string& info_json, bool half = true);
+Net LoadModelFile(const std::string& path, ModelFileInfo* info = nullptr);
 
 // Copies every parameter and buffer of `src` into the same-named one of `dst` (same architecture).
-void CopyWeights(MultiTaskNet& src, MultiTaskNet& dst);
+void CopyWeights(const Net& src, const Net& dst);
+// The same for a concrete module holder (MultiTaskNet).
+template <class T>
+void SaveModelFile(const std::string& path, torch::nn::ModuleHolder<T>& net, const std::string& info_json, bool half = true) {
+  SaveModelFile(path, Net(net.ptr()), info_json, half);
+}
 
 // Opens a LibTorch archive; throws geosem::Error naming the file when it is missing, truncated
 // or not an archive.

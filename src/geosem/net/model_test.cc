@@ -188,16 +188,16 @@ TEST(ModelFile, SaveLoadGivesBitIdenticalOutputs) {
   // float32 file: identical outputs.
   SaveModelFile(dir.path() + "/f32.pt", net, "{\"note\":1}", false);
   ModelFileInfo info;
-  MultiTaskNet a = LoadModelFile(dir.path() + "/f32.pt", &info);
+  Net a = LoadModelFile(dir.path() + "/f32.pt", &info);
   a->eval();
   EXPECT_TRUE(torch::equal(net->forward(rgb, dep).logits, a->forward(rgb, dep).logits));
   EXPECT_TRUE(torch::equal(net->forward(rgb, dep).depth_head, a->forward(rgb, dep).depth_head));
   EXPECT_NE(info.info_json.find("note"), std::string::npos);
   // float16 file: loading it twice (or re-saving it) gives identical outputs.
   SaveModelFile(dir.path() + "/f16.pt", net, "{}", true);
-  MultiTaskNet b = LoadModelFile(dir.path() + "/f16.pt");
+  Net b = LoadModelFile(dir.path() + "/f16.pt");
   SaveModelFile(dir.path() + "/f16b.pt", b, "{}", true);
-  MultiTaskNet c = LoadModelFile(dir.path() + "/f16b.pt");
+  Net c = LoadModelFile(dir.path() + "/f16b.pt");
   b->eval();
   c->eval();
   EXPECT_TRUE(torch::equal(b->forward(rgb, dep).logits, c->forward(rgb, dep).logits));
@@ -249,7 +249,7 @@ TEST(ModelFile, BadFilesAreOneLineErrorsNamingTheFile) {
   auto write_mismatched = [&](const ModelConfig& stored, const ModelConfig& declared, const std::string& path) {
     torch::serialize::OutputArchive ar;
     MultiTaskNet net_stored(stored);
-    WriteModel(ar, net_stored, "{}", true);
+    WriteModel(ar, net_stored.ptr(), "{}", true);
     ar.write("geosem_meta", c10::IValue("{\"format\":\"geosem-model\",\"version\":1,\"config\":" + declared.ToJson() + "}"));
     SaveArchiveAtomic(ar, path);
   };

@@ -31,7 +31,7 @@ torch::Device ParseDevice(const std::string& name) {
   return torch::Device(name);
 }
 
-DepthSemanticsPredictor MakePredictor(MultiTaskNet net, const PredictorOptions& options) {
+DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options) {
   options.Check();
   auto impl = std::make_shared<DepthSemanticsPredictor::Impl>();
   impl->options = options;
@@ -72,30 +72,39 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   const ModelConfig& cfg = net->config();
 
   const cv::Mat rgb_w = ResizeRgb(rgb, w, h);
-  cv::Mat lam_w, mask_w;
+  torch::Tensor rgb_t = RgbToTensor(rgb_w.ptr<uint8_t>(), w, h).unsqueeze(0);
+  torch::Tensor lam_t, mask_t, depth_t, fill_t;
+  // The raw depth matters to archs that take it (input) or refine it (residual depth head).
+  const bool needs_raw = cfg.UsesDepthInput() || (cfg.HasDepth() && cfg.residual);
   DepthImage no_depth;  // only allocated when there is no raw depth at all
   if (raw.empty()) no_depth = DepthImage(W, H, 0.f);
   const DepthImage& raw_full = raw.empty() ? no_depth : raw;
-  RawDepthToLambda(raw_full, w, h, &lam_w, &mask_w);
-  torch::Tensor rgb_t = RgbToTensor(rgb_w.ptr<uint8_t>(), w, h).unsqueeze(0);
-  torch::Tensor lam_t = torch::from_blob(lam_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
-  torch::Tensor mask_t = torch::from_blob(mask_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
-  torch::Tensor depth_t, fill_t;
-  if (cfg.hole_prior) {
-    cv::Mat fill_w = FillLambda(lam_w, mask_w, float(kLambdaCenter));
-    fill_t = torch::from_blob(fill_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
-    depth_t = EncodeDepthInput(lam_t, mask_t, fill_t).unsqueeze(0);
+  if (needs_raw) {
+    cv::Mat lam_w, mask_w;
+    RawDepthToLambda(raw_full, w, h, &lam_w, &mask_w);
+    lam_t = torch::from_blob(lam_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+    mask_t = torch::from_blob(mask_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+    if (cfg.hole_prior) {
+      cv::Mat fill_w = FillLambda(lam_w, mask_w, float(kLambdaCenter));
+      fill_t = torch::from_blob(fill_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+      depth_t = EncodeDepthInput(lam_t, mask_t, fill_t).unsqueeze(0);
+    } else {
+      depth_t = EncodeDepthInput(lam_t, mask_t).unsqueeze(0);
+    }
   } else {
-    depth_t = EncodeDepthInput(lam_t, mask_t).unsqueeze(0);
+    lam_t = torch::zeros({1, h, w});
+    mask_t = torch::zeros({1, h, w});
   }
+  if (!cfg.UsesDepthInput()) depth_t = torch::Tensor();
+  auto dev = [&](const torch::Tensor& t) { return t.defined() ? t.to(impl_->device) : t; };
   const double pre_ms = watch.ElapsedMs();
-  NetOutput out = net->forward(rgb_t.to(impl_->device), depth_t.to(impl_->device));
+  NetOutput out = net->forward(dev(rgb_t), dev(depth_t));
   if (impl_->options.flip_average) {  // test-time augmentation: average with the mirrored input
-    const NetOutput f = net->forward(rgb_t.flip({3}).to(impl_->device), depth_t.flip({3}).to(impl_->device));
-    out.logits = (out.logits + f.logits.flip({3})) * 0.5f;
-    out.depth_head = (out.depth_head + f.depth_head.flip({3})) * 0.5f;
+    const NetOutput f = net->forward(dev(rgb_t.flip({3})), depth_t.defined() ? dev(depth_t.flip({3})) : depth_t);
+    if (out.logits.defined()) out.logits = (out.logits + f.logits.flip({3})) * 0.5f;
+    if (out.depth_head.defined()) out.depth_head = (out.depth_head + f.depth_head.flip({3})) * 0.5f;
   }
-  if (!impl_->device.is_cpu()) out.logits.to(torch::kCPU);  // wait for the device
+  if (!impl_->device.is_cpu()) (out.logits.defined() ? out.logits : out.depth_head).to(torch::kCPU);  // wait for the device
   const double forward_ms = watch.ElapsedMs() - pre_ms;
 
   auto up = [&](const torch::Tensor& t) {
@@ -108,27 +117,34 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   Prediction pred;
   pred.pre_ms = pre_ms;
   pred.forward_ms = forward_ms;
-  // Semantics.
-  const torch::Tensor logits = up(out.logits).squeeze(0).to(torch::kCPU).contiguous();  // [C,H,W]
-  pred.labels = LabelImage(W, H);
-  {
-    // Argmax over the channel planes (first maximum wins, as torch's argmax).
-    const float* L = logits.data_ptr<float>();
-    const size_t plane = size_t(W) * H;
-    const int C = int(logits.size(0));
-    std::vector<float> best(L, L + plane);
-    std::vector<uint8_t> arg(plane, 0);
-    for (int c = 1; c < C; ++c) {
-      const float* Lc = L + c * plane;
-      for (size_t i = 0; i < plane; ++i)
-        if (Lc[i] > best[i]) best[i] = Lc[i], arg[i] = uint8_t(c);
+  // Semantics (a depth-only model returns no labels and no scores).
+  if (out.logits.defined()) {
+    const torch::Tensor logits = up(out.logits).squeeze(0).to(torch::kCPU).contiguous();  // [C,H,W]
+    pred.labels = LabelImage(W, H);
+    {
+      // Argmax over the channel planes (first maximum wins, as torch's argmax).
+      const float* L = logits.data_ptr<float>();
+      const size_t plane = size_t(W) * H;
+      const int C = int(logits.size(0));
+      std::vector<float> best(L, L + plane);
+      std::vector<uint8_t> arg(plane, 0);
+      for (int c = 1; c < C; ++c) {
+        const float* Lc = L + c * plane;
+        for (size_t i = 0; i < plane; ++i)
+          if (Lc[i] > best[i]) best[i] = Lc[i], arg[i] = uint8_t(c);
+      }
+      for (size_t i = 0; i < plane; ++i) pred.labels.data()[i] = uint8_t(arg[i] + 1);
     }
-    for (size_t i = 0; i < plane; ++i) pred.labels.data()[i] = uint8_t(arg[i] + 1);
+    if (impl_->options.scores) {
+      const torch::Tensor prob = torch::softmax(logits, 0).permute({1, 2, 0}).contiguous();
+      pred.scores = ClassScores(W, H, cfg.num_classes);
+      std::memcpy(pred.scores.data.data(), prob.data_ptr<float>(), pred.scores.data.size() * sizeof(float));
+    }
   }
-  if (impl_->options.scores) {
-    const torch::Tensor prob = torch::softmax(logits, 0).permute({1, 2, 0}).contiguous();
-    pred.scores = ClassScores(W, H, cfg.num_classes);
-    std::memcpy(pred.scores.data.data(), prob.data_ptr<float>(), pred.scores.data.size() * sizeof(float));
+  if (!out.depth_head.defined()) {  // a semantics-only model returns no depth
+    pred.net_ms = watch.ElapsedMs();
+    pred.post_ms = pred.net_ms - pre_ms - forward_ms;
+    return pred;
   }
   if (!impl_->options.full_res_raw) {  // ablation: compose at the working resolution, upsample lambda
     const torch::Tensor lam = ComposeLambda(lam_t.unsqueeze(0), mask_t.unsqueeze(0), out.depth_head.to(torch::kCPU),

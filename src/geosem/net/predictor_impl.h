@@ -9,7 +9,7 @@
 namespace geosem::net {
 
 struct DepthSemanticsPredictor::Impl {
-  MultiTaskNet net{nullptr};
+  Net net;
   PredictorOptions options;
   torch::Device device{torch::kCPU};
   int work_width = 0, work_height = 0;
@@ -17,7 +17,11 @@ struct DepthSemanticsPredictor::Impl {
 
 // A predictor over an in-memory network (training's validation). The network is switched to
 // eval mode by each Predict call and left there.
-DepthSemanticsPredictor MakePredictor(MultiTaskNet net, const PredictorOptions& options);
+DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options);
+template <class T>
+DepthSemanticsPredictor MakePredictor(torch::nn::ModuleHolder<T> net, const PredictorOptions& options) {
+  return MakePredictor(Net(net.ptr()), options);
+}
 
 torch::Device ParseDevice(const std::string& name);
 

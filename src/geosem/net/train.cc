@@ -32,9 +32,15 @@ namespace fs = std::filesystem;
 
 void TrainOptions::Check() const {
   model.Check();
-  raw.Check();
-  GEOSEM_CHECK(raw.method == model.depth_input, "raw depth method '", raw.method, "' differs from the model's depth input '",
-               model.depth_input, "'");
+  if (model.depth_input != "none") {
+    raw.Check();
+    GEOSEM_CHECK(raw.method == model.depth_input, "raw depth method '", raw.method, "' differs from the model's depth input '",
+                 model.depth_input, "'");
+  }
+  GEOSEM_CHECK(max_images >= 0, "max_images must be >= 0, got ", max_images);
+  for (const auto& f : freeze)
+    GEOSEM_CHECK(f == "encoder" || f == "semantics" || f == "depth", "--freeze: unknown part '", f,
+                 "' (parts: encoder, semantics, depth)");
   GEOSEM_CHECK(!data.empty(), "training needs --data DIR");
   GEOSEM_CHECK(!cams.empty(), "training needs at least one camera");
   for (int c : cams) GEOSEM_CHECK(c >= 0 && c % 2 == 0, "--cams lists left cameras (even indices), got ", c);
@@ -90,7 +96,7 @@ namespace {
 using Jobs = std::vector<std::pair<int, int>>;
 
 // The (left cam, frame) jobs of a sequence, after checking that every needed file exists.
-Jobs SequenceJobs(const io::Sequence& seq, const std::vector<int>& cams, bool need_gt_depth) {
+Jobs SequenceJobs(const io::Sequence& seq, const std::vector<int>& cams, bool need_gt_depth, bool need_right = true) {
   Jobs jobs;
   const auto cams_here = seq.cameras();
   for (int k : cams) {
@@ -98,10 +104,12 @@ Jobs SequenceJobs(const io::Sequence& seq, const std::vector<int>& cams, bool ne
     for (int f : seq.frames(k)) {
       for (const char* suf : {io::kImageSuffix, io::kCamSuffix, io::kLabelSuffix, io::kDepthSuffix}) {
         if (suf == io::kDepthSuffix && !need_gt_depth) continue;
-        GEOSEM_CHECK(seq.Has(k, f, suf), seq.Path(k, f, suf), ": missing (training needs image, camera, labels and GT depth)");
+        GEOSEM_CHECK(seq.Has(k, f, suf), seq.Path(k, f, suf), ": missing (training needs image, camera, labels",
+                     need_gt_depth ? " and GT depth)" : ")");
       }
-      for (const char* suf : {io::kImageSuffix, io::kCamSuffix})
-        GEOSEM_CHECK(seq.Has(k + 1, f, suf), seq.Path(k + 1, f, suf), ": missing (the right image of the stereo pair)");
+      if (need_right)
+        for (const char* suf : {io::kImageSuffix, io::kCamSuffix})
+          GEOSEM_CHECK(seq.Has(k + 1, f, suf), seq.Path(k + 1, f, suf), ": missing (the right image of the stereo pair)");
       jobs.push_back({k, f});
     }
   }
@@ -148,7 +156,8 @@ void MakeSample(const TrainImage& im, const TrainOptions& o, uint64_t key, Batch
   cv::Mat rgb, lab, gt, ml, m;
   cv::warpAffine(im.rgb, rgb, M, cv::Size(cw, ch), cv::INTER_LINEAR | warp, cv::BORDER_REFLECT);
   cv::warpAffine(im.labels, lab, M, cv::Size(cw, ch), cv::INTER_NEAREST | warp, cv::BORDER_CONSTANT, 0);
-  cv::warpAffine(im.gt, gt, M, cv::Size(cw, ch), cv::INTER_NEAREST | warp, cv::BORDER_CONSTANT, 0);
+  if (!im.gt.empty()) cv::warpAffine(im.gt, gt, M, cv::Size(cw, ch), cv::INTER_NEAREST | warp, cv::BORDER_CONSTANT, 0);
+  else gt = cv::Mat::zeros(ch, cw, CV_32F);
   cv::warpAffine(im.lam.mul(im.mask), ml, M, cv::Size(cw, ch), cv::INTER_LINEAR | warp, cv::BORDER_CONSTANT, 0);
   cv::warpAffine(im.mask, m, M, cv::Size(cw, ch), cv::INTER_LINEAR | warp, cv::BORDER_CONSTANT, 0);
   cv::Mat fill;
@@ -217,6 +226,9 @@ nlohmann::json SettingsJson(const TrainOptions& o, const std::vector<std::string
     for (unsigned char c : n) h = (h ^ c) * 1099511628211ull;
   j["images"] = image_names.size();
   j["images_hash"] = std::to_string(h);
+  // Only when used, so checkpoints written before these options still resume.
+  if (!o.init.empty()) j["init"] = o.init;
+  if (!o.freeze.empty()) j["freeze"] = o.freeze;
   return j;
 }
 
@@ -271,12 +283,13 @@ void SetLr(torch::optim::Adam& opt, double lr) {
 }  // namespace
 
 std::vector<EvalFrame> LoadEvalFrames(const std::vector<std::string>& dirs, const std::vector<int>& cams,
-                                      const RawDepthOptions& raw, bool show_progress) {
+                                      const RawDepthOptions& raw, bool show_progress, bool with_raw) {
   std::vector<EvalFrame> out;
   for (const auto& dir : ExpandSequences(dirs)) {
     const io::Sequence seq = io::Sequence::Open(dir);
-    const Jobs jobs = SequenceJobs(seq, cams, true);
-    const std::vector<DepthImage> raws = CachedRawDepth(seq, jobs, raw, show_progress);
+    const Jobs jobs = SequenceJobs(seq, cams, true, with_raw);
+    const std::vector<DepthImage> raws =
+        with_raw ? CachedRawDepth(seq, jobs, raw, show_progress) : std::vector<DepthImage>(jobs.size());
     const size_t base = out.size();
     out.resize(base + jobs.size());
     tbb::parallel_for(size_t(0), jobs.size(), [&](size_t i) {
@@ -302,26 +315,58 @@ TrainResult Train(const TrainOptions& o) {
     if (!parent.empty()) EnsureDirectory(parent.string());
   }
 
+  // ---- Which losses: a task is trained when the arch has it and its part is not frozen.
+  auto frozen = [&](const std::string& part) { return std::find(o.freeze.begin(), o.freeze.end(), part) != o.freeze.end(); };
+  const bool train_sem = o.model.HasSemantics() && !frozen("semantics");
+  const bool train_depth = o.model.HasDepth() && !frozen("depth");
+  GEOSEM_CHECK(train_sem || train_depth, "--freeze ", [&] {
+    std::string l;
+    for (const auto& f : o.freeze) l += (l.empty() ? "" : ",") + f;
+    return l;
+  }(), ": nothing left to train in the ", o.model.arch, " model (every output part is frozen)");
+  const bool with_raw = o.model.depth_input != "none";
+
   // ---- Data: check every file first, then raw depth (cached), then working-resolution images.
   const std::vector<std::string> seq_dirs = ExpandSequences(o.data);
   std::vector<io::Sequence> seqs;
   std::vector<Jobs> seq_jobs;
   for (const auto& d : seq_dirs) {
     seqs.push_back(io::Sequence::Open(d));
-    seq_jobs.push_back(SequenceJobs(seqs.back(), o.cams, true));
+    seq_jobs.push_back(SequenceJobs(seqs.back(), o.cams, train_depth, with_raw));
+  }
+  if (o.max_images > 0) {  // an evenly spaced subset of the sorted image list
+    size_t total = 0;
+    for (const auto& j : seq_jobs) total += j.size();
+    if (size_t(o.max_images) < total) {
+      std::vector<char> keep(total, 0);
+      for (int i = 0; i < o.max_images; ++i) keep[size_t((double(i) + 0.5) * double(total) / o.max_images)] = 1;
+      size_t g = 0;
+      for (size_t s = 0; s < seqs.size(); ++s) {
+        Jobs kept;
+        for (const auto& j : seq_jobs[s])
+          if (keep[g++]) kept.push_back(j);
+        seq_jobs[s] = kept;
+      }
+      for (size_t s = seqs.size(); s-- > 0;)
+        if (seq_jobs[s].empty()) {
+          seqs.erase(seqs.begin() + s);
+          seq_jobs.erase(seq_jobs.begin() + s);
+        }
+    }
   }
   std::vector<std::string> names;
   for (size_t s = 0; s < seqs.size(); ++s)
     for (const auto& j : seq_jobs[s]) names.push_back(seqs[s].name() + "/" + io::FrameStem(j.first, j.second));
   if (!o.val.empty()) {  // validation files are checked before training starts too
-    for (const auto& d : ExpandSequences(o.val)) SequenceJobs(io::Sequence::Open(d), o.cams, true);
+    for (const auto& d : ExpandSequences(o.val)) SequenceJobs(io::Sequence::Open(d), o.cams, true, with_raw);
   }
   const int Ww = o.model.work_width, Hw = o.model.work_height;
   std::vector<TrainImage> ims(names.size());
   {
     size_t base = 0;
     for (size_t s = 0; s < seqs.size(); ++s) {
-      const std::vector<DepthImage> raws = CachedRawDepth(seqs[s], seq_jobs[s], o.raw, o.progress);
+      const std::vector<DepthImage> raws =
+          with_raw ? CachedRawDepth(seqs[s], seq_jobs[s], o.raw, o.progress) : std::vector<DepthImage>(seq_jobs[s].size());
       tbb::parallel_for(size_t(0), seq_jobs[s].size(), [&](size_t i) {
         const View v = seqs[s].LoadView(seq_jobs[s][i].first, seq_jobs[s][i].second);
         const std::string where = seqs[s].Path(v.cam, v.frame, io::kImageSuffix);
@@ -330,9 +375,14 @@ TrainResult Train(const TrainOptions& o) {
         TrainImage& t = ims[base + i];
         t.rgb = ResizeRgb(v.rgb, Ww, Hw);
         t.labels = ResizeLabels(v.labels, Ww, Hw);
-        t.gt = ResizeDepthNearest(v.depth, Ww, Hw);
-        RawDepthToLambda(raws[i], Ww, Hw, &t.lam, &t.mask);
-        if (o.model.hole_prior) t.fill = FillLambda(t.lam, t.mask, float(kLambdaCenter));
+        if (!v.depth.empty()) t.gt = ResizeDepthNearest(v.depth, Ww, Hw);
+        if (with_raw) {
+          RawDepthToLambda(raws[i], Ww, Hw, &t.lam, &t.mask);
+        } else {
+          t.lam = cv::Mat::zeros(Hw, Ww, CV_32F);
+          t.mask = cv::Mat::zeros(Hw, Ww, CV_32F);
+        }
+        if (o.model.hole_prior && with_raw) t.fill = FillLambda(t.lam, t.mask, float(kLambdaCenter));
       });
       base += seq_jobs[s].size();
     }
@@ -341,15 +391,57 @@ TrainResult Train(const TrainOptions& o) {
   GEOSEM_CHECK(N >= 1, "no training image");
   result.num_images = N;
   std::vector<EvalFrame> val_frames;
-  if (!o.val.empty()) val_frames = LoadEvalFrames(o.val, o.cams, o.raw, o.progress);
+  if (!o.val.empty()) val_frames = LoadEvalFrames(o.val, o.cams, o.raw, o.progress, with_raw);
   const std::vector<float> class_w = ClassWeights(o, ims);
   const nlohmann::json settings = SettingsJson(o, names);
 
   // ---- Model, optimiser, state (fresh or from the checkpoint).
   torch::manual_seed(o.seed);
-  MultiTaskNet net(o.model);
+  Net net = MakeNet(o.model);
+  // Parts to freeze: every name must be a part of this arch.
+  const auto parts = net->Parts();
+  std::vector<std::string> frozen_children;
+  for (const auto& f : o.freeze) {
+    auto it = std::find_if(parts.begin(), parts.end(), [&](const auto& p) { return p.first == f; });
+    if (it == parts.end()) {
+      std::string have;
+      for (const auto& p : parts) have += (have.empty() ? "" : ", ") + p.first;
+      Fail("--freeze: the ", o.model.arch, " model has no part '", f, "' (its parts: ", have, ")");
+    }
+    frozen_children.insert(frozen_children.end(), it->second.begin(), it->second.end());
+  }
+  const bool has_ckpt = o.resume && FileExists(ckpt_path);
+  if (!o.init.empty() && !has_ckpt) {
+    ModelFileInfo init_info;
+    const ModelFileInfo head = ReadModelFileInfo(o.init);
+    GEOSEM_CHECK(head.config.SameArchitecture(o.model), o.init, ": --init model is a ", head.config.arch, " of width ",
+                 head.config.width, " with ", head.config.num_classes, " classes (residual ", head.config.residual,
+                 ", hole prior ", head.config.hole_prior, "); this training builds a ", o.model.arch, " of width ",
+                 o.model.width, " with ", o.model.num_classes, " classes (residual ", o.model.residual, ", hole prior ",
+                 o.model.hole_prior, ")");
+    Net init = LoadModelFile(o.init, &init_info);
+    CopyWeights(init, net);
+  }
+  std::vector<torch::Tensor> trainable;
+  {
+    std::vector<bool> is_frozen;
+    for (const auto& child : net->named_children()) {
+      const bool fz = std::find(frozen_children.begin(), frozen_children.end(), child.key()) != frozen_children.end();
+      for (auto& p : child.value()->parameters()) {
+        p.set_requires_grad(!fz);
+        if (!fz) trainable.push_back(p);
+      }
+    }
+  }
+  // Train mode everywhere but in the frozen parts (their BatchNorm keeps its running statistics).
+  auto train_mode = [&] {
+    net->train();
+    for (const auto& child : net->named_children())
+      if (std::find(frozen_children.begin(), frozen_children.end(), child.key()) != frozen_children.end())
+        child.value()->eval();
+  };
   net->to(device);
-  torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(o.lr));
+  torch::optim::Adam opt(trainable, torch::optim::AdamOptions(o.lr));
   const int64_t steps_per_epoch = std::max<int64_t>(1, N / o.batch);
   const int64_t total_steps = steps_per_epoch * o.epochs;
   int epoch = 0;
@@ -357,7 +449,7 @@ TrainResult Train(const TrainOptions& o) {
   nlohmann::json history = nlohmann::json::array();
   double epoch_loss_sum = 0, epoch_ld_sum = 0, epoch_lc_sum = 0;
   int64_t epoch_loss_n = 0;
-  if (o.resume && FileExists(ckpt_path)) {
+  if (has_ckpt) {
     torch::serialize::InputArchive ar;
     OpenArchive(ar, ckpt_path);
     c10::IValue st;
@@ -370,7 +462,7 @@ TrainResult Train(const TrainOptions& o) {
                    saved.contains(it.key()) ? saved[it.key()].dump() : "absent", ", now ", it.value().dump(), ")");
     torch::serialize::InputArchive mar;
     GEOSEM_CHECK(ar.try_read("model", mar), ckpt_path, ": checkpoint has no model");
-    MultiTaskNet loaded = ReadModel(mar, ckpt_path);
+    Net loaded = ReadModel(mar, ckpt_path);
     CopyWeights(loaded, net);
     torch::serialize::InputArchive oar;
     GEOSEM_CHECK(ar.try_read("optim", oar), ckpt_path, ": checkpoint has no optimiser state");
@@ -432,7 +524,7 @@ TrainResult Train(const TrainOptions& o) {
   int64_t steps_here = 0;
   const int B = o.batch, cw = o.crop_width, chh = o.crop_height;
   bool stopped = false;
-  net->train();
+  train_mode();
   for (; epoch < o.epochs && !stopped; ++epoch) {
     std::vector<int> perm(N);
     std::iota(perm.begin(), perm.end(), 0);
@@ -450,26 +542,32 @@ TrainResult Train(const TrainOptions& o) {
       b.raw_lam = torch::empty({B, 1, chh, cw});
       b.raw_mask = torch::empty({B, 1, chh, cw});
       b.gt_lam = torch::empty({B, 1, chh, cw});
-      if (o.model.hole_prior) b.fill_lam = torch::empty({B, 1, chh, cw});
+      if (o.model.hole_prior && with_raw) b.fill_lam = torch::empty({B, 1, chh, cw});
       b.gt_mask = torch::empty({B, 1, chh, cw});
       b.target = torch::empty({B, chh, cw}, torch::kInt64);
       tbb::parallel_for(0, B, [&](int slot) {
         const int idx = perm[(step_in_epoch * B + slot) % N];
         MakeSample(ims[idx], o, Mix(Mix(o.seed, epoch), Mix(step_in_epoch, slot)), &b, slot);
       });
-      const NetOutput out = net->forward(b.rgb.to(device), b.depth_in.to(device));
+      const NetOutput out = net->forward(b.rgb.to(device), with_raw ? b.depth_in.to(device) : torch::Tensor());
       torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
-      torch::Tensor ld, lc;
+      torch::Tensor ld = torch::zeros({}), lc = torch::zeros({});
       {
-        const torch::Tensor lam = ComposeLambda(b.raw_lam.to(device), b.raw_mask.to(device), out.depth_head, o.model.residual,
-                                                b.fill_lam.defined() ? b.fill_lam.to(device) : torch::Tensor());
-        const torch::Tensor gm = b.gt_mask.to(device);
-        ld = ((lam - b.gt_lam.to(device)).abs() * gm).sum() / gm.sum().clamp_min(1.0) * o.depth_scale;
-        auto ce = F::CrossEntropyFuncOptions().ignore_index(-100);
-        if (weight_t.defined()) ce.weight(weight_t);
-        lc = F::cross_entropy(out.logits, b.target.to(device), ce);
-        if (o.alpha > 0) loss = loss + o.alpha * ld;
-        if (o.alpha < 1) loss = loss + (1 - o.alpha) * lc;
+        // Both tasks: alpha / (1 - alpha); one task (single-task arch or the other one frozen): weight 1.
+        const double wd = train_sem ? o.alpha : 1.0, wc = train_depth ? 1 - o.alpha : 1.0;
+        if (train_depth) {
+          const torch::Tensor lam = ComposeLambda(b.raw_lam.to(device), b.raw_mask.to(device), out.depth_head, o.model.residual,
+                                                  b.fill_lam.defined() ? b.fill_lam.to(device) : torch::Tensor());
+          const torch::Tensor gm = b.gt_mask.to(device);
+          ld = ((lam - b.gt_lam.to(device)).abs() * gm).sum() / gm.sum().clamp_min(1.0) * o.depth_scale;
+          if (wd > 0) loss = loss + wd * ld;
+        }
+        if (train_sem) {
+          auto ce = F::CrossEntropyFuncOptions().ignore_index(-100);
+          if (weight_t.defined()) ce.weight(weight_t);
+          lc = F::cross_entropy(out.logits, b.target.to(device), ce);
+          if (wc > 0) loss = loss + wc * lc;
+        }
       }
       opt.zero_grad();
       loss.backward();
@@ -515,7 +613,7 @@ TrainResult Train(const TrainOptions& o) {
       po.device = o.device;
       const DepthSemanticsPredictor pred = MakePredictor(net, po);
       const ValidationResult v = o.validate(pred, val_frames);
-      net->train();
+      train_mode();
       h["val"] = nlohmann::json::parse(v.json);
       h["val_score"] = v.score;
       if (o.progress) std::fprintf(stderr, "train: epoch %d validation: %s\n", epoch + 1, v.line.c_str());

@@ -9,6 +9,8 @@
 //
 // Loss = alpha * depth_scale * mean |lambda - lambda_gt| (GT depth valid, not Unknown / Background)
 //      + (1 - alpha) * cross-entropy (Unknown ignored, optional class weights).
+// A single-task model (ModelConfig::arch unet / fusenet / fusenet-d / d3net), or one whose other
+// task is frozen, has the one term with weight 1.
 // Adam; learning rate cosine from `lr` to `lr_min` over all steps (a function of the step, and
 // also stored in the checkpoint and restored into the optimiser on resume).
 // Checkpoints (weights, Adam state, learning rate, epoch, step, data fingerprint) every
@@ -70,6 +72,16 @@ struct TrainOptions {
   int val_every = 1;                 // validate every N epochs (and after the last)
   bool progress = true;              // progress line on stderr
   Validator validate;                // metrics on the validation frames (optional)
+  int max_images = 0;                // use at most this many training images, evenly spaced over the
+                                     // sorted list (0 = all; the experiments' --budget images=N)
+  // Transfer (docs/baselines.md): start from the weights of `init` (a model file or checkpoint of
+  // the same arch, width, class count and depth head; ignored when resuming a checkpoint) and keep
+  // the named parts (NetImpl::Parts: encoder, semantics, depth) fixed: their parameters get no
+  // gradient and their BatchNorm layers stay in eval mode, so neither weights nor running
+  // statistics change. A task whose part is frozen has no loss, so a frozen depth path needs no
+  // GT depth in the data (a labelled-only dataset).
+  std::string init;
+  std::vector<std::string> freeze;
 
   void Check() const;  // throws geosem::Error naming the bad field
 };
@@ -94,8 +106,9 @@ double LearningRateAt(const TrainOptions& o, int64_t step, int64_t total);
 
 // Loads the left views + raw depth of sequences (for validation or evaluation). Missing label or
 // depth files are errors naming the file.
+// `with_raw` false: no stereo (EvalFrame::raw stays empty; for models without a depth input).
 std::vector<EvalFrame> LoadEvalFrames(const std::vector<std::string>& dirs, const std::vector<int>& cams,
-                                      const RawDepthOptions& raw, bool show_progress);
+                                      const RawDepthOptions& raw, bool show_progress, bool with_raw = true);
 
 // Sequence folders under each of `dirs` (a folder with vcam_k/ is itself a sequence; otherwise its
 // sub-folders that are). Throws naming a folder with no sequence.

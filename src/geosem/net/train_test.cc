@@ -113,7 +113,7 @@ TEST(Train, KilledRunResumesToTheSameWeightsAndLearningRate) {
   EXPECT_TRUE(rb2.resumed);
   EXPECT_EQ(rb2.steps, 6);
   EXPECT_DOUBLE_EQ(rb2.lr, ra.lr);
-  MultiTaskNet na = LoadModelFile(a.out), nb = LoadModelFile(b.out);
+  Net na = LoadModelFile(a.out), nb = LoadModelFile(b.out);
   auto pa = na->named_parameters(), pb = nb->named_parameters();
   for (const auto& p : pa) EXPECT_TRUE(torch::equal(p.value(), pb[p.key()])) << p.key();
   auto ba = na->named_buffers(), bb = nb->named_buffers();
