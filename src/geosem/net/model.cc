@@ -230,12 +230,10 @@ NetOutput FuseNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor&
   torch::Tensor rgb = rgb_in, depth = depth_in;
   const auto [h, w] = PadInputs(&rgb, &depth, 32, true);  // five poolings
   std::vector<torch::Tensor> indices;
-  std::vector<std::vector<int64_t>> sizes;
   for (int i = 0; i < 5; ++i) {
     rgb = rgb_blocks_[i](rgb);
     depth = depth_blocks_[i](depth);
     rgb = rgb + depth;
-    sizes.push_back({rgb.size(2), rgb.size(3)});
     auto [pooled, idx] = F::max_pool2d_with_indices(rgb, F::MaxPool2dFuncOptions(2));
     rgb = pooled;
     indices.push_back(idx);
@@ -243,7 +241,7 @@ NetOutput FuseNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor&
   }
   torch::Tensor x = rgb;
   for (int i = 4; i >= 0; --i) {
-    x = F::max_unpool2d(x, indices[i], F::MaxUnpool2dFuncOptions(2).output_size(sizes[i]));
+    x = F::max_unpool2d(x, indices[i], F::MaxUnpool2dFuncOptions(2));  // sizes are even: padded to 32
     x = dec_[i](x);
   }
   NetOutput out;
