@@ -58,6 +58,7 @@ geosem::cli::Registrar reg(
        app.add_option("--scene", args->scene, "Scene number (0-9999, written with 4 digits); fixes the garden")
            ->default_val("0001");
        app.add_option("--env", o.env, "Lighting: clear, cloudy, overcast, sunset, twilight")->default_val(o.env);
+       app.add_option("--style", o.style, "Camera style: default, or real2017 (colour cast, vignetting, other texture like the real 2017 camera; transfer tests)")->default_val(o.style);
        app.add_option("--frames", o.frames, "Rig positions; each writes one image per camera")->default_val(o.frames);
        app.add_option("--first-frame", o.first_frame, "Frame number of the first rig position")
            ->default_val(o.first_frame);

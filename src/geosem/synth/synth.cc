@@ -19,9 +19,12 @@
 #include "geosem/synth/noise.h"
 #include "geosem/synth/render.h"
 #include "geosem/synth/rig.h"
+#include "geosem/synth/style.h"
 
 namespace geosem::synth {
 namespace {
+
+constexpr uint64_t kStyleSeed = 0x5171e0ull;  // the style pattern's seed, beside the noise seed
 
 RigOptions MakeRigOptions(const SynthOptions& o) {
   RigOptions r;
@@ -77,6 +80,7 @@ void SynthOptions::Check() const {
                frame_step_m);
   MakeRigOptions(*this).Check();
   MakeRenderOptions(*this).Check();
+  GEOSEM_CHECK(KnownStyle(style), "synth: --style must be default or real2017, got '", style, "'");
 }
 
 std::string SynthOptions::SceneName() const {
@@ -111,6 +115,7 @@ std::vector<View> RenderSyntheticViews(const SynthOptions& options, const std::v
       v.frame = j.frame;
       v.camera = camera;
       v.cam_from_world = j.cam_from_world;
+      ApplyStyle(options.style, NoiseSeed(options.scene, j.cam, j.frame) ^ kStyleSeed, &r.rgb);
       v.rgb = std::move(r.rgb);
       v.labels = std::move(r.labels);
       v.depth = std::move(r.depth);
@@ -157,6 +162,7 @@ void WriteSyntheticDataset(const std::string& out_root, const SynthOptions& opti
         r = renderer.Render(camera, j.cam_from_world, env, NoiseSeed(options.scene, j.cam, j.frame),
                             MakeRenderOptions(options));
       }
+      ApplyStyle(options.style, NoiseSeed(options.scene, j.cam, j.frame) ^ kStyleSeed, &r.rgb);
       ScopedTimer t("synth/write");
       io::WritePngRgb(io::FramePath(seq_dir, j.cam, j.frame, io::kImageSuffix), r.rgb);
       io::WriteLabelPng(io::FramePath(seq_dir, j.cam, j.frame, io::kLabelSuffix), r.labels);

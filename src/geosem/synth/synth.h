@@ -35,6 +35,7 @@ struct SynthOptions {
   int ao_samples = 2;            // ambient-occlusion rays per pixel (0 = off)
   bool sensor_noise = true;      // add sensor noise (off: clean renders, e.g. for tests)
   float blur = 0.35f;            // weight of the slight 3x3 blur (0..1)
+  std::string style = "default"; // camera / domain style of the RGB (style.h): default | real2017
 
   void Check() const;  // throws geosem::Error naming the bad field
   std::string SceneName() const;     // "0001"
