@@ -174,6 +174,8 @@ Mapper::Mapper(const MapperOptions& options) : options_(options) {
     });
     const net::ModelConfig& cfg = impl_->predictor->config();
     impl_->model_description = cfg.ToJson();
+    GEOSEM_CHECK(cfg.arch == "multitask", impl_->model_path, ": a '", cfg.arch,
+                 "' model; the pipeline's network stage needs a multitask model (refined depth and labels)");
     if (o.labels == "net") {
       // Channel c of the network is class id c + 1; the map's channel c must be the same class.
       std::vector<uint8_t> ids;
