@@ -13,9 +13,12 @@ target_include_directories(geosem PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 set_target_properties(geosem PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 # The report viewer bundle (web/), when npm was found: built before the binary, whose default
 # --viewer-js is build/web/viewer.js.
+# Only cmd_report.cc sees the definitions, so switching GEOSEM_WEB recompiles one file.
 if(TARGET geosem_web)
   add_dependencies(geosem geosem_web)
-  target_compile_definitions(geosem PRIVATE GEOSEM_WEB_BUNDLE="${GEOSEM_WEB_BUNDLE}")
+  set_property(SOURCE cmd_report.cc APPEND PROPERTY COMPILE_DEFINITIONS GEOSEM_WEB_BUNDLE="${GEOSEM_WEB_BUNDLE}")
+elseif(NOT GEOSEM_WEB)
+  set_property(SOURCE cmd_report.cc APPEND PROPERTY COMPILE_DEFINITIONS GEOSEM_WEB_OFF=1)
 endif()
 # Command-level tests (shell scripts driving the binary).
 if(GEOSEM_BUILD_TESTS)

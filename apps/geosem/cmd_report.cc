@@ -31,6 +31,7 @@ struct ReportArgs {
   bool no_viewer = false;              // tables and PNGs only
   size_t max_faces = 300000;           // viewer mesh decimation threshold
   size_t max_gt_points = 200000;       // GT heat-map points in the viewer
+  size_t lod_faces = 40000;            // level of detail drawn while the view moves (0: none)
   int frames = 3;                      // sample frames per run
   bool quiet = false;
 
@@ -69,8 +70,10 @@ std::string FindViewer(const ReportArgs& a, std::string* why_missing) {
   if (FileExists(GEOSEM_WEB_BUNDLE)) return GEOSEM_WEB_BUNDLE;
   *why_missing = std::string("the viewer bundle ") + GEOSEM_WEB_BUNDLE +
                  " is missing (build the geosem_web target)";
+#elif defined(GEOSEM_WEB_OFF)
+  *why_missing = "geosem was configured with -DGEOSEM_WEB=OFF (no npm): no viewer bundle";
 #else
-  *why_missing = "geosem was built without the web viewer (npm not found at build time)";
+  *why_missing = "geosem was built without the web viewer (npm / node not found at build time)";
 #endif
   return "";
 }
@@ -93,6 +96,7 @@ int RunReport(const ReportArgs& a) {
   o.viewer_js = FindViewer(a, &o.viewer_missing_reason);
   o.viewer.max_faces = a.max_faces;
   o.viewer.max_gt_points = a.max_gt_points;
+  o.viewer.lod_faces = a.lod_faces;
   o.sample_frames = a.frames;
   o.quiet = a.quiet;
   if (!o.quiet && o.viewer_js.empty())
@@ -116,13 +120,16 @@ geosem::cli::Registrar reg(
        app.add_option("--sequence", a->sequences,
                       "Input sequence of each run (RGB / GT panels, depth curves; default: run.json `sequence`)");
        app.add_option("--pred", a->preds, "Prediction folder of each run (geosem infer output: metrics.json, frames)");
-       app.add_option("--fig5", a->fig5, "Fig. 5 JSON of each run ({filter: [{range_m, accuracy, completeness}]})");
+       app.add_option("--fig5", a->fig5, "Fig. 5 JSON of each run (geosem experiment fig5's fig5.json; default: <run>/fig5.json)");
        app.add_option("--viewer-js", a->viewer_js, "Viewer bundle (default: web/viewer.js beside the binary)");
        app.add_flag("--no-viewer", a->no_viewer, "No interactive viewer: tables and PNG images only");
        app.add_option("--max-faces", a->max_faces, "Decimate the viewer mesh above this many triangles")
            ->default_val(300000);
        app.add_option("--max-gt-points", a->max_gt_points, "GT heat-map points kept for the viewer")
            ->default_val(200000);
+       app.add_option("--lod-faces", a->lod_faces,
+                      "Triangles of the level of detail drawn while the view moves (made above twice this; 0: none)")
+           ->default_val(40000);
        app.add_option("--frames", a->frames, "Sample frames shown per run")->default_val(3);
        app.add_flag("--quiet", a->quiet, "No progress lines");
        return [a] { return RunReport(*a); };

@@ -38,33 +38,58 @@ function dequantise(bytes, offset, n, lo, hi) {
   return p;
 }
 
-function buildRun(run, classColors) {
-  const bytes = decodeBase64(run.blob);
-  if (bytes.length !== run.layout.bytes) throw new Error(`run ${run.name}: blob has ${bytes.length} bytes, expected ${run.layout.bytes}`);
-  const L = run.layout, nv = run.vertices, nf = run.faces;
-  const positions = dequantise(bytes, L.positions, nv, run.box_min, run.box_max);
-  const allIndex = new Uint32Array(bytes.buffer, bytes.byteOffset + L.indices, nf * 3);
-  const vlabels = new Uint8Array(bytes.buffer, bytes.byteOffset + L.vertex_labels, nv);
-  const flabels = new Uint8Array(bytes.buffer, bytes.byteOffset + L.face_labels, nf);
+// One level of detail: an indexed BufferGeometry with its colour arrays (class, heat, grey) and
+// the face labels used to hide classes. `prefix` '' is the shown mesh, 'lod_' the coarse copy
+// drawn while the view moves.
+function buildLevel(bytes, run, prefix, nv, nf, material, classColors) {
+  const L = run.layout;
+  const positions = dequantise(bytes, L[prefix + 'positions'], nv, run.box_min, run.box_max);
+  const allIndex = new Uint32Array(bytes.buffer, bytes.byteOffset + L[prefix + 'indices'], nf * 3);
+  const vlabels = new Uint8Array(bytes.buffer, bytes.byteOffset + L[prefix + 'vertex_labels'], nv);
+  const flabels = new Uint8Array(bytes.buffer, bytes.byteOffset + L[prefix + 'face_labels'], nf);
   const classCol = new Float32Array(nv * 3);
   for (let i = 0; i < nv; ++i) {
     const c = classColors[vlabels[i]] || [0, 0, 0];
     classCol[3 * i] = c[0]; classCol[3 * i + 1] = c[1]; classCol[3 * i + 2] = c[2];
   }
   let heatCol = null;
-  if (L.vertex_error >= 0) {
+  if (L[prefix + 'vertex_error'] >= 0) {
     heatCol = new Float32Array(nv * 3);
-    const e = new Uint8Array(bytes.buffer, bytes.byteOffset + L.vertex_error, nv);
+    const e = new Uint8Array(bytes.buffer, bytes.byteOffset + L[prefix + 'vertex_error'], nv);
     for (let i = 0; i < nv; ++i) heatColor(e[i], heatCol, 3 * i);
   }
   const greyCol = new Float32Array(nv * 3).fill(0.62);
   const geom = new THREE.BufferGeometry();
   geom.setAttribute('position', new THREE.BufferAttribute(positions, 3));
-  geom.setAttribute('color', new THREE.BufferAttribute(classCol, 3));
-  geom.setIndex(new THREE.BufferAttribute(new Uint32Array(allIndex), 1));
+  // One colour attribute per mode, made once: switching modes swaps attributes, never reallocates.
+  const colours = {
+    classes: new THREE.BufferAttribute(classCol, 3),
+    rec_to_gt: heatCol ? new THREE.BufferAttribute(heatCol, 3) : null,
+    grey: new THREE.BufferAttribute(greyCol, 3),
+  };
+  colours.rec_to_gt = colours.rec_to_gt || colours.grey;
+  geom.setAttribute('color', colours.classes);
+  // Index buffer sized for every face; hiding classes rewrites its prefix and sets the draw range.
+  const index = new THREE.BufferAttribute(new Uint32Array(allIndex), 1);
+  geom.setIndex(index);
   geom.computeVertexNormals();
   geom.computeBoundingSphere();
-  const mesh = new THREE.Mesh(geom, new THREE.MeshLambertMaterial({ vertexColors: true, side: THREE.DoubleSide }));
+  const mesh = new THREE.Mesh(geom, material);
+  mesh.frustumCulled = false;  // one object per level: culling would only cost a sphere test
+  return { geom, mesh, allIndex, flabels, colours, index, faces: nf, drawn: nf };
+}
+
+function buildRun(run, classColors) {
+  const bytes = decodeBase64(run.blob);
+  if (bytes.length !== run.layout.bytes) throw new Error(`run ${run.name}: blob has ${bytes.length} bytes, expected ${run.layout.bytes}`);
+  const L = run.layout;
+  const material = new THREE.MeshLambertMaterial({ vertexColors: true, side: THREE.DoubleSide });
+  const full = buildLevel(bytes, run, '', run.vertices, run.faces, material, classColors);
+  let lod = null;
+  if (L.lod_positions >= 0 && run.lod_faces > 0) {
+    lod = buildLevel(bytes, run, 'lod_', run.lod_vertices, run.lod_faces, material, classColors);
+    lod.mesh.visible = false;
+  }
   let points = null;
   if (L.gt_points >= 0 && run.gt_points > 0) {
     const pg = new THREE.BufferGeometry();
@@ -76,25 +101,35 @@ function buildRun(run, classColors) {
     points = new THREE.Points(pg, new THREE.PointsMaterial({ size: 2, sizeAttenuation: false, vertexColors: true }));
     points.visible = false;
   }
-  return { run, geom, mesh, points, allIndex, flabels, classCol, heatCol, greyCol };
+  return { run, full, lod, levels: lod ? [full, lod] : [full], points };
 }
 
 function setVisibleClasses(v, visible) {
-  const idx = new Uint32Array(v.allIndex.length);
-  let n = 0;
-  for (let f = 0; f < v.flabels.length; ++f) {
-    if (!visible.has(v.flabels[f])) continue;
-    idx[n++] = v.allIndex[3 * f]; idx[n++] = v.allIndex[3 * f + 1]; idx[n++] = v.allIndex[3 * f + 2];
+  for (const lv of v.levels) {
+    const idx = lv.index.array;
+    let n = 0;
+    for (let f = 0; f < lv.flabels.length; ++f) {
+      if (!visible.has(lv.flabels[f])) continue;
+      idx[n++] = lv.allIndex[3 * f]; idx[n++] = lv.allIndex[3 * f + 1]; idx[n++] = lv.allIndex[3 * f + 2];
+    }
+    lv.index.needsUpdate = true;
+    lv.geom.setDrawRange(0, n);
+    lv.drawn = n / 3;
   }
-  v.geom.setIndex(new THREE.BufferAttribute(idx.slice(0, n), 1));
-  return n / 3;
+  return v.full.drawn;
 }
 
 function setMode(v, mode) {
-  const col = mode === 'rec_to_gt' ? (v.heatCol || v.greyCol) : mode === 'gt_to_rec' ? v.greyCol : v.classCol;
-  v.geom.setAttribute('color', new THREE.BufferAttribute(col, 3));
+  for (const lv of v.levels) {
+    const col = mode === 'rec_to_gt' ? lv.colours.rec_to_gt : mode === 'gt_to_rec' ? lv.colours.grey : lv.colours.classes;
+    if (lv.geom.getAttribute('color') !== col) lv.geom.setAttribute('color', col);
+  }
   if (v.points) v.points.visible = mode === 'gt_to_rec';
 }
+
+// How long after the last 'end' (mouse up, wheel notch) the full mesh is drawn again: a wheel zoom
+// is a burst of start/end pairs that should stay on the coarse level.
+const SETTLE_MS = 180;
 
 function main() {
   const runs = window.GEOSEM_RUNS || [];
@@ -115,29 +150,68 @@ function main() {
     const sun = new THREE.DirectionalLight(0xffffff, 1.4);
     sun.position.set(0.4, -0.6, 1);
     scene.add(sun);
-    scene.add(v.mesh);
+    for (const lv of v.levels) scene.add(lv.mesh);
     if (v.points) scene.add(v.points);
-    const renderer = new THREE.WebGLRenderer({ canvas, antialias: false });
+    // No antialiasing (it is multisampling, a context attribute: off for both levels), no shadows,
+    // no depth-sorted transparency; ask for the discrete GPU where there is one.
+    const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: 'high-performance',
+                                               stencil: false, preserveDrawingBuffer: false });
+    renderer.shadowMap.enabled = false;
     renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
     const controls = new OrbitControls(camera, canvas);
     controls.enableDamping = false;
     Object.assign(v, { k, scene, renderer, controls, canvas });
-    v.geom.computeBoundingBox();
-    box.union(v.geom.boundingBox);  // the mesh, not the (larger) GT cloud
+    v.full.geom.computeBoundingBox();
+    box.union(v.full.geom.boundingBox);  // the mesh, not the (larger) GT cloud
     views.push(v);
-    const info = document.getElementById(`frame-info-${k}`);
-    if (info) info.textContent = `(viewer: ${run.faces} triangles drawn)`;
   });
   if (views.length === 0) { status('no mesh to show'); return; }
 
+  // Level drawn: 'full' when still, 'lod' while the view moves (for views that have one).
+  let level = 'full';
+  const stats = { full: 0, lod: 0, last: 'full' };  // frames drawn per level (window.geosemViewer.draws)
+  function showInfo() {
+    for (const v of views) {
+      const info = document.getElementById(`frame-info-${v.k}`);
+      if (!info) continue;
+      const lv = level === 'lod' && v.lod ? v.lod : v.full;
+      info.textContent = lv === v.lod ? `(viewer: ${lv.drawn} triangles drawn while moving; ${v.full.drawn} when still)`
+                                      : `(viewer: ${lv.drawn} triangles drawn)`;
+    }
+  }
+  function setLevel(l) {
+    if (l === level) return;
+    level = l;
+    for (const v of views) {
+      if (!v.lod) continue;
+      v.full.mesh.visible = l === 'full';
+      v.lod.mesh.visible = l === 'lod';
+    }
+    showInfo();
+  }
   let pending = false;
   function renderAll() {
     for (const v of views) v.renderer.render(v.scene, camera);
+    const drew = level === 'lod' && views.some((v) => v.lod) ? 'lod' : 'full';
+    ++stats[drew];
+    stats.last = drew;
+    document.body.dataset.lastLevel = drew;
   }
+  function frame() { pending = false; renderAll(); }
   function requestRender() {
     if (pending) return;
     pending = true;
-    requestAnimationFrame(() => { pending = false; renderAll(); });
+    requestAnimationFrame(frame);
+  }
+  let settleTimer = 0;
+  function settle() { settleTimer = 0; setLevel('full'); requestRender(); }
+  function interactionStart() {
+    if (settleTimer) { clearTimeout(settleTimer); settleTimer = 0; }
+    setLevel('lod');
+  }
+  function interactionEnd() {
+    if (settleTimer) clearTimeout(settleTimer);
+    settleTimer = setTimeout(settle, SETTLE_MS);
   }
   function resize() {
     for (const v of views) {
@@ -151,19 +225,23 @@ function main() {
   }
   const centre = box.getCenter(new THREE.Vector3());
   const radius = Math.max(0.1, box.getSize(new THREE.Vector3()).length() / 2);
+  const home = new THREE.Vector3(0, -1.1 * radius, 0.9 * radius);
   function resetView() {
-    camera.position.copy(centre).add(new THREE.Vector3(0, -1.1 * radius, 0.9 * radius));
+    camera.position.copy(centre).add(home);
     camera.near = radius / 500; camera.far = radius * 20;
     camera.updateProjectionMatrix();
     for (const v of views) { v.controls.target.copy(centre); v.controls.update(); }
     requestRender();
   }
   // Linked views: whichever controls moved, the others take its target; the camera is shared.
-  for (const v of views)
+  for (const v of views) {
     v.controls.addEventListener('change', () => {
       for (const o of views) if (o !== v) o.controls.target.copy(v.controls.target);
       requestRender();
     });
+    v.controls.addEventListener('start', interactionStart);
+    v.controls.addEventListener('end', interactionEnd);
+  }
   new ResizeObserver(resize).observe(views[0].canvas);
   window.addEventListener('resize', resize);
 
@@ -172,11 +250,8 @@ function main() {
     el.addEventListener('change', () => {
       const id = Number(el.dataset.class);
       if (el.checked) visible.add(id); else visible.delete(id);
-      for (const v of views) {
-        const n = setVisibleClasses(v, visible);
-        const info = document.getElementById(`frame-info-${v.k}`);
-        if (info) info.textContent = `(viewer: ${n} triangles drawn)`;
-      }
+      for (const v of views) setVisibleClasses(v, visible);
+      showInfo();
       requestRender();
     }));
   document.querySelectorAll('input[name=colour-mode]').forEach((el) =>
@@ -189,34 +264,48 @@ function main() {
 
   resize();
   resetView();
+  showInfo();
   renderAll();
 
-  // Hooks for the browser test and for measuring: frame times of an orbit, background pixels.
+  // Hooks for the browser test and for measuring: frame times of an orbit, background pixels,
+  // frames drawn per level.
+  const axis = new THREE.Vector3(0, 0, 1);
+  const orbitTarget = new THREE.Vector3(), orbitOffset = new THREE.Vector3();
+  const px = new Uint8Array(4);
   window.geosemViewer = {
     views: views.length,
-    trianglesDrawn: views.map((v) => v.geom.index.count / 3),
+    hasLod: views.map((v) => Boolean(v.lod)),
+    lodTriangles: views.map((v) => (v.lod ? v.lod.faces : 0)),
+    get trianglesDrawn() { return views.map((v) => v.full.drawn); },
+    get level() { return level; },
+    draws: stats,
     // Orbits the camera by `frames` steps, one per animation frame; returns per-frame times (ms)
     // between animation frames and the CPU+GPU time of each render (readPixels waits for it).
-    orbit(frames = 60) {
+    // `moving`: as a drag does (controls 'start' before, 'end' after), so the coarse level draws.
+    orbit(frames = 60, { moving = false } = {}) {
       return new Promise((resolve) => {
         const gap = [], work = [];
         let last = null, i = 0;
-        const target = views[0].controls.target.clone();
-        const offset = camera.position.clone().sub(target);
-        const px = new Uint8Array(4);
+        orbitTarget.copy(views[0].controls.target);
+        orbitOffset.copy(camera.position).sub(orbitTarget);
+        const gl = views[0].renderer.getContext();
+        const before = { full: stats.full, lod: stats.lod };
+        if (moving) views[0].controls.dispatchEvent({ type: 'start' });
         function step(t) {
           if (last !== null) gap.push(t - last);
           last = t;
-          offset.applyAxisAngle(new THREE.Vector3(0, 0, 1), (2 * Math.PI) / frames);
-          camera.position.copy(target).add(offset);
-          camera.lookAt(target);
+          orbitOffset.applyAxisAngle(axis, (2 * Math.PI) / frames);
+          camera.position.copy(orbitTarget).add(orbitOffset);
+          camera.lookAt(orbitTarget);
           const t0 = performance.now();
           renderAll();
-          const gl = views[0].renderer.getContext();
           gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
           work.push(performance.now() - t0);
-          if (++i <= frames) requestAnimationFrame(step);
-          else { resetView(); resolve({ gap, work }); }
+          if (++i <= frames) { requestAnimationFrame(step); return; }
+          const drawn = { full: stats.full - before.full, lod: stats.lod - before.lod };
+          if (moving) views[0].controls.dispatchEvent({ type: 'end' });
+          resetView();
+          resolve({ gap, work, drawn });
         }
         requestAnimationFrame(step);
       });

@@ -1,15 +1,20 @@
 // Opens a generated report in headless Chromium (Debian /usr/bin/chromium through playwright-core;
 // WebGL via SwiftShader) and checks it: no console errors, the WebGL canvas drew non-background
 // pixels in each colour mode, the triangle count shown equals the PLY's, class toggles change
-// what is drawn; keeps screenshots and prints orbit frame times.
-//   node report_e2e.mjs REPORT_DIR MESH.PLY ARTIFACT_DIR [--orbit N]
+// what is drawn; keeps screenshots and prints orbit frame times. With --expect-lod (a mesh large
+// enough for the level of detail): a drag draws the coarse level and the full mesh is drawn again
+// when it ends, the shown triangle count stays the PLY's meanwhile, and a scripted orbit is timed
+// on both levels (frame_ms_full_*: still-level orbit, the "before"; frame_ms_lod_*: moving).
+//   node report_e2e.mjs REPORT_DIR MESH.PLY ARTIFACT_DIR [--orbit N] [--expect-lod]
 import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { chromium } from 'playwright-core';
 
 const [reportDir, plyPath, artDir, ...rest] = process.argv.slice(2);
-const orbitFrames = rest[0] === '--orbit' ? Number(rest[1]) : 30;
+const orbitAt = rest.indexOf('--orbit');
+const orbitFrames = orbitAt >= 0 ? Number(rest[orbitAt + 1]) : 30;
+const expectLod = rest.includes('--expect-lod');
 if (!reportDir || !plyPath || !artDir) {
   console.error('usage: node report_e2e.mjs REPORT_DIR MESH.PLY ARTIFACT_DIR [--orbit N]');
   process.exit(2);
@@ -79,18 +84,61 @@ try {
     const b = await px();
     check(a !== b, `dragging view 0 changes view 1 (${a.toFixed(4)} -> ${b.toFixed(4)})`);
   }
-  const orbit = await page.evaluate((n) => window.geosemViewer.orbit(n), orbitFrames);
   const med = (v) => { const s = [...v].sort((x, y) => x - y); return s[Math.floor(s.length / 2)] || 0; };
   const p90 = (v) => { const s = [...v].sort((x, y) => x - y); return s[Math.floor(0.9 * (s.length - 1))] || 0; };
+  const hasLod = await page.evaluate(() => window.geosemViewer.hasLod[0]);
+  const lodSummary = {};
+  if (expectLod) {
+    check(hasLod, 'the data file has a level of detail for moving views');
+    const lodTris = await page.evaluate(() => window.geosemViewer.lodTriangles[0]);
+    check(lodTris > 0 && lodTris < plyFaces / 2, `LOD has ${lodTris} triangles (PLY ${plyFaces})`);
+    // A real drag: the coarse level draws while the button is down, the full one after it is released.
+    const box = await page.locator('#canvas-0').boundingBox();
+    const draws0 = await page.evaluate(() => ({ ...window.geosemViewer.draws }));
+    await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+    await page.mouse.down();
+    await page.mouse.move(box.x + box.width / 2 + 120, box.y + box.height / 2 + 30, { steps: 6 });
+    await page.waitForFunction((n) => window.geosemViewer.draws.lod > n, draws0.lod, { timeout: 10000 }).catch(() => {});
+    const during = await page.evaluate(() => ({ level: window.geosemViewer.level, last: document.body.dataset.lastLevel,
+                                                draws: { ...window.geosemViewer.draws } }));
+    check(during.level === 'lod' && during.last === 'lod' && during.draws.lod > draws0.lod,
+          `while dragging the LOD draws (level ${during.level}, last drawn ${during.last}, LOD frames ${during.draws.lod - draws0.lod})`);
+    const shownDuring = Number(await page.textContent('#tri-count-0'));
+    check(shownDuring === plyFaces, `while the LOD draws the triangle count shown is still the PLY's (${shownDuring} == ${plyFaces})`);
+    await page.screenshot({ path: path.join(artDir, 'viewer_lod_drag.png') });
+    await page.mouse.up();
+    await page.waitForFunction(() => window.geosemViewer.level === 'full' && document.body.dataset.lastLevel === 'full',
+                               null, { timeout: 10000 }).catch(() => {});
+    const afterUp = await page.evaluate(() => ({ level: window.geosemViewer.level, last: document.body.dataset.lastLevel }));
+    check(afterUp.level === 'full' && afterUp.last === 'full', `after the drag the full mesh is drawn again (${afterUp.last})`);
+    // Scripted orbits: still (full level, what every frame cost before the LOD) and moving (LOD).
+    const still = await page.evaluate((n) => window.geosemViewer.orbit(n), orbitFrames);
+    const moving = await page.evaluate((n) => window.geosemViewer.orbit(n, { moving: true }), orbitFrames);
+    check(moving.drawn.lod >= orbitFrames + 1 && moving.drawn.full === 0,
+          `moving orbit drew the LOD in every frame (${moving.drawn.lod} LOD, ${moving.drawn.full} full)`);
+    check(still.drawn.full >= orbitFrames + 1 && still.drawn.lod === 0, `still orbit drew the full mesh (${still.drawn.full} frames)`);
+    await page.waitForFunction(() => document.body.dataset.lastLevel === 'full', null, { timeout: 10000 }).catch(() => {});
+    check(await page.evaluate(() => document.body.dataset.lastLevel === 'full'), 'after the orbit the full mesh is drawn again');
+    check(med(moving.gap) < med(still.gap), `LOD frames are faster (median ${med(moving.gap).toFixed(1)} ms vs ${med(still.gap).toFixed(1)} ms)`);
+    Object.assign(lodSummary, {
+      lod_triangles: lodTris,
+      frame_ms_full_median: med(still.gap), frame_ms_full_p90: p90(still.gap),
+      render_ms_full_median: med(still.work), render_ms_full_p90: p90(still.work),
+      frame_ms_lod_median: med(moving.gap), frame_ms_lod_p90: p90(moving.gap),
+      render_ms_lod_median: med(moving.work), render_ms_lod_p90: p90(moving.work),
+    });
+  }
+  const orbit = expectLod ? null : await page.evaluate((n) => window.geosemViewer.orbit(n), orbitFrames);
   await page.screenshot({ path: path.join(artDir, 'report_page.png'), fullPage: true });
   check(errors.length === 0, `no console errors${errors.length ? ': ' + errors.join(' | ') : ''}`);
   summary = {
     triangles_ply: plyFaces,
     triangles_drawn: await page.evaluate(() => window.geosemViewer.trianglesDrawn),
     load_ms: loadMs,
+    has_lod: hasLod,
     orbit_frames: orbitFrames,
-    frame_interval_ms_median: med(orbit.gap), frame_interval_ms_p90: p90(orbit.gap),
-    render_ms_median: med(orbit.work), render_ms_p90: p90(orbit.work),
+    ...(orbit ? { frame_interval_ms_median: med(orbit.gap), frame_interval_ms_p90: p90(orbit.gap),
+                  render_ms_median: med(orbit.work), render_ms_p90: p90(orbit.work) } : lodSummary),
     total_ms: Date.now() - t0,
   };
   console.log(JSON.stringify(summary));

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # ctest report/browser: a tiny synthetic garden -> fuse -> eval mesh -> geosem report (one run,
-# and two runs side by side), then opens both reports in headless Chromium (report_e2e.mjs).
+# and two runs side by side), then opens both reports in headless Chromium (report_e2e.mjs); then
+# a 301 088-triangle synthetic mesh, to check and time the level of detail drawn while moving.
 # Exit 77 (ctest: skipped) with the reason when Chromium, node or web/node_modules is absent.
 # Artifacts (screenshots, reports, browser_summary.json) stay in ARTIFACT_DIR.
 #   run_e2e.sh GEOSEM_BINARY ARTIFACT_DIR
@@ -29,4 +30,9 @@ mkdir -p "$art"
 mkdir -p "$art/single" "$art/side_by_side"
 node "$web/test/report_e2e.mjs" "$art/report" "$art/run/mesh.ply" "$art/single"
 node "$web/test/report_e2e.mjs" "$art/compare" "$art/run/mesh.ply" "$art/side_by_side"
+# A ~300k-triangle mesh (389 x 389 grid, 301 088 triangles): the level of detail while moving.
+mkdir -p "$art/big/run" "$art/big/browser"
+node "$web/test/make_grid_ply.mjs" "$art/big/run/mesh.ply" 388 >/dev/null
+"$bin" report --run "$art/big/run" --out "$art/big/report" --frames 0 --quiet
+node "$web/test/report_e2e.mjs" "$art/big/report" "$art/big/run/mesh.ply" "$art/big/browser" --orbit 20 --expect-lod
 echo "screenshots: $art/single/*.png $art/side_by_side/*.png"

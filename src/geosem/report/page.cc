@@ -171,6 +171,80 @@ std::string SvgChart(const std::vector<Series>& series, const ChartOptions& o) {
   return s.str();
 }
 
+// Per-frame stacked bars of the stage lists (StageLists: load, stereo, net, filter, integrate,
+// mesh, ...) with frame_ms (and frame_interval_ms) drawn over them as lines. Empty without
+// stage lists.
+std::string StackedTimings(const json& t, const std::string& prefix) {
+  const std::vector<std::string> stages = StageLists(t);
+  if (stages.empty()) return "";
+  size_t n = 0;
+  for (const auto& k : stages) n = std::max(n, t[k].size());
+  auto at = [&](const std::string& k, size_t i) {
+    return t.contains(k) && t[k].is_array() && i < t[k].size() && t[k][i].is_number() ? t[k][i].get<double>() : 0.0;
+  };
+  std::vector<std::string> lines;
+  for (const char* k : {"frame_ms", "frame_interval_ms"})
+    if (t.contains(k) && t[k].is_array() && !t[k].empty()) lines.push_back(k);
+  double top = 0;
+  for (size_t i = 0; i < n; ++i) {
+    double sum = 0;
+    for (const auto& k : stages) sum += at(k, i);
+    top = std::max(top, sum);
+    for (const auto& k : lines) top = std::max(top, at(k, i));
+  }
+  if (!(top > 0)) return "";
+  const double W = 540, H = 330, L = 62, R = 14, T = 28, B = 46;
+  const double bw = (W - L - R) / n;
+  auto fy = [&](double y) { return T + (1 - y / top) * (H - T - B); };
+  std::ostringstream s;
+  s << "<svg class=\"chart stacked\" viewBox=\"0 0 " << W << " " << H << "\" width=\"" << W << "\" height=\"" << H
+    << "\" xmlns=\"http://www.w3.org/2000/svg\" font-family=\"sans-serif\" font-size=\"11\">";
+  s << "<text x=\"" << W / 2 << "\" y=\"16\" text-anchor=\"middle\" font-weight=\"bold\" font-size=\"13\">"
+    << HtmlEscape(prefix + "Per-frame stage times (stacked)") << "</text>";
+  for (double v : NiceTicks(0, top, 5))
+    s << "<line x1=\"" << L << "\" x2=\"" << W - R << "\" y1=\"" << fy(v) << "\" y2=\"" << fy(v)
+      << "\" stroke=\"#eee\"/><text x=\"" << L - 5 << "\" y=\"" << fy(v) + 4 << "\" text-anchor=\"end\">" << Fmt("%g", v)
+      << "</text>";
+  for (size_t i = 0; i < n; ++i) {
+    double base = 0;
+    for (size_t k = 0; k < stages.size(); ++k) {
+      const double v = at(stages[k], i);
+      if (v <= 0) continue;
+      s << "<rect x=\"" << Fmt("%.1f", L + i * bw) << "\" y=\"" << Fmt("%.1f", fy(base + v)) << "\" width=\""
+        << Fmt("%.2f", std::max(0.5, bw * 0.85)) << "\" height=\"" << Fmt("%.2f", fy(base) - fy(base + v))
+        << "\" fill=\"" << kPalette[k % 8] << "\"><title>pair " << i << " " << HtmlEscape(stages[k]) << " "
+        << Fmt("%.1f", v) << " ms</title></rect>";
+      base += v;
+    }
+  }
+  const char* line_col[] = {"#000", "#777"};
+  for (size_t li = 0; li < lines.size(); ++li) {
+    std::string path;
+    for (size_t i = 0; i < t[lines[li]].size() && i < n; ++i)
+      path += (i ? " L" : "M") + Fmt("%.1f", L + (i + 0.425) * bw) + "," + Fmt("%.1f", fy(at(lines[li], i)));
+    s << "<path d=\"" << path << "\" fill=\"none\" stroke=\"" << line_col[li] << "\" stroke-width=\"1.5\""
+      << (li ? " stroke-dasharray=\"4 3\"" : "") << "/>";
+  }
+  s << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << W - L - R << "\" height=\"" << H - T - B
+    << "\" fill=\"none\" stroke=\"#999\"/>";
+  for (double v : NiceTicks(0, static_cast<double>(n - 1), 6))
+    s << "<text x=\"" << Fmt("%.1f", L + (v + 0.425) * bw) << "\" y=\"" << H - B + 14 << "\" text-anchor=\"middle\">"
+      << Fmt("%g", v) << "</text>";
+  s << "<text x=\"" << (L + W - R) / 2 << "\" y=\"" << H - 8 << "\" text-anchor=\"middle\">stereo pair</text>";
+  s << "<text transform=\"translate(14," << (T + H - B) / 2 << ") rotate(-90)\" text-anchor=\"middle\">ms</text>";
+  size_t row = 0;
+  for (size_t k = 0; k < stages.size(); ++k, ++row)
+    s << "<rect x=\"" << W - R - 118 << "\" y=\"" << T + 6 + 13 * row << "\" width=\"10\" height=\"10\" fill=\""
+      << kPalette[k % 8] << "\"/><text x=\"" << W - R - 104 << "\" y=\"" << T + 15 + 13 * row << "\">"
+      << HtmlEscape(stages[k]) << "</text>";
+  for (size_t li = 0; li < lines.size(); ++li, ++row)
+    s << "<line x1=\"" << W - R - 118 << "\" x2=\"" << W - R - 108 << "\" y1=\"" << T + 11 + 13 * row << "\" y2=\""
+      << T + 11 + 13 * row << "\" stroke=\"" << line_col[li] << "\" stroke-width=\"2\"/><text x=\"" << W - R - 104
+      << "\" y=\"" << T + 15 + 13 * row << "\">" << HtmlEscape(lines[li]) << "</text>";
+  s << "</svg>";
+  return s.str();
+}
+
 std::vector<double> Numbers(const json& a) {
   std::vector<double> v;
   if (!a.is_array()) return v;
@@ -258,7 +332,12 @@ std::string MetricTables(const std::vector<std::vector<MetricSection>>& per_run,
       }
       h << "</tr>";
     }
-    h << "</table></section>";
+    h << "</table>";
+    for (size_t k = 0; k < runs.size(); ++k)
+      for (const std::string& note : per_run[k][s].notes)
+        h << "<p style=\"font-size:12px\">" << (runs.size() > 1 ? HtmlEscape(runs[k].name) + ": " : "")
+          << HtmlEscape(note) << "</p>";
+    h << "</section>";
   }
   return h.str();
 }
@@ -339,6 +418,15 @@ std::string FramePanels(const LoadedRun& r, int index, const ReportOptions& o, R
       if (gt && refined)
         panel("_depth_error.png", "|refined - GT| 0.." + Fmt("%.2f", o.depth_error_max_m) + " m",
               DepthErrorImage(*refined, *gt, o.depth_error_max_m));
+      // geosem run: the depth after the filters, i.e. what was fused into the map.
+      const std::string fused = io::FramePath(r.frames_dir, cam, frame, "_fused_dmap.bin");
+      if (FileExists(fused)) {
+        const DepthImage f = io::ReadDmap(fused, w, hgt);
+        panel("_fused_depth.png", "fused depth (after filters)", stereo::ColorizeDepth(f, 0.5f, 10.f));
+        if (gt)
+          panel("_fused_depth_error.png", "|fused - GT| 0.." + Fmt("%.2f", o.depth_error_max_m) + " m",
+                DepthErrorImage(f, *gt, o.depth_error_max_m));
+      }
     }
     h << "</div>";
   }
@@ -385,29 +473,59 @@ std::string PlotsSection(const std::vector<LoadedRun>& runs) {
   h << "</section>";
   // Fig. 5
   h << "<section id=\"fig5\"><h2>Completeness versus accuracy over clipping range (Fig. 5)</h2>";
-  std::vector<Series> f5;
+  std::vector<Series> f5pct, f5rdms, f5old;
   for (const LoadedRun& r : runs) {
     if (!r.fig5) {
       h << "<p class=\"missing\">" << HtmlEscape(prefix(r)) << "missing &mdash; no fig5.json.</p>";
       continue;
     }
-    const json& j = r.fig5->contains("filters") ? (*r.fig5)["filters"] : *r.fig5;
-    for (const auto& [filter, pts] : j.items()) {
-      if (!pts.is_array()) continue;
-      Series s;
-      s.name = prefix(r) + filter;
-      s.markers = true;
+    const json curves = Fig5Curves(*r.fig5);
+    if (curves.empty())
+      h << "<p class=\"missing\">" << HtmlEscape(prefix(r))
+        << "missing &mdash; fig5.json has no curves ({curves: {filter: [{range_m, accuracy_pct_5cm, "
+           "completeness_pct_5cm, rdms_accuracy_m}]}}).</p>";
+    if (r.fig5->contains("sequence") && (*r.fig5)["sequence"].is_string())
+      h << "<p style=\"font-size:12px\">" << HtmlEscape(prefix(r)) << "sequence <code>"
+        << HtmlEscape((*r.fig5)["sequence"].get<std::string>()) << "</code>"
+        << ((*r.fig5).contains("frames") && (*r.fig5)["frames"].is_number()
+                ? ", " + Fmt("%.0f", (*r.fig5)["frames"].get<double>()) + " frames"
+                : std::string())
+        << "</p>";
+    for (const auto& [filter, pts] : curves.items()) {
+      Series pct, rd, old;
+      pct.name = rd.name = old.name = prefix(r) + filter;
+      pct.markers = rd.markers = old.markers = true;
       for (const json& p : pts) {
-        if (!p.is_object()) continue;
-        s.x.push_back(p.value("accuracy", NAN));
-        s.y.push_back(p.value("completeness", NAN));
-        s.point_labels.push_back(Fmt("%g m", p.value("range_m", NAN)));
+        const std::string label = Fmt("%g m", p.value("range_m", NAN));
+        if (p.contains("completeness_pct_5cm")) {
+          pct.x.push_back(p.value("completeness_pct_5cm", NAN));
+          pct.y.push_back(p.value("accuracy_pct_5cm", NAN));
+          pct.point_labels.push_back(label);
+          rd.x.push_back(p.value("completeness_pct_5cm", NAN));
+          rd.y.push_back(p.value("rdms_accuracy_m", NAN));
+          rd.point_labels.push_back(label);
+        } else {
+          old.x.push_back(p.value("accuracy", NAN));
+          old.y.push_back(p.value("completeness", NAN));
+          old.point_labels.push_back(label);
+        }
       }
-      f5.push_back(s);
+      if (!pct.x.empty()) f5pct.push_back(pct);
+      if (!rd.x.empty()) f5rdms.push_back(rd);
+      if (!old.x.empty()) f5old.push_back(old);
     }
   }
-  if (!f5.empty()) h << SvgChart(f5, {"Completeness vs accuracy (labels: clipping range)", "accuracy (m)", "completeness", false, std::nullopt, std::nullopt});
-  h << "</section>";
+  h << "<div class=\"plots\">";
+  if (!f5pct.empty())
+    h << SvgChart(f5pct, {"Accuracy vs completeness (labels: clipping range)", "completeness: GT points within 5 cm (%)",
+                          "accuracy: mesh points within 5 cm of GT (%)", false, std::nullopt, std::nullopt});
+  if (!f5rdms.empty())
+    h << SvgChart(f5rdms, {"3DRMS accuracy vs completeness", "completeness: GT points within 5 cm (%)",
+                           "3DRMS accuracy (m, 90% quantile)", false, 0.0, std::nullopt});
+  if (!f5old.empty())
+    h << SvgChart(f5old, {"Completeness vs accuracy (labels: clipping range)", "accuracy (m)", "completeness", false,
+                          std::nullopt, std::nullopt});
+  h << "</div></section>";
   // Timings
   h << "<section id=\"frame-timings\"><h2>Per-frame timings</h2>";
   std::vector<Series> ts;
@@ -427,8 +545,11 @@ std::string PlotsSection(const std::vector<LoadedRun>& runs) {
     }
     if (!any) h << "<p class=\"missing\">" << HtmlEscape(prefix(r)) << "missing &mdash; no per-frame lists in timings.json.</p>";
   }
+  h << "<div class=\"plots\">";
+  for (const LoadedRun& r : runs)
+    if (r.timings) h << StackedTimings(*r.timings, prefix(r));
   if (!ts.empty()) h << SvgChart(ts, {"Per-frame timings", "frame (stereo pair)", "ms", false, 0.0, std::nullopt});
-  h << "</section>";
+  h << "</div></section>";
   // Confusion matrices
   h << "<section id=\"confusion\"><h2>Confusion matrices</h2>";
   for (const LoadedRun& r : runs) {
@@ -470,6 +591,7 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
     if (!r.heat_mesh_to_gt.empty()) m2g = io::ReadPlyPointCloud(r.heat_mesh_to_gt);
     if (!r.heat_gt_to_mesh.empty()) g2m = io::ReadPlyPointCloud(r.heat_gt_to_mesh);
     ViewerDataOptions vo = o.viewer;
+    if (o.viewer_js.empty()) vo.lod_faces = 0;  // the level of detail is only for the interactive viewer
     if (r.eval && r.eval->contains("heatmaps") && (*r.eval)["heatmaps"].is_object() &&
         (*r.eval)["heatmaps"].contains("scale_max_m"))
       vo.scale_max_m = (*r.eval)["heatmaps"]["scale_max_m"].get<float>();
@@ -539,7 +661,7 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
 
   // 3D map.
   h << "<section id=\"map\"><h2>3D map</h2>";
-  h << "<div class=\"legend\" id=\"legend\"><b>Classes</b> (click to show / hide): ";
+  h << "<div class=\"legend\" id=\"legend\"><b>Classes</b>" << (o.viewer_js.empty() ? ": " : " (click to show / hide): ");
   for (const ClassInfo& c : ClassTable::All()) {
     if (c.id == ClassTable::kUnknown) continue;
     h << "<label><input type=\"checkbox\" class=\"class-toggle\" data-class=\"" << int(c.id) << "\" checked"
@@ -557,8 +679,9 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
   }
   h << "<span>heat map: 0 <span class=\"heatbar\"></span> &ge; " << Fmt("%.3g", scale) << " m (magenta: no distance)</span></div>";
   if (o.viewer_js.empty())
-    h << "<p class=\"missing\">Interactive viewer unavailable: " << HtmlEscape(o.viewer_missing_reason)
-      << ". The top-down renders below show the mesh.</p>";
+    h << "<p class=\"missing\" id=\"no-viewer-note\">Interactive viewer unavailable: " << HtmlEscape(o.viewer_missing_reason)
+      << ". This page has the tables, SVG plots and PNG images only: the top-down renders below show the mesh, and "
+         "the standard PLY files open in MeshLab or CloudCompare.</p>";
   h << "<div id=\"viewer-status\" class=\"missing\"></div><div class=\"views\" id=\"views\">";
   for (size_t k = 0; k < runs.size(); ++k) {
     h << "<div class=\"view\" data-run=\"" << k << "\">";
@@ -575,6 +698,9 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
     if (v.mesh.faces.size() != v.full_faces)
       h << " (viewer shows a decimated copy: " << v.mesh.vertices.size() << " vertices, " << v.mesh.faces.size()
         << " triangles)";
+    if (!o.viewer_js.empty() && !v.lod.faces.empty())
+      h << "; while the view moves it draws a <span id=\"lod-count-" << k << "\">" << v.lod.faces.size()
+        << "</span>-triangle level of detail";
     if (!v.gt_points.empty())
       h << "; GT heat map " << v.full_gt_points << " points (" << v.gt_points.size() << " shown)";
     h << " <span class=\"frame-info\" id=\"frame-info-" << k << "\"></span>";

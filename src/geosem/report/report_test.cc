@@ -9,6 +9,7 @@
 #include "geosem/core/testing.h"
 #include "geosem/eval/mesh_metrics.h"
 #include "geosem/io/ply.h"
+#include "geosem/io/rdms.h"
 #include "geosem/report/images.h"
 #include "geosem/report/page.h"
 #include "geosem/report/run_folder.h"
@@ -16,6 +17,8 @@
 
 namespace geosem::report {
 namespace {
+
+using nlohmann::json;
 
 // An n x n grid of unit-ish squares (2 n^2 triangles) on z = 0, labels by column band.
 TriangleMesh Grid(int n, float size = 4.f) {
@@ -119,6 +122,45 @@ TEST(ViewerMesh, DecimationKeepsTheFullCountAndHeatMapsMap) {
   EXPECT_NE(js.find("\"full_faces\":45000"), std::string::npos);
 }
 
+TEST(ViewerMesh, LevelOfDetailForMovingViews) {
+  const TriangleMesh m = Grid(120);  // 28 800 triangles
+  PointCloud m2g;
+  m2g.points = m.vertices;
+  for (const auto& p : m.vertices) m2g.scalars.push_back(p.x() / 40.f);
+  ViewerDataOptions o;
+  o.lod_faces = 3000;
+  const ViewerMesh v = MakeViewerMesh(m, &m2g, nullptr, o);
+  EXPECT_EQ(v.mesh.faces.size(), m.faces.size());  // the shown mesh is the full one
+  EXPECT_EQ(v.full_faces, m.faces.size());
+  ASSERT_GT(v.lod.faces.size(), 1000u);
+  EXPECT_LE(v.lod.faces.size(), 3000u);
+  ASSERT_EQ(v.lod.vertex_labels.size(), v.lod.vertices.size());
+  ASSERT_EQ(v.lod_vertex_error.size(), v.lod.vertices.size());
+  for (size_t i = 0; i < v.lod.vertices.size(); ++i) EXPECT_NEAR(v.lod_vertex_error[i], v.lod.vertices[i].x() / 40.f, 0.01f);
+  BlobLayout l;
+  const std::vector<uint8_t> blob = PackViewerBlob(v, &l);
+  EXPECT_GE(l.lod_positions, 0);
+  EXPECT_EQ(l.lod_indices % 4, 0);
+  const ViewerMesh u = UnpackViewerBlob(blob, l, v.mesh.vertices.size(), v.mesh.faces.size(), 0, v.scale_max_m,
+                                        v.lod.vertices.size(), v.lod.faces.size());
+  EXPECT_EQ(u.mesh.faces, v.mesh.faces);
+  EXPECT_EQ(u.lod.faces, v.lod.faces);
+  EXPECT_EQ(u.lod.face_labels.size(), v.lod.faces.size());
+  EXPECT_EQ(u.lod_vertex_error.size(), v.lod.vertices.size());
+  const std::string js = ViewerDataScript(0, v, {});
+  EXPECT_NE(js.find("\"lod_faces\":" + std::to_string(v.lod.faces.size())), std::string::npos);
+  EXPECT_NE(js.find("\"full_faces\":28800"), std::string::npos);
+
+  // Small meshes (at most 2 x lod_faces) and lod_faces = 0 get none.
+  o.lod_faces = 20000;
+  EXPECT_TRUE(MakeViewerMesh(m, nullptr, nullptr, o).lod.faces.empty());
+  o.lod_faces = 0;
+  const ViewerMesh n = MakeViewerMesh(m, nullptr, nullptr, o);
+  EXPECT_TRUE(n.lod.faces.empty());
+  EXPECT_EQ(PackViewerBlob(n, &l).size(), l.bytes);
+  EXPECT_EQ(l.lod_positions, -1);
+}
+
 TEST(ViewerMesh, HeatMapsReadBackAsStandardPly) {
   testing::TempDir dir("report_ply");
   const TriangleMesh m = Grid(20);
@@ -209,6 +251,65 @@ TEST(Page, WritesTablesAndSaysWhatIsMissing) {
   EXPECT_TRUE(FileExists(dir / "out2/viewer.js"));
   EXPECT_TRUE(FileExists(dir / "out2/data/run0.js"));
   EXPECT_NE(ReadFileText(dir / "out2/index.html").find("<script src=\"data/run0.js\">"), std::string::npos);
+}
+
+// A folder as `geosem run` writes it (timings.json with stage lists, `median`, per_pair_ms;
+// metrics.json with depth_fused; frames/ with the four per-frame files), an experiment's
+// fig5.json, and no viewer bundle (a -DGEOSEM_WEB=OFF build): tables, plots and PNGs only.
+TEST(Page, GeosemRunFolderWithoutViewer) {
+  testing::TempDir dir("report_run_folder");
+  const std::string run = dir / "run";
+  std::filesystem::create_directories(run + "/frames/vcam_0");
+  io::WritePlyMesh(run + "/mesh.ply", Grid(20));
+  const std::string timings = R"({"frame_ms":[300,500,700],"stereo_ms":[20,30,40],"net_ms":[200,150,160],
+    "filter_ms":[3,4,5],"integrate_ms":[10,11,12],"mesh_ms":[5,6,7],"load_ms":[9,9,9],
+    "frame_interval_ms":[250,260,270],"median":{"stereo_ms":31.5,"net_ms":160},"per_pair_ms":250,
+    "stream_ms":750,"pairs":3,"final_mesh_ms":64.4,"evidence_filter_ms":20.4,"overlap":true,
+    "frame_ms_definition":"wall time of one stereo pair"})";
+  WriteFileAtomic(run + "/timings.json", timings.data(), timings.size());
+  const std::string metrics = R"({"depth_fused":{"abs_rel":0.05,"mae_m":0.1,"rms_m":0.2,"density":0.4},
+    "depth_fused_note":"after the filters","depth_refined":{"abs_rel":0.07,"mae_m":0.12,"rms_m":0.25,"density":1}})";
+  WriteFileAtomic(run + "/metrics.json", metrics.data(), metrics.size());
+  DepthImage d(16, 12, 2.f);
+  LabelImage lab(16, 12, 1);
+  const std::string stem = run + "/frames/vcam_0/vcam_0_f00001";
+  io::WriteDmap(stem + "_dmap.bin", d);
+  io::WriteDmap(stem + "_fused_dmap.bin", d);
+  io::WriteDmap(stem + "_raw_dmap.bin", d);
+  io::WriteLabelPng(stem + "_sem.png", lab);
+  const std::string fig5 = R"({"curves":{"none":[{"range_m":2,"accuracy_pct_5cm":100,"completeness_pct_5cm":5.3,
+    "rdms_accuracy_m":0.01},{"range_m":5,"accuracy_pct_5cm":88.5,"completeness_pct_5cm":19.6,"rdms_accuracy_m":0.041}],
+    "gradient":[{"range_m":2,"accuracy_pct_5cm":99.9,"completeness_pct_5cm":5.2,"rdms_accuracy_m":0.01}]},
+    "frames":10,"sequence":"/data/clear_0288"})";
+  WriteFileAtomic(dir / "fig5.json", fig5.data(), fig5.size());
+  EXPECT_EQ(Fig5Curves(json::parse(fig5)).size(), 2u);
+  EXPECT_EQ(StageLists(json::parse(timings)),
+            (std::vector<std::string>{"load_ms", "stereo_ms", "net_ms", "filter_ms", "integrate_ms", "mesh_ms"}));
+
+  const LoadedRun r = LoadRun({.dir = run, .fig5 = dir / "fig5.json"});
+  EXPECT_FALSE(r.frames_dir.empty());
+  ReportOptions o;
+  o.out = dir / "out";
+  o.quiet = true;
+  o.viewer_missing_reason = "geosem was configured with -DGEOSEM_WEB=OFF";
+  const ReportSummary s = WriteReport({r}, o);
+  const std::string html = ReadFileText(s.index_html);
+  for (const char* w :
+       {"Interactive viewer unavailable: geosem was configured with -DGEOSEM_WEB=OFF", "PNG images only",
+        "img/run0_top_classes.png", "stereo: median</td><td>31.5<", "net: median</td><td>160.0<",
+        "integrate: median</td><td>11.0<", "frame: median</td><td>500.0<", "throughput (pairs/s)</td><td>4.000<",
+        "per pair (stream wall time / pairs)</td><td>250.0<", "final_mesh</td><td>64.4<", "fused: RMS (m)",
+        "Per-frame stage times (stacked)", "fused depth (after filters)", "img/run0_vcam_0_f00001_fused_depth.png",
+        "predicted labels", "raw depth", "Accuracy vs completeness", "3DRMS accuracy vs completeness", "19.6",
+        "/data/clear_0288", "stages of consecutive pairs overlap"})
+    EXPECT_NE(html.find(w), std::string::npos) << w;
+  for (const char* w : {"<script src=", "<canvas", "class=\"class-toggle\" data-class=\"1\" checked>"})
+    EXPECT_EQ(html.find(w), std::string::npos) << w;
+  EXPECT_FALSE(FileExists(dir / "out/data/run0.js"));
+  EXPECT_FALSE(FileExists(dir / "out/viewer.js"));
+  EXPECT_TRUE(FileExists(dir / "out/img/run0_top_classes.png"));
+  EXPECT_TRUE(FileExists(dir / "out/img/run0_vcam_0_f00001_fused_depth.png"));
+  for (const auto& f : s.written) EXPECT_TRUE(f.rfind(".js") != f.size() - 3) << f;
 }
 
 TEST(Page, MissingRunFolderIsAnError) {

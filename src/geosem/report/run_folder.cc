@@ -200,9 +200,51 @@ std::vector<MetricSection> CollectMetrics(const LoadedRun& r) {
   }
   {
     MetricSection s{"timings", "Per-stage timings (ms)", {}, ""};
-    auto add_lists = [&](const std::optional<json>& t, const std::string& prefix) {
-      if (!t || !t->is_object()) return;
+    const std::optional<json>& t = r.timings;
+    if (t && t->is_object()) {
+      // Stages in pipeline order, then frame_ms / frame_interval_ms: median (the run's own
+      // `median` object when it has the key), mean, p90, total.
+      std::vector<std::string> keys = StageLists(*t);
+      for (const char* k : {"frame_ms", "frame_interval_ms"})
+        if (t->contains(k) && (*t)[k].is_array()) keys.push_back(k);
+      for (const std::string& k : keys) {
+        std::vector<double> x;
+        for (const json& e : (*t)[k])
+          if (e.is_number()) x.push_back(e.get<double>());
+        if (x.empty()) continue;
+        const std::string stage = k.substr(0, k.size() - 3);
+        std::optional<double> med = Num(t, {"median", k.c_str()});
+        if (!med) med = Median(x);
+        double sum = 0;
+        for (double e : x) sum += e;
+        std::vector<double> sorted = x;
+        std::sort(sorted.begin(), sorted.end());
+        s.rows.push_back({stage + ": median", med, "%.1f", false});
+        s.rows.push_back({stage + ": mean", sum / x.size(), "%.1f", false});
+        s.rows.push_back({stage + ": p90", sorted[static_cast<size_t>(0.9 * (sorted.size() - 1))], "%.1f", false});
+        s.rows.push_back({stage + ": total", sum, "%.1f", false});
+      }
+      // Throughput: per_pair_ms = stream wall time / pairs (with overlap: less than frame_ms).
+      if (auto pp = Num(t, {"per_pair_ms"}); pp && *pp > 0) {
+        s.rows.push_back({"per pair (stream wall time / pairs)", pp, "%.1f", false});
+        s.rows.push_back({"throughput (pairs/s)", 1000.0 / *pp, "%.3f", true});
+      }
+      if (auto v = Num(t, {"stream_ms"})) s.rows.push_back({"stream wall time", v, "%.1f", false});
+      if (auto v = Num(t, {"pairs"})) s.rows.push_back({"pairs", v, "%.0f", true});
+      // Any other scalar *_ms (final_mesh_ms, evidence_filter_ms, ...), and lists not above.
       for (const auto& [k, v] : t->items()) {
+        if (k.size() < 3 || k.compare(k.size() - 3, 3, "_ms") != 0 || k == "per_pair_ms" || k == "stream_ms") continue;
+        if (v.is_number()) s.rows.push_back({k.substr(0, k.size() - 3), v.get<double>(), "%.1f", false});
+      }
+      if (const json* ov = At(t, {"overlap"}); ov && ov->is_boolean())
+        s.notes.push_back(std::string("stages of consecutive pairs ") + (ov->get<bool>() ? "overlap" : "run one after another") +
+                          " (timings.json `overlap`)");
+      if (const json* d = At(t, {"frame_ms_definition"}); d && d->is_string())
+        s.notes.push_back("frame: " + d->get<std::string>());
+    }
+    auto add_lists = [&](const std::optional<json>& tj, const std::string& prefix) {
+      if (!tj || !tj->is_object()) return;
+      for (const auto& [k, v] : tj->items()) {
         if (k.size() < 3 || k.compare(k.size() - 3, 3, "_ms") != 0) continue;
         if (v.is_number()) {
           s.rows.push_back({prefix + k, v.get<double>(), "%.1f", false});
@@ -216,14 +258,39 @@ std::vector<MetricSection> CollectMetrics(const LoadedRun& r) {
         }
       }
     };
-    add_lists(r.timings, "");
     add_lists(r.pred_timings, "infer: ");
-    if (const json* t = At(r.eval, {"timings_ms"}); t && t->is_object())
-      for (const auto& [k, v] : t->items())
+    if (const json* te = At(r.eval, {"timings_ms"}); te && te->is_object())
+      for (const auto& [k, v] : te->items())
         if (v.is_number()) s.rows.push_back({"eval: " + k, v.get<double>(), "%.1f", false});
     if (s.rows.empty()) s.missing = "timings.json is missing";
     out.push_back(s);
   }
+  return out;
+}
+
+std::vector<std::string> StageLists(const json& t) {
+  std::vector<std::string> out;
+  if (!t.is_object()) return out;
+  auto is_list = [&](const std::string& k) { return t.contains(k) && t[k].is_array() && !t[k].empty() && t[k][0].is_number(); };
+  const std::vector<std::string> order = {"load_ms", "stereo_ms", "net_ms", "filter_ms", "integrate_ms", "mesh_ms"};
+  for (const auto& k : order)
+    if (is_list(k)) out.push_back(k);
+  for (const auto& [k, v] : t.items()) {
+    (void)v;
+    if (k.size() < 3 || k.compare(k.size() - 3, 3, "_ms") != 0 || k == "frame_ms" || k == "frame_interval_ms") continue;
+    if (is_list(k) && std::find(out.begin(), out.end(), k) == out.end()) out.push_back(k);
+  }
+  return out;
+}
+
+json Fig5Curves(const json& f) {
+  if (!f.is_object()) return json::object();
+  const json* c = &f;
+  if (f.contains("curves") && f["curves"].is_object()) c = &f["curves"];
+  else if (f.contains("filters") && f["filters"].is_object()) c = &f["filters"];
+  json out = json::object();
+  for (const auto& [k, v] : c->items())
+    if (v.is_array() && !v.empty() && v[0].is_object()) out[k] = v;
   return out;
 }
 
@@ -263,7 +330,7 @@ json DepthCurves(const LoadedRun& r, int max_frames) {
     std::vector<size_t> n;
   };
   std::map<std::string, Acc> acc;
-  const std::vector<std::pair<std::string, std::string>> methods = {{"refined", "_dmap.bin"}, {"raw", "_raw_dmap.bin"}};
+  const std::vector<std::pair<std::string, std::string>> methods = {{"refined", "_dmap.bin"}, {"raw", "_raw_dmap.bin"}, {"fused", "_fused_dmap.bin"}};
   for (const auto& [cam, frame] : SampleFrames(r.frames_dir, max_frames)) {
     if (!seq.Has(cam, frame, io::kDepthSuffix) || !seq.Has(cam, frame, io::kLabelSuffix) ||
         !seq.Has(cam, frame, io::kImageSuffix))

@@ -51,12 +51,23 @@ struct MetricSection {
   std::string title;
   std::vector<MetricRow> rows;
   std::string missing;  // non-empty: why the section has no rows
+  std::vector<std::string> notes;  // shown under the table (definitions, sources)
 };
 std::vector<MetricSection> CollectMetrics(const LoadedRun& r);
 
+// The per-frame stage lists of a timings.json, in pipeline order (load_ms, stereo_ms, net_ms,
+// filter_ms, integrate_ms, mesh_ms, then any other `*_ms` list except frame_ms and
+// frame_interval_ms, which are not stages): the layers of the stacked per-frame plot.
+std::vector<std::string> StageLists(const nlohmann::json& timings);
+
+// The curves of a Fig. 5 JSON: `geosem experiment fig5`'s {curves: {filter: [{range_m,
+// accuracy_pct_5cm, completeness_pct_5cm, rdms_accuracy_m}]}, frames, sequence}, or the older
+// {filters: {...}} / {filter: [...]} with {range_m, accuracy, completeness}. Empty when none.
+nlohmann::json Fig5Curves(const nlohmann::json& fig5);
+
 // Fig. 4 curves per depth method: {method: {cdf_thresholds_m, cdf, bin_edges_m, rms_per_bin,
 // pixels}} from metrics.json `depth_curves`, else computed from the prediction frames (refined
-// `_dmap.bin`, raw `_raw_dmap.bin`) against the sequence's GT depth (classes 1-8, 0.5-10 m),
+// `_dmap.bin`, raw `_raw_dmap.bin`, fused `_fused_dmap.bin` of `geosem run`) against the sequence's GT depth (classes 1-8, 0.5-10 m),
 // using at most `max_frames` frames. Null when neither source exists.
 nlohmann::json DepthCurves(const LoadedRun& r, int max_frames = 20);
 

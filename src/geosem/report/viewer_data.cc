@@ -20,6 +20,7 @@ namespace geosem::report {
 
 void ViewerDataOptions::Check() const {
   GEOSEM_CHECK(max_faces >= 100, "report: max_faces must be >= 100, got ", max_faces);
+  GEOSEM_CHECK(lod_faces == 0 || lod_faces >= 100, "report: lod_faces must be 0 or >= 100, got ", lod_faces);
   GEOSEM_CHECK(max_gt_points >= 1, "report: max_gt_points must be >= 1, got ", max_gt_points);
   GEOSEM_CHECK(scale_max_m > 0 && std::isfinite(scale_max_m), "report: heat-map scale must be > 0 m, got ",
                scale_max_m);
@@ -166,12 +167,19 @@ ViewerMesh MakeViewerMesh(TriangleMesh mesh, const PointCloud* mesh_to_gt, const
     }
   }
   v.mesh = DecimateMesh(mesh, options.max_faces);
+  if (options.lod_faces > 0 && v.mesh.faces.size() > 2 * options.lod_faces)
+    v.lod = DecimateMesh(v.mesh, options.lod_faces);
   if (mesh_to_gt && !mesh_to_gt->points.empty() && mesh_to_gt->scalars.size() == mesh_to_gt->points.size()) {
     eval::PointIndex index(mesh_to_gt->points);
-    const std::vector<int64_t> nn = index.NearestIndices(v.mesh.vertices);
-    v.vertex_error.resize(nn.size());
-    for (size_t i = 0; i < nn.size(); ++i)
-      v.vertex_error[i] = nn[i] < 0 ? std::numeric_limits<float>::quiet_NaN() : mesh_to_gt->scalars[nn[i]];
+    auto errors = [&](const std::vector<Eigen::Vector3f>& pts) {
+      const std::vector<int64_t> nn = index.NearestIndices(pts);
+      std::vector<float> e(nn.size());
+      for (size_t i = 0; i < nn.size(); ++i)
+        e[i] = nn[i] < 0 ? std::numeric_limits<float>::quiet_NaN() : mesh_to_gt->scalars[nn[i]];
+      return e;
+    };
+    v.vertex_error = errors(v.mesh.vertices);
+    if (!v.lod.faces.empty()) v.lod_vertex_error = errors(v.lod.vertices);
   }
   if (gt_to_mesh && !gt_to_mesh->points.empty() && gt_to_mesh->scalars.size() == gt_to_mesh->points.size()) {
     v.full_gt_points = gt_to_mesh->points.size();
@@ -197,6 +205,29 @@ float DequantiseError(uint8_t q, float scale_max_m) {
   return q / 254.f * scale_max_m;
 }
 
+namespace {
+// Positions, indices, vertex labels, face labels (face labels default to the first vertex's).
+void AppendMesh(std::vector<uint8_t>* blob, const TriangleMesh& m, const BlobLayout& box, int64_t* positions,
+                int64_t* indices, int64_t* vertex_labels, int64_t* face_labels) {
+  const std::vector<uint16_t> pos = Quantise(m.vertices, box.box_min, box.box_max);
+  *positions = Append(blob, pos.data(), pos.size());
+  std::vector<uint32_t> idx(m.faces.size() * 3);
+  for (size_t f = 0; f < m.faces.size(); ++f)
+    for (int k = 0; k < 3; ++k) idx[3 * f + k] = static_cast<uint32_t>(m.faces[f][k]);
+  *indices = Append(blob, idx.data(), idx.size());
+  *vertex_labels = Append(blob, m.vertex_labels.data(), m.vertex_labels.size());
+  std::vector<uint8_t> fl(m.faces.size());
+  for (size_t f = 0; f < m.faces.size(); ++f)
+    fl[f] = !m.face_labels.empty() ? m.face_labels[f] : m.vertex_labels[m.faces[f][0]];
+  *face_labels = Append(blob, fl.data(), fl.size());
+}
+int64_t AppendErrors(std::vector<uint8_t>* blob, const std::vector<float>& e, float scale_max_m) {
+  std::vector<uint8_t> q(e.size());
+  for (size_t i = 0; i < q.size(); ++i) q[i] = QuantiseError(e[i], scale_max_m);
+  return Append(blob, q.data(), q.size());
+}
+}  // namespace
+
 std::vector<uint8_t> PackViewerBlob(const ViewerMesh& v, BlobLayout* layout) {
   GEOSEM_CHECK(layout != nullptr, "PackViewerBlob: layout is null");
   const TriangleMesh& m = v.mesh;
@@ -205,22 +236,8 @@ std::vector<uint8_t> PackViewerBlob(const ViewerMesh& v, BlobLayout* layout) {
   layout->box_min = BoxMin(m.vertices, v.gt_points);
   layout->box_max = BoxMax(m.vertices, v.gt_points);
   std::vector<uint8_t> blob;
-  const std::vector<uint16_t> pos = Quantise(m.vertices, layout->box_min, layout->box_max);
-  layout->positions = Append(&blob, pos.data(), pos.size());
-  std::vector<uint32_t> idx(m.faces.size() * 3);
-  for (size_t f = 0; f < m.faces.size(); ++f)
-    for (int k = 0; k < 3; ++k) idx[3 * f + k] = static_cast<uint32_t>(m.faces[f][k]);
-  layout->indices = Append(&blob, idx.data(), idx.size());
-  layout->vertex_labels = Append(&blob, m.vertex_labels.data(), m.vertex_labels.size());
-  std::vector<uint8_t> fl(m.faces.size());
-  for (size_t f = 0; f < m.faces.size(); ++f)
-    fl[f] = !m.face_labels.empty() ? m.face_labels[f] : m.vertex_labels[m.faces[f][0]];
-  layout->face_labels = Append(&blob, fl.data(), fl.size());
-  if (!v.vertex_error.empty()) {
-    std::vector<uint8_t> q(v.vertex_error.size());
-    for (size_t i = 0; i < q.size(); ++i) q[i] = QuantiseError(v.vertex_error[i], v.scale_max_m);
-    layout->vertex_error = Append(&blob, q.data(), q.size());
-  }
+  AppendMesh(&blob, m, *layout, &layout->positions, &layout->indices, &layout->vertex_labels, &layout->face_labels);
+  if (!v.vertex_error.empty()) layout->vertex_error = AppendErrors(&blob, v.vertex_error, v.scale_max_m);
   if (!v.gt_points.empty()) {
     const std::vector<uint16_t> g = Quantise(v.gt_points, layout->box_min, layout->box_max);
     layout->gt_points = Append(&blob, g.data(), g.size());
@@ -228,44 +245,62 @@ std::vector<uint8_t> PackViewerBlob(const ViewerMesh& v, BlobLayout* layout) {
     for (size_t i = 0; i < q.size(); ++i) q[i] = QuantiseError(v.gt_error[i], v.scale_max_m);
     layout->gt_error = Append(&blob, q.data(), q.size());
   }
+  if (!v.lod.faces.empty()) {
+    GEOSEM_CHECK(v.lod.vertex_labels.size() == v.lod.vertices.size(), "PackViewerBlob: LOD vertex labels missing");
+    for (const auto& p : v.lod.vertices)
+      GEOSEM_CHECK(((p - layout->box_min).array() >= -1e-4f).all() && ((p - layout->box_max).array() <= 1e-4f).all(),
+                   "PackViewerBlob: LOD vertex outside the mesh's box");
+    AppendMesh(&blob, v.lod, *layout, &layout->lod_positions, &layout->lod_indices, &layout->lod_vertex_labels,
+               &layout->lod_face_labels);
+    if (!v.lod_vertex_error.empty()) layout->lod_vertex_error = AppendErrors(&blob, v.lod_vertex_error, v.scale_max_m);
+  }
   Align4(&blob);
   layout->bytes = blob.size();
   return blob;
 }
 
 ViewerMesh UnpackViewerBlob(const std::vector<uint8_t>& blob, const BlobLayout& l, size_t nv, size_t nf,
-                            size_t ng, float scale_max_m) {
+                            size_t ng, float scale_max_m, size_t lod_nv, size_t lod_nf) {
   GEOSEM_CHECK(blob.size() == l.bytes, "UnpackViewerBlob: blob has ", blob.size(), " bytes, layout says ", l.bytes);
   auto need = [&](int64_t at, size_t bytes) {
     GEOSEM_CHECK(at >= 0 && static_cast<size_t>(at) + bytes <= blob.size(), "UnpackViewerBlob: array at ", at,
                  " (", bytes, " bytes) outside the blob");
   };
+  auto mesh = [&](int64_t positions, int64_t indices, int64_t vertex_labels, int64_t face_labels, size_t nv,
+                  size_t nf, TriangleMesh* m) {
+    need(positions, nv * 6);
+    m->vertices = Dequantise(blob.data() + positions, nv, l.box_min, l.box_max);
+    need(indices, nf * 12);
+    m->faces.resize(nf);
+    for (size_t f = 0; f < nf; ++f)
+      for (int k = 0; k < 3; ++k) {
+        uint32_t i;
+        std::memcpy(&i, blob.data() + indices + (3 * f + k) * 4, 4);
+        GEOSEM_CHECK(i < nv, "UnpackViewerBlob: face ", f, " index ", i, " >= ", nv);
+        m->faces[f][k] = static_cast<int>(i);
+      }
+    need(vertex_labels, nv);
+    m->vertex_labels.assign(blob.begin() + vertex_labels, blob.begin() + vertex_labels + nv);
+    need(face_labels, nf);
+    m->face_labels.assign(blob.begin() + face_labels, blob.begin() + face_labels + nf);
+  };
+  auto errors = [&](int64_t at, size_t n, std::vector<float>* e) {
+    need(at, n);
+    for (size_t i = 0; i < n; ++i) e->push_back(DequantiseError(blob[at + i], scale_max_m));
+  };
   ViewerMesh v;
   v.scale_max_m = scale_max_m;
-  need(l.positions, nv * 6);
-  v.mesh.vertices = Dequantise(blob.data() + l.positions, nv, l.box_min, l.box_max);
-  need(l.indices, nf * 12);
-  v.mesh.faces.resize(nf);
-  for (size_t f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) {
-      uint32_t i;
-      std::memcpy(&i, blob.data() + l.indices + (3 * f + k) * 4, 4);
-      GEOSEM_CHECK(i < nv, "UnpackViewerBlob: face ", f, " index ", i, " >= ", nv);
-      v.mesh.faces[f][k] = static_cast<int>(i);
-    }
-  need(l.vertex_labels, nv);
-  v.mesh.vertex_labels.assign(blob.begin() + l.vertex_labels, blob.begin() + l.vertex_labels + nv);
-  need(l.face_labels, nf);
-  v.mesh.face_labels.assign(blob.begin() + l.face_labels, blob.begin() + l.face_labels + nf);
-  if (l.vertex_error >= 0) {
-    need(l.vertex_error, nv);
-    for (size_t i = 0; i < nv; ++i) v.vertex_error.push_back(DequantiseError(blob[l.vertex_error + i], scale_max_m));
-  }
+  mesh(l.positions, l.indices, l.vertex_labels, l.face_labels, nv, nf, &v.mesh);
+  if (l.vertex_error >= 0) errors(l.vertex_error, nv, &v.vertex_error);
   if (l.gt_points >= 0) {
     need(l.gt_points, ng * 6);
     need(l.gt_error, ng);
     v.gt_points = Dequantise(blob.data() + l.gt_points, ng, l.box_min, l.box_max);
     for (size_t i = 0; i < ng; ++i) v.gt_error.push_back(DequantiseError(blob[l.gt_error + i], scale_max_m));
+  }
+  if (l.lod_positions >= 0) {
+    mesh(l.lod_positions, l.lod_indices, l.lod_vertex_labels, l.lod_face_labels, lod_nv, lod_nf, &v.lod);
+    if (l.lod_vertex_error >= 0) errors(l.lod_vertex_error, lod_nv, &v.lod_vertex_error);
   }
   return v;
 }
@@ -330,6 +365,8 @@ std::string ViewerDataScript(int index, const ViewerMesh& v, const nlohmann::jso
   j["faces"] = v.mesh.faces.size();
   j["full_vertices"] = v.full_vertices;
   j["full_faces"] = v.full_faces;
+  j["lod_vertices"] = v.lod.vertices.size();
+  j["lod_faces"] = v.lod.faces.size();
   j["gt_points"] = v.gt_points.size();
   j["full_gt_points"] = v.full_gt_points;
   j["scale_max_m"] = v.scale_max_m;
@@ -337,7 +374,10 @@ std::string ViewerDataScript(int index, const ViewerMesh& v, const nlohmann::jso
   j["box_max"] = {l.box_max.x(), l.box_max.y(), l.box_max.z()};
   j["layout"] = {{"positions", l.positions},     {"indices", l.indices},       {"vertex_labels", l.vertex_labels},
                  {"face_labels", l.face_labels}, {"vertex_error", l.vertex_error}, {"gt_points", l.gt_points},
-                 {"gt_error", l.gt_error},       {"bytes", l.bytes}};
+                 {"gt_error", l.gt_error},       {"lod_positions", l.lod_positions},
+                 {"lod_indices", l.lod_indices}, {"lod_vertex_labels", l.lod_vertex_labels},
+                 {"lod_face_labels", l.lod_face_labels}, {"lod_vertex_error", l.lod_vertex_error},
+                 {"bytes", l.bytes}};
   std::string s = "window.GEOSEM_RUNS = window.GEOSEM_RUNS || [];\nwindow.GEOSEM_RUNS[" + std::to_string(index) +
                   "] = " + j.dump() + ";\nwindow.GEOSEM_RUNS[" + std::to_string(index) + "].blob = \"";
   s += Base64Encode(blob.data(), blob.size());
