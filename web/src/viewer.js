@@ -130,6 +130,10 @@ function setMode(v, mode) {
 // How long after the last 'end' (mouse up, wheel notch) the full mesh is drawn again: a wheel zoom
 // is a burst of start/end pairs that should stay on the coarse level.
 const SETTLE_MS = 180;
+// While moving, views with a level of detail also draw at this fraction of their resolution
+// (software WebGL is fill-bound once the triangles are few); the buffer is resized on start / end
+// only, never per frame.
+const LOD_PIXEL_SCALE = 0.5;
 
 function main() {
   const runs = window.GEOSEM_RUNS || [];
@@ -157,10 +161,11 @@ function main() {
     const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: 'high-performance',
                                                stencil: false, preserveDrawingBuffer: false });
     renderer.shadowMap.enabled = false;
-    renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+    const pixelRatio = Math.min(window.devicePixelRatio || 1, 2);
+    renderer.setPixelRatio(pixelRatio);
     const controls = new OrbitControls(camera, canvas);
     controls.enableDamping = false;
-    Object.assign(v, { k, scene, renderer, controls, canvas });
+    Object.assign(v, { k, scene, renderer, controls, canvas, pixelRatio });
     v.full.geom.computeBoundingBox();
     box.union(v.full.geom.boundingBox);  // the mesh, not the (larger) GT cloud
     views.push(v);
@@ -186,6 +191,7 @@ function main() {
       if (!v.lod) continue;
       v.full.mesh.visible = l === 'full';
       v.lod.mesh.visible = l === 'lod';
+      v.renderer.setPixelRatio(l === 'lod' ? v.pixelRatio * LOD_PIXEL_SCALE : v.pixelRatio);
     }
     showInfo();
   }

@@ -86,7 +86,7 @@ try {
   }
   const med = (v) => { const s = [...v].sort((x, y) => x - y); return s[Math.floor(s.length / 2)] || 0; };
   const p90 = (v) => { const s = [...v].sort((x, y) => x - y); return s[Math.floor(0.9 * (s.length - 1))] || 0; };
-  const hasLod = await page.evaluate(() => window.geosemViewer.hasLod[0]);
+  const hasLod = await page.evaluate(() => Boolean((window.geosemViewer.hasLod || [])[0]));
   const lodSummary = {};
   if (expectLod) {
     check(hasLod, 'the data file has a level of detail for moving views');

@@ -233,6 +233,8 @@ std::string StackedTimings(const json& t, const std::string& prefix) {
   s << "<text x=\"" << (L + W - R) / 2 << "\" y=\"" << H - 8 << "\" text-anchor=\"middle\">stereo pair</text>";
   s << "<text transform=\"translate(14," << (T + H - B) / 2 << ") rotate(-90)\" text-anchor=\"middle\">ms</text>";
   size_t row = 0;
+  s << "<rect x=\"" << W - R - 122 << "\" y=\"" << T + 3 << "\" width=\"118\" height=\""
+    << 13 * (stages.size() + lines.size()) + 5 << "\" fill=\"#fff\" fill-opacity=\"0.85\" stroke=\"#ccc\"/>";
   for (size_t k = 0; k < stages.size(); ++k, ++row)
     s << "<rect x=\"" << W - R - 118 << "\" y=\"" << T + 6 + 13 * row << "\" width=\"10\" height=\"10\" fill=\""
       << kPalette[k % 8] << "\"/><text x=\"" << W - R - 104 << "\" y=\"" << T + 15 + 13 * row << "\">"
@@ -649,6 +651,21 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
   h << "<section id=\"missing\"><h2>What this report has</h2>";
   for (const LoadedRun& r : runs) {
     h << "<div><b>" << HtmlEscape(r.name) << "</b>: ";
+    if (r.run && r.run->is_object()) {  // run.json of geosem run / fuse: the command and its counts
+      const json& j = *r.run;
+      h << "<div class=\"run-json\" style=\"font-size:12px\">run.json";
+      if (j.contains("command") && j["command"].is_string())
+        h << ": <code>" << HtmlEscape(j["command"].get<std::string>()) << "</code>";
+      for (const char* k : {"frames", "mesh_vertices", "mesh_faces", "blocks", "map_memory_bytes", "filter", "model",
+                            "complete"}) {
+        if (!j.contains(k)) continue;
+        const json& v = j[k];
+        const std::string text = v.is_string() ? v.get<std::string>() : v.is_boolean() ? (v.get<bool>() ? "yes" : "no")
+                                 : v.is_number() ? Fmt("%.0f", v.get<double>()) : std::string();
+        if (!text.empty()) h << " &middot; " << k << " " << HtmlEscape(text);
+      }
+      h << "</div>";
+    }
     if (r.missing.empty()) h << "every part is present.";
     else {
       h << "missing parts:<ul class=\"missing-list\">";

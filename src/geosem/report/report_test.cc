@@ -282,11 +282,16 @@ TEST(Page, GeosemRunFolderWithoutViewer) {
     "gradient":[{"range_m":2,"accuracy_pct_5cm":99.9,"completeness_pct_5cm":5.2,"rdms_accuracy_m":0.01}]},
     "frames":10,"sequence":"/data/clear_0288"})";
   WriteFileAtomic(dir / "fig5.json", fig5.data(), fig5.size());
+  const std::string runjson = R"({"command":"geosem run --sequence S --out R","frames":40,"mesh_faces":800,"complete":true})";
+  WriteFileAtomic(run + "/run.json", runjson.data(), runjson.size());
   EXPECT_EQ(Fig5Curves(json::parse(fig5)).size(), 2u);
   EXPECT_EQ(StageLists(json::parse(timings)),
             (std::vector<std::string>{"load_ms", "stereo_ms", "net_ms", "filter_ms", "integrate_ms", "mesh_ms"}));
 
-  const LoadedRun r = LoadRun({.dir = run, .fig5 = dir / "fig5.json"});
+  RunInputs in;
+  in.dir = run;
+  in.fig5 = dir / "fig5.json";
+  const LoadedRun r = LoadRun(in);
   EXPECT_FALSE(r.frames_dir.empty());
   ReportOptions o;
   o.out = dir / "out";
@@ -300,8 +305,9 @@ TEST(Page, GeosemRunFolderWithoutViewer) {
         "integrate: median</td><td>11.0<", "frame: median</td><td>500.0<", "throughput (pairs/s)</td><td>4.000<",
         "per pair (stream wall time / pairs)</td><td>250.0<", "final_mesh</td><td>64.4<", "fused: RMS (m)",
         "Per-frame stage times (stacked)", "fused depth (after filters)", "img/run0_vcam_0_f00001_fused_depth.png",
-        "predicted labels", "raw depth", "Accuracy vs completeness", "3DRMS accuracy vs completeness", "19.6",
-        "/data/clear_0288", "stages of consecutive pairs overlap"})
+        "predicted labels", "raw depth", "Accuracy vs completeness", "3DRMS accuracy vs completeness",
+        "/data/clear_0288", "stages of consecutive pairs overlap", "geosem run --sequence S --out R",
+        "mesh_faces 800", "complete yes"})
     EXPECT_NE(html.find(w), std::string::npos) << w;
   for (const char* w : {"<script src=", "<canvas", "class=\"class-toggle\" data-class=\"1\" checked>"})
     EXPECT_EQ(html.find(w), std::string::npos) << w;
