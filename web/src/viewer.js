@@ -194,6 +194,7 @@ function main() {
       v.renderer.setPixelRatio(l === 'lod' ? v.pixelRatio * LOD_PIXEL_SCALE : v.pixelRatio);
     }
     showInfo();
+    requestRender();  // the resize cleared the canvas: redraw before the next paint
   }
   let pending = false;
   function renderAll() {

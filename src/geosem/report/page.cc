@@ -681,9 +681,10 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
   h << "<div class=\"legend\" id=\"legend\"><b>Classes</b>" << (o.viewer_js.empty() ? ": " : " (click to show / hide): ");
   for (const ClassInfo& c : ClassTable::All()) {
     if (c.id == ClassTable::kUnknown) continue;
-    h << "<label><input type=\"checkbox\" class=\"class-toggle\" data-class=\"" << int(c.id) << "\" checked"
-      << (o.viewer_js.empty() ? " disabled" : "") << "><span class=\"sw\" style=\"background:" << Hex(c.color)
-      << "\"></span>" << HtmlEscape(c.name) << "</label>";
+    h << "<label>";
+    if (!o.viewer_js.empty())  // without the viewer the legend is only the key of the PNG colours
+      h << "<input type=\"checkbox\" class=\"class-toggle\" data-class=\"" << int(c.id) << "\" checked>";
+    h << "<span class=\"sw\" style=\"background:" << Hex(c.color) << "\"></span>" << HtmlEscape(c.name) << "</label>";
   }
   h << "</div>";
   const float scale = assets[0].viewer ? assets[0].viewer->scale_max_m : o.viewer.scale_max_m;
@@ -719,7 +720,8 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
       h << "; while the view moves it draws a <span id=\"lod-count-" << k << "\">" << v.lod.faces.size()
         << "</span>-triangle level of detail";
     if (!v.gt_points.empty())
-      h << "; GT heat map " << v.full_gt_points << " points (" << v.gt_points.size() << " shown)";
+      h << "; GT heat map " << v.full_gt_points << " points (" << v.gt_points.size()
+        << (o.viewer_js.empty() ? " in the PLY copy)" : " shown)");
     h << " <span class=\"frame-info\" id=\"frame-info-" << k << "\"></span>";
     if (!assets[k].ply_files.empty()) {
       h << "<br>standard PLY (MeshLab / CloudCompare):";

@@ -309,7 +309,7 @@ TEST(Page, GeosemRunFolderWithoutViewer) {
         "/data/clear_0288", "stages of consecutive pairs overlap", "geosem run --sequence S --out R",
         "mesh_faces 800", "complete yes"})
     EXPECT_NE(html.find(w), std::string::npos) << w;
-  for (const char* w : {"<script src=", "<canvas", "class=\"class-toggle\" data-class=\"1\" checked>"})
+  for (const char* w : {"<script src=", "<canvas", "class-toggle", "colour-mode"})
     EXPECT_EQ(html.find(w), std::string::npos) << w;
   EXPECT_FALSE(FileExists(dir / "out/data/run0.js"));
   EXPECT_FALSE(FileExists(dir / "out/viewer.js"));
