@@ -307,7 +307,7 @@ TEST(Page, GeosemRunFolderWithoutViewer) {
         "Per-frame stage times (stacked)", "fused depth (after filters)", "img/run0_vcam_0_f00001_fused_depth.png",
         "predicted labels", "raw depth", "Accuracy vs completeness", "3DRMS accuracy vs completeness",
         "/data/clear_0288", "stages of consecutive pairs overlap", "geosem run --sequence S --out R",
-        "mesh_faces 800", "complete yes"})
+        "mesh_faces 800", "complete yes", "fused: after the filters"})
     EXPECT_NE(html.find(w), std::string::npos) << w;
   for (const char* w : {"<script src=", "<canvas", "class-toggle", "colour-mode"})
     EXPECT_EQ(html.find(w), std::string::npos) << w;

@@ -149,6 +149,15 @@ std::vector<MetricSection> CollectMetrics(const LoadedRun& r) {
         s.rows.push_back({m + ": density", Num(r.metrics, {key.c_str(), "density"}), "%.3f", true});
       }
     }
+    if (r.metrics && r.metrics->is_object()) {  // geosem run / infer: what each depth row means
+      for (const auto& [key, val] : r.metrics->items()) {
+        if (!val.is_string()) continue;
+        if (key == "depth_protocol") s.notes.push_back("protocol: " + val.get<std::string>());
+        else if (key == "depth_source" || key == "labels_source") s.notes.push_back(key + ": " + val.get<std::string>());
+        else if (key.rfind("depth_", 0) == 0 && key.size() > 11 && key.compare(key.size() - 5, 5, "_note") == 0)
+          s.notes.push_back(key.substr(6, key.size() - 11) + ": " + val.get<std::string>());
+      }
+    }
     if (s.rows.empty()) s.missing = "metrics.json with depth_* entries is missing";
     out.push_back(s);
   }
