@@ -489,6 +489,17 @@ int RunTimings(const ExpArgs& a, int timing_frames) {
      << a.pairs.size() << " pairs; medians in ms per stereo pair; this machine's cores: all)\n\n"
      << "| voxel | range | stereo | network | filters | integration | mesh update | frame (latency) | per pair "
         "(throughput) | final mesh |\n|---|---|---|---|---|---|---|---|---|---|\n";
+  {
+    // Warm-up, not timed: the first network passes of a process allocate (measured: the first
+    // setting's median network time was 2.4x the others' without it).
+    pipeline::MapperOptions o;
+    o.model = a.model;
+    pipeline::Mapper m(o);
+    pipeline::SequenceSourceOptions so;
+    so.last_frame = e.sequence().frames().front();
+    pipeline::SequenceSource src(e.sequence(), so);
+    m.ProcessStream([&](pipeline::FrameInput* in) { return src.Next(in); }, [](pipeline::FrameReport&) {});
+  }
   for (double voxel : {0.03, 0.05, 0.10})
     for (double range : {5.0, 10.0}) {
       pipeline::MapperOptions o;
