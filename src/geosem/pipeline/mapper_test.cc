@@ -60,6 +60,17 @@ std::string MapBytes(const TsdfMap& map, const std::string& dir, const std::stri
   return ReadFileText(p);
 }
 
+// Expects fn() to throw geosem::Error whose message contains `part`.
+template <typename Fn>
+void ExpectErrorNaming(const Fn& fn, const std::string& part) {
+  try {
+    fn();
+    ADD_FAILURE() << "no error (expected one naming '" << part << "')";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+  }
+}
+
 // Runs the Mapper over a source, sequentially or overlapped.
 void RunAll(Mapper* m, SequenceSource* src) {
   m->ProcessStream([&](FrameInput* in) { return src->Next(in); }, [](FrameReport&) {});
@@ -201,12 +212,7 @@ TEST_F(MapperTest, BadFramesNameTheFrameOrAreSkipped) {
   {
     Mapper m(o);
     SequenceSource src(seq, SequenceSourceOptions{});
-    try {
-      RunAll(&m, &src);
-      FAIL() << "no error";
-    } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find(io::FrameStem(3, f1)), std::string::npos) << e.what();
-    }
+    ExpectErrorNaming([&] { RunAll(&m, &src); }, io::FrameStem(3, f1));
   }
   o.skip_bad_frames = true;
   Mapper m(o);
@@ -286,13 +292,7 @@ TEST_F(MapperTest, PairWithImagesOfDifferentSizesIsAnErrorNamingTheFile) {
   io::WritePngRgb(seq.Path(1, f0, io::kImageSuffix), ImageRgb(160, 120, Rgb8{1, 2, 3}));
   SequenceSource src(seq, SequenceSourceOptions{});
   FrameInput in;
-  try {
-    src.Next(&in);
-    FAIL() << "no error";
-  } catch (const Error& e) {
-    const std::string m = e.what();
-    EXPECT_NE(m.find(io::FrameStem(1, f0) + io::kImageSuffix), std::string::npos) << m;
-  }
+  ExpectErrorNaming([&] { src.Next(&in); }, io::FrameStem(1, f0) + io::kImageSuffix);
 }
 
 TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
@@ -307,24 +307,14 @@ TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
   o.depth = "sgbm";
   o.labels = "gt";
   Mapper m(o);
-  try {
-    m.Process(std::move(in));
-    FAIL() << "no error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("zero_baseline_frame"), std::string::npos) << e.what();
-  }
+  ExpectErrorNaming([&] { m.Process(std::move(in)); }, "zero_baseline_frame");
 }
 
 TEST_F(MapperTest, OptionErrorsNameTheFlag) {
   MapperOptions o;
   o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "lidar";
-  EXPECT_THROW({ Mapper m(o); }, Error);
-  try {
-    Mapper m(o);
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("--depth"), std::string::npos);
-  }
+  ExpectErrorNaming([&] { Mapper m(o); }, "--depth");
   SequenceSourceOptions so;
   so.cams = {0, 0};
   EXPECT_THROW(so.Check(), Error);
@@ -346,12 +336,7 @@ TEST_F(MapperTest, GivenDepthOfAnotherSizeIsAnError) {
   o.depth = "given";
   o.labels = "gt";
   Mapper m(o);
-  try {
-    m.Process(std::move(in));
-    FAIL() << "no error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("small_depth: depth map is 10x10"), std::string::npos) << e.what();
-  }
+  ExpectErrorNaming([&] { m.Process(std::move(in)); }, "small_depth: depth map is 10x10");
 }
 
 }  // namespace
