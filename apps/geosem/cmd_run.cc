@@ -293,9 +293,10 @@ geosem::cli::Registrar reg(
            ->default_str("0.5,5");
        app.add_option("--filter", a->filter, "Depth filter: none, gradient (Background + |grad d|/d) or erosion")
            ->capture_default_str();
-       app.add_option("--gradient", o->filter.max_relative_gradient,
-                      "Relative depth-gradient threshold of the gradient filter (default 0.05)");
-       app.add_option("--erosion-radius", o->filter.erosion_radius, "Erosion radius in pixels (default 2)");
+       CLI::Option* grad = app.add_option("--gradient", o->filter.max_relative_gradient,
+                                          "Relative depth-gradient threshold of the gradient filter (default 0.05)");
+       CLI::Option* radius =
+           app.add_option("--erosion-radius", o->filter.erosion_radius, "Erosion radius in pixels (default 2)");
        app.add_flag("--stereo-support", a->stereo_support,
                     "Filter: fuse network depth only where the raw stereo depth is valid");
        app.add_option("--pairs", a->pairs, "Stereo pairs of the rig to use (pair i = vcam_2i, vcam_2i+1)")
@@ -319,7 +320,10 @@ geosem::cli::Registrar reg(
        app.add_option("--gt", a->gt, "GT cloud for the 3D evaluation (default: the sequence's model_10mm_*.ply)");
        app.add_flag("--no-eval", a->no_eval, "Skip the 3D evaluation");
        app.add_flag("--quiet", a->quiet, "No progress line");
-       return [a, o, so] {
+       return [a, o, so, grad, radius] {
+         // A threshold the chosen filter does not use is a mistake, not something to ignore.
+         GEOSEM_CHECK(grad->count() == 0 || a->filter != "none", "--gradient needs --filter gradient or erosion");
+         GEOSEM_CHECK(radius->count() == 0 || a->filter == "erosion", "--erosion-radius needs --filter erosion");
          a->command_line = CommandLine();
          return RunRun(*a, *o, *so);
        };
