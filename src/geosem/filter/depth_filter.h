@@ -43,6 +43,11 @@ struct DepthFilterOptions {
 
   void Check() const;  // throws geosem::Error naming the bad field
   std::string ToString() const;
+  // True when FilterDepth would remove nothing but invalid pixels (`have_labels`: labels given).
+  bool IsNoOp(bool have_labels) const {
+    return !(remove_background && have_labels) && max_relative_gradient <= 0 && erosion_radius <= 0 &&
+           !require_stereo_support;
+  }
 };
 
 struct FilterStats {

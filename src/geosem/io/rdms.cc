@@ -299,7 +299,8 @@ View Sequence::LoadView(int cam, int frame, const ViewParts& parts) const {
   return v;
 }
 
-StereoFrame Sequence::LoadStereo(int left_cam, int frame, const ViewParts& parts) const {
+StereoFrame Sequence::LoadStereo(int left_cam, int frame, const ViewParts& parts,
+                                 const ViewParts* right_parts) const {
   GEOSEM_CHECK(left_cam >= 0 && left_cam % 2 == 0, dir_, ": stereo pairs start at an even camera, got vcam_",
                left_cam);
   const auto cams = cameras();
@@ -308,7 +309,7 @@ StereoFrame Sequence::LoadStereo(int left_cam, int frame, const ViewParts& parts
                dir_, ": stereo pair (vcam_", left_cam, ", vcam_", left_cam + 1, ") is not in the sequence");
   StereoFrame s;
   s.left = LoadView(left_cam, frame, parts);
-  s.right = LoadView(left_cam + 1, frame, parts);
+  s.right = LoadView(left_cam + 1, frame, right_parts ? *right_parts : parts);
   GEOSEM_CHECK(s.left.camera.width == s.right.camera.width && s.left.camera.height == s.right.camera.height,
                Path(left_cam + 1, frame, kImageSuffix), ": right image is ", s.right.camera.width, "x",
                s.right.camera.height, ", left is ", s.left.camera.width, "x", s.left.camera.height);

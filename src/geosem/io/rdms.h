@@ -99,7 +99,9 @@ class Sequence {
 
   // Loads one view: image size from _undist.png, camera from _cam.txt, and the optional parts.
   View LoadView(int cam, int frame, const ViewParts& parts = {}) const;
-  StereoFrame LoadStereo(int left_cam, int frame, const ViewParts& parts = {}) const;
+  // `right_parts` (null: `parts`) selects what is loaded of the right view.
+  StereoFrame LoadStereo(int left_cam, int frame, const ViewParts& parts = {},
+                         const ViewParts* right_parts = nullptr) const;
 
  private:
   std::string dir_, name_, env_, scene_;

@@ -210,7 +210,7 @@ ExperimentSummary RunExperiment(const ExperimentOptions& o) {
   EnsureDirectory(eval_dir);
   std::vector<MethodResult> results(methods.size());
   std::vector<std::string> stamps(methods.size());
-  std::vector<size_t> todo;
+  std::vector<size_t> to_evaluate;  // methods whose metrics are not cached yet
   for (size_t i = 0; i < methods.size(); ++i) {
     results[i].spec = methods[i];
     results[i].train = train_info.count(methods[i].name) ? train_info[methods[i].name] : nlohmann::json::object();
@@ -237,9 +237,9 @@ ExperimentSummary RunExperiment(const ExperimentOptions& o) {
         continue;
       }
     }
-    todo.push_back(i);
+    to_evaluate.push_back(i);
   }
-  if (!todo.empty()) {
+  if (!to_evaluate.empty()) {
     std::vector<ValSequence> val;
     size_t frames = 0;
     for (const auto& d : net::ExpandSequences(o.val)) {
@@ -262,18 +262,18 @@ ExperimentSummary RunExperiment(const ExperimentOptions& o) {
     std::vector<std::unique_ptr<net::DepthSemanticsPredictor>> preds(methods.size());
     net::PredictorOptions po;
     po.threads = o.threads;
-    for (size_t i : todo) {
+    for (size_t i : to_evaluate) {
       if (!methods[i].arch.empty())
         preds[i] = std::make_unique<net::DepthSemanticsPredictor>(
             net::DepthSemanticsPredictor::Load(o.out + "/models/" + methods[i].name + ".pt", po));
       results[i].has_depth = methods[i].arch.empty() || preds[i]->config().HasDepth();
       results[i].has_semantics = !methods[i].arch.empty() && preds[i]->config().HasSemantics();
     }
-    if (o.progress) std::fprintf(stderr, "%s: evaluating %zu method(s) on %zu held-out frames\n", o.table.c_str(), todo.size(), frames);
-    Progress progress(o.table + " eval", frames * todo.size(), "predictions", o.progress);
+    if (o.progress) std::fprintf(stderr, "%s: evaluating %zu method(s) on %zu held-out frames\n", o.table.c_str(), to_evaluate.size(), frames);
+    Progress progress(o.table + " eval", frames * to_evaluate.size(), "predictions", o.progress);
     for (const auto& v : val) {
       std::map<std::string, std::vector<DepthImage>> raws;
-      for (size_t i : todo) {
+      for (size_t i : to_evaluate) {
         const std::string di = methods[i].depth_input;
         if (di != "none" && !raws.count(di)) {
           net::RawDepthOptions ro;
@@ -283,7 +283,7 @@ ExperimentSummary RunExperiment(const ExperimentOptions& o) {
       }
       for (size_t j = 0; j < v.jobs.size(); ++j) {
         const View view = v.seq.LoadView(v.jobs[j].first, v.jobs[j].second);
-        for (size_t i : todo) {
+        for (size_t i : to_evaluate) {
           MethodResult& r = results[i];
           const std::string& di = methods[i].depth_input;
           const DepthImage& raw = di == "none" ? DepthImage() : raws[di][j];
@@ -304,7 +304,7 @@ ExperimentSummary RunExperiment(const ExperimentOptions& o) {
       }
     }
     progress.Finish();
-    for (size_t i : todo) {
+    for (size_t i : to_evaluate) {
       const MethodResult& r = results[i];
       nlohmann::json j;
       j["stamp"] = stamps[i];

@@ -23,11 +23,6 @@ namespace geosem::pipeline {
 
 namespace {
 
-bool FilterIsNoOp(const filter::DepthFilterOptions& f, bool have_labels) {
-  return !(f.remove_background && have_labels) && f.max_relative_gradient <= 0 && f.erosion_radius <= 0 &&
-         !f.require_stereo_support;
-}
-
 LabelImage ArgmaxLabels(const ClassScores& s, const std::vector<uint8_t>& ids) {
   LabelImage l(s.width, s.height, 0);
   for (int y = 0; y < s.height; ++y)
@@ -129,6 +124,8 @@ struct Mapper::Impl {
   IncrementalMesher mesher;
   stereo::RawDepthOptions net_raw;   // the network's input stereo (the model's settings)
   stereo::RawDepthOptions fuse_raw;  // depth = sgbm | elas
+  // depth = sgbm | elas with other settings than the network's input: a second stereo run.
+  bool fuse_needs_own_stereo = false;
   bool finished = false;
   int next_index = 0;
 #ifdef GEOSEM_HAVE_TORCH
@@ -145,7 +142,7 @@ struct Mapper::Work {
   FrameInput in;
   FrameReport rep;
   Stopwatch watch;        // started when the frame's first stage began
-  DepthImage net_raw;     // the network's raw input (may equal rep.raw_depth)
+  DepthImage fuse_raw;    // the stereo depth to fuse when it differs from the network's input
   DepthImage net_depth;
   LabelImage net_labels;
   ClassScores net_scores;
@@ -197,6 +194,8 @@ Mapper::Mapper(const MapperOptions& options) : options_(options) {
          "sgbm|elas|gt and --labels gt|none");
 #endif
   }
+  impl_->fuse_needs_own_stereo = (o.depth == "sgbm" || o.depth == "elas") &&
+                                 (!o.NeedsNetwork() || impl_->fuse_raw.ToString() != impl_->net_raw.ToString());
 }
 
 Mapper::~Mapper() = default;
@@ -208,17 +207,12 @@ std::string Mapper::model_description() const { return impl_->model_description;
 void Mapper::RunStereo(Work* w) {
   if (w->rep.skipped || !options_.NeedsStereo()) return;
   Stopwatch sw;
-  const bool net = options_.NeedsNetwork();
-  const bool fuse = options_.depth == "sgbm" || options_.depth == "elas";
   const std::string& where = w->rep.where;
-  if (net) w->net_raw = stereo::ComputeRawDepth(w->in.pair, impl_->net_raw, where);
-  if (fuse) {
-    if (net && impl_->fuse_raw.ToString() == impl_->net_raw.ToString())
-      w->rep.raw_depth = w->net_raw;
-    else
-      w->rep.raw_depth = stereo::ComputeRawDepth(w->in.pair, impl_->fuse_raw, where);
-  } else {
-    w->rep.raw_depth = w->net_raw;
+  // rep.raw_depth: the network's input when the network runs, else the stereo depth to fuse.
+  if (options_.NeedsNetwork()) w->rep.raw_depth = stereo::ComputeRawDepth(w->in.pair, impl_->net_raw, where);
+  if (impl_->fuse_needs_own_stereo) {
+    DepthImage d = stereo::ComputeRawDepth(w->in.pair, impl_->fuse_raw, where);
+    (options_.NeedsNetwork() ? w->fuse_raw : w->rep.raw_depth) = std::move(d);
   }
   w->rep.times.stereo_ms = sw.ElapsedMs();
 }
@@ -228,7 +222,7 @@ void Mapper::RunNetwork(Work* w) {
 #ifdef GEOSEM_HAVE_TORCH
   Stopwatch sw;
   net::Prediction p;
-  impl_->net_thread->Run([&] { p = impl_->predictor->Predict(w->in.pair.left.rgb, w->net_raw); });
+  impl_->net_thread->Run([&] { p = impl_->predictor->Predict(w->in.pair.left.rgb, w->rep.raw_depth); });
   w->net_depth = std::move(p.depth);
   w->net_labels = std::move(p.labels);
   w->net_scores = std::move(p.scores);
@@ -246,7 +240,7 @@ void Mapper::RunFuse(Work* w) {
   if (d == "net") {
     r.depth = std::move(w->net_depth);
   } else if (d == "sgbm" || d == "elas") {
-    r.depth = r.raw_depth;
+    r.depth = w->fuse_raw.empty() ? r.raw_depth : std::move(w->fuse_raw);
   } else if (d == "gt") {
     GEOSEM_CHECK(!left.depth.empty(), r.where, ": no GT depth (_dmap.bin) for --depth gt");
     r.depth = left.depth;
@@ -283,12 +277,10 @@ void Mapper::RunFuse(Work* w) {
     // Ids above 9 (real 2017 data: 11) are Background for the challenge.
     for (uint8_t& v : r.labels.vec()) v = ClassTable::ToChallengeId(v);
   }
-  r.gt_labels = left.labels;
-  r.gt_depth = left.depth;
   // Filters.
   Stopwatch fw;
   r.fused_depth = r.depth;
-  if (!FilterIsNoOp(options_.filter, !r.labels.empty()))
+  if (!options_.filter.IsNoOp(!r.labels.empty()))
     r.filter = filter::FilterDepth(&r.fused_depth, r.labels.empty() ? nullptr : &r.labels, options_.filter,
                                    w->in.raw_depth.empty() ? &r.raw_depth : &w->in.raw_depth);
   r.times.filter_ms = fw.ElapsedMs();
@@ -306,7 +298,10 @@ void Mapper::RunFuse(Work* w) {
     impl_->mesher.Update(&impl_->map);
     r.times.mesh_ms = mw.ElapsedMs();
   }
-  if (options_.keep_scores && scores) r.scores = *scores;
+  // Hand the inputs out without copying (the frame is done with them).
+  if (options_.keep_scores && scores) r.scores = std::move(scores == &w->net_scores ? w->net_scores : w->in.scores);
+  r.gt_labels = std::move(w->in.pair.left.labels);
+  r.gt_depth = std::move(w->in.pair.left.depth);
   summary_.pixels_used += r.integrate.pixels_used;
   summary_.pixels_nonfinite += r.integrate.pixels_nonfinite;
 }

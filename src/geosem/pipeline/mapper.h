@@ -111,7 +111,8 @@ struct FrameReport {
   StageTimes times;
   filter::FilterStats filter;
   IntegrateStats integrate;
-  DepthImage raw_depth;      // stereo depth (empty if no stereo ran)
+  DepthImage raw_depth;      // stereo depth: the network's input when it runs, else the fused
+                             // stereo (empty if no stereo ran)
   DepthImage depth;          // the depth given to the filters (network / stereo / gt / given)
   DepthImage fused_depth;    // after the filters: what was fused
   LabelImage labels;         // the labels fused (argmax for probabilities); empty for none

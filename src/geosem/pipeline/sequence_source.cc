@@ -53,18 +53,14 @@ bool SequenceSource::Next(FrameInput* in) {
   parts.rgb = options_.rgb;
   parts.depth = options_.gt_depth;
   parts.labels = options_.gt_labels;
-  in->pair.left = seq_.LoadView(cam, frame, parts);
-  const int w = in->pair.left.camera.width, h = in->pair.left.camera.height;
   if (options_.stereo) {
-    io::ViewParts rp;
+    io::ViewParts rp;  // the right view: its image, camera and pose only
     rp.depth = rp.labels = false;
-    GEOSEM_CHECK(seq_.Has(cam + 1, frame, io::kImageSuffix), seq_.Path(cam + 1, frame, io::kImageSuffix),
-                 ": missing (the right image of ", in->where, ")");
-    in->pair.right = seq_.LoadView(cam + 1, frame, rp);
-    GEOSEM_CHECK(in->pair.right.camera.width == w && in->pair.right.camera.height == h,
-                 seq_.Path(cam + 1, frame, io::kImageSuffix), ": right image is ", in->pair.right.camera.width, "x",
-                 in->pair.right.camera.height, ", the left is ", w, "x", h);
+    in->pair = seq_.LoadStereo(cam, frame, parts, &rp);
+  } else {
+    in->pair.left = seq_.LoadView(cam, frame, parts);
   }
+  const int w = in->pair.left.camera.width, h = in->pair.left.camera.height;
   if (!options_.depth_dir.empty())
     in->depth = io::ReadDmap(io::FramePath(options_.depth_dir, cam, frame, io::kDepthSuffix), w, h);
   if (!options_.labels_dir.empty()) {
