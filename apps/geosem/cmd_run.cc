@@ -65,9 +65,9 @@ struct RunArgs {
   std::string command_line;
 };
 
-std::vector<double> StageList(const std::vector<pipeline::FrameReport>& r, double pipeline::StageTimes::*f) {
+std::vector<double> StageList(const std::vector<pipeline::StageTimes>& t, double pipeline::StageTimes::*f) {
   std::vector<double> v;
-  for (const auto& x : r) v.push_back(x.times.*f);
+  for (const auto& x : t) v.push_back(x.*f);
   return v;
 }
 
@@ -131,7 +131,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   cli::NetEval ev2d;
   eval::DepthEvaluator fused_eval(cli::NetEval::Opts(false));
   bool have_2d = false, have_raw = false;
-  std::vector<pipeline::FrameReport> reports;  // timings and counts only (images released)
+  std::vector<pipeline::StageTimes> times;  // per pair, in stream order
   Stopwatch stream_watch;
   std::vector<double> done_at;
   Progress progress("run", n, "pairs", !a.quiet);
@@ -160,9 +160,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                              if (!r.labels.empty()) io::WriteLabelPng(stem + "_sem.png", r.labels);
                            }
                          }
-                         r.raw_depth = r.depth = r.fused_depth = r.gt_depth = DepthImage();
-                         r.labels = r.gt_labels = LabelImage();
-                         reports.push_back(std::move(r));
+                         times.push_back(r.times);
                          progress.Advance();
                        });
   progress.Finish();
@@ -179,7 +177,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
 
   // Timings.
   nlohmann::json t;
-  auto list = [&](double pipeline::StageTimes::*f) { return StageList(reports, f); };
+  auto list = [&](double pipeline::StageTimes::*f) { return StageList(times, f); };
   const std::vector<std::pair<const char*, double pipeline::StageTimes::*>> stages = {
       {"frame_ms", &pipeline::StageTimes::frame_ms},         {"load_ms", &pipeline::StageTimes::load_ms},
       {"stereo_ms", &pipeline::StageTimes::stereo_ms},       {"net_ms", &pipeline::StageTimes::net_ms},
