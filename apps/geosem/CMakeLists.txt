@@ -24,4 +24,7 @@ endif()
 if(GEOSEM_BUILD_TESTS)
   add_test(NAME cli/run_killed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/run_killed.sh $<TARGET_FILE:geosem>)
   set_tests_properties(cli/run_killed PROPERTIES TIMEOUT 300 LABELS cli)
+  add_test(NAME cli/reliability COMMAND bash ${PROJECT_SOURCE_DIR}/tests/reliability.sh $<TARGET_FILE:geosem>
+           ${GEOSEM_SHARED_DATA})
+  set_tests_properties(cli/reliability PROPERTIES TIMEOUT 600 LABELS cli)
 endif()

@@ -11,7 +11,7 @@
 namespace geosem::cli {
 
 // Parses "0,2,4" into camera indices. An empty string gives an empty list; an item that is not a
-// non-negative integer throws geosem::Error "<command>: --cams expects ...", or "--cams expects
+// non-negative integer, or a camera listed twice, throws geosem::Error "<command>: --cams expects ...", or "--cams expects
 // ..." when `command` is empty (main.cc already prefixes "geosem <command>: error: ").
 inline std::vector<int> ParseCamList(const std::string& s, const std::string& command) {
   std::vector<int> out;
@@ -28,6 +28,9 @@ inline std::vector<int> ParseCamList(const std::string& s, const std::string& co
     }
     GEOSEM_CHECK(pos == item.size() && !item.empty() && v >= 0, command, command.empty() ? "" : ": ",
                  "--cams expects comma-separated camera indices, got '", s, "'");
+    for (int prev : out)
+      GEOSEM_CHECK(prev != v, command, command.empty() ? "" : ": ", "--cams lists camera ", v,
+                   " twice ('", s, "'): each camera is used once");
     out.push_back(v);
   }
   return out;

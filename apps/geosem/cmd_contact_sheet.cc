@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "command.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/synth/contact_sheet.h"
 
@@ -19,6 +20,12 @@ struct ContactSheetArgs {
 
 int RunContactSheet(const ContactSheetArgs& args) {
   GEOSEM_CHECK(!args.out.empty(), "--out is required");
+  {
+    geosem::OutputGuard guard;
+    for (const auto& d : args.datasets) guard.InputFolder(d, "--dataset");
+    guard.OutputFile(args.out, "--out");
+    guard.Check();
+  }
   geosem::synth::WriteContactSheet(args.datasets, args.out, args.options);
   std::printf("wrote %s\n", args.out.c_str());
   return 0;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "command.h"
+#include "run_context.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/timing.h"
@@ -60,7 +61,11 @@ std::vector<DemoStage> Stages() {
          o.show_progress = !c.args.quiet;
          c.data_root = c.args.out + "/data";
          c.sequence_dir = c.data_root + "/" + o.SequenceName();
+         // The sequence is a run folder like synth's (io/run_folder.h); scripts/demo.sh decides
+         // when an earlier demo's data is replaced.
+         geosem::io::RunFolder rf = geosem::cli::BeginRunFolder(c.sequence_dir, /*overwrite=*/true);
          geosem::synth::WriteSyntheticDataset(c.data_root, o);
+         rf.Finish();
          c.written.push_back(c.sequence_dir + "/ (" + std::to_string(o.frames * 10) + " images with labels, depth, cameras)");
          c.written.push_back(geosem::io::GtModelPath(c.data_root, o.SceneName()) + " (GT point cloud)");
        }},

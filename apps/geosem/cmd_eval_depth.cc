@@ -13,6 +13,8 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/core/output_guard.h"
+#include "geosem/io/run_folder.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/progress.h"
@@ -46,6 +48,19 @@ std::vector<int> ParseCams(const std::string& s) { return cli::ParseCamList(s, "
 
 int RunEvalDepth(const EvalDepthArgs& a) {
   a.Check();
+  {
+    // The default report is an annex of the prediction run (io::WriteRunFolderAnnex); an explicit
+    // --json must lie outside both inputs.
+    OutputGuard guard;
+    guard.InputFolder(a.sequence, "--sequence");
+    if (!a.json.empty()) {
+      guard.InputFolder(a.pred, "--pred");
+      guard.OutputFile(a.json, "--json");
+    }
+    guard.Check();
+    io::VerifyRunFolder(a.pred, "--pred");
+    io::VerifyIfGeosemFolder(a.sequence, "--sequence");
+  }
   const io::Sequence gt_seq = io::Sequence::Open(a.sequence);
   const io::Sequence pred_seq = io::Sequence::Open(a.pred);
   std::vector<int> cams = a.cams.empty() ? pred_seq.cameras() : ParseCams(a.cams);
@@ -89,7 +104,7 @@ int RunEvalDepth(const EvalDepthArgs& a) {
       io::ReadPngSize(gt_seq.Path(j.cam, j.frame, io::kImageSuffix), &w, &h);
       const std::string pp = pred_seq.Path(j.cam, j.frame, io::kDepthSuffix);
       const DepthImage gt = io::ReadDmap(gt_seq.Path(j.cam, j.frame, io::kDepthSuffix), w, h);
-      const DepthImage pred = io::ReadDmap(pp, w, h);
+      const DepthImage pred = io::ReadDmap(pp, w, h, io::DepthRole::kPrediction);
       cam_eval.Add(pred, gt, pp);
       progress.Advance();
     }
@@ -113,7 +128,10 @@ int RunEvalDepth(const EvalDepthArgs& a) {
   j["protocol"] = a.fill_holes ? "kitti_background_fill" : "sparse";
   j["per_camera"] = per_cam;
   const std::string json = a.json.empty() ? a.pred + "/eval_depth.json" : a.json;
-  WriteFileAtomic(json, [&](std::ostream& os) { os << j.dump(2) << "\n"; });
+  if (a.json.empty())
+    io::WriteRunFolderAnnex(a.pred, "eval_depth.json", j.dump(2) + "\n");
+  else
+    WriteFileAtomic(json, [&](std::ostream& os) { os << j.dump(2) << "\n"; });
   if (!a.quiet)
     std::printf("%s vs %s (GT %.2f-%.2f m, protocol %s)\n%s-> %s\n", a.pred.c_str(), a.sequence.c_str(), a.min_depth,
                 a.max_depth, a.fill_holes ? "kitti_background_fill" : "sparse", m.ToTable().c_str(), json.c_str());

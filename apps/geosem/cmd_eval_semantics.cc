@@ -11,6 +11,8 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/core/output_guard.h"
+#include "geosem/io/run_folder.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/eval/semantic_eval.h"
@@ -39,6 +41,19 @@ struct EvalSemanticsArgs {
 
 int RunEvalSemantics(const EvalSemanticsArgs& a) {
   a.Check();
+  {
+    // The default report is an annex of the prediction run (io::WriteRunFolderAnnex); an explicit
+    // --json must lie outside both inputs.
+    OutputGuard guard;
+    guard.InputFolder(a.sequence, "--sequence");
+    if (!a.json.empty()) {
+      guard.InputFolder(a.pred, "--pred");
+      guard.OutputFile(a.json, "--json");
+    }
+    guard.Check();
+    io::VerifyRunFolder(a.pred, "--pred");
+    io::VerifyIfGeosemFolder(a.sequence, "--sequence");
+  }
   eval::SemanticFolderOptions o;
   o.cams = cli::ParseCamList(a.cams, "");
   o.min_depth_m = a.min_depth;
@@ -51,7 +66,10 @@ int RunEvalSemantics(const EvalSemanticsArgs& a) {
   j["pred"] = a.pred;
   j["sequence"] = a.sequence;
   const std::string json = a.json.empty() ? a.pred + "/eval_semantics.json" : a.json;
-  WriteFileAtomic(json, [&](std::ostream& os) { os << j.dump(2) << "\n"; });
+  if (a.json.empty())
+    io::WriteRunFolderAnnex(a.pred, "eval_semantics.json", j.dump(2) + "\n");
+  else
+    WriteFileAtomic(json, [&](std::ostream& os) { os << j.dump(2) << "\n"; });
   if (!a.quiet) {
     std::string range = "all depths";
     if (o.depth_range()) {

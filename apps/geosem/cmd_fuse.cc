@@ -18,10 +18,12 @@
 #include <vector>
 
 #include "command.h"
+#include "run_context.h"
 #include "map_outputs.h"
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/progress.h"
 #include "geosem/core/timing.h"
 #include "geosem/integrate/integrator.h"
@@ -58,13 +60,26 @@ struct FuseArgs {
   int threads = 0;                      // 0 = all cores
   bool scores = false;                  // --labels DIR: fuse _scores.bin probabilities, not _sem.png
   bool quiet = false;                   // no progress line
+  bool overwrite = false;               // replace a finished run in --out
 
   void Check() const {
     GEOSEM_CHECK(!sequence.empty(), "--sequence is required");
     GEOSEM_CHECK(!out.empty(), "--out is required");
     GEOSEM_CHECK(range.size() == 2, "--range expects two numbers min,max, got ", range.size());
     GEOSEM_CHECK(!cams.empty(), "--cams is empty");
-    for (int c : cams) GEOSEM_CHECK(c >= 0, "--cams: camera index ", c, " is negative");
+    for (size_t i = 0; i < cams.size(); ++i) {
+      GEOSEM_CHECK(cams[i] >= 0, "--cams: camera index ", cams[i], " is negative");
+      for (size_t j = 0; j < i; ++j)
+        GEOSEM_CHECK(cams[j] != cams[i], "--cams lists camera ", cams[i], " twice: each camera is fused once");
+    }
+    GEOSEM_CHECK(std::isfinite(voxel) && voxel > 0, "--voxel must be > 0 metres, got ", voxel);
+    GEOSEM_CHECK(std::isfinite(trunc) && trunc >= 0, "--trunc must be >= 0 metres (0 = 3 voxels), got ", trunc);
+    GEOSEM_CHECK(std::isfinite(range[0]) && std::isfinite(range[1]) && range[0] >= 0 && range[1] > range[0],
+                 "--range expects 0 <= min < max metres, got ", range[0], ",", range[1]);
+    GEOSEM_CHECK(std::isfinite(max_weight) && max_weight > 0, "--max-weight must be > 0, got ", max_weight);
+    GEOSEM_CHECK(alloc_stride >= 1, "--alloc-stride must be >= 1, got ", alloc_stride);
+    GEOSEM_CHECK(threads >= 0, "--threads must be >= 0 (0 = all cores), got ", threads);
+    GEOSEM_CHECK(max_jump >= 0, "--max-jump must be >= 0, got ", max_jump);
     GEOSEM_CHECK(frame_step >= 1, "--frame-step must be >= 1, got ", frame_step);
     GEOSEM_CHECK(weighting == "constant" || weighting == "inverse-square",
                  "--weighting expects constant or inverse-square, got '", weighting, "'");
@@ -77,6 +92,16 @@ struct FuseArgs {
 
 int RunFuse(const FuseArgs& args) {
   args.Check();
+  OutputGuard guard;
+  guard.InputFolder(args.sequence, "--sequence");
+  if (args.depth != "gt") guard.InputFolder(args.depth, "--depth");
+  if (args.labels != "gt" && args.labels != "none") guard.InputFolder(args.labels, "--labels");
+  guard.OutputFolder(args.out, "--out");
+  guard.Check();
+  // Folders of predictions must be finished geosem runs whose files are the ones they wrote.
+  io::VerifyIfGeosemFolder(args.sequence, "--sequence");
+  if (args.depth != "gt") io::VerifyRunFolder(args.depth, "--depth");
+  if (args.labels != "gt" && args.labels != "none") io::VerifyRunFolder(args.labels, "--labels");
   // The per-frame loop is the pipeline's Mapper with given depth and labels, no stereo, no
   // network and no depth filter (same maps and meshes, byte for byte, as before it moved there).
   pipeline::MapperOptions o;
@@ -113,7 +138,7 @@ int RunFuse(const FuseArgs& args) {
   so.last_frame = args.last_frame;
   so.frame_step = args.frame_step;
   pipeline::SequenceSource source(seq, so);
-  EnsureDirectory(args.out);
+  io::RunFolder run_folder = cli::BeginRunFolder(args.out, args.overwrite);
 
   std::vector<double> integrate_ms, mesh_update_ms, load_ms;
   Progress progress("fuse", source.size(), "depth maps", !args.quiet);
@@ -133,8 +158,12 @@ int RunFuse(const FuseArgs& args) {
   const TriangleMesh mesh = mapper.Finish();
   const pipeline::MapperSummary& sum = mapper.summary();
   const TsdfMap& map = mapper.map();
-  GEOSEM_CHECK(mesh.num_faces() > 0, "the fused map has no surface (", map.num_blocks(),
-               " blocks); check --range, --cams and the depth maps");
+  if (mesh.num_faces() == 0 && sum.blocks_before_filter > 0 && map.num_voxels_observed() == 0)
+    Fail("the evidence filter (--min-weight ", args.min_weight, ") removed all ", sum.voxels_filtered,
+         " observed voxels: no voxel was seen that often; lower --min-weight or fuse more frames");
+  GEOSEM_CHECK(mesh.num_faces() > 0, "the fused map has no surface (", map.num_blocks(), " blocks, ",
+               sum.pixels_used, " depth pixels used); check --range ", args.range[0], ",", args.range[1],
+               " against the depth maps, --voxel ", args.voxel, ", --cams and --min-weight ", args.min_weight);
 
   const std::string json_path = args.out + "/timings.json";
   const TriangleMesh sub = cli::WriteMapOutputs(args.out, mesh, map);
@@ -165,6 +194,7 @@ int RunFuse(const FuseArgs& args) {
   j["mapper_options"] = mapper.options().ToString();
   const std::string text = j.dump(2) + "\n";
   WriteFileAtomic(json_path, text.data(), text.size());
+  run_folder.Finish();
   std::printf("fused %zu depth maps: %d blocks, %zu observed voxels (%zu B/voxel), mesh %zu vertices %zu faces; "
               "integrate median %.1f ms, mesh %.1f ms -> %s\n",
               source.size(), map.num_blocks(), map.num_voxels_observed(), map.bytes_per_voxel(), mesh.num_vertices(),
@@ -204,6 +234,7 @@ geosem::cli::Registrar reg(
        app.add_flag("--scores", a->scores,
                     "--labels DIR: fuse the class probabilities of DIR/vcam_k/..._scores.bin (geosem infer --scores)");
        app.add_flag("--quiet", a->quiet, "No progress line");
+       cli::AddOverwriteFlag(app, &a->overwrite);
        return [a] { return RunFuse(*a); };
      }});
 

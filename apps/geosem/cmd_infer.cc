@@ -19,6 +19,8 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "run_context.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/progress.h"
@@ -49,11 +51,20 @@ struct InferArgs {
   bool full_res_raw = false;
   bool flip_average = false;
   std::string work_size;
+  bool overwrite = false;
 };
 
 int RunInfer(const InferArgs& a) {
   GEOSEM_CHECK(!a.out.empty(), "--out is required");
+  GEOSEM_CHECK(a.threads >= 0, "--threads must be >= 0 (0 = all cores), got ", a.threads);
   const std::string model_path = a.model.empty() ? net::DefaultModelPath() : a.model;
+  {
+    OutputGuard guard;
+    guard.InputFolder(a.sequence, "--sequence");
+    guard.InputFile(model_path, "--model");
+    guard.OutputFolder(a.out, "--out");
+    guard.Check();
+  }
   net::PredictorOptions po;
   po.device = a.device;
   po.threads = a.threads;
@@ -86,18 +97,24 @@ int RunInfer(const InferArgs& a) {
   std::vector<Job> jobs;
   std::vector<int> all_cams;
   for (const auto& d : seq_dirs) {
+    io::VerifyIfGeosemFolder(d, "--sequence");
     seqs.push_back(io::Sequence::Open(d));
     const io::Sequence& seq = seqs.back();
     const std::vector<int> cams = cli::SelectLeftCams(seq, a.cams);
     const std::string out_dir = single ? a.out : a.out + "/" + seq.name();
     for (int k : cams) {
-      for (int f : seq.frames(k))
-        if (seq.Has(k, f, io::kImageSuffix) && seq.Has(k + 1, f, io::kImageSuffix)) jobs.push_back({seqs.size() - 1, k, f});
-      EnsureDirectory(out_dir + "/vcam_" + std::to_string(k));
+      for (int f : seq.frames(k)) {
+        GEOSEM_CHECK(seq.Has(k + 1, f, io::kImageSuffix), seq.Path(k + 1, f, io::kImageSuffix),
+                     ": missing (the right image of ", seq.Path(k, f, io::kImageSuffix), ")");
+        jobs.push_back({seqs.size() - 1, k, f});
+      }
       if (std::find(all_cams.begin(), all_cams.end(), k) == all_cams.end()) all_cams.push_back(k);
     }
   }
   GEOSEM_CHECK(!jobs.empty(), a.sequence, ": no frame with both images of a selected pair");
+  io::RunFolder run_folder = cli::BeginRunFolder(a.out, a.overwrite);
+  for (const Job& j : jobs)
+    EnsureDirectory((single ? a.out : a.out + "/" + seqs[j.seq].name()) + "/vcam_" + std::to_string(j.cam));
 
   Progress progress("infer", jobs.size(), "frames", !a.quiet);
   std::vector<double> infer_ms, stereo_ms;
@@ -148,6 +165,7 @@ int RunInfer(const InferArgs& a) {
     std::printf("infer: %s\n", ev.Line(!no_stereo).c_str());
   }
   WriteFileAtomic(a.out + "/timings.json", [&](std::ostream& os) { os << t.dump(2) << "\n"; });
+  run_folder.Finish();
   std::printf("infer: %zu frames, network median %.1f ms per frame (stereo %.1f ms), %s -> %s\n", jobs.size(),
               Median(infer_ms), Median(stereo_ms), model_path.c_str(), a.out.c_str());
   return 0;
@@ -165,11 +183,12 @@ geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined d
                               app.add_flag("--no-vis", a->no_vis, "Do not write the colourised depth PNGs");
                               app.add_option("--threads", a->threads, "LibTorch threads (0 = all cores)")->default_val(0);
                               app.add_option("--device", a->device, "cpu or cuda")->default_val("cpu");
-                              app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64);
+                              app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64)->check(CLI::PositiveNumber);
                               app.add_flag("--flip-average", a->flip_average, "Average with the mirrored image (test-time augmentation; 2x network time)");
                               app.add_flag("--full-res-raw", a->full_res_raw, "Ablation: add the upsampled correction to the full-resolution raw depth");
                               app.add_option("--work-size", a->work_size, "Working resolution WxH (default: the model's)");
                               app.add_flag("--quiet", a->quiet, "No progress line");
+                              cli::AddOverwriteFlag(app, &a->overwrite);
                               return [a] { return RunInfer(*a); };
                             }});
 

@@ -9,6 +9,7 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/net/model_file.h"
 
@@ -27,6 +28,10 @@ int RunModelInfo(const ModelInfoArgs& a) {
   const std::string path = a.model.empty() ? net::DefaultModelPath() : a.model;
   if (!a.set_work_size.empty()) {
     GEOSEM_CHECK(!a.out.empty(), "--set-work-size needs --out FILE");
+    OutputGuard guard;
+    guard.InputFile(path, "--model");
+    guard.OutputFile(a.out, "--out");
+    guard.Check();
     int w = 0, h = 0;
     cli::ParseSize(a.set_work_size, "--set-work-size", &w, &h);
     net::RewriteWorkingResolution(path, w, h, a.out);

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "command.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
@@ -45,6 +46,13 @@ int RunRender(const RenderArgs& a) {
   GEOSEM_CHECK(a.gt.empty() || FileExists(a.gt), a.gt, ": GT cloud does not exist (--gt)");
   GEOSEM_CHECK(a.size >= 16 && a.size <= 8192, "--size must be in 16..8192 pixels, got ", a.size);
   GEOSEM_CHECK(!a.out.empty(), "--out is required");
+  {
+    OutputGuard guard;
+    guard.InputFile(a.mesh, "--mesh");
+    if (!a.gt.empty()) guard.InputFile(a.gt, "--gt");
+    guard.OutputFile(a.out, "--out");
+    guard.Check();
+  }
   TriangleMesh mesh = io::ReadPlyMesh(a.mesh);
   GEOSEM_CHECK(mesh.num_faces() > 0, a.mesh, ": the mesh has no faces");
   if (mesh.vertex_labels.empty() && mesh.face_labels.empty()) eval::LabelsFromClassColors(&mesh, a.mesh);

@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "command.h"
+#include "run_context.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/timing.h"
@@ -34,6 +36,7 @@ struct ReportArgs {
   size_t lod_faces = 40000;            // level of detail drawn while the view moves (0: none)
   int frames = 3;                      // sample frames per run
   bool quiet = false;
+  bool overwrite = false;              // replace a finished report in --out
 
   void Check() const {
     GEOSEM_CHECK(!runs.empty() && runs.size() <= 4, "--run is required (1 to 4 folders), got ", runs.size());
@@ -80,6 +83,19 @@ std::string FindViewer(const ReportArgs& a, std::string* why_missing) {
 
 int RunReport(const ReportArgs& a) {
   a.Check();
+  {
+    OutputGuard guard;
+    for (const auto& r : a.runs) guard.InputFolder(r, "--run");
+    for (const auto& r : a.sequences) guard.InputFolder(r, "--sequence");
+    for (const auto& r : a.preds) guard.InputFolder(r, "--pred");
+    for (const auto& r : a.fig5) guard.InputFile(r, "--fig5");
+    guard.OutputFolder(a.out, "--out");
+    guard.Check();
+    // Every run shown is a finished geosem run whose files are the ones it wrote.
+    for (const auto& r : a.runs) io::VerifyRunFolder(r, "--run");
+    for (const auto& r : a.preds) io::VerifyRunFolder(r, "--pred");
+    for (const auto& r : a.sequences) io::VerifyIfGeosemFolder(r, "--sequence");
+  }
   Stopwatch total;
   std::vector<report::LoadedRun> runs;
   for (size_t k = 0; k < a.runs.size(); ++k) {
@@ -102,7 +118,9 @@ int RunReport(const ReportArgs& a) {
   if (!o.quiet && o.viewer_js.empty())
     std::fprintf(stderr, "geosem report: no interactive viewer (%s); tables and PNG images only\n",
                  o.viewer_missing_reason.c_str());
+  io::RunFolder run_folder = cli::BeginRunFolder(a.out, a.overwrite);
   const report::ReportSummary s = report::WriteReport(runs, o);
+  run_folder.Finish();
   std::printf("wrote %s (%zu files, %.1f MB) in %.1f s\n", s.index_html.c_str(), s.written.size(),
               s.bytes / 1e6, total.ElapsedMs() / 1000.0);
   for (const auto& r : runs)
@@ -132,6 +150,7 @@ geosem::cli::Registrar reg(
            ->default_val(40000);
        app.add_option("--frames", a->frames, "Sample frames shown per run")->default_val(3);
        app.add_flag("--quiet", a->quiet, "No progress lines");
+       cli::AddOverwriteFlag(app, &a->overwrite);
        return [a] { return RunReport(*a); };
      }});
 

@@ -16,8 +16,10 @@
 //   OUT/submission.eval.json, OUT/heat/   3D evaluation (eval mesh) when the GT cloud exists
 //   OUT/frames/vcam_k/    sample frames: _dmap.bin (depth before filters), _fused_dmap.bin,
 //                         _raw_dmap.bin (stereo), _sem.png (labels)
-//   OUT/run.json          the command, every option, counts; written last: a folder without it
-//                         is an unfinished run (a rerun replaces it)
+//   OUT/run.json          the command, every option, counts
+//   OUT/geosem-manifest.json   written last (io/run_folder.h): every file with size and CRC-32; a
+//                         folder without it is an unfinished run (a rerun replaces it); a finished
+//                         run is replaced only with --overwrite
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -29,10 +31,12 @@
 #include <vector>
 
 #include "command.h"
+#include "run_context.h"
 #include "map_outputs.h"
 #include "eval_mesh_cmd.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/progress.h"
 #include "geosem/core/timing.h"
 #include "geosem/io/ply.h"
@@ -62,6 +66,7 @@ struct RunArgs {
   bool bayes = false;
   bool no_overlap = false;
   bool stereo_support = false;
+  bool overwrite = false;
   std::string command_line;
 };
 
@@ -82,14 +87,6 @@ std::string CommandLine() {
   return s;
 }
 
-void CheckOutputNotInput(const std::string& out, const std::string& seq) {
-  std::error_code ec;
-  const fs::path o = fs::weakly_canonical(out, ec), s = fs::weakly_canonical(seq, ec);
-  const std::string os = o.string() + "/", ss = s.string() + "/";
-  GEOSEM_CHECK(os.compare(0, ss.size(), ss) != 0 && ss.compare(0, os.size(), os) != 0, "--out ", out,
-               " and --sequence ", seq, " overlap: the run would write into its input");
-}
-
 int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSourceOptions so) {
   GEOSEM_CHECK(!a.sequence.empty(), "--sequence is required");
   GEOSEM_CHECK(!a.out.empty(), "--out is required");
@@ -97,7 +94,15 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   GEOSEM_CHECK(a.range.size() == 2, "--range expects min,max");
   GEOSEM_CHECK(a.save_frames >= 0, "--save-frames must be >= 0, got ", a.save_frames);
   GEOSEM_CHECK(a.gt.empty() || FileExists(a.gt), a.gt, ": GT cloud does not exist (--gt)");
-  CheckOutputNotInput(a.out, a.sequence);
+  {
+    OutputGuard guard;
+    guard.InputFolder(a.sequence, "--sequence");
+    if (!a.gt.empty()) guard.InputFile(a.gt, "--gt");
+    if (!o.model.empty()) guard.InputFile(o.model, "--model");
+    guard.OutputFolder(a.out, "--out");
+    guard.Check();
+    io::VerifyIfGeosemFolder(a.sequence, "--sequence");
+  }
   o.integrate.min_range = a.range[0];
   o.integrate.max_range = a.range[1];
   {
@@ -113,6 +118,8 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   so.cams.clear();
   for (int p : a.pairs) {
     GEOSEM_CHECK(p >= 0, "--pairs: pair ", p, " is negative");
+    GEOSEM_CHECK(std::find(so.cams.begin(), so.cams.end(), 2 * p) == so.cams.end(), "--pairs lists pair ", p,
+                 " twice: each pair is fused once");
     so.cams.push_back(2 * p);
   }
   so.stereo = o.NeedsStereo();
@@ -121,9 +128,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   const io::Sequence seq = io::Sequence::Open(a.sequence);
   pipeline::SequenceSource source(seq, so);
   pipeline::Mapper mapper(o);
-  EnsureDirectory(a.out);
-  // A previous run's completion record goes first: from here on the folder is unfinished.
-  std::remove((a.out + "/run.json").c_str());
+  io::RunFolder run_folder = cli::BeginRunFolder(a.out, a.overwrite);
 
   // Sample frames saved for the report: evenly spread over the stream.
   const size_t n = source.size();
@@ -264,6 +269,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
     const std::string text = r.dump(2) + "\n";
     WriteFileAtomic(a.out + "/run.json", text.data(), text.size());
   }
+  run_folder.Finish();
   std::printf("run: %zu pairs (%zu skipped), %.0f ms per pair (median frame %.0f ms: stereo %.0f, net %.0f, filter "
               "%.1f, integrate %.1f, mesh %.1f), mesh %zu vertices %zu faces -> %s\n",
               sum.frames, sum.skipped, stream_ms / std::max<size_t>(1, sum.frames), med["frame_ms"].get<double>(),
@@ -318,6 +324,7 @@ geosem::cli::Registrar reg(
        app.add_option("--gt", a->gt, "GT cloud for the 3D evaluation (default: the sequence's model_10mm_*.ply)");
        app.add_flag("--no-eval", a->no_eval, "Skip the 3D evaluation");
        app.add_flag("--quiet", a->quiet, "No progress line");
+       cli::AddOverwriteFlag(app, &a->overwrite);
        return [a, o, so, grad, radius] {
          // A threshold the chosen filter does not use is a mistake, not something to ignore.
          GEOSEM_CHECK(grad->count() == 0 || a->filter != "none", "--gradient needs --filter gradient or erosion");

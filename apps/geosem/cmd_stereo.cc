@@ -20,8 +20,10 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "run_context.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/parallel.h"
 #include "geosem/core/progress.h"
 #include "geosem/core/timing.h"
@@ -61,6 +63,10 @@ struct StereoArgs {
   bool no_vis = false;             // no PNG visualisation
   int threads = 0;                 // frames processed in parallel (0 = all cores)
   bool quiet = false;              // no progress line
+  bool overwrite = false;          // sequence mode: replace a finished run in --out
+
+  // The preview PNG pair mode writes beside the .pfm.
+  std::string PairPng() const { return out.substr(0, out.size() - 4) + ".png"; }
 
   void Check() const {
     const bool seq = !sequence.empty();
@@ -100,6 +106,13 @@ struct StereoArgs {
 };
 
 int RunPair(const StereoArgs& a) {
+  OutputGuard guard;
+  guard.InputFile(a.left, "--left");
+  guard.InputFile(a.right, "--right");
+  if (!a.calib.empty()) guard.InputFile(a.calib, "--calib");
+  guard.OutputFile(a.out, "--out");
+  if (!a.no_vis) guard.OutputFile(a.PairPng(), "--out's preview PNG");
+  guard.Check();
   const ImageRgb left = io::ReadPngRgb(a.left);
   const ImageRgb right = io::ReadPngRgb(a.right);
   GEOSEM_CHECK(!left.empty(), a.left, ": empty image");
@@ -134,7 +147,7 @@ int RunPair(const StereoArgs& a) {
     pfm.data()[i] = ok ? d : std::numeric_limits<float>::infinity();
   }
   io::WritePfm(a.out, pfm);
-  std::string png = a.out.substr(0, a.out.size() - 4) + ".png";
+  const std::string png = a.PairPng();
   if (!a.no_vis) io::WritePngRgb(png, stereo::ColorizeDisparity(disp, float(config.min_disparity + config.num_disparities)));
   std::printf("%s: %dx%d, %s, %.1f ms, density %.4f -> %s%s\n", a.method.c_str(), left.width(), left.height(),
               config.ToString(a.method).c_str(), ms, double(valid) / disp.size(), a.out.c_str(),
@@ -143,6 +156,11 @@ int RunPair(const StereoArgs& a) {
 }
 
 int RunSequence(const StereoArgs& a) {
+  OutputGuard guard;
+  guard.InputFolder(a.sequence, "--sequence");
+  guard.OutputFolder(a.out, "--out");
+  guard.Check();
+  io::VerifyIfGeosemFolder(a.sequence, "--sequence");
   const io::Sequence seq = io::Sequence::Open(a.sequence);
   const std::vector<int> cams = cli::SelectLeftCams(seq, a.cams);
   struct Job {
@@ -150,8 +168,12 @@ int RunSequence(const StereoArgs& a) {
   };
   std::vector<Job> jobs;
   for (int k : cams)
-    for (int f : seq.frames(k))
-      if (seq.Has(k, f, io::kImageSuffix) && seq.Has(k + 1, f, io::kImageSuffix)) jobs.push_back({k, f});
+    for (int f : seq.frames(k)) {
+      // A left image without its right one is a damaged sequence, not a frame to skip silently.
+      GEOSEM_CHECK(seq.Has(k + 1, f, io::kImageSuffix), seq.Path(k + 1, f, io::kImageSuffix),
+                   ": missing (the right image of ", seq.Path(k, f, io::kImageSuffix), ")");
+      jobs.push_back({k, f});
+    }
   GEOSEM_CHECK(!jobs.empty(), a.sequence, ": no frame with both images of a selected pair");
   const int ndisp = a.ndisp > 0 ? a.ndisp : 64;
   const stereo::MatcherConfig config = a.Config(ndisp);
@@ -166,6 +188,7 @@ int RunSequence(const StereoArgs& a) {
   depth_options.min_depth_m = a.min_depth;
   depth_options.max_depth_m = a.max_depth;
   depth_options.Check();
+  io::RunFolder run_folder = cli::BeginRunFolder(a.out, a.overwrite);
   for (int k : cams) EnsureDirectory(a.out + "/vcam_" + std::to_string(k));
 
   Progress progress("stereo " + a.method, jobs.size(), "frames", !a.quiet);
@@ -210,6 +233,7 @@ int RunSequence(const StereoArgs& a) {
   run["mean_density"] = mean_density;
   run["frames_rectified_by_geosem"] = rectified_here.load();
   WriteFileAtomic(a.out + "/stereo_run.json", [&](std::ostream& os) { os << run.dump(2) << "\n"; });
+  run_folder.Finish();
   std::printf("%s: %zu frames of %zu camera pair(s) (%zu needed rectification), median %.1f ms per frame, mean density %.3f -> %s\n",
               a.method.c_str(), jobs.size(), cams.size(), rectified_here.load(), Median(frame_ms), mean_density, a.out.c_str());
   return 0;
@@ -228,15 +252,16 @@ geosem::cli::Registrar reg({"stereo", "Stereo depth (SGBM or ELAS) for a 3DRMS s
                               app.add_option("--left", a->left, "Left image of a rectified pair (pair mode)");
                               app.add_option("--right", a->right, "Right image of a rectified pair (pair mode)");
                               app.add_option("--calib", a->calib, "Middlebury / ETH3D calib.txt (pair mode; gives ndisp)");
-                              app.add_option("--ndisp", a->ndisp, "Disparities searched (default: calib.txt's ndisp, or 64 for sequences)");
-                              app.add_option("--min-disparity", a->min_disparity, "Smallest disparity searched")->default_val(0);
+                              app.add_option("--ndisp", a->ndisp, "Disparities searched (default: calib.txt's ndisp, or 64 for sequences)")
+                                  ->check(CLI::PositiveNumber);
+                              app.add_option("--min-disparity", a->min_disparity, "Smallest disparity searched")->default_val(0)->check(CLI::NonNegativeNumber);
                               app.add_option("--out", a->out, "Sequence mode: output folder; pair mode: disparity .pfm")->required();
                               app.add_option("--method", a->method, "sgbm or elas")->default_val("sgbm");
                               app.add_option("--preset", a->preset, "ELAS parameters: middlebury (dense) or robotics (sparse; default)");
                               app.add_option("--sgbm-mode", a->sgbm_mode, "SGBM variant: sgbm, hh, 3way, hh4")->default_val("sgbm");
                               app.add_flag("--speckle", a->speckle, "SGBM: speckle filter of the reference (window 100, range 2); default raw");
-                              app.add_option("--speckle-window", a->speckle_window, "SGBM speckle window (pixels; 0 = off)");
-                              app.add_option("--speckle-range", a->speckle_range, "SGBM speckle range (pixels)");
+                              app.add_option("--speckle-window", a->speckle_window, "SGBM speckle window (pixels; 0 = off)")->check(CLI::NonNegativeNumber);
+                              app.add_option("--speckle-range", a->speckle_range, "SGBM speckle range (pixels)")->check(CLI::NonNegativeNumber);
                               app.add_flag("--gray", a->gray, "SGBM: match on gray images instead of colour");
                               app.add_option("--min-depth", a->min_depth, "Sequence mode: depths below become invalid (m)")->default_val(0);
                               app.add_option("--max-depth", a->max_depth, "Sequence mode: depths above become invalid (m; 0 = no clip)")->default_val(0);
@@ -244,6 +269,7 @@ geosem::cli::Registrar reg({"stereo", "Stereo depth (SGBM or ELAS) for a 3DRMS s
                               app.add_flag("--no-vis", a->no_vis, "Do not write the PNG visualisations");
                               app.add_option("--threads", a->threads, "Frames in parallel (0 = all cores)")->default_val(0);
                               app.add_flag("--quiet", a->quiet, "No progress line");
+                              cli::AddOverwriteFlag(app, &a->overwrite);
                               return [a] { return RunStereo(*a); };
                             }});
 

@@ -5,6 +5,8 @@
 #include <string>
 
 #include "command.h"
+#include "run_context.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/core/timing.h"
 #include "geosem/synth/contact_sheet.h"
@@ -19,6 +21,7 @@ struct SynthArgs {
   std::string contact_sheet;   // if set: also write a contact sheet PNG of the new sequence here
   bool quiet = false;          // no progress line
   bool no_gt = false;          // skip model_10mm_<scene>.ply
+  bool overwrite = false;      // replace a finished synth of the same sequence
 
   void Check() const {
     GEOSEM_CHECK(!out.empty(), "--out is required");
@@ -33,9 +36,19 @@ int RunSynth(SynthArgs& args) {
   args.options.show_progress = !args.quiet;
   args.options.write_gt_model = !args.no_gt;
   args.options.Check();
+  const std::string seq = args.out + "/" + args.options.SequenceName();
+  if (!args.contact_sheet.empty()) {
+    geosem::OutputGuard guard;
+    guard.InputFolder(seq, "the new sequence");
+    guard.OutputFile(args.contact_sheet, "--contact-sheet");
+    guard.Check();
+  }
+  // The sequence folder is the run folder: a second synth into it is refused unless --overwrite
+  // (a re-render with other settings never mixes with the old frames).
+  geosem::io::RunFolder run_folder = geosem::cli::BeginRunFolder(seq, args.overwrite, "--out");
   geosem::Stopwatch watch;
   geosem::synth::WriteSyntheticDataset(args.out, args.options);
-  const std::string seq = args.out + "/" + args.options.SequenceName();
+  run_folder.Finish();
   std::printf("wrote %s (%d rig positions x 10 cameras, %dx%d)\n", seq.c_str(), args.options.frames,
               args.options.width, args.options.height);
   if (args.options.write_gt_model)
@@ -82,6 +95,7 @@ geosem::cli::Registrar reg(
        app.add_option("--contact-sheet", args->contact_sheet,
                       "Also write a contact sheet PNG (RGB | labels | depth of sample frames) here");
        app.add_flag("--quiet", args->quiet, "No progress line");
+       geosem::cli::AddOverwriteFlag(app, &args->overwrite);
        return [args] { return RunSynth(*args); };
      }});
 

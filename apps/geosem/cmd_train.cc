@@ -11,6 +11,7 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/core/progress.h"
 #include "geosem/net/train.h"
@@ -82,6 +83,17 @@ int RunTrain(TrainArgs& a) {
     return v;
   };
   o.Check();
+  {
+    // The model file, its checkpoint and its .train.json must not land on an input.
+    OutputGuard guard;
+    for (const auto& d : o.data) guard.InputFolder(d, "--data");
+    for (const auto& d : o.val) guard.InputFolder(d, "--val");
+    if (!o.init.empty()) guard.InputFile(o.init, "--init");
+    guard.OutputFile(o.out, "--out");
+    guard.OutputFile(o.out + ".train.json", "--out's .train.json");
+    guard.OutputFile(o.checkpoint.empty() ? o.out + ".ckpt" : o.checkpoint, "the checkpoint (--checkpoint)");
+    guard.Check();
+  }
   const net::TrainResult r = net::Train(o);
   if (o.max_steps > 0 && r.steps >= o.max_steps && r.epochs_done < o.epochs) {
     std::printf("train: stopped at --max-steps %lld (epoch %d of %d); checkpoint %s; resume with --resume\n",

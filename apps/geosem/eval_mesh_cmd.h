@@ -2,6 +2,7 @@
 // its mesh when the sequence's GT cloud exists).
 #pragma once
 
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <optional>
@@ -12,6 +13,7 @@
 #include "command.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/timing.h"
 #include "geosem/eval/mesh_eval.h"
 #include "geosem/io/ply.h"
@@ -49,6 +51,9 @@ struct EvalMeshArgs {
     GEOSEM_CHECK(threads >= 0, "--threads must be >= 0, got ", threads);
     GEOSEM_CHECK(max_gt_distance >= 0, "--max-gt-distance must be >= 0 metres (0 = all GT points), got ",
                  max_gt_distance);
+    GEOSEM_CHECK(std::isfinite(density) && density > 0, "--density must be > 0 points per m^2, got ", density);
+    GEOSEM_CHECK(std::isfinite(threshold) && threshold > 0, "--threshold must be > 0 metres, got ", threshold);
+    GEOSEM_CHECK(frame_step >= 1, "--frame-step must be >= 1, got ", frame_step);
   }
 };
 
@@ -61,8 +66,25 @@ inline std::string DefaultEvalJsonPath(const std::string& mesh) {
   return mesh + ".eval.json";
 }
 
+// Sample points the 3DRMS protocol may draw (--density x mesh area) before it is refused: 1e8
+// points are 1.2 GB of samples alone, a minute of closest-point queries on 2 cores.
+inline constexpr double kMaxProtocolSamples = 1e8;
+
 inline int RunEvalMesh(const EvalMeshArgs& args) {
   args.Check();
+  const std::string json_path = args.json.empty() ? DefaultEvalJsonPath(args.mesh) : args.json;
+  {
+    OutputGuard guard;
+    guard.InputFile(args.mesh, "--mesh");
+    guard.InputFile(args.gt, "--gt");
+    if (!args.sequence.empty()) guard.InputFolder(args.sequence, "--sequence");
+    guard.OutputFile(json_path, args.json.empty() ? "the report (default --json)" : "--json");
+    if (!args.heatmaps.empty()) {
+      guard.OutputFile(args.heatmaps + "/gt_to_mesh.ply", "--heatmaps");
+      guard.OutputFile(args.heatmaps + "/mesh_to_gt.ply", "--heatmaps");
+    }
+    guard.Check();
+  }
   eval::EvalMeshOptions o;
   o.metrics.threshold_m = args.threshold;
   o.metrics.crop_z_max_m = args.crop_z;
@@ -84,9 +106,26 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
   o.Check();
 
   Stopwatch total;
-  const TriangleMesh mesh = io::ReadPlyMesh(args.mesh);
+  TriangleMesh mesh = io::ReadPlyMesh(args.mesh);
   GEOSEM_CHECK(!mesh.faces.empty(), args.mesh, ": the mesh has no faces (element face); eval mesh needs a triangle mesh");
+  io::ValidateClassIds(mesh.vertex_labels, args.mesh, "vertex labels");
+  io::ValidateClassIds(mesh.face_labels, args.mesh, "face labels");
+  const eval::DegenerateFaces degenerate = eval::RemoveDegenerateFaces(&mesh);
+  if (degenerate.total() > 0)
+    std::fprintf(stderr, "geosem eval mesh: %s: skipped %zu degenerate faces (%zu with a repeated vertex, %zu of zero area, %zu duplicates)\n",
+                 args.mesh.c_str(), degenerate.total(), degenerate.repeated_vertex, degenerate.zero_area,
+                 degenerate.duplicate);
+  GEOSEM_CHECK(!mesh.faces.empty(), args.mesh, ": every one of its ", degenerate.total(),
+               " faces is degenerate (repeated vertex, zero area or duplicate): no surface to evaluate");
+  if (!args.no_protocol) {
+    const double samples = eval::MeshArea(mesh) * args.density;
+    GEOSEM_CHECK(samples <= kMaxProtocolSamples, "--density ", args.density, " on ", args.mesh, " (",
+                 eval::MeshArea(mesh), " m^2) asks for ", samples, " sample points, about ", samples * 12 / 1e9,
+                 " GB; at most ", kMaxProtocolSamples, " are allowed: lower --density (the 3DRMS protocol uses 10000)");
+  }
   const PointCloud gt = io::ReadPlyPointCloud(args.gt);
+  GEOSEM_CHECK(!gt.points.empty(), args.gt, ": the GT cloud has no points");
+  io::ValidateClassIds(gt.labels, args.gt, "point labels");
   std::optional<io::Sequence> seq;
   if (!args.sequence.empty()) seq = io::Sequence::Open(args.sequence);
   const double read_ms = total.ElapsedMs();
@@ -103,6 +142,9 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
   report.timings_ms["total"] = total.ElapsedMs();
 
   nlohmann::json j = eval::ReportToJson(report);
+  j["degenerate_faces_skipped"] = {{"repeated_vertex", degenerate.repeated_vertex},
+                                   {"zero_area", degenerate.zero_area},
+                                   {"duplicate", degenerate.duplicate}};
   j["mesh"] = args.mesh;
   j["gt"] = args.gt;
   j["sequence"] = args.sequence.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.sequence);
@@ -124,7 +166,6 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
                   {"labels_from_colors", !args.ignore_colors},
                   {"max_gt_distance_m", args.max_gt_distance > 0 ? nlohmann::json(args.max_gt_distance)
                                                                  : nlohmann::json(nullptr)}};
-  const std::string json_path = args.json.empty() ? DefaultEvalJsonPath(args.mesh) : args.json;
   const std::string text = j.dump(2) + "\n";
   WriteFileAtomic(json_path, text.data(), text.size());
 

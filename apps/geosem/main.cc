@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "run_context.h"
 #include "geosem/core/error.h"
 
 namespace geosem::cli {
@@ -17,7 +18,38 @@ std::vector<Command>& Registry() {
   static std::vector<Command> commands;
   return commands;
 }
+io::RunInfo& CurrentRunInfo() {
+  static io::RunInfo info;
+  return info;
+}
 }  // namespace geosem::cli
+
+namespace {
+// A message for the terminal: control bytes and bytes that are not UTF-8 (e.g. a binary file's
+// contents quoted in an error) become \xNN, so an error line never prints raw binary.
+std::string TerminalSafe(const std::string& s) {
+  std::string out;
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  const size_t n = s.size();
+  char buf[8];
+  for (size_t i = 0; i < n;) {
+    const unsigned char c = p[i];
+    size_t len = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xe ? 3 : (c >> 3) == 0x1e ? 4 : 0;
+    bool ok = len > 0 && i + len <= n;
+    for (size_t k = 1; ok && k < len; ++k) ok = (p[i + k] >> 6) == 0x2;
+    if (len == 1 && (c < 0x20 || c == 0x7f)) ok = c == '\t';
+    if (ok) {
+      out.append(s, i, len);
+      i += len;
+    } else {
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      out += buf;
+      ++i;
+    }
+  }
+  return out;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
 #ifdef GEOSEM_HAVE_TORCH
@@ -35,7 +67,7 @@ int main(int argc, char** argv) {
   using namespace geosem::cli;
   CLI::App app{"geosem: online semantic 3D mapping from stereo (3DRMS)", "geosem"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "geosem 0.1.0");
+  app.set_version_flag("--version", std::string("geosem ") + geosem::cli::kVersion);
 
   auto commands = Registry();
   std::sort(commands.begin(), commands.end(), [](const Command& a, const Command& b) { return a.path < b.path; });
@@ -94,15 +126,23 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string name = paths[selected];
+  {
+    geosem::io::RunInfo& info = CurrentRunInfo();
+    info.command = name;
+    for (int i = 0; i < argc; ++i) info.command_line += (i ? " " : "") + std::string(argv[i]);
+    info.options = selected->config_to_str(/*default_also=*/true, /*write_description=*/false);
+    info.version = kVersion;
+  }
   try {
     return it->second();
   } catch (const geosem::Error& e) {
     std::string msg = e.what();
     std::replace(msg.begin(), msg.end(), '\n', ' ');
+    msg = TerminalSafe(msg);
     std::fprintf(stderr, "geosem %s: error: %s\n", name.c_str(), msg.c_str());
     return 2;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "geosem %s: internal error: %s\n", name.c_str(), e.what());
+    std::fprintf(stderr, "geosem %s: internal error: %s\n", name.c_str(), TerminalSafe(e.what()).c_str());
     return 1;
   }
 }

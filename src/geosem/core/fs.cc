@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -28,8 +29,11 @@ std::string ReadFileText(const std::string& path) {
   return std::string(bytes.begin(), bytes.end());
 }
 
+// "<path>.tmp-<pid>-<n>": unique per process and per call, so two threads writing the same path
+// never share a temporary; io/run_folder.cc recognises the pattern to remove those of dead processes.
 static std::string TempName(const std::string& path) {
-  return path + ".tmp-" + std::to_string(getpid());
+  static std::atomic<uint64_t> counter{0};
+  return path + ".tmp-" + std::to_string(getpid()) + "-" + std::to_string(counter.fetch_add(1));
 }
 
 void WriteFileAtomicVia(const std::string& path, const std::function<void(const std::string&)>& writer) {

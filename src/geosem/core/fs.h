@@ -14,7 +14,7 @@ namespace geosem {
 std::vector<uint8_t> ReadFileBytes(const std::string& path);
 std::string ReadFileText(const std::string& path);
 
-// Writes `path` atomically: `writer` fills a stream opened on "<path>.tmp-<pid>"; on success the
+// Writes `path` atomically: `writer` fills a stream opened on "<path>.tmp-<pid>-<n>"; on success the
 // temporary is renamed over `path`; on any exception it is removed and the exception rethrown,
 // so `path` is either the old file or the complete new one, never a truncated one.
 void WriteFileAtomic(const std::string& path, const std::function<void(std::ostream&)>& writer);

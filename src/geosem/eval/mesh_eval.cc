@@ -1,5 +1,8 @@
 #include "geosem/eval/mesh_eval.h"
 
+#include <array>
+#include <set>
+
 #include <cmath>
 #include <cstdio>
 #include <iterator>
@@ -329,6 +332,57 @@ void WriteHeatmaps(const std::string& dir, const PointCloud& gt, const MeshEvalR
   EnsureDirectory(dir);
   WriteHeatmapPly(dir + "/gt_to_mesh.ply", gt.points, report.distances.gt_to_mesh, max_m);
   WriteHeatmapPly(dir + "/mesh_to_gt.ply", report.used_vertices, report.distances.mesh_to_gt, max_m);
+}
+
+DegenerateFaces RemoveDegenerateFaces(TriangleMesh* mesh) {
+  DegenerateFaces d;
+  const bool fc = mesh->face_colors.size() == mesh->faces.size();
+  const bool fl = mesh->face_labels.size() == mesh->faces.size();
+  std::set<std::array<int, 3>> seen;
+  size_t out = 0;
+  for (size_t f = 0; f < mesh->faces.size(); ++f) {
+    const Eigen::Vector3i& t = mesh->faces[f];
+    bool keep = true;
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) {
+      ++d.repeated_vertex;
+      keep = false;
+    } else {
+      const Eigen::Vector3d a = mesh->vertices[t[0]].cast<double>();
+      const double area =
+          0.5 * (mesh->vertices[t[1]].cast<double>() - a).cross(mesh->vertices[t[2]].cast<double>() - a).norm();
+      if (!std::isfinite(area) || area < 1e-12) {
+        ++d.zero_area;
+        keep = false;
+      } else {
+        std::array<int, 3> k = {t[0], t[1], t[2]};
+        std::sort(k.begin(), k.end());
+        if (!seen.insert(k).second) {
+          ++d.duplicate;
+          keep = false;
+        }
+      }
+    }
+    if (!keep) continue;
+    mesh->faces[out] = t;
+    if (fc) mesh->face_colors[out] = mesh->face_colors[f];
+    if (fl) mesh->face_labels[out] = mesh->face_labels[f];
+    ++out;
+  }
+  mesh->faces.resize(out);
+  if (fc) mesh->face_colors.resize(out);
+  if (fl) mesh->face_labels.resize(out);
+  return d;
+}
+
+double MeshArea(const TriangleMesh& mesh) {
+  double area = 0;
+  for (const auto& t : mesh.faces) {
+    const Eigen::Vector3d a = mesh.vertices[t[0]].cast<double>();
+    const double x =
+        0.5 * (mesh.vertices[t[1]].cast<double>() - a).cross(mesh.vertices[t[2]].cast<double>() - a).norm();
+    if (std::isfinite(x)) area += x;
+  }
+  return area;
 }
 
 }  // namespace geosem::eval

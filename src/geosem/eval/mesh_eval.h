@@ -93,6 +93,21 @@ struct MeshEvalReport {
 MeshEvalReport EvaluateMesh(const PointCloud& gt, const TriangleMesh& mesh, const EvalMeshOptions& options,
                             const io::Sequence* sequence = nullptr, const ViewSelection& views = {});
 
+// Faces that carry no surface: a repeated vertex index, zero or non-finite area, or the same
+// three vertices as an earlier face (in any order). EvaluateMesh's sampling, closest-point and
+// rendering steps gain nothing from them, and many coincident faces make the closest-point
+// queries quadratic.
+struct DegenerateFaces {
+  size_t repeated_vertex = 0;  // two corners are the same vertex index
+  size_t zero_area = 0;        // corners distinct but collinear / coincident (area < 1e-12 m^2) or non-finite
+  size_t duplicate = 0;        // same vertex set as an earlier face
+  size_t total() const { return repeated_vertex + zero_area + duplicate; }
+};
+// Removes those faces (and their face colours / labels) in place; returns what was removed.
+DegenerateFaces RemoveDegenerateFaces(TriangleMesh* mesh);
+// Surface area of a mesh's faces in m^2 (non-finite faces count 0).
+double MeshArea(const TriangleMesh& mesh);
+
 // The mesh without its Background faces (see EvalMeshOptions::drop_background); vertices and
 // labels are kept as they are (unreferenced vertices are ignored by EvaluateMesh). Throws
 // geosem::Error naming `where` if the mesh has no labels.

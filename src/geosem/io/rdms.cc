@@ -18,6 +18,7 @@
 #include "geosem/core/progress.h"
 #include "geosem/io/ply.h"
 #include "geosem/io/png.h"
+#include "geosem/io/run_folder.h"
 
 namespace geosem::io {
 namespace fs = std::filesystem;
@@ -146,7 +147,34 @@ void WriteCamTxt(const std::string& path, const PinholeCamera& camera, const Rig
 
 // ---------------------------------------------------------------- _dmap.bin
 
-DepthImage ReadDmap(const std::string& path, int width, int height) {
+void ValidateDepth(const DepthImage& depth, const std::string& path, DepthRole role) {
+  size_t nonzero = 0, nonfinite = 0, implausible = 0, negative = 0;
+  float first_negative = 0;
+  for (float z : depth.vec()) {
+    if (z == 0) continue;
+    ++nonzero;
+    const float a = std::abs(z);
+    if (!std::isfinite(z)) {
+      ++nonfinite;
+      ++implausible;
+    } else if (a > 1e4f || a < 1e-6f) {
+      ++implausible;
+    }
+    if (z < 0 && std::isfinite(z) && negative++ == 0) first_negative = z;
+  }
+  const size_t n = depth.size();
+  GEOSEM_CHECK(!(n > 0 && nonfinite == n), path, ": every depth value is NaN or infinite: not a depth map");
+  GEOSEM_CHECK(!(nonzero > 0 && implausible * 2 > nonzero), path, ": ", implausible, " of ", nonzero,
+               " non-zero depth values are not plausible metres (non-finite, above 1e4 or below 1e-6): the file "
+               "looks byte-swapped (little-endian) or of another layout; _dmap.bin is big-endian column-major float32");
+  GEOSEM_CHECK(negative == 0, path, ": ", negative, " depth values are negative (e.g. ", first_negative,
+               "); depth is metres along the optical axis, 0 = none");
+  if (role == DepthRole::kGroundTruth)
+    GEOSEM_CHECK(nonfinite == 0, path, ": ", nonfinite,
+                 " depth values are not finite; ground-truth depth uses 0 for \"no depth\"");
+}
+
+DepthImage ReadDmap(const std::string& path, int width, int height, DepthRole role) {
   GEOSEM_CHECK(width > 0 && height > 0, path, ": dmap needs a positive image size, got ", width, "x", height);
   const std::vector<uint8_t> bytes = ReadFileBytes(path);
   const size_t expect = static_cast<size_t>(width) * height * 4;
@@ -163,6 +191,7 @@ DepthImage ReadDmap(const std::string& path, int width, int height) {
       depth(x, y) = f;
     }
   }
+  ValidateDepth(depth, path, role);
   return depth;
 }
 
@@ -183,7 +212,32 @@ void WriteDmap(const std::string& path, const DepthImage& depth) {
 
 // ---------------------------------------------------------------- label PNGs
 
-LabelImage ReadLabelPng(const std::string& path) { return ReadPngIndices(path); }
+void ValidateLabels(const LabelImage& labels, const std::string& path) {
+  ValidateClassIds(labels.vec(), path, "class ids");
+}
+
+void ValidateClassIds(const std::vector<uint8_t>& values, const std::string& path, const std::string& what) {
+  std::set<int> bad;
+  for (uint8_t id : values)
+    if (id > kMaxRawLabelId) bad.insert(id);
+  if (bad.empty()) return;
+  std::string ids;
+  int shown = 0;
+  for (int id : bad) {
+    if (shown++ == 8) {
+      ids += ", ...";
+      break;
+    }
+    ids += (ids.empty() ? "" : ", ") + std::to_string(id);
+  }
+  Fail(path, ": ", what, " ", ids, " outside 0..", kMaxRawLabelId, " (the class table: 0 Unknown .. 9 Background)");
+}
+
+LabelImage ReadLabelPng(const std::string& path) {
+  LabelImage labels = ReadPngIndices(path);
+  ValidateLabels(labels, path);
+  return labels;
+}
 
 std::vector<Rgb8> LabelPalette() {
   std::vector<Rgb8> pal(kMaxRawLabelId + 1);
@@ -387,19 +441,9 @@ void CheckFrame(const Sequence& seq, int cam, int frame, CheckReport* report) {
     ++report->files_checked;
     const std::string p = seq.Path(cam, frame, kLabelSuffix);
     Try(report, p, [&] {
-      const PngInfo info = ReadPngInfo(p);
-      if (!info.palette) Fail(p, ": not a palette (indexed) PNG");
       const LabelImage labels = ReadLabelPng(p);
       if (have_size && !labels.SameSize(w, h))
         Fail(p, ": label image is ", labels.width(), "x", labels.height(), ", image is ", w, "x", h);
-      std::set<int> bad;
-      for (uint8_t id : labels.vec())
-        if (id > kMaxRawLabelId) bad.insert(id);
-      if (!bad.empty()) {
-        std::string ids;
-        for (int id : bad) ids += (ids.empty() ? "" : ", ") + std::to_string(id);
-        Fail(p, ": class ids ", ids, " are outside 0..", kMaxRawLabelId);
-      }
     });
   }
   if (seq.Has(cam, frame, kCamSuffix)) {
@@ -411,16 +455,7 @@ void CheckFrame(const Sequence& seq, int cam, int frame, CheckReport* report) {
     ++report->files_checked;
     const std::string p = seq.Path(cam, frame, kDepthSuffix);
     if (have_size) {
-      Try(report, p, [&] {
-        const DepthImage d = ReadDmap(p, w, h);
-        size_t nonfinite = 0, negative = 0;
-        for (float z : d.vec()) {
-          if (!std::isfinite(z)) ++nonfinite;
-          else if (z < 0) ++negative;
-        }
-        if (nonfinite) Fail(p, ": ", nonfinite, " depth values are not finite");
-        if (negative) Fail(p, ": ", negative, " depth values are negative");
-      });
+      Try(report, p, [&] { ReadDmap(p, w, h, DepthRole::kGroundTruth); });
     } else {
       report->problems.push_back(p + ": not checked (no readable image gives its size)");
     }
@@ -433,9 +468,7 @@ void CheckGtModel(const std::string& path, CheckReport* report) {
     const PointCloud cloud = ReadPlyPointCloud(path);
     if (cloud.points.empty()) Fail(path, ": GT model has no points");
     if (cloud.labels.empty()) Fail(path, ": GT model has no label property (scalar_s, label or class)");
-    size_t bad = 0;
-    for (uint8_t l : cloud.labels) bad += l > kMaxRawLabelId;
-    if (bad) Fail(path, ": ", bad, " points have a label outside 0..", kMaxRawLabelId);
+    ValidateClassIds(cloud.labels, path, "point labels");
     for (const auto& p : cloud.points)
       if (!p.allFinite()) Fail(path, ": GT model has non-finite coordinates");
   });
@@ -471,6 +504,12 @@ CheckReport CheckDataset(const std::string& path, bool show_progress) {
   std::vector<Task> tasks;
   for (const Sequence& seq : seqs) {
     report.frames += seq.frames().size();
+    if (seq.frames().empty()) report.problems.push_back(seq.dir() + ": no frames (its vcam_<k> folders are empty)");
+    try {
+      VerifyIfGeosemFolder(seq.dir(), "sequence");
+    } catch (const Error& e) {
+      report.problems.push_back(e.what());
+    }
     // Each stereo partner should have the same frames.
     for (const auto& [l, r] : seq.StereoPairs()) {
       const auto fl = seq.frames(l), fr = seq.frames(r);

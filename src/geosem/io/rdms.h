@@ -53,12 +53,34 @@ void WriteCamTxt(const std::string& path, const PinholeCamera& camera, const Rig
 
 // _dmap.bin: width*height float32, big-endian, column-major (Fortran order). The size comes from
 // the matching image; a file of another size is an error naming both sizes.
-DepthImage ReadDmap(const std::string& path, int width, int height);
+//
+// The one validation policy for depth maps (every reader: check, fuse, run, eval, train, report):
+//   - a depth value is metres along the optical axis; 0 means "no depth";
+//   - ground truth (DepthRole::kGroundTruth: a sequence's own _dmap.bin): every value must be
+//     finite and >= 0;
+//   - predictions (DepthRole::kPrediction: stereo / network / filtered outputs, caches): NaN and
+//     +inf also mean "no depth", but negative values are refused, and so is a map whose every
+//     value is NaN or infinite (not a depth map);
+//   - for both: when most non-zero values are implausible for metres (non-finite, above 1e4 or
+//     below 1e-6 in magnitude), the file is refused as "looks byte-swapped (little-endian) or of
+//     another layout", which is what such files are.
+enum class DepthRole { kGroundTruth, kPrediction };
+DepthImage ReadDmap(const std::string& path, int width, int height, DepthRole role = DepthRole::kGroundTruth);
+// The policy above on a decoded map (ReadDmap applies it); throws geosem::Error naming `path`.
+void ValidateDepth(const DepthImage& depth, const std::string& path, DepthRole role);
 void WriteDmap(const std::string& path, const DepthImage& depth);
 
 // _gtr.png / _sem.png: palette PNG whose indices are class ids (raw: real 2017 data has id 11;
 // map with ClassTable::ToChallengeId where the challenge does).
+// The one policy for label images (every reader, check included): a palette PNG (indices are
+// ids) or an 8-bit gray PNG (values are ids), ids 0..11 (10 and 11 are raw Background ids of the
+// real 2017 data); RGB / 16-bit PNGs and ids above 11 are refused, naming the ids found.
 LabelImage ReadLabelPng(const std::string& path);
+// Throws geosem::Error naming `path` and the offending ids when a label is above 11.
+void ValidateLabels(const LabelImage& labels, const std::string& path);
+// The same rule for any list of class ids (PLY vertex / face labels: meshes, GT clouds); `what`
+// names the property, e.g. "vertex label".
+void ValidateClassIds(const std::vector<uint8_t>& ids, const std::string& path, const std::string& what);
 // The palette WriteLabelPng writes: ClassTable colours at ids 0..9, padded to 12 entries so that
 // raw ids up to 11 (real 2017 data) are valid; ids 10 and 11 get the Background colour.
 std::vector<Rgb8> LabelPalette();
@@ -123,10 +145,12 @@ class Dataset {
 };
 
 // Reads every file of a dataset (a root or a single sequence folder) and reports each problem
-// as "<file>: <what is wrong>". Checks: every frame has all four files, the image decodes, the
-// label PNG is a palette PNG with ids in 0..11 of the image's size, the cam.txt parses with a
-// unit quaternion, the dmap has the image's size and finite non-negative values, and each GT
-// model parses with labels.
+// as "<file>: <what is wrong>". Checks, through the same readers every command uses: every frame
+// has all four files, the image decodes, the label image follows ReadLabelPng's policy at the
+// image's size, the cam.txt parses with a unit quaternion, the dmap has the image's size and
+// follows ReadDmap's ground-truth policy, each GT model parses with labels 0..11, every sequence
+// has at least one frame, and a folder written by geosem (synth) matches its manifest
+// (io/run_folder.h).
 struct CheckReport {
   size_t files_checked = 0;
   size_t sequences = 0;

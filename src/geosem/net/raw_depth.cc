@@ -96,7 +96,7 @@ std::vector<DepthImage> CachedRawDepth(const io::Sequence& seq, const std::vecto
       int w = 0, h = 0;
       io::ReadPngSize(seq.Path(cam, frame, io::kImageSuffix), &w, &h);
       try {
-        out[i] = io::ReadDmap(CacheFile(dir, cam, frame), w, h);
+        out[i] = io::ReadDmap(CacheFile(dir, cam, frame), w, h, io::DepthRole::kPrediction);
         return;
       } catch (const Error&) {
         hit[i] = 0;  // unreadable entry: recompute

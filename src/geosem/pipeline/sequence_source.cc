@@ -62,7 +62,7 @@ bool SequenceSource::Next(FrameInput* in) {
   }
   const int w = in->pair.left.camera.width, h = in->pair.left.camera.height;
   if (!options_.depth_dir.empty())
-    in->depth = io::ReadDmap(io::FramePath(options_.depth_dir, cam, frame, io::kDepthSuffix), w, h);
+    in->depth = io::ReadDmap(io::FramePath(options_.depth_dir, cam, frame, io::kDepthSuffix), w, h, io::DepthRole::kPrediction);
   if (!options_.labels_dir.empty()) {
     if (options_.scores) {
       const std::string p = io::FramePath(options_.labels_dir, cam, frame, io::kScoresSuffix);

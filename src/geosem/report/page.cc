@@ -411,10 +411,10 @@ std::string FramePanels(const LoadedRun& r, int index, const ReportOptions& o, R
     if (w > 0) {
       if (seq && seq->Has(cam, frame, io::kDepthSuffix)) gt = io::ReadDmap(seq->Path(cam, frame, io::kDepthSuffix), w, hgt);
       const std::string raw = io::FramePath(r.frames_dir, cam, frame, "_raw_dmap.bin");
-      if (FileExists(raw)) panel("_raw_depth.png", "raw depth", stereo::ColorizeDepth(io::ReadDmap(raw, w, hgt), 0.5f, 10.f));
+      if (FileExists(raw)) panel("_raw_depth.png", "raw depth", stereo::ColorizeDepth(io::ReadDmap(raw, w, hgt, io::DepthRole::kPrediction), 0.5f, 10.f));
       const std::string ref = io::FramePath(r.frames_dir, cam, frame, io::kDepthSuffix);
       if (FileExists(ref)) {
-        refined = io::ReadDmap(ref, w, hgt);
+        refined = io::ReadDmap(ref, w, hgt, io::DepthRole::kPrediction);
         panel("_refined_depth.png", "refined depth", stereo::ColorizeDepth(*refined, 0.5f, 10.f));
       }
       if (gt && refined)
@@ -423,7 +423,7 @@ std::string FramePanels(const LoadedRun& r, int index, const ReportOptions& o, R
       // geosem run: the depth after the filters, i.e. what was fused into the map.
       const std::string fused = io::FramePath(r.frames_dir, cam, frame, "_fused_dmap.bin");
       if (FileExists(fused)) {
-        const DepthImage f = io::ReadDmap(fused, w, hgt);
+        const DepthImage f = io::ReadDmap(fused, w, hgt, io::DepthRole::kPrediction);
         panel("_fused_depth.png", "fused depth (after filters)", stereo::ColorizeDepth(f, 0.5f, 10.f));
         if (gt)
           panel("_fused_depth_error.png", "|fused - GT| 0.." + Fmt("%.2f", o.depth_error_max_m) + " m",

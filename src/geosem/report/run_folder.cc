@@ -351,7 +351,7 @@ json DepthCurves(const LoadedRun& r, int max_frames) {
     for (const auto& [name, suffix] : methods) {
       const std::string p = io::FramePath(r.frames_dir, cam, frame, suffix.c_str());
       if (!FileExists(p)) continue;
-      const DepthImage pred = io::ReadDmap(p, w, h);
+      const DepthImage pred = io::ReadDmap(p, w, h, io::DepthRole::kPrediction);
       Acc& a = acc[name];
       a.sq.resize(edges.size() - 1, 0.0);
       a.n.resize(edges.size() - 1, 0);

@@ -1,0 +1,54 @@
+// OutputGuard: the one check, made before a command reads or computes anything, that none of its
+// outputs can destroy one of its inputs or another of its outputs.
+//
+//   OutputGuard g;
+//   g.InputFolder(seq, "--sequence");      // a dataset / sequence folder: nothing may be written inside
+//   g.InputFile(left, "--left");
+//   g.OutputFile(out, "--out");            // main outputs and side files alike
+//   g.OutputFile(StemPng(out), "--out (its preview PNG)");
+//   g.OutputFolder(dir, "--out");          // a folder the command writes files into
+//   g.Check();                             // throws geosem::Error naming both paths and flags
+//
+// Paths are resolved (absolute, symlinks followed, "." and ".." removed; parts that do not exist
+// yet are kept as written) before they are compared. Refused, each with one line naming both
+// flags and both paths:
+//   - an output (file or folder) that is an input (file or folder);
+//   - an output that lies inside an input folder (a sequence, a dataset root, a run folder read);
+//   - two outputs of the same run that are the same file.
+// An input that lies inside an output folder is allowed: the output folder's own rules
+// (io/run_folder.h: only an empty folder, or one holding a finished geosem run replaced with
+// --overwrite, is written into) keep it from being touched.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace geosem {
+
+// The resolved form of `path` used for every comparison (std::filesystem::weakly_canonical of
+// the absolute path). Never throws: a path that cannot be resolved is returned made absolute.
+std::string ResolvePath(const std::string& path);
+
+// True when `inner` (resolved) is `outer` or lies below it.
+bool PathIsInside(const std::string& inner, const std::string& outer);
+
+class OutputGuard {
+ public:
+  void InputFile(const std::string& path, const std::string& what);
+  void InputFolder(const std::string& path, const std::string& what);
+  void OutputFile(const std::string& path, const std::string& what);
+  void OutputFolder(const std::string& path, const std::string& what);
+  // Throws geosem::Error on the first conflict (see above).
+  void Check() const;
+
+ private:
+  struct Entry {
+    std::string path;      // as given
+    std::string resolved;  // ResolvePath(path)
+    std::string what;      // the flag, e.g. "--out"
+    bool folder = false;
+  };
+  std::vector<Entry> inputs_, outputs_;
+};
+
+}  // namespace geosem

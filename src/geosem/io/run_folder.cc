@@ -1,0 +1,313 @@
+#include "geosem/io/run_folder.h"
+
+#include <signal.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+
+#include "geosem/core/error.h"
+#include "geosem/core/fs.h"
+
+namespace geosem::io {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+// "<name>.tmp-<pid>" or "<name>.tmp-<pid>-<n>" (core/fs.cc's temporaries); returns the pid or -1.
+long TemporaryPid(const std::string& name) {
+  static const std::regex re(R"(.*\.tmp-([0-9]+)(-[0-9]+)?$)");
+  std::smatch m;
+  if (!std::regex_match(name, m, re)) return -1;
+  try {
+    return std::stol(m[1].str());
+  } catch (const std::exception&) {
+    return -1;
+  }
+}
+
+bool ProcessAlive(long pid) {
+  if (pid <= 0) return false;
+  if (pid == static_cast<long>(getpid())) return true;
+  return kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM;
+}
+
+std::string NowUtc() {
+  std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+// Every file below `dir` that a manifest lists: relative '/'-separated paths, sorted. Skips the
+// manifest, the journal, .geosem-cache/ and temporaries.
+std::vector<std::string> ListRunFiles(const std::string& dir) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return out;
+  fs::recursive_directory_iterator it(dir, fs::directory_options::skip_permission_denied, ec), end;
+  for (; !ec && it != end; it.increment(ec)) {
+    const fs::path& p = it->path();
+    const std::string name = p.filename().string();
+    if (it->is_directory(ec)) {
+      if (name == ".geosem-cache") it.disable_recursion_pending();
+      continue;
+    }
+    const std::string rel = fs::relative(p, dir, ec).generic_string();
+    if (rel == kManifestName || rel == kJournalName) continue;
+    if (TemporaryPid(name) >= 0) continue;
+    out.push_back(rel);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::string Hex32(uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%08x", v);
+  return buf;
+}
+
+json ReadJsonFile(const std::string& path) {
+  const std::string text = ReadFileText(path);
+  json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  GEOSEM_CHECK(!j.is_discarded() && j.is_object(), path, ": not a valid JSON object (damaged or not written by geosem)");
+  return j;
+}
+
+}  // namespace
+
+uint32_t FileCrc32(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  GEOSEM_CHECK(in.good(), path, ": cannot open (", std::strerror(errno), ")");
+  std::vector<char> buf(1 << 20);
+  uLong crc = crc32(0L, Z_NULL, 0);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    const std::streamsize n = in.gcount();
+    if (n > 0) crc = crc32(crc, reinterpret_cast<const Bytef*>(buf.data()), static_cast<uInt>(n));
+  }
+  GEOSEM_CHECK(in.eof(), path, ": read failed");
+  return static_cast<uint32_t>(crc);
+}
+
+int RemoveStaleTemporaries(const std::string& dir) {
+  int removed = 0;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return 0;
+  std::vector<fs::path> stale;
+  fs::recursive_directory_iterator it(dir, fs::directory_options::skip_permission_denied, ec), end;
+  for (; !ec && it != end; it.increment(ec)) {
+    if (it->is_directory(ec)) continue;
+    const long pid = TemporaryPid(it->path().filename().string());
+    if (pid >= 0 && !ProcessAlive(pid)) stale.push_back(it->path());
+  }
+  for (const auto& p : stale) removed += fs::remove(p, ec) ? 1 : 0;
+  return removed;
+}
+
+Manifest ReadManifest(const std::string& dir) {
+  const std::string path = dir + "/" + kManifestName;
+  GEOSEM_CHECK(FileExists(path), dir, ": no ", kManifestName,
+               ": not a finished geosem run (killed, failed, or written by something else); rerun the command that writes it");
+  const json j = ReadJsonFile(path);
+  Manifest m;
+  try {
+    m.format = j.at("format").get<int>();
+    GEOSEM_CHECK(m.format == kManifestFormat, path, ": manifest format ", m.format, ", this geosem reads ", kManifestFormat);
+    GEOSEM_CHECK(j.at("complete").get<bool>(), path, ": says the run is not complete");
+    m.info.command = j.at("command").get<std::string>();
+    m.info.command_line = j.value("command_line", "");
+    m.info.options = j.value("options", "");
+    m.info.version = j.value("geosem_version", "");
+    m.finished = j.value("finished", "");
+    for (const auto& f : j.at("files")) {
+      ManifestEntry e;
+      e.path = f.at("path").get<std::string>();
+      e.size = f.at("size").get<uint64_t>();
+      e.crc32 = static_cast<uint32_t>(std::stoul(f.at("crc32").get<std::string>(), nullptr, 16));
+      m.files.push_back(std::move(e));
+    }
+  } catch (const geosem::Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    Fail(path, ": malformed manifest (", e.what(), ")");
+  }
+  return m;
+}
+
+RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool overwrite, const std::string& flag) {
+  EnsureDirectory(dir);
+  const int stale = RemoveStaleTemporaries(dir);
+  if (stale > 0) std::fprintf(stderr, "geosem: %s: removed %d temporary file(s) left by dead processes\n", dir.c_str(), stale);
+
+  const std::string manifest = dir + "/" + kManifestName;
+  const std::string journal = dir + "/" + kJournalName;
+  const std::vector<std::string> files = ListRunFiles(dir);
+  std::error_code ec;
+  if (FileExists(manifest)) {
+    const Manifest m = ReadManifest(dir);
+    if (!overwrite)
+      Fail(flag, " ", dir, " already holds a finished run of 'geosem ", m.info.command, "' (", kManifestName,
+           "); pass --overwrite to replace it, or choose another folder");
+    std::vector<std::string> listed;
+    for (const auto& e : m.files) listed.push_back(e.path);
+    std::sort(listed.begin(), listed.end());
+    for (const auto& f : files)
+      if (!std::binary_search(listed.begin(), listed.end(), f))
+        Fail(flag, " ", dir, " holds ", f, ", which its manifest does not list (not written by that run): ",
+             "--overwrite removes only a run's own files; move it, or choose another folder");
+    for (const auto& f : listed) fs::remove(fs::path(dir) / f, ec);
+    fs::remove(manifest, ec);
+  } else if (FileExists(journal)) {
+    long pid = -1;
+    std::string command = "?";
+    try {
+      const json j = ReadJsonFile(journal);
+      pid = j.value("pid", -1L);
+      command = j.value("command", "?");
+    } catch (const geosem::Error&) {
+      // A damaged journal is still the mark of an unfinished run.
+    }
+    GEOSEM_CHECK(!ProcessAlive(pid) || pid == static_cast<long>(getpid()), flag, " ", dir,
+                 ": another geosem process (pid ", pid, ", 'geosem ", command, "') is writing there now");
+    if (!files.empty())
+      std::fprintf(stderr, "geosem: %s: removing %zu file(s) of an unfinished 'geosem %s' run, starting over\n",
+                   dir.c_str(), files.size(), command.c_str());
+    for (const auto& f : files) fs::remove(fs::path(dir) / f, ec);
+  } else if (!files.empty()) {
+    Fail(flag, " ", dir, " is not empty and holds no geosem run (e.g. ", files.front(),
+         "); choose an empty or new folder");
+  }
+  // Empty subfolders a removed run left are removed too (deepest first); ours are recreated.
+  std::vector<fs::path> dirs;
+  for (fs::recursive_directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
+    if (it->is_directory(ec) && it->path().filename() != ".geosem-cache") dirs.push_back(it->path());
+  std::sort(dirs.rbegin(), dirs.rend());
+  for (const auto& d : dirs)
+    if (fs::is_empty(d, ec)) fs::remove(d, ec);
+
+  json j;
+  j["command"] = info.command;
+  j["command_line"] = info.command_line;
+  j["pid"] = static_cast<long>(getpid());
+  j["started"] = NowUtc();
+  const std::string text = j.dump(2) + "\n";
+  WriteFileAtomic(journal, text.data(), text.size());
+  return RunFolder(dir, info);
+}
+
+void RunFolder::Finish() {
+  json files = json::array();
+  for (const auto& rel : ListRunFiles(dir_)) {
+    const std::string p = dir_ + "/" + rel;
+    std::error_code ec;
+    const auto size = fs::file_size(p, ec);
+    GEOSEM_CHECK(!ec, p, ": cannot stat (", ec.message(), ")");
+    files.push_back({{"path", rel}, {"size", static_cast<uint64_t>(size)}, {"crc32", Hex32(FileCrc32(p))}});
+  }
+  json j;
+  j["format"] = kManifestFormat;
+  j["complete"] = true;
+  j["geosem_version"] = info_.version;
+  j["command"] = info_.command;
+  j["command_line"] = info_.command_line;
+  j["options"] = info_.options;
+  j["finished"] = NowUtc();
+  j["files"] = std::move(files);
+  const std::string text = j.dump(2) + "\n";
+  WriteFileAtomic(dir_ + "/" + kManifestName, text.data(), text.size());
+  std::error_code ec;
+  fs::remove(dir_ + "/" + kJournalName, ec);
+}
+
+void WriteRunFolderAnnex(const std::string& dir, const std::string& rel, const std::string& contents) {
+  const std::string mpath = dir + "/" + kManifestName;
+  json j = ReadJsonFile(mpath);
+  GEOSEM_CHECK(j.contains("files") && j["files"].is_array(), mpath, ": malformed manifest (no files list)");
+  json files = json::array();
+  for (const auto& f : j["files"]) {
+    if (f.value("path", "") == rel) {
+      GEOSEM_CHECK(f.value("annex", false), dir, "/", rel,
+                   " is one of the run's own results, not a report about it: refusing to replace it");
+      continue;
+    }
+    files.push_back(f);
+  }
+  const std::string path = dir + "/" + rel;
+  WriteFileAtomic(path, contents.data(), contents.size());
+  files.push_back({{"path", rel}, {"size", static_cast<uint64_t>(contents.size())},
+                   {"crc32", Hex32(static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0),
+                                                               reinterpret_cast<const Bytef*>(contents.data()),
+                                                               static_cast<uInt>(contents.size()))))},
+                   {"annex", true}});
+  j["files"] = std::move(files);
+  const std::string text = j.dump(2) + "\n";
+  WriteFileAtomic(mpath, text.data(), text.size());
+}
+
+void VerifyRunFolder(const std::string& dir_in, const std::string& what, bool checksums) {
+  std::error_code ec;
+  std::string dir = dir_in;
+  while (dir.size() > 1 && dir.back() == '/') dir.pop_back();
+  GEOSEM_CHECK(fs::is_directory(dir, ec), what, " ", dir, ": not a folder");
+  // A folder inside a run folder (e.g. OUT/<sequence>/ of `geosem infer` over a root) is checked
+  // against the enclosing run's manifest, over its own part only.
+  std::string root = dir, prefix;
+  if (!FileExists(dir + "/" + kManifestName) && !FileExists(dir + "/" + kJournalName)) {
+    fs::path p = fs::absolute(dir, ec).lexically_normal();
+    for (int up = 0; up < 4 && p.has_parent_path() && p.parent_path() != p; ++up) {
+      const fs::path parent = p.parent_path();
+      if (FileExists((parent / kManifestName).string()) || FileExists((parent / kJournalName).string())) {
+        root = parent.string();
+        prefix = fs::relative(fs::absolute(dir, ec), parent, ec).generic_string() + "/";
+        break;
+      }
+      p = parent;
+    }
+  }
+  GEOSEM_CHECK(!FileExists(root + "/" + kJournalName) || FileExists(root + "/" + kManifestName), what, " ", dir,
+               ": an unfinished geosem run (", root, "/", kJournalName, ", no ", kManifestName,
+               "): it was killed or failed; rerun the command that writes it");
+  Manifest m;
+  try {
+    m = ReadManifest(root);
+  } catch (const geosem::Error& e) {
+    Fail(what, " ", e.what());
+  }
+  std::vector<std::string> listed;
+  for (const auto& e : m.files) {
+    if (!prefix.empty() && e.path.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string p = root + "/" + e.path;
+    GEOSEM_CHECK(FileExists(p), what, " ", root, ": ", e.path, " is listed in its manifest but missing");
+    const auto size = fs::file_size(p, ec);
+    GEOSEM_CHECK(!ec && size == e.size, what, " ", root, ": ", e.path, " has ", ec ? 0 : size,
+                 " bytes, its manifest says ", e.size, " (changed or truncated after the run)");
+    if (checksums)
+      GEOSEM_CHECK(FileCrc32(p) == e.crc32, what, " ", root, ": ", e.path,
+                   " differs from the file its run wrote (CRC-32 mismatch): changed after the run");
+    listed.push_back(e.path.substr(prefix.size()));
+  }
+  std::sort(listed.begin(), listed.end());
+  for (const auto& f : ListRunFiles(dir))
+    GEOSEM_CHECK(std::binary_search(listed.begin(), listed.end(), f), what, " ", dir, ": ", f,
+                 " is not in its run's manifest (added after the run, e.g. stale results of another run)");
+}
+
+bool VerifyIfGeosemFolder(const std::string& dir, const std::string& what, bool checksums) {
+  if (!FileExists(dir + "/" + kManifestName) && !FileExists(dir + "/" + kJournalName)) return false;
+  VerifyRunFolder(dir, what, checksums);
+  return true;
+}
+
+}  // namespace geosem::io
