@@ -7,7 +7,7 @@
 #      gradient filter -> semantic TSDF fusion (3 cm, 0.5-5 m) -> incremental mesh. No ground
 #      truth anywhere in the chain. Evaluated against the GT cloud (Tables 4, 5, 3DRMS protocol,
 #      heat maps), with 2D metrics of the network, per-stage timings and a top view of the mesh
-#      beside the GT (demo-out/run/top_view.png).
+#      beside the GT (demo-out/top_view.png).
 #   -> for comparison, raw ELAS stereo depth fused with GT labels (demo-out/run_elas_gt_labels).
 #   -> geosem report: demo-out/report/index.html, both runs side by side (3D viewer, tables, plots).
 # Writes everything under demo-out/ (override with GEOSEM_DEMO_OUT). About 3 minutes after the build.
@@ -37,19 +37,19 @@ if [ ! -f "$OUT/data/.demo-frames-$FRAMES" ]; then
 fi
 if [ -f build/CMakeCache.txt ] && grep -q "GEOSEM_WITH_TORCH:BOOL=ON" build/CMakeCache.txt; then
   # The paper's best setting (the defaults): network depth and labels, gradient filter, 3 cm, 0.5-5 m.
-  $B run --sequence "$SEQ" --out "$OUT/run"
+  $B run --sequence "$SEQ" --out "$OUT/run" --overwrite
 else
   echo "[demo] built without LibTorch (GEOSEM_WITH_TORCH=OFF): the pipeline runs on ELAS depth and GT labels"
-  $B run --sequence "$SEQ" --depth elas --labels gt --out "$OUT/run"
+  $B run --sequence "$SEQ" --depth elas --labels gt --out "$OUT/run" --overwrite
 fi
-$B render --mesh "$OUT/run/mesh.ply" --gt "$GT" --out "$OUT/run/top_view.png"
+$B render --mesh "$OUT/run/mesh.ply" --gt "$GT" --out "$OUT/top_view.png"
 # Comparison: raw ELAS stereo depth with GT labels, no filter.
-$B run --sequence "$SEQ" --depth elas --labels gt --filter none --out "$OUT/run_elas_gt_labels" --quiet --save-frames 0 \
+$B run --sequence "$SEQ" --depth elas --labels gt --filter none --out "$OUT/run_elas_gt_labels" --overwrite --quiet --save-frames 0 \
   | grep -E "3DRMS|accuracy|^run:"
 echo "[demo] pipeline output: $OUT/run/ (mesh.ply: class colours + vertex label; submission.ply; map.gstsdf;"
-echo "       timings.json; metrics.json: 2D; submission.eval.json + heat/: 3D; frames/: sample depth + labels;"
-echo "       top_view.png: the mesh from above beside the GT cloud)"
+echo "       timings.json; metrics.json: 2D; submission.eval.json + heat/: 3D; frames/: sample depth + labels)"
+echo "[demo] $OUT/top_view.png: the mesh from above beside the GT cloud"
 echo "[demo] comparison (raw ELAS depth + GT labels): $OUT/run_elas_gt_labels/"
 # The report: open demo-out/report/index.html in a browser (no server needed).
-$B report --run "$OUT/run" --name pipeline --run "$OUT/run_elas_gt_labels" --name elas_gt_labels --out "$OUT/report"
+$B report --run "$OUT/run" --name pipeline --run "$OUT/run_elas_gt_labels" --name elas_gt_labels --out "$OUT/report" --overwrite
 echo "[demo] report: $OUT/report/index.html (the network pipeline beside raw ELAS + GT labels)"

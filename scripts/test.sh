@@ -14,3 +14,5 @@ fi
 cmake -S . -B "$BUILD" -G Ninja -DGEOSEM_BUILD_TESTS=ON -DGEOSEM_BUILD_BENCHMARKS=ON -DGEOSEM_WITH_TORCH=${GEOSEM_WITH_TORCH:-ON} "${EXTRA[@]}"
 cmake --build "$BUILD" -j "$(nproc)"
 ctest --test-dir "$BUILD" --output-on-failure -j "$(nproc)"
+# Every parser's libFuzzer target for 20 s over its committed corpus (ASan + UBSan; docs/reliability.md).
+if [ "${GEOSEM_SANITIZE:-0}" != "1" ]; then scripts/fuzz.sh "${GEOSEM_FUZZ_SECONDS:-20}"; fi

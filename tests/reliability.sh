@@ -101,6 +101,14 @@ grep -q '"method": "elas"' st_rerun/stereo_run.json || fail "rerun did not repla
 "$B" stereo --sequence "$SEQ" --method elas --out st --overwrite --quiet >/dev/null || fail "--overwrite failed"
 grep -q '"method": "elas"' st/stereo_run.json || fail "--overwrite did not replace stereo_run.json"
 
+# Reports about a finished run written into its folder are annexes: the folder still verifies.
+"$B" eval mesh --mesh fused/mesh.ply --gt data/model_10mm_0003.ply --no-protocol --quiet >/dev/null || fail "eval mesh failed"
+"$B" manifest --dir fused --verify >/dev/null || fail "eval mesh's default report broke the fused folder's manifest"
+"$B" report --run fused --out rep --no-viewer --quiet >/dev/null || fail "report refuses a fused folder with an eval annex"
+expect_refusal "fuse --out inside a finished run folder" "lies inside the finished run folder" -- "$B" fuse --sequence "$SEQ" --out st/inner --quiet
+# Results made outside geosem are adopted explicitly.
+cp -r handmade adopted && "$B" manifest --dir adopted >/dev/null && "$B" eval depth --pred adopted --sequence "$SEQ" --json ad.json --quiet >/dev/null || fail "an adopted folder is not read"
+
 # ---- what check refuses, every command refuses
 mkdir -p bad && cp -r "$SEQ" bad/clear_0003 && rm -f bad/clear_0003/geosem-manifest.json
 BS=bad/clear_0003
@@ -151,7 +159,7 @@ EOF
 timeout 120 "$B" eval mesh --mesh degenerate.ply --gt data/model_10mm_0003.ply --json deg.json --quiet --ignore-colors > out.txt 2> err.txt
 rc=$?
 [ $rc -eq 0 ] || fail "eval mesh on 2001 degenerate/coincident faces: exit $rc ($(tail -1 err.txt))"
-grep -q "skipped 1999 degenerate faces \(1000 with a repeated vertex, 0 of zero area, 999 duplicates\)" err.txt || fail "degenerate faces not counted: $(cat err.txt)"
+grep -qF "skipped 1999 degenerate faces (1000 with a repeated vertex, 0 of zero area, 999 duplicates)" err.txt || fail "degenerate faces not counted: $(cat err.txt)"
 echo "| eval mesh: 1000 coincident + 1000 degenerate faces | \`geosem eval mesh --mesh degenerate.ply ...\` | (exit 0) $(head -1 err.txt) |" >> "$TABLE"
 printf 'fx\x01\xff\xfe 1 2 3 4 5 6 7 8 9 10\n' > $BS/vcam_0/vcam_0_f00001_cam.txt
 expect_refusal "binary bytes in cam.txt are not echoed raw" "vcam_0_f00001_cam.txt: 'fx\\\\x01\\\\xff\\\\xfe' is not a number" -- "$B" fuse --sequence $BS --out f14 --quiet

@@ -130,8 +130,10 @@ int RunEvalDepth(const EvalDepthArgs& a) {
   const std::string json = a.json.empty() ? a.pred + "/eval_depth.json" : a.json;
   if (a.json.empty())
     io::WriteRunFolderAnnex(a.pred, "eval_depth.json", j.dump(2) + "\n");
-  else
+  else {
     WriteFileAtomic(json, [&](std::ostream& os) { os << j.dump(2) << "\n"; });
+    io::AnnexIfInsideRunFolder(json);
+  }
   if (!a.quiet)
     std::printf("%s vs %s (GT %.2f-%.2f m, protocol %s)\n%s-> %s\n", a.pred.c_str(), a.sequence.c_str(), a.min_depth,
                 a.max_depth, a.fill_holes ? "kitti_background_fill" : "sparse", m.ToTable().c_str(), json.c_str());

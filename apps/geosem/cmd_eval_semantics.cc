@@ -68,8 +68,10 @@ int RunEvalSemantics(const EvalSemanticsArgs& a) {
   const std::string json = a.json.empty() ? a.pred + "/eval_semantics.json" : a.json;
   if (a.json.empty())
     io::WriteRunFolderAnnex(a.pred, "eval_semantics.json", j.dump(2) + "\n");
-  else
+  else {
     WriteFileAtomic(json, [&](std::ostream& os) { os << j.dump(2) << "\n"; });
+    io::AnnexIfInsideRunFolder(json);
+  }
   if (!a.quiet) {
     std::string range = "all depths";
     if (o.depth_range()) {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "command.h"
+#include "geosem/io/run_folder.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
@@ -118,6 +119,7 @@ int RunRender(const RenderArgs& a) {
       }
   }
   io::WritePngRgb(a.out, out);
+  io::AnnexIfInsideRunFolder(a.out);  // e.g. a top view saved into the run folder it shows
   if (!a.quiet)
     std::printf("rendered %s%s%s from above (%.1f m across) -> %s\n", a.mesh.c_str(), gt.size() ? " beside " : "",
                 a.gt.c_str(), ext, a.out.c_str());

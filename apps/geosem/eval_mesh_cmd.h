@@ -18,6 +18,7 @@
 #include "geosem/eval/mesh_eval.h"
 #include "geosem/io/ply.h"
 #include "geosem/io/rdms.h"
+#include "geosem/io/run_folder.h"
 
 namespace geosem::cli {
 
@@ -168,6 +169,13 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
                                                                  : nlohmann::json(nullptr)}};
   const std::string text = j.dump(2) + "\n";
   WriteFileAtomic(json_path, text.data(), text.size());
+  // A report written into a finished run folder (e.g. beside a fuse output's mesh) is listed there
+  // as an annex, so the folder still verifies (io/run_folder.h).
+  io::AnnexIfInsideRunFolder(json_path);
+  if (!args.heatmaps.empty()) {
+    io::AnnexIfInsideRunFolder(args.heatmaps + "/gt_to_mesh.ply");
+    io::AnnexIfInsideRunFolder(args.heatmaps + "/mesh_to_gt.ply");
+  }
 
   std::fputs(eval::FormatReport(report).c_str(), stdout);
   std::printf("\nwrote %s", json_path.c_str());

@@ -33,6 +33,7 @@ node "$web/test/report_e2e.mjs" "$art/compare" "$art/run/mesh.ply" "$art/side_by
 # A ~300k-triangle mesh (389 x 389 grid, 301 088 triangles): the level of detail while moving.
 mkdir -p "$art/big/run" "$art/big/browser"
 node "$web/test/make_grid_ply.mjs" "$art/big/run/mesh.ply" 388 >/dev/null
+"$bin" manifest --dir "$art/big/run" >/dev/null  # a mesh made outside geosem: adopt it
 "$bin" report --run "$art/big/run" --out "$art/big/report" --frames 0 --quiet
 node "$web/test/report_e2e.mjs" "$art/big/report" "$art/big/run/mesh.ply" "$art/big/browser" --orbit 20 --expect-lod
 echo "screenshots: $art/single/*.png $art/side_by_side/*.png"

@@ -15,6 +15,7 @@
 
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/core/output_guard.h"
 
 namespace geosem::io {
 namespace fs = std::filesystem;
@@ -134,6 +135,12 @@ Manifest ReadManifest(const std::string& dir) {
     for (const auto& f : j.at("files")) {
       ManifestEntry e;
       e.path = f.at("path").get<std::string>();
+      // Only plain relative paths below the folder: --overwrite removes listed files, so a
+      // damaged or hostile manifest must not name anything outside it.
+      const fs::path rel(e.path);
+      bool ok = !e.path.empty() && rel.is_relative() && e.path.find('\0') == std::string::npos;
+      for (const auto& part : rel) ok = ok && part != ".." && part != "." && !part.empty();
+      GEOSEM_CHECK(ok, path, ": lists '", e.path, "', which is not a plain relative path inside the folder");
       e.size = f.at("size").get<uint64_t>();
       e.crc32 = static_cast<uint32_t>(std::stoul(f.at("crc32").get<std::string>(), nullptr, 16));
       m.files.push_back(std::move(e));
@@ -147,6 +154,12 @@ Manifest ReadManifest(const std::string& dir) {
 }
 
 RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool overwrite, const std::string& flag) {
+  {
+    const std::string outer = FindEnclosingRunFolder(dir + "/.");
+    const std::string self = ResolvePath(dir);
+    GEOSEM_CHECK(outer.empty() || outer == self, flag, " ", dir, " lies inside the finished run folder ", outer,
+                 ": its results would no longer match its manifest; choose a folder outside it");
+  }
   EnsureDirectory(dir);
   const int stale = RemoveStaleTemporaries(dir);
   if (stale > 0) std::fprintf(stderr, "geosem: %s: removed %d temporary file(s) left by dead processes\n", dir.c_str(), stale);
@@ -207,6 +220,15 @@ RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool ove
   return RunFolder(dir, info);
 }
 
+void RunFolder::Adopt(const std::string& dir, const RunInfo& info) {
+  std::error_code ec;
+  GEOSEM_CHECK(fs::is_directory(dir, ec), dir, ": not a folder");
+  GEOSEM_CHECK(!FileExists(dir + "/" + kManifestName), dir, ": already has a ", kManifestName);
+  GEOSEM_CHECK(!FileExists(dir + "/" + kJournalName), dir, ": holds an unfinished geosem run (", kJournalName,
+               "); rerun the command that writes it instead");
+  RunFolder(dir, info).Finish();
+}
+
 void RunFolder::Finish() {
   json files = json::array();
   for (const auto& rel : ListRunFiles(dir_)) {
@@ -231,7 +253,9 @@ void RunFolder::Finish() {
   fs::remove(dir_ + "/" + kJournalName, ec);
 }
 
-void WriteRunFolderAnnex(const std::string& dir, const std::string& rel, const std::string& contents) {
+namespace {
+// Replaces or adds `rel`'s entry (an annex) in DIR's manifest.
+void ListAnnex(const std::string& dir, const std::string& rel, uint64_t size, uint32_t crc) {
   const std::string mpath = dir + "/" + kManifestName;
   json j = ReadJsonFile(mpath);
   GEOSEM_CHECK(j.contains("files") && j["files"].is_array(), mpath, ": malformed manifest (no files list)");
@@ -244,16 +268,55 @@ void WriteRunFolderAnnex(const std::string& dir, const std::string& rel, const s
     }
     files.push_back(f);
   }
-  const std::string path = dir + "/" + rel;
-  WriteFileAtomic(path, contents.data(), contents.size());
-  files.push_back({{"path", rel}, {"size", static_cast<uint64_t>(contents.size())},
-                   {"crc32", Hex32(static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0),
-                                                               reinterpret_cast<const Bytef*>(contents.data()),
-                                                               static_cast<uInt>(contents.size()))))},
-                   {"annex", true}});
+  files.push_back({{"path", rel}, {"size", size}, {"crc32", Hex32(crc)}, {"annex", true}});
   j["files"] = std::move(files);
   const std::string text = j.dump(2) + "\n";
   WriteFileAtomic(mpath, text.data(), text.size());
+}
+
+void CheckNotOwnResult(const std::string& dir, const std::string& rel) {
+  const json j = ReadJsonFile(dir + "/" + kManifestName);
+  if (j.contains("files") && j["files"].is_array())
+    for (const auto& f : j["files"])
+      GEOSEM_CHECK(f.value("path", "") != rel || f.value("annex", false), dir, "/", rel,
+                   " is one of the run's own results, not a report about it: refusing to replace it");
+}
+}  // namespace
+
+void WriteRunFolderAnnex(const std::string& dir, const std::string& rel, const std::string& contents) {
+  CheckNotOwnResult(dir, rel);
+  WriteFileAtomic(dir + "/" + rel, contents.data(), contents.size());
+  const uint32_t crc = static_cast<uint32_t>(
+      crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(contents.data()), static_cast<uInt>(contents.size())));
+  ListAnnex(dir, rel, contents.size(), crc);
+}
+
+void AddRunFolderAnnex(const std::string& dir, const std::string& file) {
+  std::error_code ec;
+  const fs::path root = fs::weakly_canonical(fs::absolute(dir), ec);
+  const fs::path f = fs::weakly_canonical(fs::absolute(file), ec);
+  const std::string rel = fs::relative(f, root, ec).generic_string();
+  GEOSEM_CHECK(!ec && !rel.empty() && rel.rfind("..", 0) != 0, file, ": not inside the run folder ", dir);
+  const auto size = fs::file_size(f, ec);
+  GEOSEM_CHECK(!ec, file, ": cannot stat (", ec.message(), ")");
+  ListAnnex(dir, rel, size, FileCrc32(f.string()));
+}
+
+std::string FindEnclosingRunFolder(const std::string& path) {
+  std::error_code ec;
+  fs::path p = fs::weakly_canonical(fs::absolute(path), ec);
+  if (ec) return "";
+  for (int up = 0; up < 8 && p.has_parent_path() && p.parent_path() != p; ++up) {
+    p = p.parent_path();
+    if (FileExists((p / kJournalName).string())) return "";
+    if (FileExists((p / kManifestName).string())) return p.string();
+  }
+  return "";
+}
+
+void AnnexIfInsideRunFolder(const std::string& file) {
+  const std::string root = FindEnclosingRunFolder(file);
+  if (!root.empty()) AddRunFolderAnnex(root, file);
 }
 
 void VerifyRunFolder(const std::string& dir_in, const std::string& what, bool checksums) {

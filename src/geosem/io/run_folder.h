@@ -80,6 +80,10 @@ class RunFolder {
                          const std::string& flag = "--out");
   // Writes the manifest listing every file below the folder, then removes the journal.
   void Finish();
+  // For results made outside geosem (another stereo tool's depth maps, a hand-made mesh): writes
+  // a manifest for the files `dir` holds now, so geosem's readers accept the folder. Refused when
+  // `dir` already has a manifest or an unfinished run's journal.
+  static void Adopt(const std::string& dir, const RunInfo& info);
   const std::string& dir() const { return dir_; }
 
  private:
@@ -92,6 +96,16 @@ class RunFolder {
 // by default): writes DIR/rel atomically and lists it in the manifest as an annex, so the folder
 // still verifies. Refused when `rel` is one of the run's own files (not an annex).
 void WriteRunFolderAnnex(const std::string& dir, const std::string& rel, const std::string& contents);
+// Lists an already written file below finished run folder `dir` as an annex (same rules).
+void AddRunFolderAnnex(const std::string& dir, const std::string& file);
+// The finished run folder that `path` (a file or folder, existing or not) lies in: the nearest
+// ancestor holding a manifest, "" when there is none or when an unfinished run (journal) is
+// nearer (its files become part of that run when it finishes).
+std::string FindEnclosingRunFolder(const std::string& path);
+// For reports written about a run's results (eval mesh's JSON and heat maps, render's PNG): when
+// `file` lies inside a finished run folder, lists it there as an annex so the folder still
+// verifies; otherwise does nothing.
+void AnnexIfInsideRunFolder(const std::string& file);
 
 // Throws geosem::Error (naming `what` and `dir`) unless `dir` is a finished run folder whose
 // files all match its manifest. With `checksums` false only presence and sizes are compared.

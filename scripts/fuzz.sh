@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets (fuzz/: Debian clang, ASan + UBSan) in build-fuzz/ and runs each for
+# SECONDS over a copy of its committed seed corpus (fuzz/corpus/<target>/; new inputs it finds go
+# to build-fuzz/corpus/<target>/, crashes to build-fuzz/crashes/<target>/). Prints executions and
+# findings per target; exits 1 if any target found a crash.
+#   scripts/fuzz.sh [SECONDS] [TARGET ...]        (default 20 s each, every target; CI runs 20 s)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SECONDS_EACH=${1:-20}
+shift || true
+command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ not found (scripts/install-deps.sh installs it)" >&2; exit 2; }
+CC=clang CXX=clang++ cmake -S fuzz -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+cmake --build build-fuzz -j "$(nproc)" >/dev/null
+TARGETS=("$@")
+if [ ${#TARGETS[@]} -eq 0 ]; then
+  for s in fuzz/fuzz_*.cc; do TARGETS+=("$(basename "$s" .cc)"); done
+fi
+found=0
+for t in "${TARGETS[@]}"; do
+  work=build-fuzz/corpus/$t
+  crashes=build-fuzz/crashes/$t
+  mkdir -p "$work" "$crashes"
+  log=build-fuzz/$t.log
+  # -rss_limit_mb: 2 GB; -timeout: one input may take at most 10 s; -max_len covers the seeds.
+  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+    "build-fuzz/$t" "$work" "fuzz/corpus/$t" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=10 \
+    -max_len=200000 -artifact_prefix="$crashes/" -print_final_stats=1 >"$log" 2>&1 && rc=0 || rc=$?
+  execs=$(grep -m1 "stat::number_of_executed_units" "$log" | awk '{print $2}')
+  n_crash=$(find "$crashes" -type f | wc -l)
+  printf 'fuzz %-16s %4ss  %10s execs  rc %d  %d crash file(s)\n' "$t" "$SECONDS_EACH" "${execs:-?}" "$rc" "$n_crash"
+  if [ "$rc" -ne 0 ] || [ "$n_crash" -gt 0 ]; then
+    found=1
+    grep -E "ERROR|SUMMARY|runtime error|unexpected exception" "$log" | head -5
+  fi
+done
+exit $found
