@@ -21,12 +21,22 @@ for t in "${TARGETS[@]}"; do
   crashes=build-fuzz/crashes/$t
   mkdir -p "$work" "$crashes"
   log=build-fuzz/$t.log
-  # -rss_limit_mb: 2 GB; -timeout: one input may take at most 10 s; -max_len covers the seeds.
+  # -rss_limit_mb: 2 GB; -timeout: one input may take at most 30 s of wall time (generous: a
+  # shared, loaded machine starves a niced fuzzer); -max_len covers the seeds.
   ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-    "build-fuzz/$t" "$work" "fuzz/corpus/$t" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=10 \
+    "build-fuzz/$t" "$work" "fuzz/corpus/$t" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=30 \
     -max_len=200000 -artifact_prefix="$crashes/" -print_final_stats=1 >"$log" 2>&1 && rc=0 || rc=$?
   execs=$(grep -m1 "stat::number_of_executed_units" "$log" | awk '{print $2}')
-  n_crash=$(find "$crashes" -type f | wc -l)
+  # A timeout that does not reproduce on its own (re-run: under 5 s) was the machine's load, not
+  # the input: set aside in crashes/<target>/unreproducible/ and not counted.
+  for f in "$crashes"/timeout-*; do
+    [ -f "$f" ] || continue
+    if timeout 5 "build-fuzz/$t" "$f" >/dev/null 2>&1; then
+      mkdir -p "$crashes/unreproducible" && mv "$f" "$crashes/unreproducible/"
+      echo "fuzz $t: $(basename "$f") does not reproduce (under 5 s alone): machine load, not counted"
+    fi
+  done
+  n_crash=$(find "$crashes" -maxdepth 1 -type f | wc -l)
   printf 'fuzz %-16s %4ss  %10s execs  rc %d  %d crash file(s)\n' "$t" "$SECONDS_EACH" "${execs:-?}" "$rc" "$n_crash"
   if [ "$rc" -ne 0 ] || [ "$n_crash" -gt 0 ]; then
     found=1

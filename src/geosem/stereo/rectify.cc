@@ -79,6 +79,9 @@ StereoRectification ComputeRectification(const PinholeCamera& left, const Rigid3
     r.doffs_px = right.cx - left.cx;
     return r;
   }
+  GEOSEM_CHECK(std::abs(right_centre.z()) < std::hypot(right_centre.x(), right_centre.y()), where,
+               ": baseline is mostly along the optical axis (right camera centre in the left frame ",
+               right_centre.transpose(), "): one camera is in front of the other, not beside it; stereo needs a sideways baseline");
   GEOSEM_CHECK(std::abs(right_centre.x()) > std::abs(right_centre.y()), where,
                ": baseline is mostly vertical (right camera centre in the left frame ", right_centre.transpose(),
                "); geosem rectifies horizontal pairs only");

@@ -282,7 +282,18 @@ TEST(Rectify, RejectsUnusableGeometry) {
   const Rigid3d id;
   EXPECT_THROW(ComputeRectification(cam, id, cam, id), Error);  // zero baseline
   const Rigid3d vertical(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, -0.1, 0));
-  EXPECT_THROW(ComputeRectification(cam, id, cam, vertical), Error);
+  auto message = [&](const Rigid3d& right) {
+    try {
+      ComputeRectification(cam, id, cam, right);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message(vertical).find("baseline is mostly vertical"), std::string::npos);
+  // One camera in front of the other: named as such, not as a vertical baseline.
+  const Rigid3d forward(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, -0.1));
+  EXPECT_NE(message(forward).find("mostly along the optical axis"), std::string::npos) << message(forward);
   const Rigid3d swapped = Rotation(0, 0.5, 0) * Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.1, 0, 0));
   EXPECT_THROW(ComputeRectification(cam, id, cam, swapped), Error);  // right camera on the left
   PinholeCamera small = cam;
