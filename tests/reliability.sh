@@ -130,6 +130,14 @@ expect_refusal "fuse: byte-swapped GT depth" "looks byte-swapped" -- "$B" fuse -
 cp "$SEQ/vcam_4/vcam_4_f00001_dmap.bin" $BS/vcam_4/
 rm $BS/vcam_3/vcam_3_f00002_undist.png
 expect_refusal "stereo: a missing right image" "vcam_3_f00002_undist.png: missing \(the right image of" -- "$B" stereo --sequence $BS --out st6 --quiet
+python3 - $BS/vcam_0/vcam_0_f00002_undist.png <<'PY'
+import struct, sys, zlib
+def chunk(t, d): return struct.pack('>I', len(d)) + t + d + struct.pack('>I', zlib.crc32(t + d) & 0xffffffff)
+open(sys.argv[1], 'wb').write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack('>IIBBBBB', 1, 1, 8, 2, 0, 0, 0))
+                             + chunk(b'IDAT', zlib.compress(b'\x00\x01\x02\x03')) + chunk(b'IEND', b''))
+PY
+expect_refusal "fuse: a 1x1 image beside 160x120 labels and depth" "vcam_0_f00002_undist.png: image is 1x1 but its label image and depth map are 160x120.*the image is the odd one out" -- "$B" fuse --sequence $BS --cams 0 --out f15 --quiet
+cp "$SEQ/vcam_0/vcam_0_f00002_undist.png" $BS/vcam_0/
 mkdir -p empty_ds/clear_0001/vcam_0 empty_ds/clear_0001/vcam_1
 "$B" check --dataset empty_ds/clear_0001 --quiet > check.txt 2>&1 && fail "check passes a sequence with zero frames"
 grep -q "no frames" check.txt || fail "check does not say the sequence has no frames"

@@ -339,8 +339,18 @@ View Sequence::LoadView(int cam, int frame, const ViewParts& parts) const {
   if (parts.labels && Has(cam, frame, kLabelSuffix)) {
     const std::string p = Path(cam, frame, kLabelSuffix);
     v.labels = ReadLabelPng(p);
-    GEOSEM_CHECK(v.labels.SameSize(w, h), p, ": label image is ", v.labels.width(), "x", v.labels.height(),
-                 ", expected ", w, "x", h, " like ", image_path);
+    if (!v.labels.SameSize(w, h)) {
+      // Which file is wrong: when the depth file fits the labels' size, it is the image.
+      std::error_code ec;
+      const std::string dp = Path(cam, frame, kDepthSuffix);
+      const auto dsize = Has(cam, frame, kDepthSuffix) ? fs::file_size(dp, ec) : 0;
+      const bool image_odd = !ec && dsize == static_cast<uintmax_t>(v.labels.width()) * v.labels.height() * 4;
+      if (image_odd)
+        Fail(image_path, ": image is ", w, "x", h, " but its label image and depth map are ", v.labels.width(), "x",
+             v.labels.height(), " (", p, ", ", dp, "): the image is the odd one out");
+      Fail(p, ": label image is ", v.labels.width(), "x", v.labels.height(), ", expected ", w, "x", h, " like ",
+           image_path);
+    }
   }
   if (parts.depth && Has(cam, frame, kDepthSuffix)) {
     const std::string p = Path(cam, frame, kDepthSuffix);
