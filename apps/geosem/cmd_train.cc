@@ -11,6 +11,7 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/io/run_folder.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/core/progress.h"
@@ -93,6 +94,9 @@ int RunTrain(TrainArgs& a) {
     guard.OutputFile(o.out + ".train.json", "--out's .train.json");
     guard.OutputFile(o.checkpoint.empty() ? o.out + ".ckpt" : o.checkpoint, "the checkpoint (--checkpoint)");
     guard.Check();
+    // Sequences geosem rendered must still be the files it wrote (sizes: cheap for GBs of data).
+    for (const auto& d : net::ExpandSequences(o.data)) io::VerifyIfGeosemFolder(d, "--data", /*checksums=*/false);
+    for (const auto& d : net::ExpandSequences(o.val)) io::VerifyIfGeosemFolder(d, "--val", /*checksums=*/false);
   }
   const net::TrainResult r = net::Train(o);
   if (o.max_steps > 0 && r.steps >= o.max_steps && r.epochs_done < o.epochs) {
