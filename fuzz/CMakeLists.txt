@@ -35,3 +35,14 @@ foreach(src ${TARGETS})
   target_link_options(${name} PRIVATE -fsanitize=address,undefined,fuzzer)
   target_link_libraries(${name} PRIVATE geosem_parsers)
 endforeach()
+
+# The model file: needs LibTorch (Debian's libtorch-dev, not instrumented; geosem's net/ model
+# sources are). Off by default: it compiles LibTorch headers with clang (minutes).
+option(GEOSEM_FUZZ_TORCH "Also build fuzz_model (LibTorch model files)" OFF)
+if(GEOSEM_FUZZ_TORCH)
+  find_package(Torch REQUIRED)
+  add_executable(fuzz_model torch/fuzz_model.cc ${SRC}/geosem/net/model.cc ${SRC}/geosem/net/model_file.cc)
+  target_compile_options(fuzz_model PRIVATE -fsanitize=address,undefined,fuzzer -fno-sanitize=vptr -fno-omit-frame-pointer -g -O1)
+  target_link_options(fuzz_model PRIVATE -fsanitize=address,undefined,fuzzer)
+  target_link_libraries(fuzz_model PRIVATE geosem_parsers ${TORCH_LIBRARIES})
+endif()

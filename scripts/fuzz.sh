@@ -4,16 +4,21 @@
 # to build-fuzz/corpus/<target>/, crashes to build-fuzz/crashes/<target>/). Prints executions and
 # findings per target; exits 1 if any target found a crash.
 #   scripts/fuzz.sh [SECONDS] [TARGET ...]        (default 20 s each, every target; CI runs 20 s)
+#   GEOSEM_FUZZ_TORCH=1 scripts/fuzz.sh ...       also the model-file target (fuzz/torch/)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_EACH=${1:-20}
 shift || true
 command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ not found (scripts/install-deps.sh installs it)" >&2; exit 2; }
-CC=clang CXX=clang++ cmake -S fuzz -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+# GEOSEM_FUZZ_TORCH=1 also builds and runs fuzz_model (model files; compiles LibTorch headers: minutes).
+TORCH=${GEOSEM_FUZZ_TORCH:-0}
+CC=clang CXX=clang++ cmake -S fuzz -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DGEOSEM_FUZZ_TORCH=$([ "$TORCH" = 1 ] && echo ON || echo OFF) >/dev/null
 cmake --build build-fuzz -j "$(nproc)" >/dev/null
 TARGETS=("$@")
 if [ ${#TARGETS[@]} -eq 0 ]; then
   for s in fuzz/fuzz_*.cc; do TARGETS+=("$(basename "$s" .cc)"); done
+  [ "$TORCH" = 1 ] && TARGETS+=(fuzz_model)
 fi
 found=0
 for t in "${TARGETS[@]}"; do

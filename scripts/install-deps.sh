@@ -5,6 +5,7 @@
 # nodejs + npm build the report's 3D viewer (web/: `npm ci` from web/package-lock.json runs in the
 # build); chromium runs the report's browser test (ctest report/browser). Without them geosem still
 # builds, reports fall back to tables and PNGs, and the browser test is skipped.
+# gnuplot-nox draws the PNG plots of the experiments (Fig. 4, Fig. 5).
 # clang + libclang-rt-14-dev build the libFuzzer targets (fuzz/, scripts/fuzz.sh; ASan + UBSan).
 # Idempotent: packages already installed are skipped without touching apt.
 #   scripts/install-deps.sh            build + tests + demo
@@ -18,6 +19,7 @@ PACKAGES=(
   libtorch-dev libopenblas0-pthread
   nodejs chromium
   clang libclang-rt-14-dev
+  gnuplot-nox
 )
 # Debian's npm package; a NodeSource nodejs ships npm itself and conflicts with it.
 command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
