@@ -17,12 +17,13 @@ i=0
 for s in "${SCENES[@]}"; do
   e1=${ENVS[$(( i % 5 ))]}
   e2=${ENVS[$(( (i + 2) % 5 ))]}
-  [ -f "$OUT/train/${e1}_$s/.done" ] || { $B synth --scene "$s" --env "$e1" --frames 4 --step 4.1 --no-gt --quiet --out "$OUT/train" && touch "$OUT/train/${e1}_$s/.done"; }
-  [ -f "$OUT/train/${e2}_$s/.done" ] || { $B synth --scene "$s" --env "$e2" --frames 4 --step 4.7 --no-gt --quiet --out "$OUT/train" && touch "$OUT/train/${e2}_$s/.done"; }
+  # A finished sequence has its manifest (io/run_folder.h); an unfinished one is replaced.
+  [ -f "$OUT/train/${e1}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e1" --frames 4 --step 4.1 --no-gt --quiet --out "$OUT/train"
+  [ -f "$OUT/train/${e2}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e2" --frames 4 --step 4.7 --no-gt --quiet --out "$OUT/train"
   i=$(( i + 1 ))
   echo "make_training_data: scene $s ($e1, $e2) done ($i/${#SCENES[@]})"
 done
 for e in "${ENVS[@]}"; do
-  [ -f "$OUT/val/${e}_0288/.done" ] || { $B synth --scene 0288 --env "$e" --frames 4 --step 4.4 --no-gt --quiet --out "$OUT/val" && touch "$OUT/val/${e}_0288/.done"; }
+  [ -f "$OUT/val/${e}_0288/geosem-manifest.json" ] || $B synth --scene 0288 --env "$e" --frames 4 --step 4.4 --no-gt --quiet --out "$OUT/val"
 done
 echo "make_training_data: done -> $OUT/train (60 sequences), $OUT/val (5 sequences)"
