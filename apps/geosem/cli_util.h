@@ -6,7 +6,9 @@
 #include <vector>
 
 #include "geosem/core/error.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/io/rdms.h"
+#include "geosem/io/run_folder.h"
 
 namespace geosem::cli {
 
@@ -72,6 +74,21 @@ inline void ParseSize(const std::string& s, const char* flag, int* w, int* h) {
     ok = false;
   }
   GEOSEM_CHECK(ok, flag, " expects WIDTHxHEIGHT, e.g. 320x240, got '", s, "'");
+}
+
+// `eval depth` / `eval semantics`: the prediction folder must be a finished run, the GT sequence
+// verified when geosem wrote it; the default report is an annex of the prediction run
+// (io::WriteRunFolderAnnex), an explicit --json must lie outside both inputs.
+inline void GuardPredictionEval(const std::string& pred, const std::string& sequence, const std::string& json) {
+  OutputGuard guard;
+  guard.InputFolder(sequence, "--sequence");
+  if (!json.empty()) {
+    guard.InputFolder(pred, "--pred");
+    guard.OutputFile(json, "--json");
+  }
+  guard.Check();
+  io::VerifyRunFolder(pred, "--pred");
+  io::VerifyIfGeosemFolder(sequence, "--sequence");
 }
 
 }  // namespace geosem::cli

@@ -48,19 +48,7 @@ std::vector<int> ParseCams(const std::string& s) { return cli::ParseCamList(s, "
 
 int RunEvalDepth(const EvalDepthArgs& a) {
   a.Check();
-  {
-    // The default report is an annex of the prediction run (io::WriteRunFolderAnnex); an explicit
-    // --json must lie outside both inputs.
-    OutputGuard guard;
-    guard.InputFolder(a.sequence, "--sequence");
-    if (!a.json.empty()) {
-      guard.InputFolder(a.pred, "--pred");
-      guard.OutputFile(a.json, "--json");
-    }
-    guard.Check();
-    io::VerifyRunFolder(a.pred, "--pred");
-    io::VerifyIfGeosemFolder(a.sequence, "--sequence");
-  }
+  cli::GuardPredictionEval(a.pred, a.sequence, a.json);
   const io::Sequence gt_seq = io::Sequence::Open(a.sequence);
   const io::Sequence pred_seq = io::Sequence::Open(a.pred);
   std::vector<int> cams = a.cams.empty() ? pred_seq.cameras() : ParseCams(a.cams);

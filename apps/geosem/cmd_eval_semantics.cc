@@ -41,19 +41,7 @@ struct EvalSemanticsArgs {
 
 int RunEvalSemantics(const EvalSemanticsArgs& a) {
   a.Check();
-  {
-    // The default report is an annex of the prediction run (io::WriteRunFolderAnnex); an explicit
-    // --json must lie outside both inputs.
-    OutputGuard guard;
-    guard.InputFolder(a.sequence, "--sequence");
-    if (!a.json.empty()) {
-      guard.InputFolder(a.pred, "--pred");
-      guard.OutputFile(a.json, "--json");
-    }
-    guard.Check();
-    io::VerifyRunFolder(a.pred, "--pred");
-    io::VerifyIfGeosemFolder(a.sequence, "--sequence");
-  }
+  cli::GuardPredictionEval(a.pred, a.sequence, a.json);
   eval::SemanticFolderOptions o;
   o.cams = cli::ParseCamList(a.cams, "");
   o.min_depth_m = a.min_depth;

@@ -4,11 +4,24 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <system_error>
 #include <vector>
 
+#include "geosem/core/error.h"
+
 namespace geosem::testing {
+
+// The message of the geosem::Error that `f` throws, "" when it throws none.
+inline std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const ::geosem::Error& e) {
+    return e.what();
+  }
+  return "";
+}
 
 // A fresh temporary folder <tmp>/geosem_<name>_<pid>, removed with its contents at the end of
 // the test.

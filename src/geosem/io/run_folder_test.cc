@@ -19,14 +19,7 @@ using testing::WriteText;
 
 RunInfo Info(const std::string& command) { return RunInfo{command, "geosem " + command + " --out X", "a = 1", "0.1.0"}; }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using ::geosem::testing::ErrorOf;
 
 void MakeRun(const std::string& dir, const std::string& command, const std::vector<std::string>& files) {
   RunFolder rf = RunFolder::Begin(dir, Info(command), /*overwrite=*/true);

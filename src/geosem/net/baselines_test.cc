@@ -40,14 +40,7 @@ ModelConfig Config(const std::string& arch, double width = 0.0625, int classes =
 
 const std::vector<std::string> kArchs = {"multitask", "unet", "fusenet", "fusenet-d", "d3net"};
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using ::geosem::testing::ErrorOf;
 
 TEST(Baselines, ForwardShapesOfEveryArch) {
   torch::NoGradGuard ng;

@@ -27,14 +27,7 @@ ModelConfig Tiny(double width = 0.0625, int classes = 9) {
   return c;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using ::geosem::testing::ErrorOf;
 
 TEST(Model, ForwardShapesIncludingSizesNotDivisibleBy16) {
   torch::manual_seed(0);

@@ -18,14 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using ::geosem::testing::ErrorOf;
 
 TEST(Tables2d, BudgetParsesAndNamesBadKeys) {
   const Budget b = Budget::Parse("epochs=3,images=10,size=64x48,crop=48x32,width=0.125,batch=2");
