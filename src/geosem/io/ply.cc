@@ -296,6 +296,9 @@ PlyData ParsePly(const std::string& path, bool want_faces) {
     const bool keep_face = is_face && want_faces;
     if (is_face && want_faces)
       GEOSEM_CHECK(HasRoles(el, {Role::kIndices}), path, ": PLY face element has no vertex_indices list");
+    // An element without properties stores nothing: there is nothing to read, whatever its count
+    // (found by fuzz_ply: "element x 6148914691236517206" with no property looped for hours).
+    if (el.props.empty()) continue;
     // The smallest possible size of an instance; rejects absurd counts before allocating.
     size_t min_bytes = 0;
     for (const Prop& p : el.props) min_bytes += reader.ascii() ? 2 : TypeSize(p.list ? p.count_type : p.type);

@@ -12,6 +12,7 @@ namespace geosem::io {
 namespace {
 using testing::ExpectErrorNaming;
 using testing::TempDir;
+using testing::WriteText;
 
 PointCloud RandomCloud(size_t n, unsigned seed, bool all_attributes) {
   std::mt19937 rng(seed);
@@ -315,6 +316,31 @@ TEST(Ply, FailedWriteLeavesNoFile) {
   EXPECT_EQ(dir.Files(), std::vector<std::string>{"m.ply"});
   ExpectErrorNaming([&] { WritePlyMesh(dir / "no/dir/m.ply", m); }, dir / "no/dir/m.ply", "cannot write");
   EXPECT_EQ(dir.Files(), std::vector<std::string>{"m.ply"});
+}
+
+TEST(Ply, ElementWithoutPropertiesAndAHugeCountIsSkippedAtOnce) {
+  // Regression (fuzz_ply timeout): an element with no property and a count of 6e18 was iterated.
+  TempDir dir("ply_empty_element");
+  for (const std::string fmt : {"ascii", "binary_little_endian", "binary_big_endian"}) {
+    const std::string p = dir.path() + "/e_" + fmt + ".ply";
+    std::string body = "ply\nformat " + fmt + " 1.0\nelement junk 6148914691236517206\nelement vertex 1\n"
+                       "property float x\nproperty float y\nproperty float z\nend_header\n";
+    if (fmt == "ascii") {
+      body += "1 2 3\n";
+    } else {
+      const float v[3] = {1, 2, 3};
+      for (float f : v) {
+        uint32_t u;
+        std::memcpy(&u, &f, 4);
+        for (int b = 0; b < 4; ++b)
+          body.push_back(static_cast<char>(fmt == "binary_big_endian" ? (u >> (24 - 8 * b)) & 0xff : (u >> (8 * b)) & 0xff));
+      }
+    }
+    WriteText(p, body);
+    const PointCloud c = ReadPlyPointCloud(p);
+    ASSERT_EQ(c.points.size(), 1u) << fmt;
+    EXPECT_EQ(c.points[0].z(), 3.0f) << fmt;
+  }
 }
 
 }  // namespace
