@@ -28,10 +28,12 @@ for t in "${TARGETS[@]}"; do
   log=build-fuzz/$t.log
   # -rss_limit_mb: 2 GB; -timeout: one input may take at most 30 s of wall time (generous: a
   # shared, loaded machine starves a niced fuzzer); -max_len covers the seeds.
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+  # LibTorch keeps static allocations alive: no leak check for the model-file target.
+  leaks=$([ "$t" = fuzz_model ] && echo 0 || echo 1)
+  ASAN_OPTIONS=detect_leaks=$leaks UBSAN_OPTIONS=print_stacktrace=1 \
     "build-fuzz/$t" "$work" "fuzz/corpus/$t" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=30 \
-    -max_len=200000 -artifact_prefix="$crashes/" -print_final_stats=1 >"$log" 2>&1 && rc=0 || rc=$?
-  execs=$(grep -m1 "stat::number_of_executed_units" "$log" | awk '{print $2}')
+    -max_len="$([ "$t" = fuzz_model ] && echo 300000 || echo 200000)" -artifact_prefix="$crashes/" -print_final_stats=1 >"$log" 2>&1 && rc=0 || rc=$?
+  execs=$(grep -m1 "stat::number_of_executed_units" "$log" | awk '{print $2}' || true)
   # A timeout that does not reproduce on its own (re-run: under 5 s) was the machine's load, not
   # the input: set aside in crashes/<target>/unreproducible/ and not counted.
   for f in "$crashes"/timeout-*; do
@@ -45,7 +47,7 @@ for t in "${TARGETS[@]}"; do
   printf 'fuzz %-16s %4ss  %10s execs  rc %d  %d crash file(s)\n' "$t" "$SECONDS_EACH" "${execs:-?}" "$rc" "$n_crash"
   if [ "$rc" -ne 0 ] || [ "$n_crash" -gt 0 ]; then
     found=1
-    grep -E "ERROR|SUMMARY|runtime error|unexpected exception" "$log" | head -5
+    grep -E "ERROR|SUMMARY|runtime error|unexpected exception" "$log" | head -5 || true
   fi
 done
 exit $found

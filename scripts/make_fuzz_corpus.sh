@@ -60,4 +60,15 @@ if "$B" infer --help >/dev/null 2>&1; then
   "$B" infer --sequence "$Q" --cams 0 --scores --no-vis --ndisp 16 --out "$T/i" --quiet >/dev/null
   cp "$T/i/vcam_0/vcam_0_f00001_scores.bin" "$C/fuzz_scores/"
 fi
+if "$B" train --help >/dev/null 2>&1; then  # model files (fuzz_model, GEOSEM_FUZZ_TORCH=1): tiny, 2 steps
+  mkdir -p "$C/fuzz_model"
+  "$B" synth --scene 7 --frames 1 --width 64 --height 48 --out "$T/m" --quiet --no-gt >/dev/null
+  for a in multitask unet; do
+    "$B" train --model $a --depth-input gt --width 0.02 --work-size 64x48 --crop 32x32 --batch 2 --epochs 1 \
+      --data "$T/m" --out "$T/$a.pt" --quiet --threads 1 >/dev/null
+  done
+  cp "$T/multitask.pt" "$C/fuzz_model/multitask_w002.pt"
+  cp "$T/unet.pt" "$C/fuzz_model/unet_w002.pt"
+  head -c 2000 "$T/unet.pt" > "$C/fuzz_model/unet_truncated.pt"
+fi
 du -sh "$C"; find "$C" -type f | wc -l
