@@ -28,11 +28,15 @@ for t in "${TARGETS[@]}"; do
   log=build-fuzz/$t.log
   # -rss_limit_mb: 2 GB; -timeout: one input may take at most 30 s of wall time (generous: a
   # shared, loaded machine starves a niced fuzzer); -max_len covers the seeds.
-  # LibTorch keeps static allocations alive: no leak check for the model-file target.
-  leaks=$([ "$t" = fuzz_model ] && echo 0 || echo 1)
-  ASAN_OPTIONS=detect_leaks=$leaks UBSAN_OPTIONS=print_stacktrace=1 \
+  # The model-file target: LibTorch keeps static allocations alive (no leak check), and a corrupt
+  # archive makes it request many GB, which geosem's normal build turns into std::bad_alloc and one
+  # line: let ASan fail such allocations the same way instead of aborting.
+  asan=detect_leaks=1
+  extra=()
+  if [ "$t" = fuzz_model ]; then asan=detect_leaks=0:allocator_may_return_null=1; extra=(-malloc_limit_mb=1000000 -rss_limit_mb=8192); fi
+  ASAN_OPTIONS=$asan UBSAN_OPTIONS=print_stacktrace=1 \
     "build-fuzz/$t" "$work" "fuzz/corpus/$t" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=30 \
-    -max_len="$([ "$t" = fuzz_model ] && echo 300000 || echo 200000)" -artifact_prefix="$crashes/" -print_final_stats=1 >"$log" 2>&1 && rc=0 || rc=$?
+    -max_len="$([ "$t" = fuzz_model ] && echo 300000 || echo 200000)" -artifact_prefix="$crashes/" -print_final_stats=1 "${extra[@]}" >"$log" 2>&1 && rc=0 || rc=$?
   execs=$(grep -m1 "stat::number_of_executed_units" "$log" | awk '{print $2}' || true)
   # A timeout that does not reproduce on its own (re-run: under 5 s) was the machine's load, not
   # the input: set aside in crashes/<target>/unreproducible/ and not counted.

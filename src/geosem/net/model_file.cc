@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <new>
 #include <nlohmann/json.hpp>
 
 #include "geosem/core/error.h"
@@ -88,6 +89,9 @@ void OpenArchive(torch::serialize::InputArchive& archive, const std::string& pat
   } catch (const c10::Error& e) {
     throw Error(path + ": not a readable model file (corrupt or truncated LibTorch archive: " +
                 FirstLine(e.what_without_backtrace()) + ")");
+  } catch (const std::bad_alloc&) {
+    // A corrupt archive can declare a record of many GB (found by fuzz_model).
+    throw Error(path + ": not a readable model file (it declares a record too large to load: corrupt, or not a geosem model)");
   } catch (const std::exception& e) {
     throw Error(path + ": not a readable model file (" + FirstLine(e.what()) + ")");
   }
