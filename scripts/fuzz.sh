@@ -33,7 +33,7 @@ for t in "${TARGETS[@]}"; do
   # line: let ASan fail such allocations the same way instead of aborting.
   asan=detect_leaks=1
   extra=()
-  if [ "$t" = fuzz_model ]; then asan=detect_leaks=0:allocator_may_return_null=1; extra=(-malloc_limit_mb=1000000 -rss_limit_mb=8192); fi
+  if [ "$t" = fuzz_model ]; then asan=detect_leaks=0:allocator_may_return_null=1:max_allocation_size_mb=4096; extra=(-malloc_limit_mb=1000000 -rss_limit_mb=8192); fi
   ASAN_OPTIONS=$asan UBSAN_OPTIONS=print_stacktrace=1 \
     "build-fuzz/$t" "$work" "fuzz/corpus/$t" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=30 \
     -max_len="$([ "$t" = fuzz_model ] && echo 300000 || echo 200000)" -artifact_prefix="$crashes/" -print_final_stats=1 "${extra[@]}" >"$log" 2>&1 && rc=0 || rc=$?
