@@ -12,6 +12,14 @@
 
 namespace geosem::cli {
 
+// Throws geosem::Error "<flag> lists <what> <v> twice ..." when `values` repeats one.
+inline void RequireDistinct(const std::vector<int>& values, const std::string& flag, const char* what) {
+  for (size_t i = 0; i < values.size(); ++i)
+    for (size_t j = 0; j < i; ++j)
+      GEOSEM_CHECK(values[j] != values[i], flag, " lists ", what, " ", values[i], " twice: each ", what,
+                   " is used once");
+}
+
 // Parses "0,2,4" into camera indices. An empty string gives an empty list; an item that is not a
 // non-negative integer, or a camera listed twice, throws geosem::Error "<command>: --cams expects ...", or "--cams expects
 // ..." when `command` is empty (main.cc already prefixes "geosem <command>: error: ").
@@ -30,11 +38,9 @@ inline std::vector<int> ParseCamList(const std::string& s, const std::string& co
     }
     GEOSEM_CHECK(pos == item.size() && !item.empty() && v >= 0, command, command.empty() ? "" : ": ",
                  "--cams expects comma-separated camera indices, got '", s, "'");
-    for (int prev : out)
-      GEOSEM_CHECK(prev != v, command, command.empty() ? "" : ": ", "--cams lists camera ", v,
-                   " twice ('", s, "'): each camera is used once");
     out.push_back(v);
   }
+  RequireDistinct(out, command.empty() ? "--cams" : command + ": --cams", "camera");
   return out;
 }
 
@@ -57,6 +63,19 @@ inline std::vector<int> SelectLeftCams(const io::Sequence& seq, const std::strin
   }
   GEOSEM_CHECK(!cams.empty(), seq.dir(), ": no stereo pair (vcam_2i with vcam_2i+1)");
   return cams;
+}
+
+// The (left camera, frame) pairs of `cams` in `seq`, in order. A left image without its right image
+// is a damaged sequence: an error naming the missing file, never a frame skipped silently.
+inline std::vector<std::pair<int, int>> StereoFrames(const io::Sequence& seq, const std::vector<int>& cams) {
+  std::vector<std::pair<int, int>> out;
+  for (int k : cams)
+    for (int f : seq.frames(k)) {
+      GEOSEM_CHECK(seq.Has(k + 1, f, io::kImageSuffix), seq.Path(k + 1, f, io::kImageSuffix),
+                   ": missing (the right image of ", seq.Path(k, f, io::kImageSuffix), ")");
+      out.emplace_back(k, f);
+    }
+  return out;
 }
 
 // Parses "320x240" into width and height (both >= 1); throws geosem::Error naming `flag`.
@@ -87,6 +106,7 @@ inline void GuardPredictionEval(const std::string& pred, const std::string& sequ
     guard.OutputFile(json, "--json");
   }
   guard.Check();
+  if (!json.empty()) io::CheckAnnexable(json);
   io::VerifyRunFolder(pred, "--pred");
   io::VerifyIfGeosemFolder(sequence, "--sequence");
 }

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_util.h"
 #include "command.h"
 #include "run_context.h"
 #include "map_outputs.h"
@@ -67,11 +68,8 @@ struct FuseArgs {
     GEOSEM_CHECK(!out.empty(), "--out is required");
     GEOSEM_CHECK(range.size() == 2, "--range expects two numbers min,max, got ", range.size());
     GEOSEM_CHECK(!cams.empty(), "--cams is empty");
-    for (size_t i = 0; i < cams.size(); ++i) {
-      GEOSEM_CHECK(cams[i] >= 0, "--cams: camera index ", cams[i], " is negative");
-      for (size_t j = 0; j < i; ++j)
-        GEOSEM_CHECK(cams[j] != cams[i], "--cams lists camera ", cams[i], " twice: each camera is fused once");
-    }
+    for (int c : cams) GEOSEM_CHECK(c >= 0, "--cams: camera index ", c, " is negative");
+    cli::RequireDistinct(cams, "--cams", "camera");
     GEOSEM_CHECK(std::isfinite(voxel) && voxel > 0, "--voxel must be > 0 metres, got ", voxel);
     GEOSEM_CHECK(std::isfinite(trunc) && trunc >= 0, "--trunc must be >= 0 metres (0 = 3 voxels), got ", trunc);
     GEOSEM_CHECK(std::isfinite(range[0]) && std::isfinite(range[1]) && range[0] >= 0 && range[1] > range[0],

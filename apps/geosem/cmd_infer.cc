@@ -102,12 +102,8 @@ int RunInfer(const InferArgs& a) {
     const io::Sequence& seq = seqs.back();
     const std::vector<int> cams = cli::SelectLeftCams(seq, a.cams);
     const std::string out_dir = single ? a.out : a.out + "/" + seq.name();
+    for (const auto& [k, f] : cli::StereoFrames(seq, cams)) jobs.push_back({seqs.size() - 1, k, f});
     for (int k : cams) {
-      for (int f : seq.frames(k)) {
-        GEOSEM_CHECK(seq.Has(k + 1, f, io::kImageSuffix), seq.Path(k + 1, f, io::kImageSuffix),
-                     ": missing (the right image of ", seq.Path(k, f, io::kImageSuffix), ")");
-        jobs.push_back({seqs.size() - 1, k, f});
-      }
       if (std::find(all_cams.begin(), all_cams.end(), k) == all_cams.end()) all_cams.push_back(k);
     }
   }

@@ -53,6 +53,7 @@ int RunRender(const RenderArgs& a) {
     if (!a.gt.empty()) guard.InputFile(a.gt, "--gt");
     guard.OutputFile(a.out, "--out");
     guard.Check();
+    io::CheckAnnexable(a.out);
   }
   TriangleMesh mesh = io::ReadPlyMesh(a.mesh);
   GEOSEM_CHECK(mesh.num_faces() > 0, a.mesh, ": the mesh has no faces");

@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_util.h"
 #include "command.h"
 #include "run_context.h"
 #include "map_outputs.h"
@@ -67,24 +68,12 @@ struct RunArgs {
   bool no_overlap = false;
   bool stereo_support = false;
   bool overwrite = false;
-  std::string command_line;
 };
 
 std::vector<double> StageList(const std::vector<pipeline::StageTimes>& t, double pipeline::StageTimes::*f) {
   std::vector<double> v;
   for (const auto& x : t) v.push_back(x.*f);
   return v;
-}
-
-// The command as typed (from /proc/self/cmdline), for run.json.
-std::string CommandLine() {
-  std::FILE* f = std::fopen("/proc/self/cmdline", "rb");
-  if (!f) return "";
-  std::string s;
-  for (int c; (c = std::fgetc(f)) != EOF;) s += c ? static_cast<char>(c) : ' ';
-  std::fclose(f);
-  while (!s.empty() && s.back() == ' ') s.pop_back();
-  return s;
 }
 
 int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSourceOptions so) {
@@ -115,11 +104,10 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   o.fuse_scores = !a.hard_labels;
   o.overlap = !a.no_overlap;
   if (a.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
+  cli::RequireDistinct(a.pairs, "--pairs", "pair");
   so.cams.clear();
   for (int p : a.pairs) {
     GEOSEM_CHECK(p >= 0, "--pairs: pair ", p, " is negative");
-    GEOSEM_CHECK(std::find(so.cams.begin(), so.cams.end(), 2 * p) == so.cams.end(), "--pairs lists pair ", p,
-                 " twice: each pair is fused once");
     so.cams.push_back(2 * p);
   }
   so.stereo = o.NeedsStereo();
@@ -243,7 +231,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   // The completion record, last.
   nlohmann::json r;
   r["complete"] = true;
-  r["command"] = a.command_line;
+  r["command"] = cli::CurrentRunInfo().command_line;
   r["sequence"] = a.sequence;
   r["gt"] = gt.empty() ? nlohmann::json(nullptr) : nlohmann::json(gt);
   r["options"] = o.ToString();
@@ -329,7 +317,6 @@ geosem::cli::Registrar reg(
          // A threshold the chosen filter does not use is a mistake, not something to ignore.
          GEOSEM_CHECK(grad->count() == 0 || a->filter != "none", "--gradient needs --filter gradient or erosion");
          GEOSEM_CHECK(radius->count() == 0 || a->filter == "erosion", "--erosion-radius needs --filter erosion");
-         a->command_line = CommandLine();
          return RunRun(*a, *o, *so);
        };
      }});

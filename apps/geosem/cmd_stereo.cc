@@ -167,13 +167,7 @@ int RunSequence(const StereoArgs& a) {
     int cam, frame;
   };
   std::vector<Job> jobs;
-  for (int k : cams)
-    for (int f : seq.frames(k)) {
-      // A left image without its right one is a damaged sequence, not a frame to skip silently.
-      GEOSEM_CHECK(seq.Has(k + 1, f, io::kImageSuffix), seq.Path(k + 1, f, io::kImageSuffix),
-                   ": missing (the right image of ", seq.Path(k, f, io::kImageSuffix), ")");
-      jobs.push_back({k, f});
-    }
+  for (const auto& [k, f] : cli::StereoFrames(seq, cams)) jobs.push_back({k, f});
   GEOSEM_CHECK(!jobs.empty(), a.sequence, ": no frame with both images of a selected pair");
   const int ndisp = a.ndisp > 0 ? a.ndisp : 64;
   const stereo::MatcherConfig config = a.Config(ndisp);

@@ -85,6 +85,11 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
       guard.OutputFile(args.heatmaps + "/mesh_to_gt.ply", "--heatmaps");
     }
     guard.Check();
+    io::CheckAnnexable(json_path);
+    if (!args.heatmaps.empty()) {
+      io::CheckAnnexable(args.heatmaps + "/gt_to_mesh.ply");
+      io::CheckAnnexable(args.heatmaps + "/mesh_to_gt.ply");
+    }
   }
   eval::EvalMeshOptions o;
   o.metrics.threshold_m = args.threshold;
@@ -119,9 +124,9 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
   GEOSEM_CHECK(!mesh.faces.empty(), args.mesh, ": every one of its ", degenerate.total(),
                " faces is degenerate (repeated vertex, zero area or duplicate): no surface to evaluate");
   if (!args.no_protocol) {
-    const double samples = eval::MeshArea(mesh) * args.density;
-    GEOSEM_CHECK(samples <= kMaxProtocolSamples, "--density ", args.density, " on ", args.mesh, " (",
-                 eval::MeshArea(mesh), " m^2) asks for ", samples, " sample points, about ", samples * 12 / 1e9,
+    const double area = eval::MeshArea(mesh);
+    const double samples = area * args.density;
+    GEOSEM_CHECK(samples <= kMaxProtocolSamples, "--density ", args.density, " on ", args.mesh, " (", area, " m^2) asks for ", samples, " sample points, about ", samples * 12 / 1e9,
                  " GB; at most ", kMaxProtocolSamples, " are allowed: lower --density (the 3DRMS protocol uses 10000)");
   }
   const PointCloud gt = io::ReadPlyPointCloud(args.gt);

@@ -52,7 +52,7 @@ void OutputGuard::Check() const {
     for (size_t j = i + 1; j < outputs_.size(); ++j) {
       const Entry& a = outputs_[i];
       const Entry& b = outputs_[j];
-      if (a.resolved == b.resolved && !(a.folder && b.folder && a.what == b.what))
+      if (a.resolved == b.resolved)
         Fail(a.what, " ", a.path, " and ", b.what, " ", b.path,
              " are the same file: one output would overwrite the other");
     }

@@ -334,6 +334,13 @@ void WriteHeatmaps(const std::string& dir, const PointCloud& gt, const MeshEvalR
   WriteHeatmapPly(dir + "/mesh_to_gt.ply", report.used_vertices, report.distances.mesh_to_gt, max_m);
 }
 
+namespace {
+double FaceArea(const TriangleMesh& mesh, const Eigen::Vector3i& t) {
+  const Eigen::Vector3d a = mesh.vertices[t[0]].cast<double>();
+  return 0.5 * (mesh.vertices[t[1]].cast<double>() - a).cross(mesh.vertices[t[2]].cast<double>() - a).norm();
+}
+}  // namespace
+
 DegenerateFaces RemoveDegenerateFaces(TriangleMesh* mesh) {
   DegenerateFaces d;
   const bool fc = mesh->face_colors.size() == mesh->faces.size();
@@ -347,9 +354,7 @@ DegenerateFaces RemoveDegenerateFaces(TriangleMesh* mesh) {
       ++d.repeated_vertex;
       keep = false;
     } else {
-      const Eigen::Vector3d a = mesh->vertices[t[0]].cast<double>();
-      const double area =
-          0.5 * (mesh->vertices[t[1]].cast<double>() - a).cross(mesh->vertices[t[2]].cast<double>() - a).norm();
+      const double area = FaceArea(*mesh, t);
       if (!std::isfinite(area) || area < 1e-12) {
         ++d.zero_area;
         keep = false;
@@ -377,9 +382,7 @@ DegenerateFaces RemoveDegenerateFaces(TriangleMesh* mesh) {
 double MeshArea(const TriangleMesh& mesh) {
   double area = 0;
   for (const auto& t : mesh.faces) {
-    const Eigen::Vector3d a = mesh.vertices[t[0]].cast<double>();
-    const double x =
-        0.5 * (mesh.vertices[t[1]].cast<double>() - a).cross(mesh.vertices[t[2]].cast<double>() - a).norm();
+    const double x = FaceArea(mesh, t);
     if (std::isfinite(x)) area += x;
   }
   return area;

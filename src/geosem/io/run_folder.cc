@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <regex>
 
 #include "geosem/core/error.h"
@@ -84,6 +85,22 @@ json ReadJsonFile(const std::string& path) {
   json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
   GEOSEM_CHECK(!j.is_discarded() && j.is_object(), path, ": not a valid JSON object (damaged or not written by geosem)");
   return j;
+}
+
+// The nearest folder at or above `p` (8 levels at most) that holds a run: `finished` when it has a
+// manifest, not when it has only the journal of a run in progress (or killed).
+struct RunRoot {
+  fs::path dir;
+  bool finished = false;
+};
+std::optional<RunRoot> NearestRunRoot(fs::path p) {
+  for (int up = 0; up < 8; ++up) {
+    if (FileExists((p / kManifestName).string())) return RunRoot{p, true};
+    if (FileExists((p / kJournalName).string())) return RunRoot{p, false};
+    if (!p.has_parent_path() || p.parent_path() == p) break;
+    p = p.parent_path();
+  }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -274,21 +291,12 @@ void ListAnnex(const std::string& dir, const std::string& rel, uint64_t size, ui
   WriteFileAtomic(mpath, text.data(), text.size());
 }
 
-void CheckNotOwnResult(const std::string& dir, const std::string& rel) {
-  const json j = ReadJsonFile(dir + "/" + kManifestName);
-  if (j.contains("files") && j["files"].is_array())
-    for (const auto& f : j["files"])
-      GEOSEM_CHECK(f.value("path", "") != rel || f.value("annex", false), dir, "/", rel,
-                   " is one of the run's own results, not a report about it: refusing to replace it");
-}
 }  // namespace
 
 void WriteRunFolderAnnex(const std::string& dir, const std::string& rel, const std::string& contents) {
-  CheckNotOwnResult(dir, rel);
+  CheckAnnexable(dir + "/" + rel);  // before the write: an own result is never replaced
   WriteFileAtomic(dir + "/" + rel, contents.data(), contents.size());
-  const uint32_t crc = static_cast<uint32_t>(
-      crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(contents.data()), static_cast<uInt>(contents.size())));
-  ListAnnex(dir, rel, contents.size(), crc);
+  AddRunFolderAnnex(dir, dir + "/" + rel);
 }
 
 void AddRunFolderAnnex(const std::string& dir, const std::string& file) {
@@ -304,14 +312,23 @@ void AddRunFolderAnnex(const std::string& dir, const std::string& file) {
 
 std::string FindEnclosingRunFolder(const std::string& path) {
   std::error_code ec;
-  fs::path p = fs::weakly_canonical(fs::absolute(path), ec);
-  if (ec) return "";
-  for (int up = 0; up < 8 && p.has_parent_path() && p.parent_path() != p; ++up) {
-    p = p.parent_path();
-    if (FileExists((p / kJournalName).string())) return "";
-    if (FileExists((p / kManifestName).string())) return p.string();
-  }
-  return "";
+  const fs::path p = fs::weakly_canonical(fs::absolute(path), ec);
+  if (ec || !p.has_parent_path()) return "";
+  const auto root = NearestRunRoot(p.parent_path());
+  return root && root->finished ? root->dir.string() : "";
+}
+
+void CheckAnnexable(const std::string& file) {
+  const std::string root = FindEnclosingRunFolder(file);
+  if (root.empty()) return;
+  std::error_code ec;
+  const std::string rel =
+      fs::relative(fs::weakly_canonical(fs::absolute(file), ec), fs::path(root), ec).generic_string();
+  const json j = ReadJsonFile(root + "/" + kManifestName);
+  if (j.contains("files") && j["files"].is_array())
+    for (const auto& f : j["files"])
+      GEOSEM_CHECK(f.value("path", "") != rel || f.value("annex", false), file, " is one of the run's own results (run folder ",
+                   root, "), not a report about it: refusing to replace it (write the report elsewhere)");
 }
 
 void AnnexIfInsideRunFolder(const std::string& file) {
@@ -327,17 +344,10 @@ void VerifyRunFolder(const std::string& dir_in, const std::string& what, bool ch
   // A folder inside a run folder (e.g. OUT/<sequence>/ of `geosem infer` over a root) is checked
   // against the enclosing run's manifest, over its own part only.
   std::string root = dir, prefix;
-  if (!FileExists(dir + "/" + kManifestName) && !FileExists(dir + "/" + kJournalName)) {
-    fs::path p = fs::absolute(dir, ec).lexically_normal();
-    for (int up = 0; up < 4 && p.has_parent_path() && p.parent_path() != p; ++up) {
-      const fs::path parent = p.parent_path();
-      if (FileExists((parent / kManifestName).string()) || FileExists((parent / kJournalName).string())) {
-        root = parent.string();
-        prefix = fs::relative(fs::absolute(dir, ec), parent, ec).generic_string() + "/";
-        break;
-      }
-      p = parent;
-    }
+  const fs::path abs = fs::absolute(dir, ec).lexically_normal();
+  if (const auto r = NearestRunRoot(abs); r && r->dir != abs) {
+    root = r->dir.string();
+    prefix = fs::relative(abs, r->dir, ec).generic_string() + "/";
   }
   GEOSEM_CHECK(!FileExists(root + "/" + kJournalName) || FileExists(root + "/" + kManifestName), what, " ", dir,
                ": an unfinished geosem run (", root, "/", kJournalName, ", no ", kManifestName,

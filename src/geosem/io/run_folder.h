@@ -102,6 +102,9 @@ void AddRunFolderAnnex(const std::string& dir, const std::string& file);
 // ancestor holding a manifest, "" when there is none or when an unfinished run (journal) is
 // nearer (its files become part of that run when it finishes).
 std::string FindEnclosingRunFolder(const std::string& path);
+// Refuses (geosem::Error) when `file` lies inside a finished run folder and is one of that run's
+// own results; call it before writing a report that AnnexIfInsideRunFolder will list.
+void CheckAnnexable(const std::string& file);
 // For reports written about a run's results (eval mesh's JSON and heat maps, render's PNG): when
 // `file` lies inside a finished run folder, lists it there as an annex so the folder still
 // verifies; otherwise does nothing.
