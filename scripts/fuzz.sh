@@ -26,6 +26,8 @@ for t in "${TARGETS[@]}"; do
   crashes=build-fuzz/crashes/$t
   mkdir -p "$work" "$crashes"
   log=build-fuzz/$t.log
+  seeds=fuzz/corpus/$t
+  [ "$t" = fuzz_archive ] && seeds=fuzz/corpus/fuzz_model  # the same files: real model archives
   # -rss_limit_mb: 2 GB; -timeout: one input may take at most 30 s of wall time (generous: a
   # shared, loaded machine starves a niced fuzzer); -max_len covers the seeds.
   # The model-file target: LibTorch keeps static allocations alive (no leak check), and a corrupt
@@ -35,8 +37,8 @@ for t in "${TARGETS[@]}"; do
   extra=()
   if [ "$t" = fuzz_model ]; then asan=detect_leaks=0:allocator_may_return_null=1:max_allocation_size_mb=4096; extra=(-malloc_limit_mb=1000000 -rss_limit_mb=8192); fi
   ASAN_OPTIONS=$asan UBSAN_OPTIONS=print_stacktrace=1 \
-    "build-fuzz/$t" "$work" "fuzz/corpus/$t" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=30 \
-    -max_len="$([ "$t" = fuzz_model ] && echo 300000 || echo 200000)" -artifact_prefix="$crashes/" -print_final_stats=1 "${extra[@]}" >"$log" 2>&1 && rc=0 || rc=$?
+    "build-fuzz/$t" "$work" "$seeds" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=30 \
+    -max_len="$(case $t in fuzz_model|fuzz_archive) echo 300000;; *) echo 200000;; esac)" -artifact_prefix="$crashes/" -print_final_stats=1 "${extra[@]}" >"$log" 2>&1 && rc=0 || rc=$?
   execs=$(grep -m1 "stat::number_of_executed_units" "$log" | awk '{print $2}' || true)
   # A timeout that does not reproduce on its own (re-run: under 5 s) was the machine's load, not
   # the input: set aside in crashes/<target>/unreproducible/ and not counted.

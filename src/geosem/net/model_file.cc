@@ -10,6 +10,7 @@
 
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/net/archive_check.h"
 #include "geosem/net/model_io.h"
 
 namespace geosem::net {
@@ -84,6 +85,8 @@ ModelConfig ModelConfig::FromJson(const std::string& text, const std::string& wh
 
 void OpenArchive(torch::serialize::InputArchive& archive, const std::string& path) {
   GEOSEM_CHECK(std::filesystem::is_regular_file(path), path, ": model file does not exist");
+  // Sizes and indices LibTorch would trust (a memo of billions of entries, a record of many GB).
+  CheckTorchArchive(path);
   try {
     archive.load_from(path);
   } catch (const c10::Error& e) {

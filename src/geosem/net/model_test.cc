@@ -10,6 +10,7 @@
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/testing.h"
+#include "geosem/net/archive_check.h"
 #include "geosem/net/model.h"
 #include "geosem/net/model_io.h"
 #include "geosem/net/predictor.h"
@@ -260,6 +261,70 @@ TEST(ModelFile, BadFilesAreOneLineErrorsNamingTheFile) {
     SaveArchiveAtomic(ar, dir.path() + "/arch.pt");
   }
   expect_named(dir.path() + "/arch.pt", "segnet");
+}
+
+// LibTorch trusts the sizes and memo indices an archive declares (fuzz_model found archives that
+// make it allocate 28-68 GB at once): CheckTorchArchive refuses them before LibTorch reads them.
+TEST(ModelFile, ArchivesDeclaringHugeSizesAreRefusedBeforeLibTorchReadsThem) {
+  geosem::testing::TempDir dir("net_model_archive");
+  torch::manual_seed(5);
+  MultiTaskNet net(Tiny());
+  const std::string good = dir.path() + "/good.pt";
+  SaveModelFile(good, net, "{}", true);
+  EXPECT_NO_THROW(CheckTorchArchive(good));
+  EXPECT_NO_THROW(CheckTorchArchive(DefaultModelPath()));
+  const auto raw = ReadFileBytes(good);
+  const std::string bytes(raw.begin(), raw.end());
+  auto expect_refused = [&](std::string b, const std::string& what) {
+    const std::string path = dir.path() + "/bad.pt";
+    WriteFileAtomic(path, b.data(), b.size());
+    const std::string msg = ErrorOf([&] { CheckTorchArchive(path); });
+    EXPECT_NE(msg.find(path + ": not a readable model file"), std::string::npos) << msg;
+    EXPECT_NE(msg.find(what), std::string::npos) << msg;
+    // Loading gives the same one line.
+    EXPECT_EQ(ErrorOf([&] { DepthSemanticsPredictor::Load(path); }), msg);
+  };
+  // data.pkl: the meta key is memoised as object 1 ("geosem_meta" then BINPUT 1).
+  const std::string key = std::string("X\x0b\0\0\0geosem_metaq\x01", 18);
+  const size_t at = bytes.find(key);
+  ASSERT_NE(at, std::string::npos);
+  {
+    std::string b = bytes;
+    b[at + 17] = '\x7f';  // BINPUT 127 where 1 is next: the memo would skip ahead
+    expect_refused(b, "memo index 127 skips ahead");
+  }
+  {
+    std::string b = bytes;
+    b[at + 16] = 'r';  // LONG_BINPUT: a 4-byte id, 0xff and the next three bytes (millions)
+    b[at + 17] = '\xff';
+    expect_refused(b, "memo index");
+  }
+  {
+    std::string b = bytes;
+    b[at + 4] = '\x7f';  // the key's length: 2 GB
+    expect_refused(b, "runs past its end");
+  }
+  // The zip directory: its offset beyond the file; an entry count beyond its size; cut short.
+  const size_t eocd = bytes.rfind(std::string("PK\x05\x06", 4));
+  ASSERT_NE(eocd, std::string::npos);
+  {
+    std::string b = bytes;
+    b[eocd + 19] = '\x7f';
+    expect_refused(b, "outside the file");
+  }
+  {
+    std::string b = bytes;
+    b[eocd + 10] = '\xfe';
+    b[eocd + 11] = '\xff';
+    expect_refused(b, "entries in");
+  }
+  expect_refused(bytes.substr(0, bytes.size() - 10), "no end-of-directory record");
+  expect_refused("PK", "too short for a zip archive");
+  // The fuzz_model findings themselves (fuzz/regressions/fuzz_model/).
+  for (const auto& f : std::filesystem::directory_iterator(std::string(GEOSEM_SOURCE_DIR) + "/fuzz/regressions/fuzz_model")) {
+    const std::string msg = ErrorOf([&] { DepthSemanticsPredictor::Load(f.path().string()); });
+    EXPECT_NE(msg.find("not a readable model file (record"), std::string::npos) << f.path() << ": " << msg;
+  }
 }
 
 }  // namespace
