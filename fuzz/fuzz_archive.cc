@@ -5,7 +5,10 @@
 #include "geosem/net/archive_check.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  const std::string bytes(reinterpret_cast<const char*>(data), size);
+  std::string bytes(reinterpret_cast<const char*>(data), size);
+  // Half the inputs get matching checksums, so that the pickle walk behind the CRC check is
+  // fuzzed too (a mutation almost never keeps a CRC right).
+  if (size & 1) geosem::net::RecomputeTorchArchiveCrcs(&bytes);
   geosem::fuzz::Expect([&] { geosem::net::CheckTorchArchiveBytes(bytes, "model.pt"); });
   return 0;
 }

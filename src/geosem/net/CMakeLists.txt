@@ -4,7 +4,7 @@
 if(NOT GEOSEM_WITH_TORCH)
   return()
 endif()
-geosem_auto_module(net DEPS geosem::stereo ${OpenCV_LIBS} TBB::tbb TEST_DEPS geosem::synth geosem::eval)
+geosem_auto_module(net DEPS geosem::stereo ${OpenCV_LIBS} TBB::tbb ZLIB::ZLIB TEST_DEPS geosem::synth geosem::eval)
 target_link_libraries(geosem_net PRIVATE ${TORCH_LIBRARIES})
 target_compile_definitions(geosem_net PUBLIC GEOSEM_HAVE_TORCH=1)
 # Tests include the internal (LibTorch) headers too.

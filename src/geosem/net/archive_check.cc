@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include <zlib.h>
+
 #include "geosem/core/error.h"
 
 namespace geosem::net {
@@ -39,8 +41,9 @@ uint64_t Le(const std::string& s, size_t at, int bytes) {
 
 struct Entry {
   std::string name;
-  uint32_t method = 0;
+  uint32_t method = 0, crc = 0;
   uint64_t compressed = 0, uncompressed = 0, local_offset = 0;
+  uint64_t directory_offset = 0;  // where its directory entry starts in the file
 };
 
 // Zip64 extended information (extra field 0x0001): the 8-byte values of the fields that are
@@ -102,7 +105,9 @@ std::vector<Entry> ReadDirectory(const Bytes& f) {
   for (uint64_t k = 0; k < count; ++k) {
     if (p + 46 > cd.size() || Le(cd, p, 4) != 0x02014b50) Fail("zip directory entry ", k, " is damaged");
     Entry e;
+    e.directory_offset = cd_offset + p;
     e.method = static_cast<uint32_t>(Le(cd, p + 10, 2));
+    e.crc = static_cast<uint32_t>(Le(cd, p + 16, 4));
     e.compressed = Le(cd, p + 20, 4);
     e.uncompressed = Le(cd, p + 24, 4);
     const uint64_t name_n = Le(cd, p + 28, 2), extra_n = Le(cd, p + 30, 2), comment_n = Le(cd, p + 32, 2);
@@ -209,11 +214,26 @@ void WalkPickle(const std::string& p, const std::string& what) {
   Fail(what, ": the pickle has no STOP (truncated)");
 }
 
+uint32_t RecordCrc(const Bytes& f, uint64_t start, uint64_t size) {
+  uLong crc = crc32(0L, Z_NULL, 0);
+  for (uint64_t at = 0; at < size;) {
+    const uint64_t n = std::min<uint64_t>(size - at, 1 << 20);
+    const std::string chunk = f.Read(start + at, n, "a record");
+    crc = crc32(crc, reinterpret_cast<const Bytef*>(chunk.data()), static_cast<uInt>(n));
+    at += n;
+  }
+  return static_cast<uint32_t>(crc);
+}
+
 void Check(const Bytes& f) {
   const std::vector<Entry> entries = ReadDirectory(f);
   if (entries.empty()) Fail("an empty zip archive");
   for (const Entry& e : entries) {
     const uint64_t start = DataOffset(f, e);
+    // LibTorch 1.13 does not compare checksums, and a damaged code/ record can crash its
+    // TorchScript parser (a SEGV found by fuzz_model): every stored record's CRC-32 must match.
+    if (e.method == 0 && RecordCrc(f, start, e.compressed) != e.crc)
+      Fail("record '", e.name, "' fails its CRC-32 check (the file is damaged)");
     if (EndsWith(e.name, ".pkl") || EndsWith(e.name, ".debug_pkl")) {
       if (e.method != 0) continue;  // LibTorch writes its pickles stored; a deflated one is its to read
       WalkPickle(f.Read(start, e.uncompressed, ("record '" + e.name + "'").c_str()), "record '" + e.name + "'");
@@ -221,14 +241,35 @@ void Check(const Bytes& f) {
   }
 }
 
+Bytes InMemory(const std::string& bytes) {
+  return Bytes(bytes.size(), [&bytes](uint64_t offset, uint64_t n, std::string* out) {
+    *out = bytes.substr(offset, n);
+    return true;
+  });
+}
+
 }  // namespace
+
+bool RecomputeTorchArchiveCrcs(std::string* bytes) {
+  try {
+    const Bytes f = InMemory(*bytes);
+    for (const Entry& e : ReadDirectory(f)) {
+      if (e.method != 0) continue;
+      const uint32_t crc = RecordCrc(f, DataOffset(f, e), e.compressed);
+      for (int k = 0; k < 4; ++k) {
+        (*bytes)[e.directory_offset + 16 + k] = static_cast<char>((crc >> (8 * k)) & 0xFF);
+        (*bytes)[e.local_offset + 14 + k] = static_cast<char>((crc >> (8 * k)) & 0xFF);
+      }
+    }
+    return true;
+  } catch (const Error&) {
+    return false;
+  }
+}
 
 void CheckTorchArchiveBytes(const std::string& bytes, const std::string& where) {
   try {
-    Check(Bytes(bytes.size(), [&](uint64_t offset, uint64_t n, std::string* out) {
-      *out = bytes.substr(offset, n);
-      return true;
-    }));
+    Check(InMemory(bytes));
   } catch (const Error& e) {
     throw Error(where + ": not a readable model file (" + e.what() + ")");
   }

@@ -7,10 +7,13 @@
 // filled, so the process swaps or is killed instead of failing. This check reads only the zip
 // directory and walks every pickle without building anything, and rejects:
 //   - a file that is not a zip archive, or whose directory or records lie outside the file;
+//   - a stored record whose CRC-32 does not match the directory's (LibTorch 1.13 does not check:
+//     a damaged code/ record crashed its TorchScript parser, found by fuzz_model);
 //   - a compressed record whose declared size is beyond what deflate can give (1032:1);
 //   - a pickle whose length fields run past its end, whose memo index is beyond the objects it has
 //     memoised so far (pickle writers number them 0, 1, 2, ...), with an opcode LibTorch does not
 //     read, or without its STOP.
+// A file crafted to pass (right checksums) can still reach LibTorch's parsers; damage cannot.
 // A file that passes may still be wrong in other ways: LibTorch's own errors and geosem's meta and
 // weight checks come next (model_file.cc).
 #pragma once
@@ -24,5 +27,10 @@ void CheckTorchArchive(const std::string& path);
 
 // The same over bytes in memory (tests, fuzzing); `where` names them in the message.
 void CheckTorchArchiveBytes(const std::string& bytes, const std::string& where);
+
+// Tests and fuzzing: rewrites the CRC-32 of every stored record (directory and local header) to
+// match its bytes, so that an edited archive reaches the checks after the checksum. False (bytes
+// unchanged or partly rewritten) when the zip directory cannot be read.
+bool RecomputeTorchArchiveCrcs(std::string* bytes);
 
 }  // namespace geosem::net

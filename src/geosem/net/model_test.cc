@@ -275,7 +275,8 @@ TEST(ModelFile, ArchivesDeclaringHugeSizesAreRefusedBeforeLibTorchReadsThem) {
   EXPECT_NO_THROW(CheckTorchArchive(DefaultModelPath()));
   const auto raw = ReadFileBytes(good);
   const std::string bytes(raw.begin(), raw.end());
-  auto expect_refused = [&](std::string b, const std::string& what) {
+  auto expect_refused = [&](std::string b, const std::string& what, bool fix_crcs = true) {
+    if (fix_crcs) RecomputeTorchArchiveCrcs(&b);  // reach the checks after the checksums
     const std::string path = dir.path() + "/bad.pt";
     WriteFileAtomic(path, b.data(), b.size());
     const std::string msg = ErrorOf([&] { CheckTorchArchive(path); });
@@ -319,11 +320,29 @@ TEST(ModelFile, ArchivesDeclaringHugeSizesAreRefusedBeforeLibTorchReadsThem) {
     expect_refused(b, "entries in");
   }
   expect_refused(bytes.substr(0, bytes.size() - 10), "no end-of-directory record");
+  {
+    std::string b = bytes;
+    b[at + 6] ^= 1;  // one flipped bit in the meta key: damage, as a disk or a copy makes it
+    expect_refused(b, "fails its CRC-32 check (the file is damaged)", false);
+    // With the checksum made to match, LibTorch and the meta check see the changed key.
+    RecomputeTorchArchiveCrcs(&b);
+    EXPECT_NO_THROW(CheckTorchArchiveBytes(b, "edited.pt"));
+  }
   expect_refused("PK", "too short for a zip archive");
   // The fuzz_model findings themselves (fuzz/regressions/fuzz_model/).
   for (const auto& f : std::filesystem::directory_iterator(std::string(GEOSEM_SOURCE_DIR) + "/fuzz/regressions/fuzz_model")) {
     const std::string msg = ErrorOf([&] { DepthSemanticsPredictor::Load(f.path().string()); });
-    EXPECT_NE(msg.find("not a readable model file (record"), std::string::npos) << f.path() << ": " << msg;
+    EXPECT_NE(msg.find("fails its CRC-32 check"), std::string::npos) << f.path() << ": " << msg;
+    // damaged_code_record_segv: a changed code/ record crashed LibTorch's TorchScript parser; with
+    // its checksum made to match it would still (LibTorch's parser, not geosem's to fix).
+    if (f.path().filename().string().find("huge") == std::string::npos) continue;
+    // The same bytes with matching checksums: the pickle walk refuses them (memo index, length).
+    const auto r = ReadFileBytes(f.path().string());
+    std::string b(r.begin(), r.end());
+    ASSERT_TRUE(RecomputeTorchArchiveCrcs(&b));
+    const std::string walk = ErrorOf([&] { CheckTorchArchiveBytes(b, "x.pt"); });
+    EXPECT_TRUE(walk.find("memo index") != std::string::npos || walk.find("runs past its end") != std::string::npos)
+        << f.path() << ": " << walk;
   }
 }
 
