@@ -225,6 +225,41 @@ uint32_t RecordCrc(const Bytes& f, uint64_t start, uint64_t size) {
   return static_cast<uint32_t>(crc);
 }
 
+// Inflates a deflated record (LibTorch deflates its code/ files) in chunks, checking that it gives
+// exactly the declared size, and returns the CRC-32 of what it gives.
+uint32_t InflatedCrc(const Bytes& f, uint64_t start, const Entry& e, std::string* keep = nullptr) {
+  const std::string what = "record '" + e.name + "'";
+  z_stream z{};
+  if (inflateInit2(&z, -MAX_WBITS) != Z_OK) Fail("cannot inflate ", what);
+  uLong crc = crc32(0L, Z_NULL, 0);
+  uint64_t in_at = 0, out_n = 0;
+  std::string in, out(1 << 16, '\0');
+  int rc = Z_OK;
+  while (rc != Z_STREAM_END) {
+    if (z.avail_in == 0 && in_at < e.compressed) {
+      const uint64_t n = std::min<uint64_t>(e.compressed - in_at, 1 << 20);
+      in = f.Read(start + in_at, n, what.c_str());
+      in_at += n;
+      z.next_in = reinterpret_cast<Bytef*>(in.data());
+      z.avail_in = static_cast<uInt>(n);
+    }
+    z.next_out = reinterpret_cast<Bytef*>(out.data());
+    z.avail_out = static_cast<uInt>(out.size());
+    rc = inflate(&z, Z_NO_FLUSH);
+    const uint64_t got = out.size() - z.avail_out;
+    out_n += got;
+    if (rc != Z_OK && rc != Z_STREAM_END) break;
+    if (out_n > e.uncompressed) break;
+    crc = crc32(crc, reinterpret_cast<const Bytef*>(out.data()), static_cast<uInt>(got));
+    if (keep) keep->append(out.data(), got);
+    if (rc == Z_OK && got == 0 && z.avail_in == 0 && in_at >= e.compressed) break;  // input ended early
+  }
+  inflateEnd(&z);
+  if (rc != Z_STREAM_END || out_n != e.uncompressed)
+    Fail(what, ": its compressed data is damaged (the file is damaged)");
+  return static_cast<uint32_t>(crc);
+}
+
 void Check(const Bytes& f) {
   const std::vector<Entry> entries = ReadDirectory(f);
   if (entries.empty()) Fail("an empty zip archive");
@@ -232,11 +267,19 @@ void Check(const Bytes& f) {
     const uint64_t start = DataOffset(f, e);
     // LibTorch 1.13 does not compare checksums, and a damaged code/ record can crash its
     // TorchScript parser (a SEGV found by fuzz_model): every stored record's CRC-32 must match.
-    if (e.method == 0 && RecordCrc(f, start, e.compressed) != e.crc)
-      Fail("record '", e.name, "' fails its CRC-32 check (the file is damaged)");
+    if (e.method != 0 && e.method != 8) Fail("record '", e.name, "': unknown zip compression method ", e.method);
+    const uint32_t crc = e.method == 0 ? RecordCrc(f, start, e.compressed) : InflatedCrc(f, start, e);
+    if (crc != e.crc) Fail("record '", e.name, "' fails its CRC-32 check (the file is damaged)");
     if (EndsWith(e.name, ".pkl") || EndsWith(e.name, ".debug_pkl")) {
-      if (e.method != 0) continue;  // LibTorch writes its pickles stored; a deflated one is its to read
-      WalkPickle(f.Read(start, e.uncompressed, ("record '" + e.name + "'").c_str()), "record '" + e.name + "'");
+      const std::string what = "record '" + e.name + "'";
+      if (e.method == 0) {
+        WalkPickle(f.Read(start, e.uncompressed, what.c_str()), what);
+      } else {
+        if (e.uncompressed > (uint64_t{1} << 28)) Fail(what, ": a compressed pickle of ", e.uncompressed, " bytes");
+        std::string pickle;
+        InflatedCrc(f, start, e, &pickle);
+        WalkPickle(pickle, what);
+      }
     }
   }
 }
@@ -254,8 +297,9 @@ bool RecomputeTorchArchiveCrcs(std::string* bytes) {
   try {
     const Bytes f = InMemory(*bytes);
     for (const Entry& e : ReadDirectory(f)) {
-      if (e.method != 0) continue;
-      const uint32_t crc = RecordCrc(f, DataOffset(f, e), e.compressed);
+      if (e.method != 0 && e.method != 8) continue;
+      const uint64_t start = DataOffset(f, e);
+      const uint32_t crc = e.method == 0 ? RecordCrc(f, start, e.compressed) : InflatedCrc(f, start, e);
       for (int k = 0; k < 4; ++k) {
         (*bytes)[e.directory_offset + 16 + k] = static_cast<char>((crc >> (8 * k)) & 0xFF);
         (*bytes)[e.local_offset + 14 + k] = static_cast<char>((crc >> (8 * k)) & 0xFF);

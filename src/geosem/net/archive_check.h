@@ -4,11 +4,13 @@
 // LibTorch 1.13 trusts the sizes and indices a file declares: a corrupt or hostile archive can make
 // its unpickler resize the memo table to billions of entries (28-68 GB in one allocation; found by
 // fuzz_model) or read a record of many GB. On a large machine such a request succeeds and is then
-// filled, so the process swaps or is killed instead of failing. This check reads only the zip
-// directory and walks every pickle without building anything, and rejects:
+// filled, so the process swaps or is killed instead of failing. This check reads the zip
+// directory, checksums every record and walks every pickle without building anything (one pass
+// over the file, constant memory but for the pickles), and rejects:
 //   - a file that is not a zip archive, or whose directory or records lie outside the file;
-//   - a stored record whose CRC-32 does not match the directory's (LibTorch 1.13 does not check:
-//     a damaged code/ record crashed its TorchScript parser, found by fuzz_model);
+//   - a record whose CRC-32 (of its bytes, or of what its deflated bytes inflate to) does not
+//     match the directory's, or that does not inflate to its declared size (LibTorch 1.13 does
+//     not check: a damaged code/ record crashed its TorchScript parser, found by fuzz_model);
 //   - a compressed record whose declared size is beyond what deflate can give (1032:1);
 //   - a pickle whose length fields run past its end, whose memo index is beyond the objects it has
 //     memoised so far (pickle writers number them 0, 1, 2, ...), with an opcode LibTorch does not

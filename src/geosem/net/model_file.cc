@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -18,9 +19,15 @@ namespace geosem::net {
 namespace {
 constexpr int kFormatVersion = 1;
 
+// The first non-blank line of a LibTorch message (some start with a newline).
 std::string FirstLine(const std::string& s) {
-  const auto p = s.find('\n');
-  return p == std::string::npos ? s : s.substr(0, p);
+  size_t b = 0;
+  while (b < s.size()) {
+    const size_t e = std::min(s.find('\n', b), s.size());
+    if (s.find_first_not_of(" \t\r", b) < e) return s.substr(b, e - b);
+    b = e + 1;
+  }
+  return "LibTorch gives no reason";
 }
 
 std::string Key(std::string name) {
