@@ -6,6 +6,7 @@
 set -uo pipefail
 B=$1
 SHARED=$2
+REPO=$(cd "$(dirname "$0")/.." && pwd)
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 cd "$T"
@@ -171,6 +172,24 @@ grep -qF "skipped 1999 degenerate faces (1000 with a repeated vertex, 0 of zero 
 echo "| eval mesh: 1000 coincident + 1000 degenerate faces | \`geosem eval mesh --mesh degenerate.ply ...\` | (exit 0) $(head -1 err.txt) |" >> "$TABLE"
 printf 'fx\x01\xff\xfe 1 2 3 4 5 6 7 8 9 10\n' > $BS/vcam_0/vcam_0_f00001_cam.txt
 expect_refusal "binary bytes in cam.txt are not echoed raw" "vcam_0_f00001_cam.txt: 'fx\\\\x01\\\\xff\\\\xfe' is not a number" -- "$B" fuse --sequence $BS --out f14 --quiet
+
+# ---- model files (a build with the network only)
+if "$B" model-info --help >/dev/null 2>&1; then
+  python3 - "$REPO/models/multitask_sgbm.pt" <<'EOF'
+import sys
+b = bytearray(open(sys.argv[1], 'rb').read())
+i = b.find(b'geosem_meta')
+b[i + 2] ^= 1  # one flipped bit, as a disk or a bad copy makes it
+open('bitflip.pt', 'wb').write(b)
+open('cut.pt', 'wb').write(b[:len(b) // 3])
+EOF
+  expect_refusal "model file with one flipped bit" "bitflip.pt: not a readable model file .*fails its CRC-32 check" -- "$B" model-info --model bitflip.pt
+  expect_refusal "model file cut to a third" "cut.pt: not a readable model file \(not a zip archive" -- "$B" model-info --model cut.pt
+  cp "$REPO/fuzz/regressions/fuzz_model/damaged_deflated_code_segv" code.pt
+  expect_refusal "model file whose code record crashed LibTorch (SIGSEGV)" "code.pt: not a readable model file .*fails its CRC-32 check" -- "$B" model-info --model code.pt
+  cp "$REPO/fuzz/regressions/fuzz_model/memo_index_huge_multitask" memo.pt
+  expect_refusal "model file that made LibTorch ask for 28 GB" "memo.pt: not a readable model file" -- "$B" infer --sequence "$SEQ" --model memo.pt --out inf1 --quiet
+fi
 
 echo "reliability: $(grep -c . "$TABLE") cases, $FAILS failures"
 [ "$FAILS" -eq 0 ]

@@ -38,7 +38,11 @@
 #include "geosem/eval/point_index.h"
 #include "geosem/io/ply.h"
 #include "geosem/io/rdms.h"
+#include "geosem/io/run_folder.h"
 #include "geosem/mesh/mesher.h"
+#ifdef GEOSEM_HAVE_TORCH
+#include "geosem/net/model_file.h"
+#endif
 #include "geosem/pipeline/mapper.h"
 #include "geosem/pipeline/sequence_source.h"
 #include "geosem/stereo/raw_depth.h"
@@ -62,7 +66,9 @@ struct ExpArgs {
   int erosion_radius = 2;
   double min_weight = pipeline::MapperOptions().min_weight;  // the pipeline's default
   bool stereo_support = false;
+  bool full_res_raw = false;
   bool quiet = false;
+  std::string model_id;  // the model file's size and CRC-32 (filled in by Experiment)
 };
 
 // One frame's inputs, computed once: what every setting fuses.
@@ -95,15 +101,28 @@ struct Setting {
     os << "depth=" << depth << " labels=" << labels << " filter=" << filter << " range=0.5," << max_range
        << " voxel=" << voxel << " gradient=" << Gradient(a) << " erosion=" << Radius(a)
        << " min_weight=" << MinWeight(a) << " support=" << Support(a) << " frames=" << a.frames
-       << " pairs=" << a.pairs.size();
+       << " pairs=" << a.pairs.size() << " model=" << a.model_id << " full_res_raw=" << a.full_res_raw;
     return os.str();
   }
 };
+
+// What identifies the model in a setting's key: its size and CRC-32, so that finished settings of
+// another model in the same folder are recomputed, not reused.
+std::string ModelId(const std::string& model) {
+#ifdef GEOSEM_HAVE_TORCH
+  const std::string path = model.empty() ? net::DefaultModelPath() : model;
+#else
+  const std::string path = model;
+#endif
+  if (path.empty() || !FileExists(path)) return model;
+  return std::to_string(fs::file_size(path)) + "/crc32:" + std::to_string(io::FileCrc32(path));
+}
 
 class Experiment {
  public:
   explicit Experiment(const ExpArgs& a) : a_(a) {
     GEOSEM_CHECK(!a.out.empty(), "--out is required");
+    a_.model_id = ModelId(a.model);
     GEOSEM_CHECK(a.frames >= 1 && a.frames <= 200, "--frames must be in 1..200, got ", a.frames);
     EnsureDirectory(a.out + "/runs");
     seq_dir_ = a.sequence.empty() ? EnsureData() : a.sequence;
@@ -257,6 +276,7 @@ class Experiment {
     if (first) {
       pipeline::MapperOptions o;  // network depth + probabilities; its fusion is not used
       o.model = a_.model;
+      o.full_res_raw = a_.full_res_raw;
       o.keep_scores = true;
       o.filter = filter::DepthFilterOptions::Preset("none");
       o.incremental = false;
@@ -609,6 +629,8 @@ void AddCommon(CLI::App& app, ExpArgs* a) {
       ->capture_default_str();
   app.add_flag("--stereo-support", a->stereo_support,
                "Network depth only where the raw stereo depth is valid (the stereo-support filter)");
+  app.add_flag("--full-res-raw", a->full_res_raw,
+               "Network depth: add the upsampled correction to the full-resolution raw depth");
   app.add_flag("--quiet", a->quiet, "No progress lines");
 }
 

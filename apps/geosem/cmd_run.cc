@@ -303,6 +303,8 @@ geosem::cli::Registrar reg(
        app.add_flag("--hard-labels", a->hard_labels, "Fuse the network's argmax labels, not its probabilities");
        app.add_flag("--bayes", a->bayes, "Bayesian log-probability label fusion instead of averaging");
        app.add_flag("--flip-average", o->flip_average, "Network mirror test-time averaging (2x network time)");
+       app.add_flag("--full-res-raw", o->full_res_raw,
+                    "Network depth: add the upsampled correction to the full-resolution raw depth");
        app.add_flag("--no-overlap", a->no_overlap, "Run the stages one after the other (same map)");
        app.add_flag("--skip-bad-frames", o->skip_bad_frames, "Report and skip a frame that fails, go on");
        app.add_option("--threads", o->threads, "Integration / meshing threads (0 = all cores)")->capture_default_str();

@@ -109,7 +109,7 @@ void MapperOptions::Check() const {
 std::string MapperOptions::ToString() const {
   std::ostringstream os;
   os << "depth=" << depth << " labels=" << labels << " fuse_scores=" << fuse_scores << " model=" << model
-     << " net_threads=" << net_threads << " flip_average=" << flip_average << " stereo={" << stereo.ToString()
+     << " net_threads=" << net_threads << " flip_average=" << flip_average << " full_res_raw=" << full_res_raw << " stereo={" << stereo.ToString()
      << "} filter={" << filter.ToString() << "} map={" << map.ToString() << "} integrate={"
      << integrate.ToString() << "} mesh={min_weight=" << mesh.min_weight
      << " max_crossing_jump=" << mesh.max_crossing_jump << "} min_weight=" << min_weight
@@ -164,6 +164,7 @@ Mapper::Mapper(const MapperOptions& options) : options_(options) {
     po.threads = o.net_threads;
     po.scores = o.labels == "net" && o.fuse_scores;
     po.flip_average = o.flip_average;
+    po.full_res_raw = o.full_res_raw;
     impl_->net_thread = std::make_unique<DedicatedThread>();
     impl_->net_thread->Run([&] {
       impl_->predictor = std::make_unique<net::DepthSemanticsPredictor>(

@@ -51,6 +51,8 @@ struct MapperOptions {
   std::string model;           // model file; "" = the shipped model (net::DefaultModelPath())
   int net_threads = 0;         // LibTorch threads (0 = all cores)
   bool flip_average = false;   // network test-time mirror averaging (2x the network time)
+  bool full_res_raw = false;   // network depth: the upsampled correction added to the full-
+                               // resolution raw depth (net::PredictorOptions::full_res_raw)
   // Stereo for depth = sgbm | elas (method is set from `depth`) and for the network's input (the
   // model's own settings, stored in the model file, win; a mismatch is an error).
   stereo::RawDepthOptions stereo;
