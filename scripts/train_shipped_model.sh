@@ -10,6 +10,6 @@ RUN=${2:-../geosem-train}
 mkdir -p "$RUN"
 nice -n 10 build/geosem train --model multitask --depth-input sgbm \
   --data "$DATA/train" --val "$DATA/val" \
-  --epochs 22 --batch 8 --width 0.25 --work-size 320x240 --crop 160x120 \
+  --epochs 30 --batch 8 --width 0.25 --work-size 160x120 --crop 128x96 \
   --lr 1e-3 --lr-min 2e-5 --alpha 0.5 --depth-scale 10 --class-weights sqrt --seed 1 \
   --checkpoint-minutes 4 --resume --out "$RUN/multitask_sgbm.pt"
