@@ -67,6 +67,7 @@ struct ExpArgs {
   double min_weight = pipeline::MapperOptions().min_weight;  // the pipeline's default
   bool stereo_support = false;
   bool full_res_raw = false;
+  bool flip_average = false;
   bool quiet = false;
   std::string model_id;  // the model file's size and CRC-32 (filled in by Experiment)
 };
@@ -101,7 +102,8 @@ struct Setting {
     os << "depth=" << depth << " labels=" << labels << " filter=" << filter << " range=0.5," << max_range
        << " voxel=" << voxel << " gradient=" << Gradient(a) << " erosion=" << Radius(a)
        << " min_weight=" << MinWeight(a) << " support=" << Support(a) << " frames=" << a.frames
-       << " pairs=" << a.pairs.size() << " model=" << a.model_id << " full_res_raw=" << a.full_res_raw;
+       << " pairs=" << a.pairs.size() << " model=" << a.model_id << " full_res_raw=" << a.full_res_raw
+       << " flip_average=" << a.flip_average;
     return os.str();
   }
 };
@@ -277,6 +279,7 @@ class Experiment {
       pipeline::MapperOptions o;  // network depth + probabilities; its fusion is not used
       o.model = a_.model;
       o.full_res_raw = a_.full_res_raw;
+      o.flip_average = a_.flip_average;
       o.keep_scores = true;
       o.filter = filter::DepthFilterOptions::Preset("none");
       o.incremental = false;
@@ -631,6 +634,7 @@ void AddCommon(CLI::App& app, ExpArgs* a) {
                "Network depth only where the raw stereo depth is valid (the stereo-support filter)");
   app.add_flag("--full-res-raw", a->full_res_raw,
                "Network depth: add the upsampled correction to the full-resolution raw depth");
+  app.add_flag("--flip-average", a->flip_average, "Network mirror test-time averaging (2x network time)");
   app.add_flag("--quiet", a->quiet, "No progress lines");
 }
 

@@ -18,12 +18,12 @@
 namespace geosem::net {
 namespace {
 
-// Measured with the shipped model (OA 0.9334, mIoU(1-8) 0.7936, refined rel 0.0349 / RMS 0.343 m
-// against SGBM's 0.0741 / 1.000 m hole-filled; on SGBM's pixels 0.0241 / 0.254 m against
-// 0.0489 / 0.697 m), minus margin.
-constexpr double kMinOA = 0.90;
-constexpr double kMinMiou = 0.72;
-constexpr double kMaxRel = 0.045;
+// Measured with the shipped model of 2026-12-17 (OA 0.9618, mIoU(1-8) 0.8935, refined rel 0.0257 /
+// RMS 0.271 m against SGBM's 0.0741 / 1.000 m hole-filled; on SGBM's pixels 0.0192 / 0.248 m
+// against 0.0489 / 0.697 m), minus margin.
+constexpr double kMinOA = 0.93;
+constexpr double kMinMiou = 0.84;
+constexpr double kMaxRel = 0.032;
 
 TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   const std::string model = DefaultModelPath();
@@ -88,6 +88,9 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   EXPECT_LT(ro.abs_rel, rs.abs_rel);
   EXPECT_LT(rf.rms_m, 0.7 * rw.rms_m);
   EXPECT_LT(rf.abs_rel, kMaxRel);
+  // The target: at least 2x better than hole-filled SGBM in both (measured 2.9x / 3.7x).
+  EXPECT_LT(2 * rf.abs_rel, rw.abs_rel);
+  EXPECT_LT(2 * rf.rms_m, rw.rms_m);
 }
 
 }  // namespace

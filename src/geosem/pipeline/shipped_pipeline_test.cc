@@ -92,9 +92,9 @@ TEST(ShippedPipeline, HeldOutGardenAccuracyCompletenessLabels) {
   RecordProperty("completeness_vs_gt", std::to_string(r.completeness / g.completeness));
   RecordProperty("label_agreement", std::to_string(r.agreement));
   EXPECT_GT(r.sub.num_faces(), 10000u);
-  EXPECT_GE(r.accuracy, 0.80);   // measured 0.867
-  EXPECT_GE(r.completeness / g.completeness, 0.80);  // measured 0.90
-  EXPECT_GE(r.agreement, 0.90);  // measured 0.968
+  EXPECT_GE(r.accuracy, 0.80);   // measured 0.856 (the previous model: 0.867)
+  EXPECT_GE(r.completeness / g.completeness, 0.80);  // measured 0.88 (previous model: 0.90)
+  EXPECT_GE(r.agreement, 0.90);  // measured 0.966 (previous model: 0.968)
 
   // Overlapped and sequential runs give the same map with the network in the chain.
   MapperOptions seq_opts = net;
