@@ -68,6 +68,7 @@ struct RunArgs {
   bool no_overlap = false;
   bool stereo_support = false;
   bool overwrite = false;
+  std::string weighting = "constant";  // constant | inverse-square
 };
 
 std::vector<double> StageList(const std::vector<pipeline::StageTimes>& t, double pipeline::StageTimes::*f) {
@@ -104,6 +105,9 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   o.fuse_scores = !a.hard_labels;
   o.overlap = !a.no_overlap;
   if (a.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
+  GEOSEM_CHECK(a.weighting == "constant" || a.weighting == "inverse-square",
+               "--weighting expects constant or inverse-square, got '", a.weighting, "'");
+  o.integrate.weighting = a.weighting == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
   cli::RequireDistinct(a.pairs, "--pairs", "pair");
   so.cams.clear();
   for (int p : a.pairs) {
@@ -300,6 +304,10 @@ geosem::cli::Registrar reg(
        app.add_option("--min-weight", o->min_weight, "Evidence filter: remove voxels below this weight at the end")
            ->capture_default_str();
        app.add_option("--max-weight", o->integrate.max_weight, "Weight cap in observations")->capture_default_str();
+       app.add_option("--weighting", a->weighting, "Observation weight: constant or inverse-square (min(1, (ref/d)^2))")
+           ->capture_default_str();
+       app.add_option("--weight-ref-depth", o->integrate.weight_ref_depth, "Reference depth (m) of --weighting inverse-square")
+           ->capture_default_str();
        app.add_flag("--hard-labels", a->hard_labels, "Fuse the network's argmax labels, not its probabilities");
        app.add_flag("--bayes", a->bayes, "Bayesian log-probability label fusion instead of averaging");
        app.add_flag("--flip-average", o->flip_average, "Network mirror test-time averaging (2x network time)");
