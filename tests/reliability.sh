@@ -154,6 +154,8 @@ expect_refusal "fuse --cams 0,0,0" "--cams lists camera 0 twice" -- "$B" fuse --
 expect_refusal "run --pairs 1,1" "--pairs lists pair 1 twice" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --pairs 1,1 --out r1 --quiet
 expect_refusal "stereo --speckle-range -3" "--speckle-range" -- "$B" stereo --sequence "$SEQ" --speckle-range -3 --out st8 --quiet
 expect_refusal "stereo --ndisp 0 (sequence mode)" "--ndisp" -- "$B" stereo --sequence "$SEQ" --ndisp 0 --out st9 --quiet
+expect_refusal "run --weight-ref-depth -1" "--weight-ref-depth must be > 0" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --weighting inverse-square --weight-ref-depth -1 --out r2 --quiet
+expect_refusal "run --weighting bogus" "--weighting expects constant or inverse-square" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --weighting bogus --out r3 --quiet
 expect_refusal "fuse --voxel 0" "--voxel must be > 0" -- "$B" fuse --sequence "$SEQ" --voxel 0 --out f12 --quiet
 expect_refusal "fuse --min-weight too high" "--min-weight 1000.*removed all" -- "$B" fuse --sequence "$SEQ" --min-weight 1000 --out f13 --quiet
 

@@ -108,6 +108,8 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   GEOSEM_CHECK(a.weighting == "constant" || a.weighting == "inverse-square",
                "--weighting expects constant or inverse-square, got '", a.weighting, "'");
   o.integrate.weighting = a.weighting == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
+  GEOSEM_CHECK(std::isfinite(o.integrate.weight_ref_depth) && o.integrate.weight_ref_depth > 0,
+               "--weight-ref-depth must be > 0 metres, got ", o.integrate.weight_ref_depth);
   cli::RequireDistinct(a.pairs, "--pairs", "pair");
   so.cams.clear();
   for (int p : a.pairs) {
