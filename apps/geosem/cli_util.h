@@ -7,6 +7,7 @@
 
 #include "geosem/core/error.h"
 #include "geosem/core/output_guard.h"
+#include "geosem/integrate/integrator.h"
 #include "geosem/io/rdms.h"
 #include "geosem/io/run_folder.h"
 
@@ -76,6 +77,13 @@ inline std::vector<std::pair<int, int>> StereoFrames(const io::Sequence& seq, co
       out.emplace_back(k, f);
     }
   return out;
+}
+
+// `--weighting constant|inverse-square` (fuse, run); throws geosem::Error naming the flag.
+inline DepthWeighting ParseWeighting(const std::string& s) {
+  GEOSEM_CHECK(s == "constant" || s == "inverse-square", "--weighting expects constant or inverse-square, got '", s,
+               "'");
+  return s == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
 }
 
 // Parses "320x240" into width and height (both >= 1); throws geosem::Error naming `flag`.

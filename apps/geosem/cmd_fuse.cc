@@ -79,8 +79,7 @@ struct FuseArgs {
     GEOSEM_CHECK(threads >= 0, "--threads must be >= 0 (0 = all cores), got ", threads);
     GEOSEM_CHECK(max_jump >= 0, "--max-jump must be >= 0, got ", max_jump);
     GEOSEM_CHECK(frame_step >= 1, "--frame-step must be >= 1, got ", frame_step);
-    GEOSEM_CHECK(weighting == "constant" || weighting == "inverse-square",
-                 "--weighting expects constant or inverse-square, got '", weighting, "'");
+    cli::ParseWeighting(weighting);
     GEOSEM_CHECK(depth == "gt" || FileExists(depth), "--depth: folder '", depth, "' does not exist");
     GEOSEM_CHECK(labels == "gt" || labels == "none" || FileExists(labels), "--labels: folder '", labels,
                  "' does not exist");
@@ -112,7 +111,7 @@ int RunFuse(const FuseArgs& args) {
   o.integrate.min_range = args.range[0];
   o.integrate.max_range = args.range[1];
   o.integrate.truncation = args.trunc;
-  o.integrate.weighting = args.weighting == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
+  o.integrate.weighting = cli::ParseWeighting(args.weighting);
   o.integrate.max_weight = args.max_weight;
   o.integrate.alloc_stride = args.alloc_stride;
   o.mesh.max_crossing_jump = args.max_jump;

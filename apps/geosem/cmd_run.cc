@@ -105,9 +105,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   o.fuse_scores = !a.hard_labels;
   o.overlap = !a.no_overlap;
   if (a.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
-  GEOSEM_CHECK(a.weighting == "constant" || a.weighting == "inverse-square",
-               "--weighting expects constant or inverse-square, got '", a.weighting, "'");
-  o.integrate.weighting = a.weighting == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
+  o.integrate.weighting = cli::ParseWeighting(a.weighting);
   GEOSEM_CHECK(std::isfinite(o.integrate.weight_ref_depth) && o.integrate.weight_ref_depth > 0,
                "--weight-ref-depth must be > 0 metres, got ", o.integrate.weight_ref_depth);
   cli::RequireDistinct(a.pairs, "--pairs", "pair");

@@ -156,6 +156,11 @@ void WalkPickle(const std::string& p, const std::string& what) {
     i += bytes;
     return v;
   };
+  auto skip_counted = [&](int len_bytes) {  // a length of len_bytes, then that many bytes
+    const uint64_t n = arg(len_bytes);
+    need(n);
+    i += n;
+  };
   auto line = [&] {
     const size_t nl = p.find('\n', i);
     if (nl == std::string::npos) Fail(what, ": a pickle text field has no end");
@@ -183,24 +188,13 @@ void WalkPickle(const std::string& p, const std::string& what) {
       case 'K': arg(1); break;                        // BININT1
       case 'M': arg(2); break;                        // BININT2
       case 'G': arg(8); break;                        // BINFLOAT
-      case 0x8a: {                                    // LONG1: a 1-byte length
-        const uint64_t n = arg(1);
-        need(n);
-        i += n;
+      case 0x8a: skip_counted(1); break;              // LONG1
+      case 'X': case 'B': case 'T':                   // BINUNICODE, BINBYTES, BINSTRING
+        skip_counted(4);
         break;
-      }
-      case 'X': case 'B': case 'T': {                 // BINUNICODE, BINBYTES, BINSTRING
-        const uint64_t n = arg(4);
-        need(n);
-        i += n;
+      case 0x8c: case 'C': case 'U':                  // SHORT_BINUNICODE, SHORT_BINBYTES, SHORT_BINSTRING
+        skip_counted(1);
         break;
-      }
-      case 0x8c: case 'C': case 'U': {                // SHORT_BINUNICODE, SHORT_BINBYTES, SHORT_BINSTRING
-        const uint64_t n = arg(1);
-        need(n);
-        i += n;
-        break;
-      }
       case '.': return;                               // STOP
       case '(': case ')': case ']': case '}': case 't': case 0x85: case 0x86: case 0x87:
       case 'a': case 'e': case 's': case 'u': case 'l': case 'd': case 'N': case 0x88: case 0x89:
@@ -214,20 +208,22 @@ void WalkPickle(const std::string& p, const std::string& what) {
   Fail(what, ": the pickle has no STOP (truncated)");
 }
 
-uint32_t RecordCrc(const Bytes& f, uint64_t start, uint64_t size) {
+// The CRC-32 of a stored record, read in chunks; `keep` (optional) receives its bytes.
+uint32_t StoredCrc(const Bytes& f, uint64_t start, uint64_t size, std::string* keep) {
   uLong crc = crc32(0L, Z_NULL, 0);
   for (uint64_t at = 0; at < size;) {
     const uint64_t n = std::min<uint64_t>(size - at, 1 << 20);
     const std::string chunk = f.Read(start + at, n, "a record");
     crc = crc32(crc, reinterpret_cast<const Bytef*>(chunk.data()), static_cast<uInt>(n));
+    if (keep) keep->append(chunk);
     at += n;
   }
   return static_cast<uint32_t>(crc);
 }
 
 // Inflates a deflated record (LibTorch deflates its code/ files) in chunks, checking that it gives
-// exactly the declared size, and returns the CRC-32 of what it gives.
-uint32_t InflatedCrc(const Bytes& f, uint64_t start, const Entry& e, std::string* keep = nullptr) {
+// exactly the declared size, and returns the CRC-32 of what it gives; `keep` (optional) receives it.
+uint32_t InflatedCrc(const Bytes& f, uint64_t start, const Entry& e, std::string* keep) {
   const std::string what = "record '" + e.name + "'";
   z_stream z{};
   if (inflateInit2(&z, -MAX_WBITS) != Z_OK) Fail("cannot inflate ", what);
@@ -260,27 +256,27 @@ uint32_t InflatedCrc(const Bytes& f, uint64_t start, const Entry& e, std::string
   return static_cast<uint32_t>(crc);
 }
 
+// The CRC-32 of a record's content (stored or deflated: method 0 or 8), in one pass.
+uint32_t ContentCrc(const Bytes& f, uint64_t start, const Entry& e, std::string* keep = nullptr) {
+  return e.method == 0 ? StoredCrc(f, start, e.compressed, keep) : InflatedCrc(f, start, e, keep);
+}
+
 void Check(const Bytes& f) {
   const std::vector<Entry> entries = ReadDirectory(f);
   if (entries.empty()) Fail("an empty zip archive");
   for (const Entry& e : entries) {
     const uint64_t start = DataOffset(f, e);
+    const std::string what = "record '" + e.name + "'";
+    if (e.method != 0 && e.method != 8) Fail(what, ": unknown zip compression method ", e.method);
     // LibTorch 1.13 does not compare checksums, and a damaged code/ record can crash its
-    // TorchScript parser (a SEGV found by fuzz_model): every stored record's CRC-32 must match.
-    if (e.method != 0 && e.method != 8) Fail("record '", e.name, "': unknown zip compression method ", e.method);
-    const uint32_t crc = e.method == 0 ? RecordCrc(f, start, e.compressed) : InflatedCrc(f, start, e);
-    if (crc != e.crc) Fail("record '", e.name, "' fails its CRC-32 check (the file is damaged)");
-    if (EndsWith(e.name, ".pkl") || EndsWith(e.name, ".debug_pkl")) {
-      const std::string what = "record '" + e.name + "'";
-      if (e.method == 0) {
-        WalkPickle(f.Read(start, e.uncompressed, what.c_str()), what);
-      } else {
-        if (e.uncompressed > (uint64_t{1} << 28)) Fail(what, ": a compressed pickle of ", e.uncompressed, " bytes");
-        std::string pickle;
-        InflatedCrc(f, start, e, &pickle);
-        WalkPickle(pickle, what);
-      }
-    }
+    // TorchScript parser (a SEGV found by fuzz_model): every record's CRC-32 must match. A pickle
+    // is kept from that one pass and walked.
+    const bool pickle = EndsWith(e.name, ".pkl") || EndsWith(e.name, ".debug_pkl");
+    if (pickle && e.uncompressed > (uint64_t{1} << 28)) Fail(what, ": a pickle of ", e.uncompressed, " bytes");
+    std::string content;
+    if (ContentCrc(f, start, e, pickle ? &content : nullptr) != e.crc)
+      Fail(what, " fails its CRC-32 check (the file is damaged)");
+    if (pickle) WalkPickle(content, what);
   }
 }
 
@@ -298,8 +294,7 @@ bool RecomputeTorchArchiveCrcs(std::string* bytes) {
     const Bytes f = InMemory(*bytes);
     for (const Entry& e : ReadDirectory(f)) {
       if (e.method != 0 && e.method != 8) continue;
-      const uint64_t start = DataOffset(f, e);
-      const uint32_t crc = e.method == 0 ? RecordCrc(f, start, e.compressed) : InflatedCrc(f, start, e);
+      const uint32_t crc = ContentCrc(f, DataOffset(f, e), e);
       for (int k = 0; k < 4; ++k) {
         (*bytes)[e.directory_offset + 16 + k] = static_cast<char>((crc >> (8 * k)) & 0xFF);
         (*bytes)[e.local_offset + 14 + k] = static_cast<char>((crc >> (8 * k)) & 0xFF);

@@ -201,12 +201,18 @@ TEST(ModelFile, SaveLoadGivesBitIdenticalOutputs) {
   EXPECT_EQ(ReadModelFileInfo(dir.path() + "/f16.pt").config.width, 0.0625);
 }
 
+// A tiny multi-task model saved as <dir>/good.pt (float16, like shipped files); returns its path.
+std::string SaveTinyModel(const std::string& dir, int seed) {
+  torch::manual_seed(seed);
+  MultiTaskNet net(Tiny());
+  const std::string path = dir + "/good.pt";
+  SaveModelFile(path, net, "{}", true);
+  return path;
+}
+
 TEST(ModelFile, BadFilesAreOneLineErrorsNamingTheFile) {
   geosem::testing::TempDir dir("net_model_bad");
-  torch::manual_seed(4);
-  MultiTaskNet net(Tiny());
-  const std::string good = dir.path() + "/good.pt";
-  SaveModelFile(good, net, "{}", true);
+  const std::string good = SaveTinyModel(dir.path(), 4);
   auto expect_named = [&](const std::string& path, const std::string& what) {
     const std::string msg = ErrorOf([&] { DepthSemanticsPredictor::Load(path); });
     EXPECT_NE(msg.find(path), std::string::npos) << msg;
@@ -267,10 +273,7 @@ TEST(ModelFile, BadFilesAreOneLineErrorsNamingTheFile) {
 // make it allocate 28-68 GB at once): CheckTorchArchive refuses them before LibTorch reads them.
 TEST(ModelFile, ArchivesDeclaringHugeSizesAreRefusedBeforeLibTorchReadsThem) {
   geosem::testing::TempDir dir("net_model_archive");
-  torch::manual_seed(5);
-  MultiTaskNet net(Tiny());
-  const std::string good = dir.path() + "/good.pt";
-  SaveModelFile(good, net, "{}", true);
+  const std::string good = SaveTinyModel(dir.path(), 5);
   EXPECT_NO_THROW(CheckTorchArchive(good));
   EXPECT_NO_THROW(CheckTorchArchive(DefaultModelPath()));
   const auto raw = ReadFileBytes(good);
