@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_util.h"
 #include "command.h"
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
@@ -68,6 +69,7 @@ struct ExpArgs {
   bool stereo_support = false;
   bool full_res_raw = false;
   bool flip_average = false;
+  std::string net_work_size;  // WxH; "" = the model's
   bool quiet = false;
   std::string model_id;  // the model file's size and CRC-32 (filled in by Experiment)
 };
@@ -93,6 +95,8 @@ struct Setting {
   int erosion_radius = -1; // -1: the experiment's --erosion-radius
   double min_weight = -1;  // -1: the experiment's --min-weight
   int support = -1;        // -1: the experiment's --stereo-support; 0 / 1
+  double agree = 0;        // stereo-agreement filter: max relative disagreement (0 = off)
+  std::string agree_source = "sgbm";  // sgbm | elas: the stereo the network depth is checked against
   bool Support(const ExpArgs& a) const { return support >= 0 ? support == 1 : a.stereo_support; }
   double Gradient(const ExpArgs& a) const { return gradient >= 0 ? gradient : a.gradient; }
   int Radius(const ExpArgs& a) const { return erosion_radius >= 0 ? erosion_radius : a.erosion_radius; }
@@ -104,6 +108,8 @@ struct Setting {
        << " min_weight=" << MinWeight(a) << " support=" << Support(a) << " frames=" << a.frames
        << " pairs=" << a.pairs.size() << " model=" << a.model_id << " full_res_raw=" << a.full_res_raw
        << " flip_average=" << a.flip_average;
+    if (!a.net_work_size.empty()) os << " net_work_size=" << a.net_work_size;
+    if (agree > 0) os << " agree=" << agree << " agree_source=" << agree_source;
     return os.str();
   }
 };
@@ -143,7 +149,8 @@ class Experiment {
       } catch (const std::exception&) {
       }  // unreadable or stale: recomputed
     }
-    LoadFrames(s.depth == "elas");
+    const bool agree_elas = s.depth == "net" && s.agree > 0 && s.agree_source == "elas";
+    LoadFrames(s.depth == "elas" || agree_elas);
     pipeline::MapperOptions o;
     o.depth = "given";
     o.labels = "given";
@@ -152,6 +159,7 @@ class Experiment {
     o.map.voxel_size = s.voxel;
     o.min_weight = s.MinWeight(a_);
     o.filter.require_stereo_support = s.Support(a_) && s.depth == "net";
+    if (s.depth == "net") o.filter.max_stereo_disagreement = s.agree;
     pipeline::Mapper m(o);
     size_t next = 0;
     Stopwatch fuse_watch;
@@ -166,7 +174,7 @@ class Experiment {
                       : s.depth == "sgbm" ? f.sgbm
                       : s.depth == "elas" ? f.elas
                                           : f.left.depth;
-          if (s.depth == "net") in->raw_depth = f.sgbm;
+          if (s.depth == "net") in->raw_depth = agree_elas ? f.elas : f.sgbm;
           if (s.labels == "net") {
             in->scores = f.net_scores;
             in->labels = f.net_labels;
@@ -192,7 +200,8 @@ class Experiment {
                     {"filter", s.filter},        {"range_m", {0.5, s.max_range}},
                     {"voxel_m", s.voxel},        {"gradient", s.Gradient(a_)},
                     {"erosion_radius", s.Radius(a_)}, {"min_weight", s.MinWeight(a_)},
-                    {"stereo_support", s.Support(a_)}};
+                    {"stereo_support", s.Support(a_)}, {"stereo_agreement", s.agree},
+                    {"agreement_source", s.agree_source}};
     const json e = eval::ReportToJson(rep);
     j["table4"] = e["table4"];
     j["rdms"] = e["rdms"];
@@ -280,6 +289,8 @@ class Experiment {
       o.model = a_.model;
       o.full_res_raw = a_.full_res_raw;
       o.flip_average = a_.flip_average;
+      if (!a_.net_work_size.empty())
+        cli::ParseSize(a_.net_work_size, "--net-work-size", &o.net_work_width, &o.net_work_height);
       o.keep_scores = true;
       o.filter = filter::DepthFilterOptions::Preset("none");
       o.incremental = false;
@@ -577,6 +588,8 @@ struct SweepArgs {
   std::vector<double> min_weights = {2};
   std::vector<double> ranges = {5};
   std::vector<int> supports = {0};
+  std::vector<double> agrees = {0};
+  std::string agree_source = "sgbm";
 };
 
 int RunSweep(const ExpArgs& a, const SweepArgs& sw) {
@@ -586,8 +599,11 @@ int RunSweep(const ExpArgs& a, const SweepArgs& sw) {
     for (int r : sw.radii)
       for (double mw : sw.min_weights)
         for (double rng : sw.ranges)
-          for (int sup : sw.supports) {
+          for (int sup : sw.supports)
+            for (double agree : sw.agrees) {
           Setting x;
+          x.agree = agree;
+          x.agree_source = sw.agree_source;
           x.support = sup;
           x.filter = r > 0 ? "erosion" : (g > 0 ? "gradient" : "none");
           x.gradient = g;
@@ -595,17 +611,23 @@ int RunSweep(const ExpArgs& a, const SweepArgs& sw) {
           x.min_weight = mw;
           x.max_range = rng;
           x.name = "sweep_g" + Fmt(g, "%.3f") + "_r" + std::to_string(r) + "_w" + Fmt(mw, "%.0f") + "_" +
-                   Fmt(rng, "%.0f") + "m" + (sup ? "_support" : "");
+                   Fmt(rng, "%.0f") + "m" + (sup ? "_support" : "") +
+                   (agree > 0 ? "_agree" + sw.agree_source + Fmt(agree, "%.3f") : "");
           settings.push_back(x);
         }
   const json rows = RunAll(e, settings, "sweep");
   std::ostringstream md;
   md << "# Filter / fusion sweep (" << e.sequence().name() << ", network depth and labels)\n\n"
-     << "| gradient | erosion r | min weight | support | range | 3DRMS accuracy (m) | 3DRMS completeness | rec->GT % < 5 cm | "
-        "GT->rec % < 5 cm | label agreement |\n|---|---|---|---|---|---|---|---|---|---|\n";
+     << "| gradient | erosion r | min weight | support | agreement | range | 3DRMS accuracy (m) | 3DRMS completeness | rec->GT % < 5 cm | "
+        "GT->rec % < 5 cm | label agreement |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : rows)
     md << "| " << Fmt(r["setting"]["gradient"], "%.3f") << " | " << r["setting"]["erosion_radius"].get<int>() << " | "
        << Fmt(r["setting"]["min_weight"], "%.0f") << " | " << (r["setting"].value("stereo_support", false) ? "yes" : "no")
+       << " | "
+       << (r["setting"].value("stereo_agreement", 0.0) > 0
+               ? r["setting"].value("agreement_source", std::string()) + " " +
+                     Fmt(r["setting"]["stereo_agreement"], "%.2f")
+               : std::string("no"))
        << " | " << Fmt(r["setting"]["range_m"][1], "%.0f") << " | "
        << Fmt(Get(r, {"rdms", "accuracy_m"})) << " | " << Fmt(100 * Get(r, {"rdms", "completeness"}), "%.1f %%")
        << " | " << Fmt(100 * Get(r, {"table4", "full", "rec_to_gt", "frac_below"}), "%.1f") << " | "
@@ -635,6 +657,7 @@ void AddCommon(CLI::App& app, ExpArgs* a) {
   app.add_flag("--full-res-raw", a->full_res_raw,
                "Network depth: add the upsampled correction to the full-resolution raw depth");
   app.add_flag("--flip-average", a->flip_average, "Network mirror test-time averaging (2x network time)");
+  app.add_option("--net-work-size", a->net_work_size, "Network working resolution WxH (default: the model's)");
   app.add_flag("--quiet", a->quiet, "No progress lines");
 }
 
@@ -667,6 +690,12 @@ geosem::cli::Registrar rs({"experiment sweep", "Ablation sweep: gradient thresho
                              app.add_option("--ranges", sw->ranges, "Max ranges (m)")->delimiter(',');
                              app.add_option("--supports", sw->supports, "Stereo-support filter off/on: 0,1")
                                  ->delimiter(',');
+                             app.add_option("--agreements", sw->agrees,
+                                            "Stereo-agreement thresholds (relative; 0 = off)")
+                                 ->delimiter(',');
+                             app.add_option("--agreement-source", sw->agree_source,
+                                            "Stereo the network depth is checked against: sgbm | elas")
+                                 ->check(CLI::IsMember({"sgbm", "elas"}));
                              return [a, sw] { return RunSweep(*a, *sw); };
                            }});
 geosem::cli::Registrar rt({"experiment timings", "Per-stage timings at 3/5/10 cm and 5/10 m",

@@ -67,6 +67,8 @@ struct RunArgs {
   bool bayes = false;
   bool no_overlap = false;
   bool stereo_support = false;
+  double stereo_agreement = 0;  // filter step 2c (filter/depth_filter.h); 0 = off
+  std::string net_work_size;    // WxH; "" = the model's
   bool overwrite = false;
   std::string weighting = "constant";  // constant | inverse-square
 };
@@ -102,6 +104,10 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
     o.filter = preset;
   }
   o.filter.require_stereo_support = a.stereo_support;
+  o.filter.max_stereo_disagreement = a.stereo_agreement;
+  GEOSEM_CHECK(o.depth == "net" || (a.stereo_agreement == 0 && o.check_stereo.empty()),
+               "--stereo-agreement and --check-stereo judge network depth: they need --depth net");
+  if (!a.net_work_size.empty()) cli::ParseSize(a.net_work_size, "--net-work-size", &o.net_work_width, &o.net_work_height);
   o.fuse_scores = !a.hard_labels;
   o.overlap = !a.no_overlap;
   if (a.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
@@ -295,6 +301,14 @@ geosem::cli::Registrar reg(
            app.add_option("--erosion-radius", o->filter.erosion_radius, "Erosion radius in pixels (default 2)");
        app.add_flag("--stereo-support", a->stereo_support,
                     "Filter: fuse network depth only where the raw stereo depth is valid");
+       app.add_option("--stereo-agreement", a->stereo_agreement,
+                      "Filter: drop network depth differing from the raw stereo depth by more than this, relative "
+                      "(0 = off)")
+           ->capture_default_str();
+       app.add_option("--check-stereo", o->check_stereo,
+                      "Stereo that --stereo-support / --stereo-agreement judge by: sgbm or elas (default: the "
+                      "network's input; another method runs in addition)");
+       app.add_option("--net-work-size", a->net_work_size, "Network working resolution WxH (default: the model's)");
        app.add_option("--pairs", a->pairs, "Stereo pairs of the rig to use (pair i = vcam_2i, vcam_2i+1)")
            ->delimiter(',')->default_str("0,1,2,3,4");
        app.add_option("--first-frame", so->first_frame, "First frame number (-1 = from the start)")

@@ -43,12 +43,15 @@ void DepthFilterOptions::Check() const {
                "--gradient must be >= 0 (0 = off), got ", max_relative_gradient);
   GEOSEM_CHECK(erosion_radius >= 0 && erosion_radius <= 50, "--erosion-radius must be in 0..50 pixels, got ",
                erosion_radius);
+  GEOSEM_CHECK(std::isfinite(max_stereo_disagreement) && max_stereo_disagreement >= 0 && max_stereo_disagreement < 1,
+               "--stereo-agreement must be in [0, 1) (relative; 0 = off), got ", max_stereo_disagreement);
 }
 
 std::string DepthFilterOptions::ToString() const {
   std::ostringstream os;
   os << "remove_background=" << (remove_background ? 1 : 0) << " max_relative_gradient=" << max_relative_gradient
      << " erosion_radius=" << erosion_radius << " require_stereo_support=" << (require_stereo_support ? 1 : 0);
+  if (max_stereo_disagreement > 0) os << " max_stereo_disagreement=" << max_stereo_disagreement;
   return os.str();
 }
 
@@ -112,15 +115,24 @@ FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const Depth
         ++st.removed_gradient;
       }
   }
-  if (options.require_stereo_support && raw != nullptr && !raw->empty()) {
+  const bool agreement = options.max_stereo_disagreement > 0;
+  if ((options.require_stereo_support || agreement) && raw != nullptr && !raw->empty()) {
     GEOSEM_CHECK(raw->SameSize(*depth), "depth filter: raw depth is ", raw->width(), "x", raw->height(),
                  ", depth map is ", W, "x", H);
     const float* r = raw->data();
-    for (size_t i = 0; i < depth->size(); ++i)
-      if (!removed[i] && !Valid(r[i])) {
+    const float t = static_cast<float>(options.max_stereo_disagreement);
+    for (size_t i = 0; i < depth->size(); ++i) {
+      if (removed[i]) continue;
+      if (!Valid(r[i])) {
+        if (options.require_stereo_support) {
+          removed[i] = 4;
+          ++st.removed_unsupported;
+        }
+      } else if (agreement && std::fabs(d[i] - r[i]) > t * r[i]) {
         removed[i] = 4;
-        ++st.removed_unsupported;
+        ++st.removed_disagreeing;
       }
+    }
   }
   std::vector<uint8_t> eroded;
   if (options.erosion_radius > 0) {

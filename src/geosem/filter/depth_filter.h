@@ -18,6 +18,11 @@
 //     invalid (its holes: occlusions, texture-less areas, beyond the disparity range) are removed;
 //     there the network extrapolates, and its error is several times that on stereo pixels
 //     (docs/pipeline.md). Needs the raw depth; without it nothing is removed by this step.
+//  2c. Stereo agreement (optional): pixels where the raw stereo depth r is valid and differs from
+//     the depth d by more than max_stereo_disagreement relative to it (|d - r| > t r) are removed:
+//     two estimators that disagree mark a pixel at least one of them gets wrong. With an
+//     independent stereo method (ELAS beside an SGBM-fed network) it is an outlier test; pixels
+//     without raw depth are judged by 2b only. Needs the raw depth, like 2b.
 //  3. Erosion: every valid pixel within erosion_radius pixels (Euclidean disc) of a pixel removed
 //     by 1-2, or of an invalid input pixel, is removed as well: the boundaries of valid regions,
 //     where stereo and the network are least reliable, shrink by the radius.
@@ -36,6 +41,8 @@ struct DepthFilterOptions {
   double max_relative_gradient = 0.0;  // 0 = off; the paper's gradient filter: 0.05
   int erosion_radius = 0;              // pixels; 0 = off
   bool require_stereo_support = false; // remove pixels without raw stereo depth (step 2b)
+  double max_stereo_disagreement = 0.0; // 0 = off; remove pixels whose depth differs from the raw
+                                        // stereo depth by more than this, relative (step 2c)
 
   // The named presets of `geosem run --filter`: none | gradient | erosion (gradient + erosion
   // by `radius`). Background removal is on in all three.
@@ -46,7 +53,7 @@ struct DepthFilterOptions {
   // True when FilterDepth would remove nothing but invalid pixels (`have_labels`: labels given).
   bool IsNoOp(bool have_labels) const {
     return !(remove_background && have_labels) && max_relative_gradient <= 0 && erosion_radius <= 0 &&
-           !require_stereo_support;
+           !require_stereo_support && max_stereo_disagreement <= 0;
   }
 };
 
@@ -56,6 +63,7 @@ struct FilterStats {
   size_t removed_background = 0;  // valid pixels labelled Background
   size_t removed_gradient = 0;    // valid non-Background pixels above the gradient threshold
   size_t removed_unsupported = 0; // valid pixels left without raw stereo depth
+  size_t removed_disagreeing = 0; // valid pixels whose raw stereo depth disagrees (step 2c)
   size_t removed_erosion = 0;     // valid pixels removed by the erosion only
   size_t kept = 0;                // valid after filtering
 };
@@ -64,7 +72,7 @@ struct FilterStats {
 // Background) may be null or empty: then the Background step is skipped. Throws geosem::Error if
 // the label image's size differs from the depth map's. Deterministic and single threaded
 // (about 2 ms for 640x480).
-// `raw` (may be null or empty: step 2b skipped) is the raw stereo depth, same size.
+// `raw` (may be null or empty: steps 2b and 2c skipped) is the raw stereo depth, same size.
 FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const DepthFilterOptions& options,
                         const DepthImage* raw = nullptr);
 

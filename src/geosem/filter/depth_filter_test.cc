@@ -122,6 +122,84 @@ TEST(DepthFilter, ErosionGrowsTheRemovedSetByADisc) {
   for (int x = 0; x < s.width(); ++x) EXPECT_EQ(s(x, 5) == 0.f, x >= 8 && x <= 11) << x;
 }
 
+// Network depth d = 2 m everywhere; raw stereo: a hole at (1, 0), 2.15 m at (2, 0) (7.0 % off
+// d, relative to r), 2.25 m at (3, 0) (11.1 %), 1.8 m at (4, 0) (11.1 %), 2.1 m at (5, 0)
+// (4.8 %), NaN at (0, 1) (a hole too); every other pixel 2 m.
+DepthImage RawBeside() {
+  DepthImage r(6, 3, 2.f);
+  r(1, 0) = 0.f;
+  r(2, 0) = 2.15f;
+  r(3, 0) = 2.25f;
+  r(4, 0) = 1.8f;
+  r(5, 0) = 2.1f;
+  r(0, 1) = std::numeric_limits<float>::quiet_NaN();
+  return r;
+}
+
+TEST(DepthFilter, StereoSupportRemovesExactlyThePixelsWithoutRawDepth) {
+  DepthImage d(6, 3, 2.f);
+  DepthFilterOptions o = DepthFilterOptions::Preset("none");
+  o.require_stereo_support = true;
+  const DepthImage raw = RawBeside();
+  const FilterStats st = FilterDepth(&d, nullptr, o, &raw);
+  EXPECT_EQ(st.removed_unsupported, 2u);
+  EXPECT_EQ(st.removed_disagreeing, 0u);
+  for (int y = 0; y < 3; ++y)
+    for (int x = 0; x < 6; ++x) EXPECT_EQ(d(x, y) == 0.f, (x == 1 && y == 0) || (x == 0 && y == 1)) << x << "," << y;
+  // Without a raw depth the step removes nothing.
+  DepthImage d2(6, 3, 2.f);
+  EXPECT_EQ(FilterDepth(&d2, nullptr, o, nullptr).kept, d2.size());
+}
+
+TEST(DepthFilter, StereoAgreementRemovesPixelsFartherThanTheThresholdFromTheRawDepth) {
+  const DepthImage raw = RawBeside();
+  DepthFilterOptions o = DepthFilterOptions::Preset("none");
+  o.max_stereo_disagreement = 0.1;
+  // |d - r| / r: 7.0 % and 4.8 % stay, both 11.1 % go; holes are not judged without 2b.
+  DepthImage d(6, 3, 2.f);
+  FilterStats st = FilterDepth(&d, nullptr, o, &raw);
+  EXPECT_EQ(st.removed_disagreeing, 2u);
+  EXPECT_EQ(st.removed_unsupported, 0u);
+  for (int y = 0; y < 3; ++y)
+    for (int x = 0; x < 6; ++x) EXPECT_EQ(d(x, y) == 0.f, y == 0 && (x == 3 || x == 4)) << x << "," << y;
+  // A tighter threshold also removes the 7.0 % pixel, keeps the 4.8 % one.
+  o.max_stereo_disagreement = 0.06;
+  d = DepthImage(6, 3, 2.f);
+  st = FilterDepth(&d, nullptr, o, &raw);
+  EXPECT_EQ(st.removed_disagreeing, 3u);
+  EXPECT_EQ(d(2, 0), 0.f);
+  EXPECT_EQ(d(5, 0), 2.f);
+  // With 2b as well, the holes go too; each pixel is counted once.
+  o.require_stereo_support = true;
+  d = DepthImage(6, 3, 2.f);
+  st = FilterDepth(&d, nullptr, o, &raw);
+  EXPECT_EQ(st.removed_disagreeing, 3u);
+  EXPECT_EQ(st.removed_unsupported, 2u);
+  EXPECT_EQ(st.kept, d.size() - 5);
+  // Removed pixels seed the erosion like the other steps.
+  DepthFilterOptions e = DepthFilterOptions::Preset("erosion", 0.05, 1);
+  e.max_stereo_disagreement = 0.1;
+  DepthImage big(9, 9, 2.f), braw(9, 9, 2.f);
+  braw(4, 4) = 3.f;
+  st = FilterDepth(&big, nullptr, e, &braw);
+  EXPECT_EQ(st.removed_disagreeing, 1u);
+  EXPECT_EQ(st.removed_erosion, 4u);
+  // Off (0) it removes nothing; out of [0, 1) it is an error.
+  o = DepthFilterOptions::Preset("none");
+  EXPECT_TRUE(o.IsNoOp(false));
+  o.max_stereo_disagreement = 0.1;
+  EXPECT_FALSE(o.IsNoOp(false));
+  o.max_stereo_disagreement = 1.5;
+  EXPECT_THROW(o.Check(), Error);
+  o.max_stereo_disagreement = std::nan("");
+  EXPECT_THROW(o.Check(), Error);
+  // A raw depth of another size is an error naming both sizes.
+  o.max_stereo_disagreement = 0.1;
+  DepthImage small(3, 3, 2.f);
+  d = DepthImage(6, 3, 2.f);
+  EXPECT_THROW(FilterDepth(&d, nullptr, o, &small), Error);
+}
+
 TEST(DepthFilter, BadOptionsAndSizesAreErrors) {
   DepthImage d(4, 4, 1.f);
   LabelImage l(3, 4, 1);

@@ -97,6 +97,10 @@ void MapperOptions::Check() const {
   GEOSEM_CHECK(labels == "net" || labels == "gt" || labels == "none" || labels == "given",
                "--labels expects net, gt or none, got '", labels, "'");
   GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "--min-weight must be >= 0, got ", min_weight);
+  GEOSEM_CHECK(check_stereo.empty() || check_stereo == "sgbm" || check_stereo == "elas",
+               "--check-stereo expects sgbm or elas, got '", check_stereo, "'");
+  GEOSEM_CHECK((net_work_width == 0) == (net_work_height == 0) && net_work_width >= 0 && net_work_height >= 0,
+               "--net-work-size must give a positive width and height, got ", net_work_width, "x", net_work_height);
   GEOSEM_CHECK(net_threads >= 0, "--net-threads must be >= 0, got ", net_threads);
   GEOSEM_CHECK(threads >= 0, "--threads must be >= 0, got ", threads);
   filter.Check();
@@ -109,7 +113,10 @@ void MapperOptions::Check() const {
 std::string MapperOptions::ToString() const {
   std::ostringstream os;
   os << "depth=" << depth << " labels=" << labels << " fuse_scores=" << fuse_scores << " model=" << model
-     << " net_threads=" << net_threads << " flip_average=" << flip_average << " full_res_raw=" << full_res_raw << " stereo={" << stereo.ToString()
+     << " net_threads=" << net_threads << " flip_average=" << flip_average << " full_res_raw=" << full_res_raw;
+  if (net_work_width > 0) os << " net_work_size=" << net_work_width << "x" << net_work_height;
+  if (!check_stereo.empty()) os << " check_stereo=" << check_stereo;
+  os << " stereo={" << stereo.ToString()
      << "} filter={" << filter.ToString() << "} map={" << map.ToString() << "} integrate={"
      << integrate.ToString() << "} mesh={min_weight=" << mesh.min_weight
      << " max_crossing_jump=" << mesh.max_crossing_jump << "} min_weight=" << min_weight
@@ -126,6 +133,9 @@ struct Mapper::Impl {
   stereo::RawDepthOptions fuse_raw;  // depth = sgbm | elas
   // depth = sgbm | elas with other settings than the network's input: a second stereo run.
   bool fuse_needs_own_stereo = false;
+  // The filters' stereo steps judge the network's depth by a stereo run of another method.
+  stereo::RawDepthOptions check_raw;
+  bool check_needs_own_stereo = false;
   bool finished = false;
   int next_index = 0;
 #ifdef GEOSEM_HAVE_TORCH
@@ -143,6 +153,7 @@ struct Mapper::Work {
   FrameReport rep;
   Stopwatch watch;        // started when the frame's first stage began
   DepthImage fuse_raw;    // the stereo depth to fuse when it differs from the network's input
+  DepthImage check_raw;   // the stereo the filters judge the network's depth by (check_stereo)
   DepthImage net_depth;
   LabelImage net_labels;
   ClassScores net_scores;
@@ -165,6 +176,8 @@ Mapper::Mapper(const MapperOptions& options) : options_(options) {
     po.scores = o.labels == "net" && o.fuse_scores;
     po.flip_average = o.flip_average;
     po.full_res_raw = o.full_res_raw;
+    po.work_width = o.net_work_width;
+    po.work_height = o.net_work_height;
     impl_->net_thread = std::make_unique<DedicatedThread>();
     impl_->net_thread->Run([&] {
       impl_->predictor = std::make_unique<net::DepthSemanticsPredictor>(
@@ -197,6 +210,11 @@ Mapper::Mapper(const MapperOptions& options) : options_(options) {
   }
   impl_->fuse_needs_own_stereo = (o.depth == "sgbm" || o.depth == "elas") &&
                                  (!o.NeedsNetwork() || impl_->fuse_raw.ToString() != impl_->net_raw.ToString());
+  if (o.depth == "net" && !o.check_stereo.empty()) {
+    impl_->check_raw = o.stereo;
+    impl_->check_raw.method = o.check_stereo;
+    impl_->check_needs_own_stereo = impl_->check_raw.ToString() != impl_->net_raw.ToString();
+  }
 }
 
 Mapper::~Mapper() = default;
@@ -215,6 +233,7 @@ void Mapper::RunStereo(Work* w) {
     DepthImage d = stereo::ComputeRawDepth(w->in.pair, impl_->fuse_raw, where);
     (options_.NeedsNetwork() ? w->fuse_raw : w->rep.raw_depth) = std::move(d);
   }
+  if (impl_->check_needs_own_stereo) w->check_raw = stereo::ComputeRawDepth(w->in.pair, impl_->check_raw, where);
   w->rep.times.stereo_ms = sw.ElapsedMs();
 }
 
@@ -283,7 +302,9 @@ void Mapper::RunFuse(Work* w) {
   r.fused_depth = r.depth;
   if (!options_.filter.IsNoOp(!r.labels.empty()))
     r.filter = filter::FilterDepth(&r.fused_depth, r.labels.empty() ? nullptr : &r.labels, options_.filter,
-                                   w->in.raw_depth.empty() ? &r.raw_depth : &w->in.raw_depth);
+                                   !w->in.raw_depth.empty() ? &w->in.raw_depth
+                                   : !w->check_raw.empty() ? &w->check_raw
+                                                           : &r.raw_depth);
   r.times.filter_ms = fw.ElapsedMs();
   // Fusion.
   SemanticFrame sem;

@@ -51,6 +51,8 @@ struct MapperOptions {
   std::string model;           // model file; "" = the shipped model (net::DefaultModelPath())
   int net_threads = 0;         // LibTorch threads (0 = all cores)
   bool flip_average = false;   // network test-time mirror averaging (2x the network time)
+  int net_work_width = 0;      // network working resolution (0 = the model's; net::PredictorOptions)
+  int net_work_height = 0;
   bool full_res_raw = false;   // network depth: the upsampled correction added to the full-
                                // resolution raw depth (net::PredictorOptions::full_res_raw)
   // Stereo for depth = sgbm | elas (method is set from `depth`) and for the network's input (the
@@ -58,6 +60,10 @@ struct MapperOptions {
   stereo::RawDepthOptions stereo;
   // Default: the paper's gradient filter (Background removal + relative gradient 0.05).
   filter::DepthFilterOptions filter = filter::DepthFilterOptions::Preset("gradient");
+  // The raw stereo the filters' stereo-support and stereo-agreement steps judge the network's
+  // depth by: "" = the network's own input; sgbm | elas: that method, run in addition when it
+  // is not the network's input (an independent second estimate for the agreement test).
+  std::string check_stereo;
   TsdfMapOptions map;          // voxel 3 cm, classes 1..9, running-average label fusion
   IntegratorOptions integrate; // range 0.5-5 m, truncation 3 voxels
   MeshOptions mesh;
