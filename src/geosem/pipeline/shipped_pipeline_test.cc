@@ -5,6 +5,7 @@
 // sequential one with the network in the chain.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,7 @@
 #include "geosem/mesh/mesher.h"
 #include "geosem/pipeline/mapper.h"
 #include "geosem/pipeline/sequence_source.h"
+#include "geosem/stereo/raw_depth.h"
 #include "geosem/synth/synth.h"
 
 namespace geosem::pipeline {
@@ -101,6 +103,46 @@ TEST(ShippedPipeline, HeldOutGardenAccuracyCompletenessLabels) {
   seq_opts.overlap = false;
   const Result s = RunOn(seq, gt, seq_opts, tmp.path(), "net_sequential");
   EXPECT_TRUE(s.map_bytes == r.map_bytes);
+}
+
+TEST(ShippedPipeline, StereoAgreementFusesOnlyNetworkDepthWithinTheThresholdOfAnIndependentElasRun) {
+  const testing::TempDir tmp("shipped_agreement");
+  synth::SynthOptions so;
+  so.scene = 288;
+  so.frames = 1;
+  so.write_gt_model = false;
+  so.show_progress = false;
+  synth::WriteSyntheticDataset(tmp.path(), so);
+  const io::Sequence seq = io::Sequence::Open(tmp.path() + "/" + so.SequenceName());
+  MapperOptions o;
+  o.filter = filter::DepthFilterOptions::Preset("none");
+  o.filter.max_stereo_disagreement = 0.1;
+  o.check_stereo = "elas";  // the shipped model is SGBM-fed: ELAS runs beside it
+  o.incremental = false;
+  Mapper m(o);
+  SequenceSource src(seq, SequenceSourceOptions{});
+  stereo::RawDepthOptions elas;
+  elas.method = "elas";
+  FrameInput in;
+  size_t disagreeing = 0, checked = 0;
+  while (src.Next(&in)) {
+    const DepthImage ref = stereo::ComputeRawDepth(in.pair, elas, in.where);  // the reference ELAS run
+    const FrameReport r = m.Process(std::move(in));
+    ASSERT_TRUE(r.fused_depth.SameSize(ref.width(), ref.height()));
+    disagreeing += r.filter.removed_disagreeing;
+    for (size_t i = 0; i < ref.size(); ++i) {
+      const float d = r.fused_depth.data()[i], e = ref.data()[i], n = r.depth.data()[i];
+      if (e > 0) {
+        ++checked;
+        // Fused exactly where the network's depth is within 10 % of ELAS's (and not sky).
+        if (d > 0) EXPECT_LE(std::fabs(d - e), 0.1f * e * (1 + 1e-5f)) << r.where << " pixel " << i;
+        if (std::fabs(n - e) > 0.1f * e * (1 + 1e-5f)) EXPECT_EQ(d, 0.f) << r.where << " pixel " << i;
+      }
+    }
+  }
+  EXPECT_GT(checked, 100000u);
+  EXPECT_GT(disagreeing, 1000u);  // the step removes something real
+  EXPECT_LT(disagreeing, checked / 4);
 }
 
 #else
