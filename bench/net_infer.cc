@@ -67,6 +67,8 @@ BENCHMARK(BM_Predict)
     ->Args({320, 240, 1, 0})
     ->Args({320, 240, 2, 1})
     ->Args({256, 192, 2, 0})
+    ->Args({240, 180, 2, 0})
+    ->Args({240, 180, 2, 1})
     ->Args({160, 120, 2, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

@@ -4,6 +4,7 @@
 // best setting: network depth and labels, gradient filter, 3 cm, 0.5-5 m. Without LibTorch the
 // network stage is replaced by SGBM depth + GT labels. Real time; report medians:
 //   bench_pipeline_frame --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+// elas_agreement:1 adds the stereo-agreement filter against ELAS (run beside SGBM, 0.1).
 // Counters: pair_ms (wall time per pair over the stream = throughput), frame_ms (median latency
 // of one pair), stereo_ms, net_ms, filter_ms, integrate_ms, mesh_ms (medians), rig_ms (5 pairs).
 #include <benchmark/benchmark.h>
@@ -54,6 +55,10 @@ void BM_PipelinePerPair(benchmark::State& state) {
   o.labels = "gt";
 #endif
   o.overlap = overlap;
+  if (state.range(1) != 0) {  // stereo agreement with an ELAS run beside the network's SGBM input
+    o.check_stereo = "elas";
+    o.filter.max_stereo_disagreement = 0.1;
+  }
   std::vector<double> stereo, net, filt, integ, mesh, frame, pair;
   for (auto _ : state) {
     state.PauseTiming();
@@ -89,7 +94,12 @@ void BM_PipelinePerPair(benchmark::State& state) {
   state.counters["integrate_ms"] = Median(integ);
   state.counters["mesh_ms"] = Median(mesh);
 }
-BENCHMARK(BM_PipelinePerPair)->ArgName("overlap")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(2)->UseRealTime();
+BENCHMARK(BM_PipelinePerPair)
+    ->ArgNames({"overlap", "elas_agreement"})
+    ->Args({0, 0})
+    ->Args({1, 0})
+    ->Args({1, 1})
+    ->Unit(benchmark::kMillisecond)->Iterations(2)->UseRealTime();
 
 }  // namespace
 
