@@ -32,7 +32,7 @@ for e in clear overcast; do
   [ -f "$OUT/r17/val/${e}_0288/geosem-manifest.json" ] || $B synth --scene 0288 --env "$e" --style real2017 --frames 4 --step 4.4 --no-gt --quiet --out "$OUT/r17/val"
 done
 [ -f "$OUT/ft.pt" ] || nice -n 10 $B train --model multitask --init "$MODEL" --freeze encoder,depth \
-  --data "$OUT/r17/train" --epochs 4 --batch 8 --width 0.25 --work-size 160x120 --crop 128x96 \
+  --data "$OUT/r17/train" --epochs 4 --batch 8 --width 0.25 --work-size 240x180 --crop 192x144 \
   --class-weights sqrt --seed 1 --checkpoint-minutes 4 --resume --threads 2 --out "$OUT/ft.pt"
 
 # The real 2017 frame as a one-frame sequence: its image twice (vcam_0, vcam_1 3 cm to the right,

@@ -364,6 +364,13 @@ std::vector<Setting> TableSettings() {
       x.name = std::string("net_") + f + "_" + Fmt(r, "%.0f") + "m";
       s.push_back(x);
     }
+  {  // geosem's addition: the gradient filter plus stereo agreement with an ELAS run (0.1)
+    Setting x;
+    x.agree = 0.1;
+    x.agree_source = "elas";
+    x.name = "net_gradient_elas_agreement_5m";
+    s.push_back(x);
+  }
   for (const char* d : {"gt", "elas", "sgbm"}) {
     Setting x;
     x.depth = d;
