@@ -18,12 +18,13 @@
 namespace geosem::net {
 namespace {
 
-// Measured with the shipped model of 2026-12-17 (OA 0.9618, mIoU(1-8) 0.8935, refined rel 0.0257 /
-// RMS 0.271 m against SGBM's 0.0741 / 1.000 m hole-filled; on SGBM's pixels 0.0192 / 0.248 m
-// against 0.0489 / 0.697 m), minus margin.
-constexpr double kMinOA = 0.93;
-constexpr double kMinMiou = 0.84;
-constexpr double kMaxRel = 0.032;
+// Measured with the shipped model of 2026-12-18 (240x180: OA 0.9684, mIoU(1-8) 0.9039, refined rel
+// 0.0234 / RMS 0.256 m against SGBM's 0.0741 / 1.000 m hole-filled; on SGBM's pixels 0.0166 /
+// 0.231 m against 0.0489 / 0.697 m; the 160x120 model of 2026-12-17: 0.9618, 0.8935, 0.0257 /
+// 0.271), minus margin.
+constexpr double kMinOA = 0.95;
+constexpr double kMinMiou = 0.86;
+constexpr double kMaxRel = 0.029;
 
 TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   const std::string model = DefaultModelPath();
@@ -88,7 +89,7 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   EXPECT_LT(ro.abs_rel, rs.abs_rel);
   EXPECT_LT(rf.rms_m, 0.7 * rw.rms_m);
   EXPECT_LT(rf.abs_rel, kMaxRel);
-  // The target: at least 2x better than hole-filled SGBM in both (measured 2.9x / 3.7x).
+  // The target: at least 2x better than hole-filled SGBM in both (measured 3.2x / 3.9x).
   EXPECT_LT(2 * rf.abs_rel, rw.abs_rel);
   EXPECT_LT(2 * rf.rms_m, rw.rms_m);
 }

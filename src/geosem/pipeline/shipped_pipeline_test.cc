@@ -1,4 +1,4 @@
-// The whole pipeline with the shipped network (models/multitask_sgbm.pt) on a short rendered
+// The whole pipeline with the shipped network (models/multitask_sgbm.pt, 240x180) on a short rendered
 // sequence of held-out garden 0288: SGBM -> network depth + class probabilities -> filters ->
 // fusion, against the GT cloud and against GT depth fused on the same frames. Thresholds have a
 // margin below what was measured (in the messages). Also: the overlapped run equals the
@@ -94,9 +94,9 @@ TEST(ShippedPipeline, HeldOutGardenAccuracyCompletenessLabels) {
   RecordProperty("completeness_vs_gt", std::to_string(r.completeness / g.completeness));
   RecordProperty("label_agreement", std::to_string(r.agreement));
   EXPECT_GT(r.sub.num_faces(), 10000u);
-  EXPECT_GE(r.accuracy, 0.80);   // measured 0.856 (the previous model: 0.867)
-  EXPECT_GE(r.completeness / g.completeness, 0.80);  // measured 0.88 (previous model: 0.90)
-  EXPECT_GE(r.agreement, 0.90);  // measured 0.966 (previous model: 0.968)
+  EXPECT_GE(r.accuracy, 0.83);   // measured 0.880 (the 160x120 model: 0.856)
+  EXPECT_GE(r.completeness / g.completeness, 0.82);  // measured 0.89 (160x120 model: 0.88)
+  EXPECT_GE(r.agreement, 0.93);  // measured 0.971 (160x120 model: 0.966)
 
   // Overlapped and sequential runs give the same map with the network in the chain.
   MapperOptions seq_opts = net;
