@@ -97,6 +97,7 @@ TEST_F(MapperTest, GtDepthAndLabelsReproduceAHandWrittenIntegratorLoop) {
   const TriangleMesh ref_mesh = ExtractMesh(ref_map);
 
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "gt";
   o.labels = "gt";
   o.filter = filter::DepthFilterOptions::Preset("none");
@@ -123,7 +124,7 @@ TEST_F(MapperTest, IncrementalMeshEqualsOneShotExtraction) {
   TriangleMesh meshes[2];
   for (int inc = 0; inc < 2; ++inc) {
     MapperOptions o;
-    o.min_weight = 2;
+    o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
     o.depth = "gt";
     o.labels = "gt";
     o.incremental = inc == 1;
@@ -147,7 +148,7 @@ TEST_F(MapperTest, OverlappedStreamGivesTheSequentialMap) {
   size_t faces[2];
   for (int overlap = 0; overlap < 2; ++overlap) {
     MapperOptions o;
-    o.min_weight = 2;
+    o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
     o.depth = "sgbm";
     o.labels = "gt";
     o.overlap = overlap == 1;
@@ -176,7 +177,7 @@ TEST_F(MapperTest, GradientFilterRemovesPixelsTheUnfilteredRunFuses) {
   size_t used[2];
   for (int f = 0; f < 2; ++f) {
     MapperOptions o;
-    o.min_weight = 2;
+    o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
     o.depth = "gt";
     o.labels = "gt";
     o.filter = filter::DepthFilterOptions::Preset(f ? "gradient" : "none");
@@ -202,6 +203,7 @@ TEST_F(MapperTest, BadFramesNameTheFrameOrAreSkipped) {
   fs::remove(seq0.Path(3, f1, io::kImageSuffix));
   const io::Sequence seq = io::Sequence::Open(bad);
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "sgbm";
   o.labels = "gt";
   {
@@ -298,6 +300,7 @@ TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
   in.pair.right.cam_from_world = in.pair.left.cam_from_world;  // both eyes at one place
   in.where = "zero_baseline_frame";
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "sgbm";
   o.labels = "gt";
   Mapper m(o);
@@ -306,6 +309,7 @@ TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
 
 TEST_F(MapperTest, OptionErrorsNameTheFlag) {
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "lidar";
   ExpectErrorNaming([&] { Mapper m(o); }, "--depth");
   SequenceSourceOptions so;
@@ -325,6 +329,7 @@ TEST_F(MapperTest, GivenDepthOfAnotherSizeIsAnError) {
   in.depth = DepthImage(10, 10, 1.0f);
   in.where = "small_depth";
   MapperOptions o;
+  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
   o.depth = "given";
   o.labels = "gt";
   Mapper m(o);
