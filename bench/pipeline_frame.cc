@@ -5,6 +5,7 @@
 // network stage is replaced by SGBM depth + GT labels. Real time; report medians:
 //   bench_pipeline_frame --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 // elas_agreement:1 adds the stereo-agreement filter against ELAS (run beside SGBM, 0.1).
+// GEOSEM_BENCH_SEQUENCE=DIR benchmarks that sequence instead of the rendered one.
 // Counters: pair_ms (wall time per pair over the stream = throughput), frame_ms (median latency
 // of one pair), stereo_ms, net_ms, filter_ms, integrate_ms, mesh_ms (medians), rig_ms (5 pairs).
 #include <benchmark/benchmark.h>
@@ -12,6 +13,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -27,7 +29,8 @@ namespace {
 using namespace geosem;
 
 const std::string& SequenceDir() {
-  static const std::string dir = [] {
+  static const std::string dir = []() -> std::string {
+    if (const char* env = std::getenv("GEOSEM_BENCH_SEQUENCE"); env && *env) return env;  // another sequence
     const std::string root = (std::filesystem::temp_directory_path() / ("geosem_bench_pipeline_" + std::to_string(getpid()))).string();
     synth::SynthOptions so;
     so.scene = 288;
