@@ -11,8 +11,10 @@
 //               is a stereo method or the network needs it as input;
 //   2. network  refined depth + class probabilities (net::DepthSemanticsPredictor), when the
 //               depth or the labels come from it;
-//   3. filter   Background, relative depth gradient, erosion (filter/depth_filter.h) on the
-//               depth to be fused, with the labels of the label source;
+//   3. filter   Background, relative depth gradient, optional stereo support / agreement
+//               (against the network's input stereo, or check_stereo run beside it) and
+//               erosion (filter/depth_filter.h) on the depth to be fused, with the labels of
+//               the label source;
 //   4. fuse     TSDF + class-probability integration (integrate/), then the incremental mesher
 //               re-meshes the touched blocks (mesh/) so the mesh is current after every frame.
 // ProcessStream overlaps the stages of consecutive frames (stereo of frame k+1 while the network
