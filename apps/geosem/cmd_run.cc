@@ -111,9 +111,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   o.fuse_scores = !a.hard_labels;
   o.overlap = !a.no_overlap;
   if (a.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
-  o.integrate.weighting = cli::ParseWeighting(a.weighting);
-  GEOSEM_CHECK(std::isfinite(o.integrate.weight_ref_depth) && o.integrate.weight_ref_depth > 0,
-               "--weight-ref-depth must be > 0 metres, got ", o.integrate.weight_ref_depth);
+  o.integrate.weighting = cli::ParseWeighting(a.weighting);  // weight_ref_depth: checked by the Mapper
   cli::RequireDistinct(a.pairs, "--pairs", "pair");
   so.cams.clear();
   for (int p : a.pairs) {

@@ -87,8 +87,8 @@ FilterStats FilterDepth(DepthImage* depth, const LabelImage* labels, const Depth
                  ", depth map is ", W, "x", H);
   FilterStats st;
   st.pixels = depth->size();
-  // 0 = keep, 1 = invalid input, 2 = background, 3 = gradient, 4 = no stereo support (all seeds
-  // of the erosion).
+  // 0 = keep, 1 = invalid input, 2 = background, 3 = gradient, 4 = no stereo support or
+  // disagreeing stereo (all seeds of the erosion).
   std::vector<uint8_t> removed(depth->size(), 0);
   float* d = depth->data();
   for (size_t i = 0; i < depth->size(); ++i)

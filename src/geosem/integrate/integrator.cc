@@ -40,7 +40,7 @@ void IntegratorOptions::Check(double voxel_size) const {
   GEOSEM_CHECK(weighting == DepthWeighting::kConstant || weighting == DepthWeighting::kInverseSquare,
                "IntegratorOptions.weighting: expected constant or inverse-square");
   GEOSEM_CHECK(std::isfinite(weight_ref_depth) && weight_ref_depth > 0,
-               "IntegratorOptions.weight_ref_depth: expected > 0 metres, got ", weight_ref_depth);
+               "--weight-ref-depth must be > 0 metres, got ", weight_ref_depth);
   GEOSEM_CHECK(std::isfinite(max_weight) && max_weight >= 1 && max_weight <= 1000,
                "IntegratorOptions.max_weight: expected 1..1000 observations, got ", max_weight);
   GEOSEM_CHECK(

@@ -208,12 +208,15 @@ Mapper::Mapper(const MapperOptions& options) : options_(options) {
          "sgbm|elas|gt and --labels gt|none");
 #endif
   }
-  impl_->fuse_needs_own_stereo = (o.depth == "sgbm" || o.depth == "elas") &&
-                                 (!o.NeedsNetwork() || impl_->fuse_raw.ToString() != impl_->net_raw.ToString());
+  // A stereo run of its own unless the network's input stereo is the same run.
+  const auto own_run = [&](const stereo::RawDepthOptions& r) {
+    return !o.NeedsNetwork() || r.ToString() != impl_->net_raw.ToString();
+  };
+  impl_->fuse_needs_own_stereo = (o.depth == "sgbm" || o.depth == "elas") && own_run(impl_->fuse_raw);
   if (o.depth == "net" && !o.check_stereo.empty()) {
     impl_->check_raw = o.stereo;
     impl_->check_raw.method = o.check_stereo;
-    impl_->check_needs_own_stereo = impl_->check_raw.ToString() != impl_->net_raw.ToString();
+    impl_->check_needs_own_stereo = own_run(impl_->check_raw);
   }
 }
 
