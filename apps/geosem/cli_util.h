@@ -1,6 +1,8 @@
 // Small helpers shared by the cmd_*.cc files.
 #pragma once
 
+#include <algorithm>
+#include <cstdio>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -47,11 +49,23 @@ inline std::vector<int> ParseCamList(const std::string& s, const std::string& co
 
 // The left cameras of `seq`'s stereo pairs selected by a --cams list ("" = every pair's left
 // camera). Throws geosem::Error for an odd index, a pair the sequence lacks, or no pair at all.
-inline std::vector<int> SelectLeftCams(const io::Sequence& seq, const std::string& cams_flag) {
+// Without --cams every camera of the sequence is implied: a vcam_k folder whose partner (vcam_k+1
+// of an even k, vcam_k-1 of an odd k) is missing is an error unless `skip_bad` (--skip-bad-frames),
+// which leaves that camera out with a note on stderr.
+inline std::vector<int> SelectLeftCams(const io::Sequence& seq, const std::string& cams_flag, bool skip_bad = false) {
   std::vector<int> cams;
   const auto pairs = seq.StereoPairs();
   if (cams_flag.empty()) {
     for (const auto& p : pairs) cams.push_back(p.first);
+    const std::vector<int> all = seq.cameras();
+    for (int k : all) {
+      const int partner = k % 2 == 0 ? k + 1 : k - 1;
+      if (std::binary_search(all.begin(), all.end(), partner)) continue;
+      const std::string msg = seq.dir() + "/vcam_" + std::to_string(k) + ": its stereo partner vcam_" +
+                              std::to_string(partner) + " is missing";
+      GEOSEM_CHECK(skip_bad, msg, "; pass --skip-bad-frames to go on without this camera, or --cams to choose pairs");
+      std::fprintf(stderr, "geosem: %s: left out (--skip-bad-frames)\n", msg.c_str());
+    }
   } else {
     cams = ParseCamList(cams_flag, "");
     GEOSEM_CHECK(!cams.empty(), "--cams is empty");
@@ -66,17 +80,42 @@ inline std::vector<int> SelectLeftCams(const io::Sequence& seq, const std::strin
   return cams;
 }
 
-// The (left camera, frame) pairs of `cams` in `seq`, in order. A left image without its right image
-// is a damaged sequence: an error naming the missing file, never a frame skipped silently.
-inline std::vector<std::pair<int, int>> StereoFrames(const io::Sequence& seq, const std::vector<int>& cams) {
+// The (left camera, frame) pairs of `cams` in `seq`, in order. Every selected camera must have
+// every frame (rig position) of the sequence, and every left image its right image: a camera
+// without frames, or a missing image, is a damaged sequence and an error naming it, never a
+// frame skipped silently. With `skip_bad` (--skip-bad-frames) such frames are left out, each
+// named on stderr.
+inline std::vector<std::pair<int, int>> StereoFrames(const io::Sequence& seq, const std::vector<int>& cams,
+                                                     bool skip_bad = false) {
   std::vector<std::pair<int, int>> out;
-  for (int k : cams)
-    for (int f : seq.frames(k)) {
-      GEOSEM_CHECK(seq.Has(k + 1, f, io::kImageSuffix), seq.Path(k + 1, f, io::kImageSuffix),
-                   ": missing (the right image of ", seq.Path(k, f, io::kImageSuffix), ")");
-      out.emplace_back(k, f);
+  const std::vector<int> all = seq.frames();
+  const char* how = "; pass --skip-bad-frames to go on without it";
+  for (int k : cams) {
+    const std::vector<int> fk = seq.frames(k);
+    for (int f : all) {
+      std::string problem;
+      if (!std::binary_search(fk.begin(), fk.end(), f) || !seq.Has(k, f, io::kImageSuffix))
+        problem = seq.Path(k, f, io::kImageSuffix) + ": missing (rig position " + std::to_string(f) +
+                  " has images of other cameras" + (fk.empty() ? "; vcam_" + std::to_string(k) + " has no frames)" : ")");
+      else if (!seq.Has(k + 1, f, io::kImageSuffix))
+        problem = seq.Path(k + 1, f, io::kImageSuffix) + ": missing (the right image of " +
+                  seq.Path(k, f, io::kImageSuffix) + ")";
+      if (problem.empty()) {
+        out.emplace_back(k, f);
+        continue;
+      }
+      GEOSEM_CHECK(skip_bad, problem, how);
+      std::fprintf(stderr, "geosem: skipped %s\n", problem.c_str());
     }
+  }
   return out;
+}
+
+// "0,2,4": the cameras a summary line names.
+inline std::string CamListString(const std::vector<int>& cams) {
+  std::string s;
+  for (int k : cams) s += (s.empty() ? "" : ",") + std::to_string(k);
+  return s;
 }
 
 // `--weighting constant|inverse-square` (fuse, run); throws geosem::Error naming the flag.
@@ -86,7 +125,11 @@ inline DepthWeighting ParseWeighting(const std::string& s) {
   return s == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
 }
 
-// Parses "320x240" into width and height (both >= 1); throws geosem::Error naming `flag`.
+// The largest network working or crop size a flag accepts (each side): 4096 pixels, about 70x the
+// shipped model's 240x180 in pixels (a 4096x4096 frame needs several GB of activations).
+inline constexpr int kMaxWorkSide = 4096;
+
+// Parses "320x240" into width and height (both in 8..kMaxWorkSide); throws geosem::Error naming `flag`.
 inline void ParseSize(const std::string& s, const char* flag, int* w, int* h) {
   const auto x = s.find('x');
   bool ok = x != std::string::npos;
@@ -101,6 +144,8 @@ inline void ParseSize(const std::string& s, const char* flag, int* w, int* h) {
     ok = false;
   }
   GEOSEM_CHECK(ok, flag, " expects WIDTHxHEIGHT, e.g. 320x240, got '", s, "'");
+  GEOSEM_CHECK(*w >= 8 && *h >= 8 && *w <= kMaxWorkSide && *h <= kMaxWorkSide, flag, " ", s,
+               ": each side must be 8 to ", kMaxWorkSide, " pixels (the network's working resolution, e.g. 240x180)");
 }
 
 // `eval depth` / `eval semantics`: the prediction folder must be a finished run, the GT sequence

@@ -62,6 +62,8 @@ struct FuseArgs {
   bool scores = false;                  // --labels DIR: fuse _scores.bin probabilities, not _sem.png
   bool quiet = false;                   // no progress line
   bool overwrite = false;               // replace a finished run in --out
+  bool skip_bad_frames = false;         // a camera without one of the sequence's frames: skipped, named
+  bool min_weight_given = false;        // --min-weight on the command line (else relaxed on short sequences)
 
   void Check() const {
     GEOSEM_CHECK(!sequence.empty(), "--sequence is required");
@@ -71,9 +73,10 @@ struct FuseArgs {
     for (int c : cams) GEOSEM_CHECK(c >= 0, "--cams: camera index ", c, " is negative");
     cli::RequireDistinct(cams, "--cams", "camera");
     GEOSEM_CHECK(std::isfinite(voxel) && voxel > 0, "--voxel must be > 0 metres, got ", voxel);
+    GEOSEM_CHECK(voxel >= 0.001 && voxel <= 1.0, "--voxel must be 0.001 to 1 metres, got ", voxel);
     GEOSEM_CHECK(std::isfinite(trunc) && trunc >= 0, "--trunc must be >= 0 metres (0 = 3 voxels), got ", trunc);
-    GEOSEM_CHECK(std::isfinite(range[0]) && std::isfinite(range[1]) && range[0] >= 0 && range[1] > range[0],
-                 "--range expects 0 <= min < max metres, got ", range[0], ",", range[1]);
+    GEOSEM_CHECK(std::isfinite(range[0]) && std::isfinite(range[1]) && range[0] > 0 && range[1] > range[0],
+                 "--range expects 0 < min < max metres, got ", range[0], ",", range[1]);
     GEOSEM_CHECK(std::isfinite(max_weight) && max_weight > 0, "--max-weight must be > 0, got ", max_weight);
     GEOSEM_CHECK(alloc_stride >= 1, "--alloc-stride must be >= 1, got ", alloc_stride);
     GEOSEM_CHECK(threads >= 0, "--threads must be >= 0 (0 = all cores), got ", threads);
@@ -116,6 +119,7 @@ int RunFuse(const FuseArgs& args) {
   o.integrate.alloc_stride = args.alloc_stride;
   o.mesh.max_crossing_jump = args.max_jump;
   o.min_weight = args.min_weight;
+  o.adapt_min_weight = !args.min_weight_given;
   o.incremental = args.incremental;
   o.overlap = false;
   o.threads = args.threads;
@@ -134,6 +138,7 @@ int RunFuse(const FuseArgs& args) {
   so.first_frame = args.first_frame;
   so.last_frame = args.last_frame;
   so.frame_step = args.frame_step;
+  so.skip_missing = args.skip_bad_frames;
   pipeline::SequenceSource source(seq, so);
   io::RunFolder run_folder = cli::BeginRunFolder(args.out, args.overwrite);
 
@@ -155,6 +160,11 @@ int RunFuse(const FuseArgs& args) {
   const TriangleMesh mesh = mapper.Finish();
   const pipeline::MapperSummary& sum = mapper.summary();
   const TsdfMap& map = mapper.map();
+  if (sum.min_weight_used != args.min_weight)
+    std::fprintf(stderr,
+                 "geosem fuse: warning: only %.2f %% of the observed voxels were seen %g times (a short sequence?): the "
+                 "evidence filter was relaxed from --min-weight %g to %g; pass --min-weight to choose\n",
+                 100 * sum.kept_fraction_at_min_weight, args.min_weight, args.min_weight, sum.min_weight_used);
   if (mesh.num_faces() == 0 && sum.blocks_before_filter > 0 && map.num_voxels_observed() == 0)
     Fail("the evidence filter (--min-weight ", args.min_weight, ") removed all ", sum.voxels_filtered,
          " observed voxels: no voxel was seen that often; lower --min-weight or fuse more frames");
@@ -173,11 +183,14 @@ int RunFuse(const FuseArgs& args) {
   j["filter_ms"] = sum.filter_weight_ms;
   j["load_ms_median"] = Median(load_ms);
   j["depth_maps"] = source.size();
+  j["cameras"] = source.cameras();
+  j["depth_maps_left_out"] = source.skipped();
   j["pixels_used"] = sum.pixels_used;
   j["pixels_nonfinite"] = sum.pixels_nonfinite;
   j["blocks"] = map.num_blocks();
   j["blocks_before_filter"] = sum.blocks_before_filter;
   j["voxels_filtered"] = sum.voxels_filtered;
+  j["min_weight_used"] = sum.min_weight_used;
   j["voxels_allocated"] = map.num_voxels_allocated();
   j["voxels_observed"] = map.num_voxels_observed();
   j["bytes_per_voxel"] = map.bytes_per_voxel();
@@ -192,9 +205,9 @@ int RunFuse(const FuseArgs& args) {
   const std::string text = j.dump(2) + "\n";
   WriteFileAtomic(json_path, text.data(), text.size());
   run_folder.Finish();
-  std::printf("fused %zu depth maps: %d blocks, %zu observed voxels (%zu B/voxel), mesh %zu vertices %zu faces; "
+  std::printf("fused %zu depth maps of cameras %s: %d blocks, %zu observed voxels (%zu B/voxel), mesh %zu vertices %zu faces; "
               "integrate median %.1f ms, mesh %.1f ms -> %s\n",
-              source.size(), map.num_blocks(), map.num_voxels_observed(), map.bytes_per_voxel(), mesh.num_vertices(),
+              source.size(), cli::CamListString(source.cameras()).c_str(), map.num_blocks(), map.num_voxels_observed(), map.bytes_per_voxel(), mesh.num_vertices(),
               mesh.num_faces(), Median(integrate_ms), sum.final_mesh_ms, args.out.c_str());
   return 0;
 }
@@ -217,9 +230,11 @@ geosem::cli::Registrar reg(
        app.add_option("--first-frame", a->first_frame, "First frame number (-1 = from the start)")->default_val(-1);
        app.add_option("--last-frame", a->last_frame, "Last frame number (-1 = to the end)")->default_val(-1);
        app.add_option("--frame-step", a->frame_step, "Use every n-th frame")->default_val(1);
-       app.add_option("--min-weight", a->min_weight,
-                      "Evidence filter after fusion: remove voxels with weight below this (observations)")
-           ->default_val(2.0);
+       CLI::Option* min_weight_flag =
+           app.add_option("--min-weight", a->min_weight,
+                          "Evidence filter after fusion: remove voxels with weight below this (observations; not "
+                          "given: relaxed on short sequences that see too few voxels this often, with a warning)")
+               ->default_val(2.0);
        app.add_option("--max-weight", a->max_weight, "Weight cap in observations")->default_val(256.0);
        app.add_option("--weighting", a->weighting, "constant or inverse-square")->default_val("constant");
        app.add_flag("--bayes", a->bayes, "Bayesian log-probability label fusion instead of averaging");
@@ -231,8 +246,13 @@ geosem::cli::Registrar reg(
        app.add_flag("--scores", a->scores,
                     "--labels DIR: fuse the class probabilities of DIR/vcam_k/..._scores.bin (geosem infer --scores)");
        app.add_flag("--quiet", a->quiet, "No progress line");
+       app.add_flag("--skip-bad-frames", a->skip_bad_frames,
+                    "Go on without a camera's missing frame (each named on stderr) instead of refusing the sequence");
        cli::AddOverwriteFlag(app, &a->overwrite);
-       return [a] { return RunFuse(*a); };
+       return [a, min_weight_flag] {
+         a->min_weight_given = min_weight_flag->count() > 0;
+         return RunFuse(*a);
+       };
      }});
 
 }  // namespace

@@ -45,6 +45,7 @@ struct InferArgs {
   bool scores = false;
   bool no_vis = false;
   bool quiet = false;
+  bool skip_bad_frames = false;  // a camera or frame with missing images is skipped (named), not an error
   int threads = 0;
   std::string device = "cpu";
   int ndisp = 64;
@@ -100,9 +101,9 @@ int RunInfer(const InferArgs& a) {
     io::VerifyIfGeosemFolder(d, "--sequence");
     seqs.push_back(io::Sequence::Open(d));
     const io::Sequence& seq = seqs.back();
-    const std::vector<int> cams = cli::SelectLeftCams(seq, a.cams);
+    const std::vector<int> cams = cli::SelectLeftCams(seq, a.cams, a.skip_bad_frames);
     const std::string out_dir = single ? a.out : a.out + "/" + seq.name();
-    for (const auto& [k, f] : cli::StereoFrames(seq, cams)) jobs.push_back({seqs.size() - 1, k, f});
+    for (const auto& [k, f] : cli::StereoFrames(seq, cams, a.skip_bad_frames)) jobs.push_back({seqs.size() - 1, k, f});
     for (int k : cams) {
       if (std::find(all_cams.begin(), all_cams.end(), k) == all_cams.end()) all_cams.push_back(k);
     }
@@ -162,8 +163,9 @@ int RunInfer(const InferArgs& a) {
   }
   WriteFileAtomic(a.out + "/timings.json", [&](std::ostream& os) { os << t.dump(2) << "\n"; });
   run_folder.Finish();
-  std::printf("infer: %zu frames, network median %.1f ms per frame (stereo %.1f ms), %s -> %s\n", jobs.size(),
-              Median(infer_ms), Median(stereo_ms), model_path.c_str(), a.out.c_str());
+  std::printf("infer: %zu frames (left cameras %s), network median %.1f ms per frame (stereo %.1f ms), %s -> %s\n",
+              jobs.size(), cli::CamListString(all_cams).c_str(), Median(infer_ms), Median(stereo_ms),
+              model_path.c_str(), a.out.c_str());
   return 0;
 }
 
@@ -184,6 +186,8 @@ geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined d
                               app.add_flag("--full-res-raw", a->full_res_raw, "Ablation: add the upsampled correction to the full-resolution raw depth");
                               app.add_option("--work-size", a->work_size, "Working resolution WxH (default: the model's)");
                               app.add_flag("--quiet", a->quiet, "No progress line");
+                              app.add_flag("--skip-bad-frames", a->skip_bad_frames,
+                                           "Go on without a camera or frame whose images are missing (each named on stderr)");
                               cli::AddOverwriteFlag(app, &a->overwrite);
                               return [a] { return RunInfer(*a); };
                             }});

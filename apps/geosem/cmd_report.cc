@@ -107,6 +107,25 @@ int RunReport(const ReportArgs& a) {
     if (!a.fig5.empty()) in.fig5 = a.fig5[k];
     runs.push_back(report::LoadRun(in));
   }
+  {
+    // What each run read is an input of its report too, given or not: its sequence (run.json
+    // `sequence`), its GT cloud and its model (run.json `gt`, `model`). --out on any of them is
+    // refused before anything is written or removed.
+    OutputGuard guard;
+    for (const auto& r : a.runs) guard.InputFolder(r, "--run");
+    for (const auto& r : runs) {
+      if (!r.sequence.empty()) guard.InputFolder(r.sequence, "sequence of --run " + r.dir);
+      if (r.run && r.run->is_object())
+        for (const char* key : {"gt", "model"}) {
+          const auto it = r.run->find(key);
+          if (it != r.run->end() && it->is_string() && !it->get<std::string>().empty())
+            guard.InputFile(it->get<std::string>(),
+                            std::string(key == std::string("gt") ? "GT cloud" : "model") + " of --run " + r.dir);
+        }
+    }
+    guard.OutputFolder(a.out, "--out");
+    guard.Check();
+  }
   report::ReportOptions o;
   o.out = a.out;
   o.viewer_js = FindViewer(a, &o.viewer_missing_reason);

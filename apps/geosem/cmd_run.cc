@@ -71,6 +71,7 @@ struct RunArgs {
   std::string net_work_size;    // WxH; "" = the model's
   bool overwrite = false;
   std::string weighting = "constant";  // constant | inverse-square
+  bool gradient_given = false, radius_given = false;  // --gradient / --erosion-radius on the command line
 };
 
 std::vector<double> StageList(const std::vector<pipeline::StageTimes>& t, double pipeline::StageTimes::*f) {
@@ -84,6 +85,8 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   GEOSEM_CHECK(!a.out.empty(), "--out is required");
   GEOSEM_CHECK(FileExists(a.sequence), a.sequence, ": sequence folder does not exist (--sequence)");
   GEOSEM_CHECK(a.range.size() == 2, "--range expects min,max");
+  GEOSEM_CHECK(std::isfinite(a.range[0]) && std::isfinite(a.range[1]) && a.range[0] > 0 && a.range[1] > a.range[0],
+               "--range expects 0 < min < max metres, got ", a.range[0], ",", a.range[1]);
   GEOSEM_CHECK(a.save_frames >= 0, "--save-frames must be >= 0, got ", a.save_frames);
   GEOSEM_CHECK(a.gt.empty() || FileExists(a.gt), a.gt, ": GT cloud does not exist (--gt)");
   {
@@ -98,10 +101,13 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   o.integrate.min_range = a.range[0];
   o.integrate.max_range = a.range[1];
   {
-    const filter::DepthFilterOptions preset = filter::DepthFilterOptions::Preset(
-        a.filter, o.filter.max_relative_gradient > 0 ? o.filter.max_relative_gradient : 0.05,
-        o.filter.erosion_radius > 0 ? o.filter.erosion_radius : 2);
-    o.filter = preset;
+    // The preset's thresholds, or the flags' values when given (checked under their names: a NaN
+    // or negative --gradient is refused, never replaced by the default).
+    const double gradient = a.gradient_given ? o.filter.max_relative_gradient : 0.05;
+    const int radius = a.radius_given ? o.filter.erosion_radius : 2;
+    GEOSEM_CHECK(std::isfinite(gradient) && gradient >= 0, "--gradient must be a relative threshold >= 0 (0 = off), got ",
+                 gradient);
+    o.filter = filter::DepthFilterOptions::Preset(a.filter, gradient, radius);
   }
   o.filter.require_stereo_support = a.stereo_support;
   o.filter.max_stereo_disagreement = a.stereo_agreement;
@@ -120,8 +126,21 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   }
   so.stereo = o.NeedsStereo();
   so.rgb = o.NeedsStereo();
+  so.skip_missing = o.skip_bad_frames;
 
   const io::Sequence seq = io::Sequence::Open(a.sequence);
+  // The GT cloud the run is evaluated against is read before the pipeline runs: an empty or
+  // unreadable one is refused now, not after minutes of mapping.
+  std::string gt = a.gt;
+  if (gt.empty() && !seq.scene().empty()) {
+    const std::string p = io::GtModelPath(seq.root(), seq.scene());
+    if (FileExists(p)) gt = p;
+  }
+  if (!a.no_eval && !gt.empty()) {
+    const PointCloud cloud = io::ReadPlyPointCloud(gt);
+    GEOSEM_CHECK(!cloud.points.empty(), gt, ": the GT cloud has no points: nothing to evaluate the run against (",
+                 a.gt.empty() ? "found beside the sequence; pass --no-eval" : "--gt", ")");
+  }
   pipeline::SequenceSource source(seq, so);
   pipeline::Mapper mapper(o);
   io::RunFolder run_folder = cli::BeginRunFolder(a.out, a.overwrite);
@@ -170,6 +189,11 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   const pipeline::MapperSummary& sum = mapper.summary();
   const TsdfMap& map = mapper.map();
   GEOSEM_CHECK(sum.skipped < sum.frames, seq.dir(), ": every frame failed (", sum.skipped, " skipped)");
+  if (sum.min_weight_used != o.min_weight)
+    std::fprintf(stderr,
+                 "geosem run: warning: only %.2f %% of the observed voxels were seen %g times (a short sequence?): the "
+                 "evidence filter was relaxed from --min-weight %g to %g; pass --min-weight to choose\n",
+                 100 * sum.kept_fraction_at_min_weight, o.min_weight, o.min_weight, sum.min_weight_used);
   GEOSEM_CHECK(mesh.num_faces() > 0, "the map has no surface (", map.num_blocks(),
                " blocks); check --range, --pairs, --filter, --min-weight (a short sequence sees few surfaces often enough) and the depth source");
 
@@ -221,11 +245,6 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
     std::printf("2D: %s\n", ev2d.Line(have_raw).c_str());
   }
   // 3D evaluation against the GT cloud.
-  std::string gt = a.gt;
-  if (gt.empty() && !seq.scene().empty()) {
-    const std::string p = io::GtModelPath(seq.root(), seq.scene());
-    if (FileExists(p)) gt = p;
-  }
   nlohmann::json eval_json = nullptr;
   if (!a.no_eval && !gt.empty()) {
     cli::EvalMeshArgs e;
@@ -250,6 +269,9 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                                                          : nlohmann::json::parse(mapper.model_description());
   r["frames"] = sum.frames;
   r["skipped"] = sum.skipped;
+  r["min_weight_used"] = sum.min_weight_used;
+  r["cameras"] = source.cameras();
+  r["inputs_left_out"] = source.skipped();
   r["skipped_frames"] = sum.skipped_frames;
   r["pixels_used"] = sum.pixels_used;
   r["blocks"] = map.num_blocks();
@@ -266,9 +288,9 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
     WriteFileAtomic(a.out + "/run.json", text.data(), text.size());
   }
   run_folder.Finish();
-  std::printf("run: %zu pairs (%zu skipped), %.0f ms per pair (median frame %.0f ms: stereo %.0f, net %.0f, filter "
+  std::printf("run: %zu pairs of left cameras %s (%zu skipped), %.0f ms per pair (median frame %.0f ms: stereo %.0f, net %.0f, filter "
               "%.1f, integrate %.1f, mesh %.1f), mesh %zu vertices %zu faces -> %s\n",
-              sum.frames, sum.skipped, stream_ms / std::max<size_t>(1, sum.frames), med["frame_ms"].get<double>(),
+              sum.frames, cli::CamListString(source.cameras()).c_str(), sum.skipped + source.skipped(), stream_ms / std::max<size_t>(1, sum.frames), med["frame_ms"].get<double>(),
               med["stereo_ms"].get<double>(), med["net_ms"].get<double>(), med["filter_ms"].get<double>(),
               med["integrate_ms"].get<double>(), med["mesh_ms"].get<double>(), mesh.num_vertices(), mesh.num_faces(),
               a.out.c_str());
@@ -313,8 +335,11 @@ geosem::cli::Registrar reg(
            ->capture_default_str();
        app.add_option("--last-frame", so->last_frame, "Last frame number (-1 = to the end)")->capture_default_str();
        app.add_option("--frame-step", so->frame_step, "Use every n-th rig position")->capture_default_str();
-       app.add_option("--min-weight", o->min_weight, "Evidence filter: remove voxels below this weight at the end")
-           ->capture_default_str();
+       CLI::Option* min_weight_flag =
+           app.add_option("--min-weight", o->min_weight,
+                          "Evidence filter: remove voxels below this weight at the end (not given: relaxed on short "
+                          "sequences that see too few voxels this often, with a warning)")
+               ->capture_default_str();
        app.add_option("--max-weight", o->integrate.max_weight, "Weight cap in observations")->capture_default_str();
        app.add_option("--weighting", a->weighting, "Observation weight: constant or inverse-square (min(1, (ref/d)^2))")
            ->capture_default_str();
@@ -335,10 +360,13 @@ geosem::cli::Registrar reg(
        app.add_flag("--no-eval", a->no_eval, "Skip the 3D evaluation");
        app.add_flag("--quiet", a->quiet, "No progress line");
        cli::AddOverwriteFlag(app, &a->overwrite);
-       return [a, o, so, grad, radius] {
+       return [a, o, so, grad, radius, min_weight_flag] {
          // A threshold the chosen filter does not use is a mistake, not something to ignore.
          GEOSEM_CHECK(grad->count() == 0 || a->filter != "none", "--gradient needs --filter gradient or erosion");
          GEOSEM_CHECK(radius->count() == 0 || a->filter == "erosion", "--erosion-radius needs --filter erosion");
+         o->adapt_min_weight = min_weight_flag->count() == 0;
+         a->gradient_given = grad->count() > 0;
+         a->radius_given = radius->count() > 0;
          return RunRun(*a, *o, *so);
        };
      }});

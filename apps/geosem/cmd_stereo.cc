@@ -63,6 +63,7 @@ struct StereoArgs {
   bool no_vis = false;             // no PNG visualisation
   int threads = 0;                 // frames processed in parallel (0 = all cores)
   bool quiet = false;              // no progress line
+  bool skip_bad_frames = false;    // a camera or frame with missing images is skipped (named), not an error
   bool overwrite = false;          // sequence mode: replace a finished run in --out
 
   // The preview PNG pair mode writes beside the .pfm.
@@ -162,12 +163,12 @@ int RunSequence(const StereoArgs& a) {
   guard.Check();
   io::VerifyIfGeosemFolder(a.sequence, "--sequence");
   const io::Sequence seq = io::Sequence::Open(a.sequence);
-  const std::vector<int> cams = cli::SelectLeftCams(seq, a.cams);
+  const std::vector<int> cams = cli::SelectLeftCams(seq, a.cams, a.skip_bad_frames);
   struct Job {
     int cam, frame;
   };
   std::vector<Job> jobs;
-  for (const auto& [k, f] : cli::StereoFrames(seq, cams)) jobs.push_back({k, f});
+  for (const auto& [k, f] : cli::StereoFrames(seq, cams, a.skip_bad_frames)) jobs.push_back({k, f});
   GEOSEM_CHECK(!jobs.empty(), a.sequence, ": no frame with both images of a selected pair");
   const int ndisp = a.ndisp > 0 ? a.ndisp : 64;
   const stereo::MatcherConfig config = a.Config(ndisp);
@@ -228,8 +229,10 @@ int RunSequence(const StereoArgs& a) {
   run["frames_rectified_by_geosem"] = rectified_here.load();
   WriteFileAtomic(a.out + "/stereo_run.json", [&](std::ostream& os) { os << run.dump(2) << "\n"; });
   run_folder.Finish();
-  std::printf("%s: %zu frames of %zu camera pair(s) (%zu needed rectification), median %.1f ms per frame, mean density %.3f -> %s\n",
-              a.method.c_str(), jobs.size(), cams.size(), rectified_here.load(), Median(frame_ms), mean_density, a.out.c_str());
+  std::printf("%s: %zu frames of %zu camera pair(s) (left cameras %s; %zu needed rectification), median %.1f ms per "
+              "frame, mean density %.3f -> %s\n",
+              a.method.c_str(), jobs.size(), cams.size(), cli::CamListString(cams).c_str(), rectified_here.load(),
+              Median(frame_ms), mean_density, a.out.c_str());
   return 0;
 }
 
@@ -263,6 +266,8 @@ geosem::cli::Registrar reg({"stereo", "Stereo depth (SGBM or ELAS) for a 3DRMS s
                               app.add_flag("--no-vis", a->no_vis, "Do not write the PNG visualisations");
                               app.add_option("--threads", a->threads, "Frames in parallel (0 = all cores)")->default_val(0);
                               app.add_flag("--quiet", a->quiet, "No progress line");
+                              app.add_flag("--skip-bad-frames", a->skip_bad_frames,
+                                           "Go on without a camera or frame whose images are missing (each named on stderr)");
                               cli::AddOverwriteFlag(app, &a->overwrite);
                               return [a] { return RunStereo(*a); };
                             }});

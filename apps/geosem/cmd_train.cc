@@ -4,6 +4,9 @@
 //              baseline (docs/net.md, docs/baselines.md).
 #ifdef GEOSEM_HAVE_TORCH
 #include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <sstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -15,6 +18,7 @@
 #include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/core/progress.h"
+#include "geosem/net/model_file.h"
 #include "geosem/net/train.h"
 #include "net_eval.h"
 
@@ -34,12 +38,82 @@ struct TrainArgs {
   bool no_flip = false;
   bool quiet = false;
   std::string freeze;
+  // Which model settings the command line gave (with --init the others come from the init model).
+  bool given_work_size = false, given_crop = false, given_depth_scale = false, given_depth_input = false,
+       given_ndisp = false, given_width = false, given_residual = false, given_hole_prior = false;
 };
+
+// With --init, every model setting the user did not give comes from the init model (its config and
+// the training settings recorded in it): fine-tuning keeps what it promises (a frozen depth branch
+// gives the init model's depth). A given setting that differs is printed.
+void InheritFromInit(TrainArgs& a) {
+  net::TrainOptions& o = a.o;
+  const net::ModelFileInfo init = net::ReadModelFileInfo(o.init);
+  const net::ModelConfig& c = init.config;
+  nlohmann::json settings = nlohmann::json::object();
+  {
+    const nlohmann::json info = nlohmann::json::parse(init.info_json, nullptr, false);
+    if (info.is_object() && info.contains("settings") && info["settings"].is_object()) settings = info["settings"];
+  }
+  std::vector<std::string> inherited, differ;
+  auto size_str = [](int w, int h) { return std::to_string(w) + "x" + std::to_string(h); };
+  auto note = [&](bool given, const std::string& flag, const std::string& mine, const std::string& theirs,
+                  const std::function<void()>& take) {
+    if (mine == theirs) return;
+    if (given) {
+      differ.push_back(flag + " " + mine + " (the --init model has " + theirs + ")");
+    } else {
+      take();
+      inherited.push_back(flag + " " + theirs);
+    }
+  };
+  note(a.given_work_size, "--work-size", a.work_size, size_str(c.work_width, c.work_height),
+       [&] { a.work_size = size_str(c.work_width, c.work_height); });
+  if (settings.contains("crop") && settings["crop"].is_array() && settings["crop"].size() == 2) {
+    const std::string crop = size_str(settings["crop"][0].get<int>(), settings["crop"][1].get<int>());
+    note(a.given_crop, "--crop", a.crop, crop, [&] { a.crop = crop; });
+  }
+  if (settings.contains("depth_scale") && settings["depth_scale"].is_number()) {
+    const double ds = settings["depth_scale"].get<double>();
+    std::ostringstream mine, theirs;
+    mine << o.depth_scale;
+    theirs << ds;
+    note(a.given_depth_scale, "--depth-scale", mine.str(), theirs.str(), [&] { o.depth_scale = ds; });
+  }
+  if (c.UsesDepthInput())
+    note(a.given_depth_input, "--depth-input", a.depth_input, c.depth_input, [&] { a.depth_input = c.depth_input; });
+  {
+    // The raw-depth settings: the disparities searched, from the init model's stereo settings.
+    const std::string key = "num_disparities=";
+    const size_t at = c.stereo_config.find(key);
+    if (at != std::string::npos) {
+      const int nd = std::atoi(c.stereo_config.c_str() + at + key.size());
+      if (nd > 0)
+        note(a.given_ndisp, "--ndisp", std::to_string(o.raw.num_disparities), std::to_string(nd),
+             [&] { o.raw.num_disparities = nd; });
+    }
+  }
+  {
+    std::ostringstream mine, theirs;
+    mine << o.model.width;
+    theirs << c.width;
+    note(a.given_width, "--width", mine.str(), theirs.str(), [&] { o.model.width = c.width; });
+  }
+  note(a.given_residual, "--no-residual", a.no_residual ? "on" : "off", c.residual ? "off" : "on",
+       [&] { a.no_residual = !c.residual; });
+  note(a.given_hole_prior, "--no-hole-prior", a.no_hole_prior ? "on" : "off", c.hole_prior ? "off" : "on",
+       [&] { a.no_hole_prior = !c.hole_prior; });
+  std::string line;
+  for (const auto& s : inherited) line += (line.empty() ? "" : ", ") + s;
+  if (!line.empty()) std::printf("train: from the --init model %s: %s\n", o.init.c_str(), line.c_str());
+  for (const auto& d : differ) std::printf("train: note: %s; the given value is used\n", d.c_str());
+}
 
 int RunTrain(TrainArgs& a) {
   GEOSEM_CHECK(net::ModelConfig::KnownArch(a.arch), "--model '", a.arch,
                "': must be multitask, unet, fusenet, fusenet-d or d3net");
   net::TrainOptions& o = a.o;
+  if (!o.init.empty()) InheritFromInit(a);
   o.model.arch = a.arch;
   o.model.depth_input = a.depth_input;
   o.model.residual = !a.no_residual;
@@ -118,26 +192,26 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               app.add_option("--init", o.init, "Start from this model's weights (same arch, width, classes; transfer)");
                               app.add_option("--freeze", a->freeze, "Parts kept fixed, comma-separated: encoder, semantics, depth (weights and BatchNorm statistics)");
                               app.add_option("--max-images", o.max_images, "Use at most N training images, evenly spaced (0 = all)")->default_val(0);
-                              app.add_option("--depth-input", a->depth_input, "Raw depth input: sgbm, elas or gt")->default_val("sgbm");
+                              CLI::Option* f_depth_input = app.add_option("--depth-input", a->depth_input, "Raw depth input: sgbm, elas or gt")->default_val("sgbm");
                               app.add_option("--data", o.data, "Training sequences or dataset roots (several allowed)")->required();
                               app.add_option("--val", o.val, "Validation sequences or roots (metrics every epoch)");
                               app.add_option("--epochs", o.epochs, "Passes over the training images")->default_val(o.epochs);
                               app.add_option("--out", o.out, "Model file written at the end (float16 weights)")->required();
-                              app.add_option("--width", o.model.width, "Channel multiplier on 64-128-256-512-512")->default_val(o.model.width);
-                              app.add_option("--work-size", a->work_size, "Working resolution WxH (images are resized to it)")->default_val(a->work_size);
-                              app.add_option("--crop", a->crop, "Training crop WxH at working scale")->default_val(a->crop);
+                              CLI::Option* f_width = app.add_option("--width", o.model.width, "Channel multiplier on 64-128-256-512-512")->default_val(o.model.width);
+                              CLI::Option* f_work_size = app.add_option("--work-size", a->work_size, "Working resolution WxH (images are resized to it)")->default_val(a->work_size);
+                              CLI::Option* f_crop = app.add_option("--crop", a->crop, "Training crop WxH at working scale")->default_val(a->crop);
                               app.add_option("--batch", o.batch, "Crops per step")->default_val(o.batch);
                               app.add_option("--lr", o.lr, "Adam learning rate (cosine to --lr-min)")->default_val(o.lr);
                               app.add_option("--lr-min", o.lr_min, "Learning rate at the last step")->default_val(o.lr_min);
                               app.add_option("--alpha", o.alpha, "Depth loss weight (1 - alpha: semantics)")->default_val(o.alpha);
-                              app.add_option("--depth-scale", o.depth_scale, "Depth L1 is on this times ln(1m/z)")->default_val(o.depth_scale);
+                              CLI::Option* f_depth_scale = app.add_option("--depth-scale", o.depth_scale, "Depth L1 is on this times ln(1m/z)")->default_val(o.depth_scale);
                               app.add_option("--class-weights", o.class_weights, "none, sqrt, or w1,...,wC")->default_val(o.class_weights);
                               app.add_option("--scale-min", o.scale_min, "Scale augmentation lower bound")->default_val(o.scale_min);
                               app.add_option("--scale-max", o.scale_max, "Scale augmentation upper bound")->default_val(o.scale_max);
                               app.add_option("--jitter", o.jitter, "Colour jitter amplitude")->default_val(o.jitter);
                               app.add_flag("--no-flip", a->no_flip, "No horizontal flips");
-                              app.add_flag("--no-hole-prior", a->no_hole_prior, "Holes of the raw depth start from 3 m, not from its background fill");
-                              app.add_flag("--no-residual", a->no_residual, "Depth head predicts depth outright (ablation)");
+                              CLI::Option* f_hole = app.add_flag("--no-hole-prior", a->no_hole_prior, "Holes of the raw depth start from 3 m, not from its background fill");
+                              CLI::Option* f_residual = app.add_flag("--no-residual", a->no_residual, "Depth head predicts depth outright (ablation)");
                               app.add_option("--cams", a->cams, "Left cameras used")->default_val(a->cams);
                               app.add_option("--seed", o.seed, "Seed of initialisation, data order and augmentation")->default_val(o.seed);
                               app.add_option("--checkpoint", o.checkpoint, "Checkpoint file (default <out>.ckpt)");
@@ -147,9 +221,19 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               app.add_option("--device", o.device, "cpu or cuda")->default_val("cpu");
                               app.add_option("--max-steps", o.max_steps, "Stop after this many steps in total, with a checkpoint (0 = off)")->default_val(0);
                               app.add_option("--val-every", o.val_every, "Validate every N epochs")->default_val(1);
-                              app.add_option("--ndisp", o.raw.num_disparities, "Stereo disparities searched")->default_val(o.raw.num_disparities);
+                              CLI::Option* f_ndisp = app.add_option("--ndisp", o.raw.num_disparities, "Stereo disparities searched")->default_val(o.raw.num_disparities);
                               app.add_flag("--quiet", a->quiet, "No progress lines");
-                              return [a] { return RunTrain(*a); };
+                              return [=] {
+                                a->given_work_size = f_work_size->count() > 0;
+                                a->given_crop = f_crop->count() > 0;
+                                a->given_depth_scale = f_depth_scale->count() > 0;
+                                a->given_depth_input = f_depth_input->count() > 0;
+                                a->given_ndisp = f_ndisp->count() > 0;
+                                a->given_width = f_width->count() > 0;
+                                a->given_residual = f_residual->count() > 0;
+                                a->given_hole_prior = f_hole->count() > 0;
+                                return RunTrain(*a);
+                              };
                             }});
 
 }  // namespace

@@ -102,6 +102,36 @@ int main(int argc, char** argv) {
     return 70;
   }
 
+  // `geosem --version` prints one line and exits 0; an unknown command names itself and lists the
+  // known ones (CLI11 alone says "A subcommand is required" without naming the word).
+  if (argc >= 2 && std::string(argv[1]) == "--version") {
+    std::printf("geosem %s\n", kVersion);
+    return 0;
+  }
+  {
+    std::string prefix;
+    for (int i = 1; i < argc; ++i) {
+      const std::string word = argv[i];
+      if (word.empty() || word[0] == '-') break;
+      const std::string path = prefix.empty() ? word : prefix + " " + word;
+      if (nodes.count(path)) {
+        if (runs.count(nodes[path])) break;  // a command: CLI11 parses its options
+        prefix = path;
+        continue;
+      }
+      std::string known;
+      for (const auto& [p, node] : nodes) {
+        const bool child = prefix.empty() ? p.find(' ') == std::string::npos
+                                          : p.rfind(prefix + " ", 0) == 0 && p.find(' ', prefix.size() + 1) == std::string::npos;
+        if (child) known += (known.empty() ? "" : ", ") + (prefix.empty() ? p : p.substr(prefix.size() + 1));
+      }
+      std::fprintf(stderr, "geosem: unknown command '%s'%s; the commands%s are: %s (see geosem --help)\n",
+                   TerminalSafe(word).c_str(), prefix.empty() ? "" : (" of '" + prefix + "'").c_str(),
+                   prefix.empty() ? "" : (" of '" + prefix + "'").c_str(), known.c_str());
+      return 2;
+    }
+  }
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

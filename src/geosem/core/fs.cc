@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "geosem/core/error.h"
+#include "geosem/core/output_guard.h"
 
 namespace geosem {
 namespace fs = std::filesystem;
@@ -37,6 +38,7 @@ static std::string TempName(const std::string& path) {
 }
 
 void WriteFileAtomicVia(const std::string& path, const std::function<void(const std::string&)>& writer) {
+  CheckWriteTarget(path);  // resolved now, links included: never into an input, never out of the output
   const std::string tmp = TempName(path);
   try {
     writer(tmp);
@@ -68,6 +70,7 @@ void WriteFileAtomic(const std::string& path, const void* data, size_t size) {
 }
 
 void EnsureDirectory(const std::string& path) {
+  CheckWriteTarget(path, /*directory=*/true);
   std::error_code ec;
   fs::create_directories(path, ec);
   if (ec || !fs::is_directory(path)) Fail(path, ": cannot create output directory (", ec.message(), ")");
@@ -77,6 +80,21 @@ void EnsureDirectory(const std::string& path) {
 bool FileExists(const std::string& path) {
   std::error_code ec;
   return fs::exists(path, ec);
+}
+
+void RequireRegularFile(const std::string& path, const std::string& what) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (fs::is_regular_file(st)) return;
+  if (!fs::exists(st)) {
+    if (fs::is_symlink(fs::symlink_status(path, ec))) Fail(path, ": ", what, " is a dangling symbolic link");
+    Fail(path, ": ", what, " does not exist");
+  }
+  if (fs::is_directory(st)) Fail(path, ": ", what, " is a directory, not a file");
+  if (fs::is_fifo(st)) Fail(path, ": ", what, " is a named pipe (FIFO), not a file");
+  if (fs::is_character_file(st) || fs::is_block_file(st)) Fail(path, ": ", what, " is a device, not a file");
+  if (fs::is_socket(st)) Fail(path, ": ", what, " is a socket, not a file");
+  Fail(path, ": ", what, " is not a regular file");
 }
 
 }  // namespace geosem

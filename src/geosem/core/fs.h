@@ -14,6 +14,10 @@ namespace geosem {
 std::vector<uint8_t> ReadFileBytes(const std::string& path);
 std::string ReadFileText(const std::string& path);
 
+// Every write below first calls CheckWriteTarget (core/output_guard.h): once a command's
+// OutputGuard is checked, a path that resolves into an input or out of an output folder (through
+// a symbolic link planted there) is refused at the moment of writing.
+//
 // Writes `path` atomically: `writer` fills a stream opened on "<path>.tmp-<pid>-<n>"; on success the
 // temporary is renamed over `path`; on any exception it is removed and the exception rethrown,
 // so `path` is either the old file or the complete new one, never a truncated one.
@@ -27,5 +31,10 @@ void WriteFileAtomicVia(const std::string& path, const std::function<void(const 
 void EnsureDirectory(const std::string& path);
 
 bool FileExists(const std::string& path);
+
+// Throws geosem::Error "<path>: <what> does not exist" / "is a directory, not a file" / "is a
+// named pipe (FIFO)..." / "is a device..." unless `path` is a regular file (links followed).
+// `what` names the role, e.g. "model file".
+void RequireRegularFile(const std::string& path, const std::string& what);
 
 }  // namespace geosem

@@ -18,6 +18,16 @@
 // An input that lies inside an output folder is allowed: the output folder's own rules
 // (io/run_folder.h: only an empty folder, or one holding a finished geosem run replaced with
 // --overwrite, is written into) keep it from being touched.
+//
+// Check() also arms the same rules for the rest of the process, at the moment of every write:
+// WriteFileAtomic / WriteFileAtomicVia / EnsureDirectory (core/fs.h) call CheckWriteTarget(),
+// which resolves the path again, symbolic links included, just before the file is created. A
+// link planted inside an output folder (OUT/vcam_0 -> SEQ/vcam_0), or one that appears while the
+// command runs, can therefore never carry a write into an input or out of the output folder:
+//   - a write that resolves to an input file, or into an input folder, is refused; the one
+//     exception is the input folder's own cache, <input>/.geosem-cache/ (io/run_folder.h), when no
+//     part of the path below the input is a link;
+//   - a write whose path lies inside an armed output folder must resolve inside that folder.
 #pragma once
 
 #include <string>
@@ -31,6 +41,15 @@ std::string ResolvePath(const std::string& path);
 
 // True when `inner` (resolved) is `outer` or lies below it.
 bool PathIsInside(const std::string& inner, const std::string& outer);
+
+// The write-time check (see above): throws geosem::Error naming `path`, what it resolves to and
+// the input or output folder it would break. `directory`: `path` is a folder to be created (it is
+// resolved whole); otherwise a file (its folder is resolved, the file name kept, since writes
+// rename a temporary over the name and never write through a link in the last component).
+// Does nothing before an OutputGuard has been checked in this process.
+void CheckWriteTarget(const std::string& path, bool directory = false);
+// Forgets every armed input and output folder (tests that run several commands in one process).
+void DisarmWriteGuard();
 
 class OutputGuard {
  public:

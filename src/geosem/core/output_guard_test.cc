@@ -6,18 +6,21 @@
 #include <fstream>
 
 #include "geosem/core/error.h"
+#include "geosem/core/fs.h"
 #include "geosem/core/testing.h"
 
 namespace geosem {
 namespace {
 
 std::string ErrorOf(const OutputGuard& g) {
+  std::string e;
   try {
     g.Check();
-  } catch (const Error& e) {
-    return e.what();
+  } catch (const Error& err) {
+    e = err.what();
   }
-  return "";
+  DisarmWriteGuard();  // a passing Check arms the write-time check; these tests look at Check alone
+  return e;
 }
 
 TEST(OutputGuard, RefusesAnOutputThatIsAnInputThroughAnyPathSpelling) {
@@ -65,6 +68,89 @@ TEST(OutputGuard, RefusesTwoOutputsOnOneFile) {
   g.OutputFile(dir.path() + "/a.json", "--json");
   g.OutputFile(dir.path() + "/x/../a.json", "--report");
   EXPECT_NE(ErrorOf(g).find("are the same file"), std::string::npos);
+}
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// A checked guard arms the write-time check for the rest of the process; each test disarms it.
+struct Armed {
+  ~Armed() { DisarmWriteGuard(); }
+};
+
+TEST(OutputGuard, DanglingLinkIsResolvedToWhereItLeads) {
+  testing::TempDir dir("guard_dangling");
+  const std::string seq = dir.path() + "/seq";
+  std::filesystem::create_directories(seq);
+  std::filesystem::create_symlink(seq + "/new_run", dir.path() + "/out");  // points at nothing yet
+  EXPECT_EQ(ResolvePath(dir.path() + "/out"), ResolvePath(seq) + "/new_run");
+  OutputGuard g;
+  g.InputFolder(seq, "--sequence");
+  g.OutputFolder(dir.path() + "/out", "--out");
+  EXPECT_NE(ErrorOf(g).find("lies inside the input --sequence"), std::string::npos);
+  DisarmWriteGuard();
+}
+
+TEST(OutputGuard, WritesThroughALinkIntoAnInputAreRefusedAtTheMomentOfWriting) {
+  testing::TempDir dir("guard_write");
+  Armed armed;
+  const std::string seq = dir.path() + "/seq", out = dir.path() + "/out", other = dir.path() + "/other";
+  std::filesystem::create_directories(seq + "/vcam_0");
+  std::filesystem::create_directories(out);
+  std::filesystem::create_directories(other);
+  std::ofstream(seq + "/vcam_0/f_dmap.bin") << "GT depth";
+  OutputGuard g;
+  g.InputFolder(seq, "--sequence");
+  g.OutputFolder(out, "--out");
+  g.Check();
+  // Planted after the check (as a race would): the write itself is refused.
+  std::filesystem::create_symlink(seq + "/vcam_0", out + "/vcam_0");
+  const std::string e = testing::ErrorOf([&] { WriteFileAtomic(out + "/vcam_0/f_dmap.bin", "SGBM", 4); });
+  EXPECT_NE(e.find("lies inside the input --sequence"), std::string::npos) << e;
+  EXPECT_EQ(Slurp(seq + "/vcam_0/f_dmap.bin"), "GT depth");
+  EXPECT_NE(testing::ErrorOf([&] { EnsureDirectory(out + "/vcam_0/sub"); }).find("inside the input"), std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(seq + "/vcam_0/sub"));
+  // A link that leads out of the output folder, not into an input: refused too.
+  std::filesystem::create_symlink(other, out + "/elsewhere");
+  EXPECT_NE(testing::ErrorOf([&] { WriteFileAtomic(out + "/elsewhere/x.json", "{}", 2); }).find("lies outside the output folder"),
+            std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(other + "/x.json"));
+  // Plain files of the output folder are written as before.
+  WriteFileAtomic(out + "/mesh.ply", "ply", 3);
+  EXPECT_EQ(Slurp(out + "/mesh.ply"), "ply");
+}
+
+TEST(OutputGuard, AnInputsOwnCacheIsWritableButNotThroughALink) {
+  testing::TempDir dir("guard_cache");
+  Armed armed;
+  const std::string seq = dir.path() + "/seq";
+  std::filesystem::create_directories(seq + "/vcam_0");
+  std::ofstream(seq + "/vcam_0/f_dmap.bin") << "GT depth";
+  OutputGuard g;
+  g.InputFolder(seq, "--data");
+  g.Check();
+  EnsureDirectory(seq + "/.geosem-cache/raw-sgbm-1");
+  WriteFileAtomic(seq + "/.geosem-cache/raw-sgbm-1/f_dmap.bin", "raw", 3);
+  EXPECT_EQ(Slurp(seq + "/.geosem-cache/raw-sgbm-1/f_dmap.bin"), "raw");
+  // Anything else inside the input, and a cache folder that is a link into the data, is refused.
+  EXPECT_NE(testing::ErrorOf([&] { WriteFileAtomic(seq + "/vcam_0/f_dmap.bin", "x", 1); }).find("inside the input --data"),
+            std::string::npos);
+  std::filesystem::create_symlink(seq + "/vcam_0", seq + "/.geosem-cache/raw-sgbm-2");
+  EXPECT_NE(testing::ErrorOf([&] { WriteFileAtomic(seq + "/.geosem-cache/raw-sgbm-2/f_dmap.bin", "x", 1); })
+                .find("inside the input --data"),
+            std::string::npos);
+  EXPECT_EQ(Slurp(seq + "/vcam_0/f_dmap.bin"), "GT depth");
+}
+
+TEST(OutputGuard, NothingIsCheckedBeforeAGuardIsArmed) {
+  testing::TempDir dir("guard_unarmed");
+  DisarmWriteGuard();
+  std::filesystem::create_directories(dir.path() + "/a");
+  std::filesystem::create_symlink(dir.path() + "/a", dir.path() + "/b");
+  WriteFileAtomic(dir.path() + "/b/x", "1", 1);  // library users without a guard: writes as asked
+  EXPECT_EQ(Slurp(dir.path() + "/a/x"), "1");
 }
 
 TEST(OutputGuard, PathIsInsideComparesWholeComponents) {

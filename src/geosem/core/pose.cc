@@ -1,10 +1,26 @@
 #include "geosem/core/pose.h"
 
 #include <cmath>
+#include <sstream>
 
 #include "geosem/core/error.h"
 
 namespace geosem {
+
+std::string StereoBaselineProblem(const Rigid3d& left_cam_from_world, const Rigid3d& right_cam_from_world) {
+  const Rigid3d right_from_left = right_cam_from_world * left_cam_from_world.Inverse();
+  const Eigen::Vector3d c = right_from_left.Inverse().translation;  // right centre in the left frame
+  std::ostringstream os;
+  os << "right camera centre (" << c.x() << ", " << c.y() << ", " << c.z() << ") m in the left camera's frame";
+  const double norm = c.norm();
+  if (!std::isfinite(norm) || norm <= 1e-9) return "zero stereo baseline: the two cameras coincide (" + os.str() + ")";
+  if (std::abs(c.z()) >= std::hypot(c.x(), c.y()))
+    return "the stereo baseline is mostly along the optical axis (" + os.str() +
+           "): one camera is in front of the other, not beside it";
+  if (std::abs(c.y()) >= std::abs(c.x()))
+    return "the stereo baseline is mostly vertical (" + os.str() + "); geosem matches horizontal pairs only";
+  return "";
+}
 
 Rigid3d Rigid3d::FromWxyz(double qw, double qx, double qy, double qz, const Eigen::Vector3d& t,
                           const std::string& where, double tol) {

@@ -44,6 +44,13 @@ inline Eigen::Vector3d CameraCenterInWorld(const Rigid3d& cam_from_world) {
   return cam_from_world.Inverse().translation;
 }
 
+// What is wrong with a stereo pair's relative pose, or "" when it is a usable pair. The right
+// camera's centre, in the left camera's frame (x right, y down, z forward), must be away from the
+// left centre, beside it rather than in front of or behind it (|z| < |(x, y)|), and horizontal
+// (|x| > |y|): what rectification and stereo matching need. The one rule for `check`,
+// Sequence::LoadStereo and stereo/rectify.
+std::string StereoBaselineProblem(const Rigid3d& left_cam_from_world, const Rigid3d& right_cam_from_world);
+
 // A cam_from_world pose for a camera at `eye` looking at `target`, with image y pointing along
 // -`up` (OpenCV camera: x right, y down, z forward).
 Rigid3d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,

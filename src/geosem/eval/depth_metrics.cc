@@ -11,8 +11,8 @@
 namespace geosem::eval {
 
 void DepthMetricsOptions::Check() const {
-  GEOSEM_CHECK(min_depth_m >= 0 && std::isfinite(min_depth_m), "DepthMetricsOptions.min_depth_m: expected >= 0, got ", min_depth_m);
-  GEOSEM_CHECK(max_depth_m > min_depth_m, "DepthMetricsOptions.max_depth_m: expected > min_depth_m (", min_depth_m, "), got ", max_depth_m);
+  GEOSEM_CHECK(min_depth_m >= 0 && std::isfinite(min_depth_m), "--min-depth (DepthMetricsOptions.min_depth_m) must be >= 0 metres, got ", min_depth_m);
+  GEOSEM_CHECK(max_depth_m > min_depth_m && !std::isnan(max_depth_m), "--max-depth (DepthMetricsOptions.max_depth_m) must be above --min-depth (", min_depth_m, " m), got ", max_depth_m);
   for (size_t i = 0; i < error_thresholds_m.size(); ++i) {
     GEOSEM_CHECK(error_thresholds_m[i] > 0 && std::isfinite(error_thresholds_m[i]),
                  "DepthMetricsOptions.error_thresholds_m: expected positive values, got ", error_thresholds_m[i]);

@@ -49,12 +49,12 @@ DistanceStats ComputeDistanceStats(const std::vector<float>& d, double threshold
 }
 
 void MeshEvalOptions::Check() const {
-  GEOSEM_CHECK(std::isfinite(threshold_m) && threshold_m > 0, "MeshEvalOptions.threshold_m: expected > 0, got ",
+  GEOSEM_CHECK(std::isfinite(threshold_m) && threshold_m > 0, "--threshold (MeshEvalOptions.threshold_m) must be > 0 metres, got ",
                threshold_m);
   GEOSEM_CHECK(quantile > 0 && quantile <= 1, "MeshEvalOptions.quantile: expected a value in (0, 1], got ", quantile);
-  GEOSEM_CHECK(std::isfinite(crop_z_max_m), "MeshEvalOptions.crop_z_max_m: expected a finite height, got ",
+  GEOSEM_CHECK(std::isfinite(crop_z_max_m), "--crop-z (MeshEvalOptions.crop_z_max_m) must be a finite height in metres, got ",
                crop_z_max_m);
-  GEOSEM_CHECK(threads >= 0, "MeshEvalOptions.threads: expected >= 0 (0 = all cores), got ", threads);
+  GEOSEM_CHECK(threads >= 0, "--threads (MeshEvalOptions.threads) must be >= 0 (0 = all cores), got ", threads);
   semantic.Check();
 }
 

@@ -23,26 +23,26 @@
 namespace geosem {
 
 void IntegratorOptions::Check(double voxel_size) const {
-  GEOSEM_CHECK(std::isfinite(voxel_size) && voxel_size > 0, "integrate: voxel size must be positive, got ",
+  GEOSEM_CHECK(std::isfinite(voxel_size) && voxel_size > 0, "--voxel must be positive metres, got ",
                voxel_size);
   GEOSEM_CHECK(std::isfinite(min_range) && min_range > 0,
-               "IntegratorOptions.min_range: expected > 0 metres, got ", min_range);
+               "--range min,max: the minimum (IntegratorOptions.min_range) must be > 0 metres, got ", min_range);
   GEOSEM_CHECK(std::isfinite(max_range) && max_range > min_range,
-               "IntegratorOptions.max_range: expected a finite value > min_range (", min_range, "), got ",
+               "--range min,max: the maximum (IntegratorOptions.max_range) must be finite and above the minimum (", min_range, "), got ",
                max_range);
   GEOSEM_CHECK(std::isfinite(truncation) && truncation >= 0,
-               "IntegratorOptions.truncation: expected >= 0 metres, got ", truncation);
+               "--trunc (IntegratorOptions.truncation) must be >= 0 metres (0 = 3 voxels), got ", truncation);
   const double trunc = TruncationFor(voxel_size);
-  GEOSEM_CHECK(trunc >= voxel_size * (1 - 1e-9), "IntegratorOptions.truncation: ", trunc,
+  GEOSEM_CHECK(trunc >= voxel_size * (1 - 1e-9), "--trunc (IntegratorOptions.truncation): ", trunc,
                " m is below one voxel (", voxel_size, " m)");
-  GEOSEM_CHECK(trunc <= 60 * voxel_size, "IntegratorOptions.truncation: ", trunc, " m is above 60 voxels (",
+  GEOSEM_CHECK(trunc <= 60 * voxel_size, "--trunc (IntegratorOptions.truncation): ", trunc, " m is above 60 voxels (",
                60 * voxel_size, " m), the map's distance range");
   GEOSEM_CHECK(weighting == DepthWeighting::kConstant || weighting == DepthWeighting::kInverseSquare,
-               "IntegratorOptions.weighting: expected constant or inverse-square");
+               "--weighting (IntegratorOptions.weighting) expects constant or inverse-square");
   GEOSEM_CHECK(std::isfinite(weight_ref_depth) && weight_ref_depth > 0,
                "--weight-ref-depth must be > 0 metres, got ", weight_ref_depth);
   GEOSEM_CHECK(std::isfinite(max_weight) && max_weight >= 1 && max_weight <= 1000,
-               "IntegratorOptions.max_weight: expected 1..1000 observations, got ", max_weight);
+               "--max-weight (IntegratorOptions.max_weight) must be 1..1000 observations, got ", max_weight);
   GEOSEM_CHECK(
       std::isfinite(probability_tolerance) && probability_tolerance >= 0 && probability_tolerance < 1,
       "IntegratorOptions.probability_tolerance: expected 0 <= tol < 1, got ", probability_tolerance);
@@ -51,8 +51,8 @@ void IntegratorOptions::Check(double voxel_size) const {
   GEOSEM_CHECK(min_probability > 0 && min_probability < 1,
                "IntegratorOptions.min_probability: expected 0 < p < 1, got ", min_probability);
   GEOSEM_CHECK(alloc_stride >= 1 && alloc_stride <= 16,
-               "IntegratorOptions.alloc_stride: expected 1..16, got ", alloc_stride);
-  GEOSEM_CHECK(threads >= 0, "IntegratorOptions.threads: expected >= 0, got ", threads);
+               "--alloc-stride (IntegratorOptions.alloc_stride) must be 1..16, got ", alloc_stride);
+  GEOSEM_CHECK(threads >= 0, "--threads (IntegratorOptions.threads) must be >= 0 (0 = all cores), got ", threads);
 }
 
 std::string IntegratorOptions::ToString() const {
@@ -429,7 +429,7 @@ struct TsdfIntegrator::Impl {
 };
 
 TsdfIntegrator::TsdfIntegrator(const IntegratorOptions& options) : options_(options), impl_(new Impl) {
-  GEOSEM_CHECK(options.threads >= 0, "IntegratorOptions.threads: expected >= 0, got ", options.threads);
+  GEOSEM_CHECK(options.threads >= 0, "--threads (IntegratorOptions.threads) must be >= 0 (0 = all cores), got ", options.threads);
   impl_->limit = ThreadLimit(options.threads);
 }
 

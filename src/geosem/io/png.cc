@@ -97,6 +97,16 @@ bool DecodeWithLibpng(PngContext* ctx, Want want, Decoded* out) {
     }
   }
   out->info.palette_size = static_cast<int>(out->palette.size());
+  // The size is checked before anything is decoded: a tiny file can declare gigapixels.
+  if (static_cast<uint64_t>(width) * height > kMaxPngPixels) {
+    std::snprintf(ctx->message, sizeof(ctx->message),
+                  "image is %ux%u (%.0f megapixels), above geosem's limit of %.0f megapixels (e.g. 8192x8192); "
+                  "refused before decoding",
+                  static_cast<unsigned>(width), static_cast<unsigned>(height), double(width) * height / 1e6,
+                  double(kMaxPngPixels) / 1e6);
+    png_destroy_read_struct(&png, &info, nullptr);
+    return false;
+  }
   if (want == Want::kHeader) {
     png_destroy_read_struct(&png, &info, nullptr);
     return true;

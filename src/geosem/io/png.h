@@ -13,6 +13,11 @@
 
 namespace geosem::io {
 
+// The largest image any reader accepts (width x height), checked from the header before the
+// pixels are decoded, so that a small file declaring 16000x16000 is one line, not minutes and
+// gigabytes: 2^26 pixels (8192x8192, 67 MP). Every reader, ReadPngSize and ReadPngInfo included.
+inline constexpr uint64_t kMaxPngPixels = uint64_t(1) << 26;
+
 // Any 8-bit PNG (gray, gray+alpha, RGB, RGBA, palette) as RGB; 16-bit samples are scaled to 8.
 ImageRgb ReadPngRgb(const std::string& path);
 void WritePngRgb(const std::string& path, const ImageRgb& image);

@@ -375,8 +375,13 @@ StereoFrame Sequence::LoadStereo(int left_cam, int frame, const ViewParts& parts
   s.left = LoadView(left_cam, frame, parts);
   s.right = LoadView(left_cam + 1, frame, right_parts ? *right_parts : parts);
   GEOSEM_CHECK(s.left.camera.width == s.right.camera.width && s.left.camera.height == s.right.camera.height,
-               Path(left_cam + 1, frame, kImageSuffix), ": right image is ", s.right.camera.width, "x",
-               s.right.camera.height, ", left is ", s.left.camera.width, "x", s.left.camera.height);
+               Path(left_cam, frame, kImageSuffix), " (left) is ", s.left.camera.width, "x", s.left.camera.height,
+               " but ", Path(left_cam + 1, frame, kImageSuffix), " (right) is ", s.right.camera.width, "x",
+               s.right.camera.height, ": the two images of a stereo pair have one size");
+  // The pair's geometry is a property of the two _cam.txt files: named there, not on the image.
+  const std::string problem = StereoBaselineProblem(s.left.cam_from_world, s.right.cam_from_world);
+  GEOSEM_CHECK(problem.empty(), Path(left_cam + 1, frame, kCamSuffix), " (with ", Path(left_cam, frame, kCamSuffix),
+               "): ", problem);
   return s;
 }
 
@@ -534,6 +539,20 @@ CheckReport CheckDataset(const std::string& path, bool show_progress) {
     }
     for (int cam : seq.cameras())
       for (int frame : seq.frames(cam)) tasks.push_back({&seq, cam, frame});
+    // Each stereo pair's poses: the same rule as LoadStereo (a forward or vertical baseline).
+    for (const auto& [l, r] : seq.StereoPairs())
+      for (int f : seq.frames(l)) {
+        if (!seq.Has(l, f, kCamSuffix) || !seq.Has(r, f, kCamSuffix)) continue;
+        try {
+          const CamFile a = ReadCamTxt(seq.Path(l, f, kCamSuffix), 1, 1);
+          const CamFile b = ReadCamTxt(seq.Path(r, f, kCamSuffix), 1, 1);
+          const std::string problem = StereoBaselineProblem(a.cam_from_world, b.cam_from_world);
+          if (!problem.empty())
+            report.problems.push_back(seq.Path(r, f, kCamSuffix) + " (with " + seq.Path(l, f, kCamSuffix) + "): " + problem);
+        } catch (const Error&) {
+          // A file that does not read is reported by CheckFrame.
+        }
+      }
     if (!seq.scene().empty()) {
       const std::string model = GtModelPath(root, seq.scene());
       if (FileExists(model)) models.insert(model);

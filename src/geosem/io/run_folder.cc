@@ -61,7 +61,8 @@ std::vector<std::string> ListRunFiles(const std::string& dir) {
   for (; !ec && it != end; it.increment(ec)) {
     const fs::path& p = it->path();
     const std::string name = p.filename().string();
-    if (it->is_directory(ec)) {
+    // A symbolic link is listed as an entry of its own, never followed (Finish refuses it).
+    if (!it->is_symlink(ec) && it->is_directory(ec)) {
       if (name == ".geosem-cache") it.disable_recursion_pending();
       continue;
     }
@@ -101,6 +102,25 @@ std::optional<RunRoot> NearestRunRoot(fs::path p) {
     p = p.parent_path();
   }
   return std::nullopt;
+}
+
+// Commands whose folders are the same kind of output: `demo` renders its sequence as `synth` does.
+std::string OutputKind(const std::string& command) {
+  if (command == "demo") return "synth";
+  return command;
+}
+bool SameOutputKind(const std::string& a, const std::string& b) { return OutputKind(a) == OutputKind(b); }
+
+// Removes DIR/REL unless a component of REL (below DIR) is a symbolic link, or it is a folder.
+void RemoveNoFollow(const std::string& dir, const std::string& rel) {
+  fs::path cur(dir);
+  std::error_code ec;
+  for (const auto& part : fs::path(rel)) {
+    cur /= part;
+    GEOSEM_CHECK(!fs::is_symlink(fs::symlink_status(cur, ec)), dir, ": ", cur.string(),
+                 " is a symbolic link: geosem never removes through a link (nothing further removed)");
+  }
+  if (fs::is_regular_file(fs::symlink_status(cur, ec))) fs::remove(cur, ec);
 }
 
 }  // namespace
@@ -178,6 +198,20 @@ RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool ove
                  ": its results would no longer match its manifest; choose a folder outside it");
   }
   EnsureDirectory(dir);
+  // Nothing below an output folder may be a symbolic link: writes and --overwrite's removals
+  // would follow it into a user's files (a sequence's GT depth, another folder's results).
+  {
+    std::error_code ec;
+    for (fs::recursive_directory_iterator it(dir, fs::directory_options::skip_permission_denied, ec), end;
+         !ec && it != end; it.increment(ec)) {
+      if (!it->is_symlink(ec)) continue;
+      std::error_code ec2;
+      const fs::path target = fs::read_symlink(it->path(), ec2);
+      Fail(flag, " ", dir, " holds the symbolic link ", it->path().lexically_relative(dir).generic_string(), " -> ",
+           target.string(), ": geosem never writes or removes through a link inside an output folder; remove the "
+           "link, or choose another folder");
+    }
+  }
   const int stale = RemoveStaleTemporaries(dir);
   if (stale > 0) std::fprintf(stderr, "geosem: %s: removed %d temporary file(s) left by dead processes\n", dir.c_str(), stale);
 
@@ -190,6 +224,11 @@ RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool ove
     if (!overwrite)
       Fail(flag, " ", dir, " already holds a finished run of 'geosem ", m.info.command, "' (", kManifestName,
            "); pass --overwrite to replace it, or choose another folder");
+    // --overwrite replaces a run of the same kind only: a report never removes a sequence, a
+    // stereo run never removes a fused map, an adopted folder (geosem manifest) is never removed.
+    GEOSEM_CHECK(SameOutputKind(m.info.command, info.command), flag, " ", dir, " holds a finished run of 'geosem ",
+                 m.info.command, "', not of 'geosem ", info.command, "': --overwrite replaces only a run of the same "
+                 "command, so nothing was removed; choose another folder");
     std::vector<std::string> listed;
     for (const auto& e : m.files) listed.push_back(e.path);
     std::sort(listed.begin(), listed.end());
@@ -197,7 +236,7 @@ RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool ove
       if (!std::binary_search(listed.begin(), listed.end(), f))
         Fail(flag, " ", dir, " holds ", f, ", which its manifest does not list (not written by that run): ",
              "--overwrite removes only a run's own files; move it, or choose another folder");
-    for (const auto& f : listed) fs::remove(fs::path(dir) / f, ec);
+    for (const auto& f : listed) RemoveNoFollow(dir, f);
     fs::remove(manifest, ec);
   } else if (FileExists(journal)) {
     long pid = -1;
@@ -214,7 +253,7 @@ RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool ove
     if (!files.empty())
       std::fprintf(stderr, "geosem: %s: removing %zu file(s) of an unfinished 'geosem %s' run, starting over\n",
                    dir.c_str(), files.size(), command.c_str());
-    for (const auto& f : files) fs::remove(fs::path(dir) / f, ec);
+    for (const auto& f : files) RemoveNoFollow(dir, f);
   } else if (!files.empty()) {
     Fail(flag, " ", dir, " is not empty and holds no geosem run (e.g. ", files.front(),
          "); choose an empty or new folder");
@@ -251,6 +290,9 @@ void RunFolder::Finish() {
   for (const auto& rel : ListRunFiles(dir_)) {
     const std::string p = dir_ + "/" + rel;
     std::error_code ec;
+    GEOSEM_CHECK(!fs::is_symlink(fs::symlink_status(p, ec)), p,
+                 ": a symbolic link appeared in the output folder while the run worked; it is not a result of the "
+                 "run (the run stays unfinished)");
     const auto size = fs::file_size(p, ec);
     GEOSEM_CHECK(!ec, p, ": cannot stat (", ec.message(), ")");
     files.push_back({{"path", rel}, {"size", static_cast<uint64_t>(size)}, {"crc32", Hex32(FileCrc32(p))}});

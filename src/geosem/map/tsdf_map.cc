@@ -28,8 +28,10 @@ const char* SemanticFusionName(SemanticFusion f) {
 std::vector<uint8_t> TsdfMapOptions::DefaultClassIds() { return ClassTable::FusedIds(); }
 
 void TsdfMapOptions::Check() const {
-  GEOSEM_CHECK(std::isfinite(voxel_size) && voxel_size > 0, "TsdfMapOptions.voxel_size: expected a positive size in metres, got ",
-               voxel_size);
+  // 1 mm .. 1 m: below a millimetre a single camera ray crosses millions of voxels (a map of 1e-9 m
+  // voxels ends with no surface at all); above a metre there is no surface detail left.
+  GEOSEM_CHECK(std::isfinite(voxel_size) && voxel_size >= 0.001 && voxel_size <= 1.0,
+               "--voxel (TsdfMapOptions.voxel_size) must be 0.001 to 1 metres, got ", voxel_size);
   GEOSEM_CHECK(class_ids.size() <= 64, "TsdfMapOptions.class_ids: at most 64 classes, got ", class_ids.size());
   std::vector<uint8_t> sorted = class_ids;
   std::sort(sorted.begin(), sorted.end());
@@ -250,6 +252,18 @@ void TsdfMap::Clear() {
   weight_chunks_.clear();
   semw_chunks_.clear();
   score_chunks_.clear();
+}
+
+size_t CountVoxelsWithWeightAtLeast(const TsdfMap& map, double min_weight) {
+  GEOSEM_CHECK(std::isfinite(min_weight), "CountVoxelsWithWeightAtLeast: min_weight must be finite");
+  const double units = std::ceil(std::max(min_weight, 0.0) * TsdfMap::kWeightUnits - 1e-9);
+  const uint16_t threshold = static_cast<uint16_t>(std::clamp(units, 1.0, 65535.0));
+  size_t n = 0;
+  for (int32_t s = 0; s < map.num_blocks(); ++s) {
+    const uint16_t* w = map.weight(s);
+    for (int i = 0; i < TsdfMap::kBlockVoxels; ++i) n += w[i] != 0 && w[i] >= threshold;
+  }
+  return n;
 }
 
 size_t FilterLowWeightVoxels(TsdfMap* map, double min_weight) {

@@ -177,5 +177,7 @@ class TsdfMap {
 // observed voxel are removed. Changed blocks are marked dirty. Returns the number of voxels
 // cleared. min_weight <= 0 changes nothing.
 size_t FilterLowWeightVoxels(TsdfMap* map, double min_weight);
+// How many observed voxels FilterLowWeightVoxels(map, min_weight) would keep.
+size_t CountVoxelsWithWeightAtLeast(const TsdfMap& map, double min_weight);
 
 }  // namespace geosem

@@ -13,11 +13,11 @@
 namespace geosem {
 
 void MeshOptions::Check() const {
-  GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "MeshOptions.min_weight: expected >= 0 observations, got ",
+  GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "--min-weight (MeshOptions.min_weight) must be >= 0 observations, got ",
                min_weight);
   GEOSEM_CHECK(std::isfinite(max_crossing_jump) && max_crossing_jump >= 0,
-               "MeshOptions.max_crossing_jump: expected >= 0 voxels (0 = off), got ", max_crossing_jump);
-  GEOSEM_CHECK(threads >= 0, "MeshOptions.threads: expected >= 0, got ", threads);
+               "--max-jump (MeshOptions.max_crossing_jump) must be >= 0 voxels (0 = off), got ", max_crossing_jump);
+  GEOSEM_CHECK(threads >= 0, "--threads (MeshOptions.threads) must be >= 0 (0 = all cores), got ", threads);
 }
 
 namespace {

@@ -91,7 +91,7 @@ ModelConfig ModelConfig::FromJson(const std::string& text, const std::string& wh
 }
 
 void OpenArchive(torch::serialize::InputArchive& archive, const std::string& path) {
-  GEOSEM_CHECK(std::filesystem::is_regular_file(path), path, ": model file does not exist");
+  RequireRegularFile(path, "model file");
   // Sizes and indices LibTorch would trust (a memo of billions of entries, a record of many GB).
   CheckTorchArchive(path);
   try {
@@ -252,7 +252,7 @@ void RewriteWorkingResolution(const std::string& in, int width, int height, cons
 std::string DefaultModelPath() {
   std::vector<std::string> tried;
   if (const char* env = std::getenv("GEOSEM_MODEL"); env && *env) {
-    GEOSEM_CHECK(std::filesystem::is_regular_file(env), env, ": model file does not exist (from $GEOSEM_MODEL)");
+    RequireRegularFile(env, "model file (from $GEOSEM_MODEL)");
     return env;
   }
   std::error_code ec;

@@ -2,6 +2,8 @@
 
 #include <tbb/parallel_for.h>
 
+#include <atomic>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -11,6 +13,7 @@
 #include "geosem/core/fs.h"
 #include "geosem/core/progress.h"
 #include "geosem/io/png.h"
+#include "geosem/io/run_folder.h"
 
 namespace geosem::net {
 
@@ -31,6 +34,12 @@ nlohmann::json SourceStamp(const std::string& path) {
   const auto t = fs::last_write_time(path, ec);
   GEOSEM_CHECK(!ec, path, ": cannot stat (", ec.message(), ")");
   return {{"size", size}, {"mtime", static_cast<int64_t>(t.time_since_epoch().count())}};
+}
+
+std::string Hex32(uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%08x", v);
+  return buf;
 }
 
 std::string CacheFile(const std::string& dir, int cam, int frame) {
@@ -77,39 +86,58 @@ std::vector<DepthImage> CachedRawDepth(const io::Sequence& seq, const std::vecto
   manifest["settings"] = options.ToString();
   std::vector<nlohmann::json> stamps(jobs.size());
   std::vector<char> hit(jobs.size(), 0);
+  std::vector<std::string> expected_crc(jobs.size()), written_crc(jobs.size());
   for (size_t i = 0; i < jobs.size(); ++i) {
     const auto [cam, frame] = jobs[i];
     stamps[i] = {{"left", SourceStamp(seq.Path(cam, frame, io::kImageSuffix))},
                  {"right", SourceStamp(seq.Path(cam + 1, frame, io::kImageSuffix))}};
     const std::string name = io::FrameStem(cam, frame);
-    hit[i] = manifest["frames"].contains(name) && manifest["frames"][name] == stamps[i] &&
+    const nlohmann::json& frames = manifest["frames"];
+    hit[i] = frames.contains(name) && frames[name].is_object() && frames[name].value("left", nlohmann::json()) == stamps[i]["left"] &&
+             frames[name].value("right", nlohmann::json()) == stamps[i]["right"] && frames[name].contains("crc32") &&
              FileExists(CacheFile(dir, cam, frame));
+    if (hit[i]) expected_crc[i] = frames[name]["crc32"].get<std::string>();
   }
   size_t misses = 0;
+  std::atomic<size_t> recomputed{0};
   for (char h : hit) misses += !h;
   if (misses > 0) EnsureDirectory(dir);
   Progress progress("raw depth " + options.method + " " + seq.name(), misses, "frames", show_progress && misses > 0);
   tbb::parallel_for(size_t(0), jobs.size(), [&](size_t i) {
     const auto [cam, frame] = jobs[i];
     if (hit[i]) {
-      // The cache file has the left image's size (read from the PNG header only).
-      int w = 0, h = 0;
-      io::ReadPngSize(seq.Path(cam, frame, io::kImageSuffix), &w, &h);
+      // The entry is used only when its bytes are the ones written (CRC-32 in the manifest): a
+      // damaged or replaced cache file is recomputed, never trained on.
+      const std::string file = CacheFile(dir, cam, frame);
       try {
-        out[i] = io::ReadDmap(CacheFile(dir, cam, frame), w, h, io::DepthRole::kPrediction);
-        return;
+        if (Hex32(io::FileCrc32(file)) == expected_crc[i]) {
+          // The cache file has the left image's size (read from the PNG header only).
+          int w = 0, h = 0;
+          io::ReadPngSize(seq.Path(cam, frame, io::kImageSuffix), &w, &h);
+          out[i] = io::ReadDmap(file, w, h, io::DepthRole::kPrediction);
+          written_crc[i] = expected_crc[i];
+          return;
+        }
+        std::fprintf(stderr, "geosem: %s: changed since it was cached (CRC-32 mismatch); recomputing it\n", file.c_str());
       } catch (const Error&) {
-        hit[i] = 0;  // unreadable entry: recompute
+        // unreadable entry: recompute
       }
+      hit[i] = 0;
+      ++recomputed;
     }
     const StereoFrame f = seq.LoadStereo(cam, frame, parts);
     out[i] = ComputeRawDepth(f, options, seq.Path(cam, frame, io::kImageSuffix));
     io::WriteDmap(CacheFile(dir, cam, frame), out[i]);
+    written_crc[i] = Hex32(io::FileCrc32(CacheFile(dir, cam, frame)));
     progress.Advance();
   });
   progress.Finish();
-  if (misses > 0) {
-    for (size_t i = 0; i < jobs.size(); ++i) manifest["frames"][io::FrameStem(jobs[i].first, jobs[i].second)] = stamps[i];
+  if (misses > 0 || recomputed > 0) {
+    for (size_t i = 0; i < jobs.size(); ++i) {
+      nlohmann::json entry = stamps[i];
+      entry["crc32"] = written_crc[i];
+      manifest["frames"][io::FrameStem(jobs[i].first, jobs[i].second)] = entry;
+    }
     WriteFileAtomic(manifest_path, [&](std::ostream& os) { os << manifest.dump(1) << "\n"; });
   }
   return out;

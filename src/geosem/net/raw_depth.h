@@ -3,9 +3,11 @@
 // Training computes the raw stereo depth of every training frame once and caches it beside the
 // data, in <sequence>/.geosem-cache/raw-<method>-<key>/vcam_k_fNNNNN_dmap.bin, where <key> is a
 // hash of the stereo settings (RawDepthOptions::ToString). The folder's manifest.json, written
-// last, lists every frame with the size and modification time of its two source images; a cache
-// whose manifest is missing, of other settings, or whose sources changed is recomputed, never
-// used. Each file is written atomically, so a killed run leaves no half-written file that counts.
+// last, lists every frame with the size and modification time of its two source images and the
+// CRC-32 of the cached file; a cache whose manifest is missing, of other settings, whose sources
+// changed, or whose file's bytes are not the ones written (damaged, replaced) is recomputed, never
+// used. Each file is written atomically, so a killed run leaves no half-written file that counts;
+// writes never follow a link planted in the cache (core/output_guard.h).
 #pragma once
 
 #include <string>

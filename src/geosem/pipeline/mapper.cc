@@ -2,6 +2,8 @@
 
 #include <tbb/parallel_pipeline.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <condition_variable>
 #include <exception>
@@ -120,7 +122,7 @@ std::string MapperOptions::ToString() const {
      << "} filter={" << filter.ToString() << "} map={" << map.ToString() << "} integrate={"
      << integrate.ToString() << "} mesh={min_weight=" << mesh.min_weight
      << " max_crossing_jump=" << mesh.max_crossing_jump << "} min_weight=" << min_weight
-     << " incremental=" << incremental << " overlap=" << overlap << " skip_bad_frames=" << skip_bad_frames
+     << " adapt_min_weight=" << adapt_min_weight << " incremental=" << incremental << " overlap=" << overlap << " skip_bad_frames=" << skip_bad_frames
      << " threads=" << threads;
   return os.str();
 }
@@ -423,7 +425,15 @@ TriangleMesh Mapper::Finish() {
   impl_->finished = true;
   summary_.blocks_before_filter = impl_->map.num_blocks();
   Stopwatch fw;
-  summary_.voxels_filtered = FilterLowWeightVoxels(&impl_->map, options_.min_weight);
+  double threshold = options_.min_weight;
+  const size_t observed = impl_->map.num_voxels_observed();
+  summary_.kept_fraction_at_min_weight =
+      observed > 0 ? double(CountVoxelsWithWeightAtLeast(impl_->map, threshold)) / observed : 0.0;
+  if (options_.adapt_min_weight)
+    while (threshold > 1 && CountVoxelsWithWeightAtLeast(impl_->map, threshold) * 100 < observed)
+      threshold = std::max(1.0, threshold / 2);
+  summary_.min_weight_used = threshold;
+  summary_.voxels_filtered = FilterLowWeightVoxels(&impl_->map, threshold);
   summary_.filter_weight_ms = fw.ElapsedMs();
   Stopwatch mw;
   TriangleMesh mesh;

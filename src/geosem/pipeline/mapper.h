@@ -74,6 +74,10 @@ struct MapperOptions {
   // views whose errors fusion cannot average out (docs/pipeline.md, the sweep: 3DRMS accuracy
   // 0.069 -> 0.038 m for completeness 24.7 -> 17.8 % on 8 rig positions). geosem fuse keeps 2.
   double min_weight = 4.0;
+  // A short sequence sees few voxels min_weight times: with this on (the CLI's default when
+  // --min-weight is not given), a threshold that would keep less than 1 % of the observed voxels
+  // is halved, down to 1 observation, and MapperSummary says what was used (docs/pipeline.md).
+  bool adapt_min_weight = false;
   bool incremental = true;     // re-mesh touched blocks after every frame (false: mesh at Finish)
   bool overlap = true;         // ProcessStream overlaps stages (same map either way)
   bool skip_bad_frames = false;  // a frame that fails is reported and skipped, the run goes on
@@ -135,6 +139,8 @@ struct MapperSummary {
   size_t frames = 0, skipped = 0;
   size_t pixels_used = 0, pixels_nonfinite = 0;
   size_t blocks_before_filter = 0, voxels_filtered = 0;
+  double min_weight_used = 0;     // the evidence threshold applied (min_weight, or relaxed)
+  double kept_fraction_at_min_weight = 0;  // observed voxels with weight >= min_weight (before any relaxing)
   double filter_weight_ms = 0;  // evidence filter at Finish
   double final_mesh_ms = 0;     // final meshing at Finish
   double wall_ms = 0;           // Process / ProcessStream wall time, all frames

@@ -1,6 +1,7 @@
 #include "geosem/pipeline/sequence_source.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <set>
 
 #include "geosem/core/error.h"
@@ -37,11 +38,32 @@ SequenceSource::SequenceSource(const io::Sequence& seq, const SequenceSourceOpti
     if (options_.last_frame >= 0 && f > options_.last_frame) continue;
     if (kept++ % options_.frame_step != 0) continue;
     for (int c : options_.cams) {
-      const std::vector<int> fr = seq.frames(c);
-      if (std::binary_search(fr.begin(), fr.end(), f)) jobs_.emplace_back(c, f);
+      // Every selected camera has every rig position the sequence has: a camera without the
+      // frame is a damaged sequence, an error unless skip_missing says to go on without it.
+      std::string missing;
+      for (int k : options_.stereo ? std::vector<int>{c, c + 1} : std::vector<int>{c}) {
+        const std::vector<int> fr = seq.frames(k);
+        if (missing.empty() && !std::binary_search(fr.begin(), fr.end(), f))
+          missing = seq.dir() + "/vcam_" + std::to_string(k) + ": rig position " + std::to_string(f) +
+                    " is missing (other cameras have it" + (fr.empty() ? "; vcam_" + std::to_string(k) + " has no frames)" : ")");
+      }
+      if (missing.empty()) {
+        jobs_.emplace_back(c, f);
+        continue;
+      }
+      GEOSEM_CHECK(options_.skip_missing, missing, "; pass --skip-bad-frames to go on without it, or --cams / --pairs to leave the camera out");
+      std::fprintf(stderr, "geosem: skipped %s\n", missing.c_str());
+      ++skipped_;
     }
   }
   GEOSEM_CHECK(!jobs_.empty(), seq.dir(), ": no frames to map for the cameras and frame range given");
+}
+
+std::vector<int> SequenceSource::cameras() const {
+  std::vector<int> out;
+  for (const auto& j : jobs_)
+    if (std::find(out.begin(), out.end(), j.first) == out.end()) out.push_back(j.first);
+  return out;
 }
 
 bool SequenceSource::Next(FrameInput* in) {

@@ -23,6 +23,7 @@ struct SequenceSourceOptions {
   int first_frame = -1;    // frame numbers in [first, last] (-1 = open), every frame_step-th
   int last_frame = -1;
   int frame_step = 1;
+  bool skip_missing = false;  // a selected camera without one of the sequence's frames: skipped, not an error
 
   void Check() const;  // throws geosem::Error naming the flag
 };
@@ -30,12 +31,17 @@ struct SequenceSourceOptions {
 class SequenceSource {
  public:
   // Throws geosem::Error when a camera is not in the sequence, a pair's right camera is missing,
-  // or no frame is left to map.
+  // a selected camera lacks one of the sequence's frames (unless skip_missing), or no frame is
+  // left to map.
   SequenceSource(const io::Sequence& seq, const SequenceSourceOptions& options);
 
   // (camera, frame) of every input, in order.
   const std::vector<std::pair<int, int>>& jobs() const { return jobs_; }
   size_t size() const { return jobs_.size(); }
+  // Inputs left out because a camera lacked the frame (skip_missing).
+  size_t skipped() const { return skipped_; }
+  // The cameras that deliver inputs, in order.
+  std::vector<int> cameras() const;
 
   // Loads the next input (false at the end). Advances even when loading throws, so a caller
   // that skips bad frames goes on with the next one.
@@ -46,6 +52,7 @@ class SequenceSource {
   SequenceSourceOptions options_;
   std::vector<std::pair<int, int>> jobs_;
   size_t next_ = 0;
+  size_t skipped_ = 0;
 };
 
 }  // namespace geosem::pipeline

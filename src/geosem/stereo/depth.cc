@@ -8,9 +8,9 @@
 namespace geosem::stereo {
 
 void StereoDepthOptions::Check() const {
-  GEOSEM_CHECK(min_depth_m >= 0 && std::isfinite(min_depth_m), "StereoDepthOptions.min_depth_m: expected >= 0, got ", min_depth_m);
-  GEOSEM_CHECK(max_depth_m >= 0 && std::isfinite(max_depth_m), "StereoDepthOptions.max_depth_m: expected >= 0 (0 = no clip), got ", max_depth_m);
-  GEOSEM_CHECK(max_depth_m == 0 || max_depth_m > min_depth_m, "StereoDepthOptions.max_depth_m: expected > min_depth_m (",
+  GEOSEM_CHECK(min_depth_m >= 0 && std::isfinite(min_depth_m), "--min-depth (StereoDepthOptions.min_depth_m) must be >= 0 metres, got ", min_depth_m);
+  GEOSEM_CHECK(max_depth_m >= 0 && std::isfinite(max_depth_m), "--max-depth (StereoDepthOptions.max_depth_m) must be >= 0 metres (0 = no clip), got ", max_depth_m);
+  GEOSEM_CHECK(max_depth_m == 0 || max_depth_m > min_depth_m, "--max-depth (StereoDepthOptions.max_depth_m) must be above --min-depth (",
                min_depth_m, "), got ", max_depth_m);
   rectify.Check();
 }
@@ -81,6 +81,8 @@ StereoDepthResult ComputeStereoDepth(const StereoFrame& frame, const StereoMatch
                l.rgb.height(), " but its camera is ", l.camera.width, "x", l.camera.height);
   GEOSEM_CHECK(r.rgb.SameSize(r.camera.width, r.camera.height), where, ": right image is ", r.rgb.width(), "x",
                r.rgb.height(), " but its camera is ", r.camera.width, "x", r.camera.height);
+  GEOSEM_CHECK(l.rgb.width() >= 16 && l.rgb.height() >= 16, where, ": the image is only ", l.rgb.width(), "x",
+               l.rgb.height(), " pixels: too small for stereo matching (at least 16x16; a damaged or wrong image?)");
   StereoDepthResult result;
   result.rectification =
       ComputeRectification(l.camera, l.cam_from_world, r.camera, r.cam_from_world, options.rectify, where);

@@ -9,8 +9,10 @@ namespace geosem::stereo {
 std::vector<std::string> MatcherNames() { return {"sgbm", "elas"}; }
 
 void MatcherConfig::Check() const {
-  GEOSEM_CHECK(min_disparity >= 0, "MatcherConfig.min_disparity: expected >= 0, got ", min_disparity);
-  GEOSEM_CHECK(num_disparities > 0, "MatcherConfig.num_disparities: expected > 0, got ", num_disparities);
+  GEOSEM_CHECK(min_disparity >= 0, "--min-disparity (MatcherConfig.min_disparity) must be >= 0, got ", min_disparity);
+  GEOSEM_CHECK(num_disparities > 0 && min_disparity + num_disparities <= 4096,
+               "--ndisp (MatcherConfig.num_disparities) must be 1..", 4096 - min_disparity,
+               " (the largest disparity searched, --min-disparity + --ndisp - 1, is at most 4095), got ", num_disparities);
   sgbm.Check();
   ElasFor().Check();
 }
@@ -23,6 +25,9 @@ ElasOptions MatcherConfig::ElasFor() const {
 }
 
 void MatcherConfig::CheckFitsWidth(const std::string& method, int width, const std::string& where) const {
+  // An image a few pixels wide is not a stereo image (a damaged or wrong file), whatever --ndisp.
+  GEOSEM_CHECK(width >= 16, where, ": the image is only ", width,
+               " pixel(s) wide: too small for stereo matching (at least 16 pixels; a damaged or wrong image?)");
   const int searched = method == "sgbm" ? SgbmSearchedDisparities(num_disparities) : num_disparities;
   GEOSEM_CHECK(min_disparity + searched < width, where, ": disparity range ", min_disparity, "..",
                min_disparity + num_disparities - 1,

@@ -42,8 +42,8 @@ void SgbmOptions::Check() const {
   GEOSEM_CHECK(p2 >= 0, "SgbmOptions.p2: expected >= 0 (0 = automatic), got ", p2);
   GEOSEM_CHECK(p1 == 0 || p2 == 0 || p2 > p1, "SgbmOptions.p2: expected > p1 (", p1, "), got ", p2);
   GEOSEM_CHECK(uniqueness_ratio >= 0 && uniqueness_ratio <= 100, "SgbmOptions.uniqueness_ratio: expected 0..100, got ", uniqueness_ratio);
-  GEOSEM_CHECK(speckle_window >= 0, "SgbmOptions.speckle_window: expected >= 0, got ", speckle_window);
-  GEOSEM_CHECK(speckle_range >= 0, "SgbmOptions.speckle_range: expected >= 0, got ", speckle_range);
+  GEOSEM_CHECK(speckle_window >= 0, "--speckle-window (SgbmOptions.speckle_window) must be >= 0, got ", speckle_window);
+  GEOSEM_CHECK(speckle_range >= 0, "--speckle-range (SgbmOptions.speckle_range) must be >= 0, got ", speckle_range);
   GEOSEM_CHECK(disp12_max_diff >= 0, "SgbmOptions.disp12_max_diff: expected >= 0, got ", disp12_max_diff);
   GEOSEM_CHECK(pre_filter_cap >= 0 && pre_filter_cap <= 63, "SgbmOptions.pre_filter_cap: expected 0..63, got ", pre_filter_cap);
 }
