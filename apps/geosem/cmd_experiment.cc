@@ -31,6 +31,7 @@
 #include "command.h"
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
+#include "geosem/core/output_guard.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/progress.h"
 #include "geosem/core/timing.h"
@@ -132,6 +133,17 @@ class Experiment {
     GEOSEM_CHECK(!a.out.empty(), "--out is required");
     a_.model_id = ModelId(a.model);
     GEOSEM_CHECK(a.frames >= 1 && a.frames <= 200, "--frames must be in 1..200, got ", a.frames);
+    {
+      // The experiment folder holds rendered data, per-setting results and tables: never on an
+      // input, never with a link inside it (a link at OUT/data would carry the re-render's removal
+      // of OUT/data/<sequence> into a user's dataset).
+      OutputGuard guard;
+      if (!a.sequence.empty()) guard.InputFolder(a.sequence, "--sequence");
+      if (!a.model.empty()) guard.InputFile(a.model, "--model");
+      guard.OutputFolder(a.out, "--out");
+      guard.Check();
+      if (FileExists(a.out)) io::RefuseLinksBelow(a.out, "--out");
+    }
     EnsureDirectory(a.out + "/runs");
     seq_dir_ = a.sequence.empty() ? EnsureData() : a.sequence;
     seq_.emplace(io::Sequence::Open(seq_dir_));

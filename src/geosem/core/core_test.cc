@@ -50,6 +50,19 @@ TEST(Pose, RejectsNonUnitQuaternionWithFileName) {
   EXPECT_THROW(Rigid3d::FromMatrix(shear, Eigen::Vector3d::Zero(), "pose"), Error);
 }
 
+TEST(Pose, StereoBaselineProblemAcceptsSidewaysPairsOnly) {
+  // A rig looking along +y from (1, 2, 1.5); the right camera 12 cm to its right, then moved.
+  const Eigen::Vector3d eye(1, 2, 1.5), ahead(0, 1, 0), right_dir(1, 0, 0);
+  const Rigid3d left = LookAt(eye, eye + ahead);
+  auto at = [&](const Eigen::Vector3d& c) { return LookAt(c, c + ahead); };
+  EXPECT_EQ(StereoBaselineProblem(left, at(eye + 0.12 * right_dir)), "");
+  EXPECT_EQ(StereoBaselineProblem(left, at(eye - 0.12 * right_dir)), "");  // swapped sides: still a pair
+  EXPECT_NE(StereoBaselineProblem(left, at(eye + 0.3 * ahead)).find("mostly along the optical axis"), std::string::npos);
+  EXPECT_NE(StereoBaselineProblem(left, at(eye + 0.12 * Eigen::Vector3d::UnitZ())).find("mostly vertical"),
+            std::string::npos);
+  EXPECT_NE(StereoBaselineProblem(left, left).find("the two cameras coincide"), std::string::npos);
+}
+
 TEST(Pose, LookAtPointsOpticalAxisAtTarget) {
   const Eigen::Vector3d eye(1, 2, 0.6), target(5, 3, 0.2);
   const Rigid3d cam_from_world = LookAt(eye, target);

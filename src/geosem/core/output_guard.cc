@@ -153,18 +153,22 @@ void CheckWriteTarget(const std::string& path, bool directory) {
   }
   const std::string via = resolved == abs ? std::string() : std::string(" (it resolves to ") + resolved + ")";
   for (const ArmedEntry& in : armed.inputs) {
-    if (resolved == in.resolved && !directory)
-      Fail(path, via, " is the input ", in.what, " ", in.path, ": refusing to overwrite it (a symbolic link inside the output?)");
-    if (in.folder && PathIsInside(resolved, in.resolved)) {
-      // The input's own cache folder, reached without links below the input.
-      const std::string cache = in.resolved + "/.geosem-cache";
-      const bool in_cache = PathIsInside(resolved, cache) && resolved != cache;
-      const std::string lex_cache = in.lexical + "/.geosem-cache";
-      if (in_cache && (PathIsInside(abs, lex_cache) && NoLinkBelow(abs_path, fs::path(in.lexical)))) continue;
-      if (in_cache && PathIsInside(abs, cache) && NoLinkBelow(abs_path, fs::path(in.resolved))) continue;
-      Fail(path, via, " lies inside the input ", in.what, " ", in.path,
-           ": refusing to write there (a symbolic link inside the output folder leads into the input)");
+    if (!in.folder) {
+      if (resolved == in.resolved && !directory)
+        Fail(path, via, " is the input ", in.what, " ", in.path,
+             ": refusing to overwrite it (a symbolic link inside the output?)");
+      continue;
     }
+    const bool lex_in_lexical = PathIsInside(abs, in.lexical), lex_in_resolved = PathIsInside(abs, in.resolved);
+    if (!lex_in_lexical && !lex_in_resolved && !PathIsInside(resolved, in.resolved)) continue;
+    // A write that concerns this input folder: allowed only into its own cache folder, reached
+    // from the input without any link (a cache folder that is a link leads somewhere else).
+    const std::string cache = in.resolved + "/.geosem-cache";
+    const bool in_cache = PathIsInside(resolved, cache) && resolved != cache;
+    const fs::path base(lex_in_lexical ? in.lexical : in.resolved);
+    if (in_cache && (lex_in_lexical || lex_in_resolved) && NoLinkBelow(abs_path, base)) continue;
+    Fail(path, via, " lies inside the input ", in.what, " ", in.path,
+         ": refusing to write there (a symbolic link inside the output folder or the cache leads into the input or out of it)");
   }
   for (const ArmedEntry& out : armed.outputs) {
     if (!PathIsInside(abs, out.lexical) && !PathIsInside(abs, out.resolved)) continue;

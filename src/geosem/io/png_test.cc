@@ -287,10 +287,19 @@ TEST(Png, BadInputNamesTheFile) {
     big[29] = uint8_t(crc >> 24), big[30] = uint8_t(crc >> 16), big[31] = uint8_t(crc >> 8), big[32] = uint8_t(crc);
     const std::string huge = dir / "huge.png";
     testing::WriteBytes(huge, big);
+    // The header alone is refused too (every reader, ReadPngSize included: issue 24, a 746 KB
+    // all-zero 16000x16000 PNG made stereo run for minutes): one line naming the size and limit.
     int w = 0, h = 0;
+    ExpectErrorNaming([&] { ReadPngSize(huge, &w, &h); }, huge, "image is 60000x60000 (3600 megapixels), above geosem's limit of 67 megapixels");
+    ExpectErrorNaming([&] { ReadPngRgb(huge); }, huge, "refused before decoding");
+    // At the limit: 8192 x 8192 is a size, not an error (the header reads).
+    const uint8_t at_limit[8] = {0, 0, 0x20, 0, 0, 0, 0x20, 0};
+    std::memcpy(&big[16], at_limit, 8);
+    const uLong crc2 = crc32(crc32(0L, Z_NULL, 0), &big[12], 4 + 13);
+    big[29] = uint8_t(crc2 >> 24), big[30] = uint8_t(crc2 >> 16), big[31] = uint8_t(crc2 >> 8), big[32] = uint8_t(crc2);
+    testing::WriteBytes(huge, big);
     ReadPngSize(huge, &w, &h);
-    EXPECT_EQ(w, 60000);
-    ExpectErrorNaming([&] { ReadPngRgb(huge); }, huge, "too large");
+    EXPECT_EQ(w, 8192);
   }
   // Corrupted pixel data (CRC mismatch in IDAT).
   auto bytes = testing::Bytes(full);

@@ -220,7 +220,8 @@ struct MiniDataset {
         for (auto& v : d.vec()) v = 0.5f + float(rng() % 1000) / 100.f;
         WriteDmap(FramePath(seq, cam, f, kDepthSuffix), d);
         WriteCamTxt(FramePath(seq, cam, f, kCamSuffix), PinholeCamera(20 + cam, 20 + cam, 7.5, 5.5, kW, kH),
-                    Rigid3d(Eigen::Quaterniond(1, 0, 0, 0), Eigen::Vector3d(f, cam, 0)));
+                    // A rig moving along y; each pair's right camera 10 cm to the right of its left one.
+                    Rigid3d(Eigen::Quaterniond(1, 0, 0, 0), Eigen::Vector3d(-0.1 * cam, f, 0)));
       }
     }
     PointCloud gt;
@@ -257,7 +258,7 @@ TEST(Rdms, SequenceEnumeratesAndLoads) {
   EXPECT_EQ(v.frame, 2);
   EXPECT_EQ(v.rgb, ReadPngRgb(s.Path(3, 2, kImageSuffix)));
   EXPECT_EQ(v.camera, PinholeCamera(23, 23, 7.5, 5.5, ds.kW, ds.kH));
-  EXPECT_EQ(v.cam_from_world.translation, Eigen::Vector3d(2, 3, 0));
+  EXPECT_EQ(v.cam_from_world.translation, Eigen::Vector3d(-0.1 * 3, 2, 0));
   EXPECT_EQ(v.labels, ReadLabelPng(s.Path(3, 2, kLabelSuffix)));
   EXPECT_EQ(v.depth, ReadDmap(s.Path(3, 2, kDepthSuffix), ds.kW, ds.kH));
   ViewParts none;

@@ -66,7 +66,7 @@ std::vector<std::string> ListRunFiles(const std::string& dir) {
       if (name == ".geosem-cache") it.disable_recursion_pending();
       continue;
     }
-    const std::string rel = fs::relative(p, dir, ec).generic_string();
+    const std::string rel = p.lexically_relative(dir).generic_string();  // never through a link
     if (rel == kManifestName || rel == kJournalName) continue;
     if (TemporaryPid(name) >= 0) continue;
     out.push_back(rel);
@@ -190,6 +190,19 @@ Manifest ReadManifest(const std::string& dir) {
   return m;
 }
 
+void RefuseLinksBelow(const std::string& dir, const std::string& flag) {
+  std::error_code ec;
+  for (fs::recursive_directory_iterator it(dir, fs::directory_options::skip_permission_denied, ec), end;
+       !ec && it != end; it.increment(ec)) {
+    if (!it->is_symlink(ec)) continue;
+    std::error_code ec2;
+    const fs::path target = fs::read_symlink(it->path(), ec2);
+    Fail(flag, " ", dir, " holds the symbolic link ", it->path().lexically_relative(dir).generic_string(), " -> ",
+         target.string(), ": geosem never writes or removes through a link inside an output folder; remove the "
+         "link, or choose another folder");
+  }
+}
+
 RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool overwrite, const std::string& flag) {
   {
     const std::string outer = FindEnclosingRunFolder(dir + "/.");
@@ -198,20 +211,7 @@ RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool ove
                  ": its results would no longer match its manifest; choose a folder outside it");
   }
   EnsureDirectory(dir);
-  // Nothing below an output folder may be a symbolic link: writes and --overwrite's removals
-  // would follow it into a user's files (a sequence's GT depth, another folder's results).
-  {
-    std::error_code ec;
-    for (fs::recursive_directory_iterator it(dir, fs::directory_options::skip_permission_denied, ec), end;
-         !ec && it != end; it.increment(ec)) {
-      if (!it->is_symlink(ec)) continue;
-      std::error_code ec2;
-      const fs::path target = fs::read_symlink(it->path(), ec2);
-      Fail(flag, " ", dir, " holds the symbolic link ", it->path().lexically_relative(dir).generic_string(), " -> ",
-           target.string(), ": geosem never writes or removes through a link inside an output folder; remove the "
-           "link, or choose another folder");
-    }
-  }
+  RefuseLinksBelow(dir, flag);
   const int stale = RemoveStaleTemporaries(dir);
   if (stale > 0) std::fprintf(stderr, "geosem: %s: removed %d temporary file(s) left by dead processes\n", dir.c_str(), stale);
 

@@ -7,12 +7,16 @@
 //   ... write files under out (WriteFileAtomic) ...
 //   rf.Finish();                                                     // the manifest, written last
 //
-// Begin() creates the folder and removes temporaries ("<file>.tmp-<pid>[-<n>]") that dead
+// Begin() creates the folder, refuses it when anything below it is a symbolic link (writes and
+// removals never follow links: RefuseLinksBelow; every later write is also checked when it
+// happens, core/output_guard.h), and removes temporaries ("<file>.tmp-<pid>[-<n>]") that dead
 // processes left anywhere below it. Then, by what the folder holds:
 //   - nothing: it is used;
-//   - a finished run (geosem-manifest.json): refused unless `overwrite`, which first removes the
-//     files that manifest lists and nothing else; files the manifest does not list are never
-//     removed, and their presence is refused (move them, or choose another folder);
+//   - a finished run (geosem-manifest.json): refused unless `overwrite` and the run is of the same
+//     command as this one (a report never replaces a sequence; demo counts as synth; a folder
+//     adopted with `geosem manifest` is never replaced); then the files that manifest lists are
+//     removed and nothing else; files the manifest does not list are never removed, and their
+//     presence is refused (move them, or choose another folder);
 //   - an unfinished run (.geosem-incomplete, no manifest: a killed or failed geosem run): its files
 //     are partial results of a process that is gone, so they are removed and the run starts over
 //     (a note on stderr says so); refused while that process is still alive;
@@ -65,6 +69,11 @@ struct Manifest {
 
 // CRC-32 (zlib's) of a whole file; throws geosem::Error when it cannot be read.
 uint32_t FileCrc32(const std::string& path);
+
+// Throws geosem::Error (naming `flag`, the link and its target) when anything below `dir` is a
+// symbolic link: writes and removals in an output folder never follow one (Begin calls it; so do
+// commands whose output folder is not a run folder, e.g. experiment).
+void RefuseLinksBelow(const std::string& dir, const std::string& flag);
 
 // Removes temporaries of dead processes below `dir`; returns how many were removed.
 int RemoveStaleTemporaries(const std::string& dir);

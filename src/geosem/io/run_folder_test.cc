@@ -205,5 +205,58 @@ TEST(RunFolder, ManifestNamingFilesOutsideTheFolderIsRefusedAndNothingIsRemoved)
   EXPECT_TRUE(FileExists(t.path() + "/precious.txt"));
 }
 
+TEST(RunFolder, LinksInsideAnOutputFolderAreRefusedAndNothingIsRemoved) {
+  TempDir tmp("rf_links");
+  const std::string seq = tmp.path() + "/seq", other = tmp.path() + "/other";
+  fs::create_directories(seq + "/vcam_0");
+  fs::create_directories(other + "/vcam_0");
+  WriteText(seq + "/vcam_0/vcam_0_f00001_dmap.bin", "GT");
+  WriteText(other + "/vcam_0/vcam_0_f00001_dmap.bin", "user's");
+  // A folder holding only a link is not "nothing here".
+  const std::string only_link = tmp.path() + "/only_link";
+  fs::create_directories(only_link);
+  fs::create_symlink(seq + "/vcam_0", only_link + "/vcam_0");
+  EXPECT_NE(ErrorOf([&] { RunFolder::Begin(only_link, Info("stereo"), true); }).find("holds the symbolic link vcam_0"),
+            std::string::npos);
+  // A finished run whose vcam_0 was replaced by a link to a folder with files of the same names:
+  // --overwrite refuses and removes nothing on either side of the link.
+  const std::string run = tmp.path() + "/run";
+  MakeRun(run, "stereo", {"vcam_0/vcam_0_f00001_dmap.bin", "stereo_run.json"});
+  fs::remove_all(run + "/vcam_0");
+  fs::create_symlink(other + "/vcam_0", run + "/vcam_0");
+  EXPECT_NE(ErrorOf([&] { RunFolder::Begin(run, Info("stereo"), true); }).find("symbolic link"), std::string::npos);
+  EXPECT_EQ(testing::Bytes(other + "/vcam_0/vcam_0_f00001_dmap.bin").size(), 6u);
+  EXPECT_TRUE(fs::exists(run + "/stereo_run.json"));
+  EXPECT_TRUE(fs::exists(run + "/" + kManifestName));
+  // A link that appears while the run works is not listed as a result: Finish refuses.
+  const std::string live = tmp.path() + "/live";
+  RunFolder rf = RunFolder::Begin(live, Info("stereo"), false);
+  fs::create_symlink(seq + "/vcam_0/vcam_0_f00001_dmap.bin", live + "/planted.bin");
+  EXPECT_NE(ErrorOf([&] { rf.Finish(); }).find("symbolic link appeared"), std::string::npos);
+  EXPECT_FALSE(fs::exists(live + "/" + kManifestName));
+}
+
+TEST(RunFolder, OverwriteReplacesOnlyARunOfTheSameCommand) {
+  TempDir tmp("rf_kind");
+  const std::string seq = tmp.path() + "/seq";
+  MakeRun(seq, "synth", {"vcam_0/vcam_0_f00001_undist.png", "vcam_0/vcam_0_f00001_dmap.bin"});
+  const std::string e = ErrorOf([&] { RunFolder::Begin(seq, Info("report"), true); });
+  EXPECT_NE(e.find("holds a finished run of 'geosem synth', not of 'geosem report'"), std::string::npos) << e;
+  EXPECT_TRUE(fs::exists(seq + "/vcam_0/vcam_0_f00001_undist.png"));
+  EXPECT_TRUE(fs::exists(seq + "/vcam_0/vcam_0_f00001_dmap.bin"));
+  // An adopted folder (geosem manifest --dir) belongs to no command that could replace it.
+  const std::string adopted = tmp.path() + "/adopted";
+  fs::create_directories(adopted);
+  WriteText(adopted + "/depth.bin", "mine");
+  RunFolder::Adopt(adopted, Info("manifest"));
+  EXPECT_NE(ErrorOf([&] { RunFolder::Begin(adopted, Info("stereo"), true); }).find("not of 'geosem stereo'"),
+            std::string::npos);
+  EXPECT_TRUE(fs::exists(adopted + "/depth.bin"));
+  // The same command (and demo for synth's sequences) replaces it as before.
+  RunFolder rf = RunFolder::Begin(seq, Info("demo"), true);
+  EXPECT_FALSE(fs::exists(seq + "/vcam_0/vcam_0_f00001_dmap.bin"));
+  rf.Finish();
+}
+
 }  // namespace
 }  // namespace geosem::io

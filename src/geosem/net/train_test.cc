@@ -1,6 +1,8 @@
 // Training: the loss falls on a tiny generated set, a killed run resumes to the same weights as an
 // uninterrupted one, bad data stops before training, and the stereo cache is used only when valid.
 #include <gtest/gtest.h>
+#include <cstdio>
+#include "geosem/io/run_folder.h"
 #include <torch/torch.h>
 
 #include <filesystem>
@@ -169,10 +171,22 @@ TEST(RawDepthCache, UsedOnlyWhenValid) {
   // Equal to a fresh computation.
   const auto direct = ComputeRawDepth(seq.LoadStereo(0, 1), o, "f1");
   EXPECT_TRUE(first[0] == direct);
-  // A second call reads the cache: plant a sentinel in a cached file and see it come back.
+  // Damaged: a plausible constant map in place of a cached file (issue 24: it was trained on) is
+  // caught by its CRC-32 and recomputed.
   DepthImage sentinel(160, 120, 1.25f);
   const std::string f1 = cdir + "/" + io::FrameStem(0, 1) + io::kDepthSuffix;
   io::WriteDmap(f1, sentinel);
+  EXPECT_TRUE(CachedRawDepth(seq, jobs, o, false)[0] == direct);
+  EXPECT_TRUE(io::ReadDmap(f1, 160, 120, io::DepthRole::kPrediction) == direct);  // and rewritten
+  // A second call reads the cache: a sentinel whose checksum the manifest records comes back.
+  io::WriteDmap(f1, sentinel);
+  {
+    nlohmann::json m = nlohmann::json::parse(ReadFileText(cdir + "/manifest.json"));
+    char crc[16];
+    std::snprintf(crc, sizeof crc, "%08x", io::FileCrc32(f1));
+    m["frames"][io::FrameStem(0, 1)]["crc32"] = crc;
+    WriteFileAtomic(cdir + "/manifest.json", [&](std::ostream& os) { os << m.dump(1); });
+  }
   EXPECT_TRUE(CachedRawDepth(seq, jobs, o, false)[0] == sentinel);
   // Stale: the source image changes (new mtime) -> recomputed, sentinel gone.
   std::this_thread::sleep_for(std::chrono::milliseconds(20));
