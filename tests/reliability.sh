@@ -10,6 +10,7 @@ REPO=$(cd "$(dirname "$0")/.." && pwd)
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 cd "$T"
+export OMP_WAIT_POLICY=PASSIVE  # what geosem sets itself (it re-executes once without it)
 TABLE=${REL_TABLE:-$T/table.md}
 : > "$TABLE"
 FAILS=0
@@ -39,7 +40,15 @@ SEQ=data/clear_0003
 cp "$SHARED/stereo/middlebury2014-motorcycle-quarter/im0.png" L.png
 cp "$SHARED/stereo/middlebury2014-motorcycle-quarter/im1.png" R.png
 
-sums() { find data st fused L.png R.png -type f ! -name '*.eval.json' -print0 2>/dev/null | sort -z | xargs -0 sha1sum; }
+# A short run (2 rig positions: the evidence filter is relaxed, with a warning) for the report cases.
+"$B" run --sequence "$SEQ" --depth gt --labels gt --out r0 --quiet --no-eval >/dev/null 2>r0.err || { echo "run failed: $(cat r0.err)"; exit 1; }
+mkdir -p victim/vcam_0 && cp st/vcam_0/* victim/vcam_0/ && echo "the user's own file" > victim/keep.txt
+
+# Every input and every file a case must not touch: contents, and links by their targets.
+sums() {
+  find data st fused r0 victim L.png R.png -type f ! -name '*.eval.json' -print0 2>/dev/null | sort -z | xargs -0 sha1sum
+  find data st fused r0 victim -type l -printf '%p -> %l\n' 2>/dev/null | sort
+}
 
 # expect_refusal NAME PATTERN -- command...: exit 2, one line matching PATTERN, printable, inputs unchanged.
 expect_refusal() {
@@ -177,6 +186,93 @@ echo "| eval mesh: 1000 coincident + 1000 degenerate faces | \`geosem eval mesh 
 printf 'fx\x01\xff\xfe 1 2 3 4 5 6 7 8 9 10\n' > $BS/vcam_0/vcam_0_f00001_cam.txt
 expect_refusal "binary bytes in cam.txt are not echoed raw" "vcam_0_f00001_cam.txt: 'fx\\\\x01\\\\xff\\\\xfe' is not a number" -- "$B" fuse --sequence $BS --out f14 --quiet
 
+# ---- issue 24: no path to a user's data through symlinks, --overwrite or caches
+expect_refusal "report --out over its run's sequence, --overwrite" "--out data/clear_0003 is the input sequence of --run r0" -- "$B" report --run r0 --out "$SEQ" --overwrite --no-viewer --quiet
+mkdir -p adopt_ds && cp -r "$SEQ" adopt_ds/clear_0003 && rm adopt_ds/clear_0003/geosem-manifest.json && "$B" manifest --dir adopt_ds/clear_0003 >/dev/null
+n_adopt=$(find adopt_ds -type f | wc -l)
+expect_refusal "report --overwrite over a sequence adopted with geosem manifest" "holds a finished run of 'geosem manifest', not of 'geosem report'" -- "$B" report --run fused --out adopt_ds/clear_0003 --overwrite --no-viewer --quiet
+[ "$(find adopt_ds -type f | wc -l)" = "$n_adopt" ] || fail "report --overwrite removed files of an adopted sequence"
+expect_refusal "report --overwrite over a finished stereo folder" "holds a finished run of 'geosem stereo', not of 'geosem report'" -- "$B" report --run fused --out st --overwrite --no-viewer --quiet
+mkdir -p O1 && ln -s "$PWD/$SEQ/vcam_0" O1/vcam_0
+expect_refusal "stereo --out with a link into the sequence inside it" "--out O1 holds the symbolic link vcam_0 -> .*clear_0003/vcam_0" -- "$B" stereo --sequence "$SEQ" --out O1 --quiet
+mkdir -p O2 && ln -s "$PWD/victim" O2/only_link
+expect_refusal "a folder holding only a link is not empty" "--out O2 holds the symbolic link only_link" -- "$B" stereo --sequence "$SEQ" --out O2 --quiet
+cp -r st st_link && rm -r st_link/vcam_0 && ln -s "$PWD/victim/vcam_0" st_link/vcam_0
+expect_refusal "--overwrite of a finished folder whose vcam_0 is a link to a user's folder" "--out st_link holds the symbolic link vcam_0" -- "$B" stereo --sequence "$SEQ" --out st_link --overwrite --quiet
+ln -s "$PWD/$SEQ/new_run" dangling_out
+expect_refusal "--out is a dangling link into the sequence" "--out dangling_out lies inside the input --sequence" -- "$B" fuse --sequence "$SEQ" --out dangling_out --quiet
+mkdir -p cam_ds && cp -r "$SEQ" cam_ds/clear_0003 && rm cam_ds/clear_0003/geosem-manifest.json && rm cam_ds/clear_0003/vcam_2/*
+CS=cam_ds/clear_0003
+expect_refusal "stereo: a camera emptied (vcam_2)" "vcam_2_f00001_undist.png: missing \(rig position 1 has images of other cameras; vcam_2 has no frames\)" -- "$B" stereo --sequence $CS --out st_cam --quiet
+expect_refusal "fuse: a camera emptied (vcam_2)" "vcam_2: rig position 1 is missing \(other cameras have it; vcam_2 has no frames\).*--skip-bad-frames" -- "$B" fuse --sequence $CS --out f_cam --quiet
+"$B" stereo --sequence $CS --out st_cam2 --skip-bad-frames --quiet > out.txt 2> err.txt || fail "stereo --skip-bad-frames refused an emptied camera: $(cat err.txt)"
+grep -q "left cameras 0,2,4,6,8" out.txt && grep -q "skipped .*vcam_2_f00001_undist.png" err.txt && grep -q "8 frames" out.txt || fail "stereo --skip-bad-frames: summary or skip note wrong: $(cat out.txt err.txt)"
+echo "| stereo --skip-bad-frames with vcam_2 emptied | \`geosem stereo --sequence $CS --skip-bad-frames ...\` | (exit 0) $(head -1 err.txt); $(tail -1 out.txt | cut -c1-90) |" >> "$TABLE"
+"$B" stereo --sequence $CS --cams 0,4,6,8 --out st_cam3 --quiet > out.txt 2>&1 || fail "stereo with an explicit --cams leaving out the empty camera failed: $(cat out.txt)"
+python3 - <<'PY'
+import struct, zlib
+def chunk(t, d): return struct.pack('>I', len(d)) + t + d + struct.pack('>I', zlib.crc32(t + d) & 0xffffffff)
+w = h = 16000
+c = zlib.compressobj(9)
+row = b'\x00' * (w + 1)
+data = b''.join(c.compress(row) for _ in range(h)) + c.flush()
+open('huge.png', 'wb').write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack('>IIBBBBB', w, h, 8, 0, 0, 0, 0)) + chunk(b'IDAT', data) + chunk(b'IEND', b''))
+PY
+mkdir -p huge_ds && cp -r "$SEQ" huge_ds/clear_0003 && rm huge_ds/clear_0003/geosem-manifest.json && cp huge.png huge_ds/clear_0003/vcam_0/vcam_0_f00001_undist.png
+expect_refusal "stereo: an all-zero 16000x16000 PNG (750 KB) as a left image" "vcam_0_f00001_undist.png: image is 16000x16000 \(256 megapixels\), above geosem's limit" -- timeout 60 "$B" stereo --sequence huge_ds/clear_0003 --cams 0 --out st_huge --quiet
+"$B" check --dataset huge_ds/clear_0003 --quiet > check.txt 2>&1; grep -q "above geosem's limit" check.txt || fail "check does not refuse the 16000x16000 image the same way"
+expect_refusal "run --net-work-size 99999x99999" "--net-work-size 99999x99999: each side must be 8 to 4096" -- "$B" run --sequence "$SEQ" --net-work-size 99999x99999 --out r6 --quiet
+for v in 0 -1 nan 1e-9; do
+  expect_refusal "run --voxel $v" "--voxel .*must be 0.001 to 1 metres, got" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --voxel $v --out r7 --quiet
+done
+expect_refusal "run --range 5,0.5" "--range expects 0 < min < max metres, got 5,0.5" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --range 5,0.5 --out r8 --quiet
+expect_refusal "run --range 0,1e9" "--range expects 0 < min < max metres, got 0,1e\+09" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --range 0,1e9 --out r8 --quiet
+expect_refusal "fuse --range 5,0.5 (says what is allowed)" "--range expects 0 < min < max metres" -- "$B" fuse --sequence "$SEQ" --range 5,0.5 --out f16 --quiet
+expect_refusal "fuse --range 0,5" "--range expects 0 < min < max metres, got 0,5" -- "$B" fuse --sequence "$SEQ" --range 0,5 --out f16 --quiet
+expect_refusal "run --gradient nan" "--gradient must be a relative threshold >= 0 \(0 = off\), got nan" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --gradient nan --out r9 --quiet
+expect_refusal "stereo --method sgbm --ndisp 100000" "--ndisp \(MatcherConfig.num_disparities\) must be 1..4096" -- "$B" stereo --sequence "$SEQ" --method sgbm --ndisp 100000 --out st10 --quiet
+expect_refusal "eval depth --min-depth 10 --max-depth 1" "--max-depth \(DepthMetricsOptions.max_depth_m\) must be above --min-depth \(10 m\), got 1" -- "$B" eval depth --pred st --sequence "$SEQ" --min-depth 10 --max-depth 1 --json ed.json --quiet
+expect_refusal "eval mesh --crop-z nan" "--crop-z \(MeshEvalOptions.crop_z_max_m\) must be a finite height" -- "$B" eval mesh --mesh fused/mesh.ply --gt data/model_10mm_0003.ply --crop-z nan --json e2.json --quiet
+mkdir -p one_ds && cp -r "$SEQ" one_ds/clear_0003 && rm one_ds/clear_0003/geosem-manifest.json
+python3 - one_ds/clear_0003/vcam_0/vcam_0_f00001_undist.png one_ds/clear_0003/vcam_1/vcam_1_f00001_undist.png <<'PY'
+import struct, sys, zlib
+def chunk(t, d): return struct.pack('>I', len(d)) + t + d + struct.pack('>I', zlib.crc32(t + d) & 0xffffffff)
+for p in sys.argv[1:]:
+    open(p, 'wb').write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack('>IIBBBBB', 1, 1, 8, 2, 0, 0, 0))
+                        + chunk(b'IDAT', zlib.compress(b'\x00\x01\x02\x03')) + chunk(b'IEND', b''))
+PY
+expect_refusal "stereo: a 1x1 stereo pair" "vcam_0_f00001_undist.png.*only 1 pixel\(s\) wide: too small for stereo matching" -- "$B" stereo --sequence one_ds/clear_0003 --cams 0 --out st11 --quiet
+mkdir -p fwd_ds && cp -r "$SEQ" fwd_ds/clear_0003 && rm fwd_ds/clear_0003/geosem-manifest.json
+python3 - fwd_ds/clear_0003/vcam_0/vcam_0_f00001_cam.txt fwd_ds/clear_0003/vcam_1/vcam_1_f00001_cam.txt <<'PY'
+import sys
+v = open(sys.argv[1]).read().split()
+# The right camera 30 cm in front of the left one: its centre moved along the left optical axis.
+import math
+fx, fy, cx, cy, qw, qx, qy, qz, tx, ty, tz = map(float, v)
+# R (cam_from_world) from q; the optical axis in world = third row of R.
+R = [[1-2*(qy*qy+qz*qz), 2*(qx*qy-qz*qw), 2*(qx*qz+qy*qw)], [2*(qx*qy+qz*qw), 1-2*(qx*qx+qz*qz), 2*(qy*qz-qx*qw)], [2*(qx*qz-qy*qw), 2*(qy*qz+qx*qw), 1-2*(qx*qx+qy*qy)]]
+# t' = t - R * (0.3 * axis_world) = t - 0.3 * e_z (in camera coordinates)
+open(sys.argv[2], 'w').write(' '.join(repr(x) for x in [fx, fy, cx, cy, qw, qx, qy, qz, tx, ty, tz - 0.3]) + '\n')
+PY
+expect_refusal "stereo: a right camera 30 cm in front of the left (blamed on the cam.txt files)" "vcam_1_f00001_cam.txt \(with .*vcam_0_f00001_cam.txt\): the stereo baseline is mostly along the optical axis" -- "$B" stereo --sequence fwd_ds/clear_0003 --cams 0 --out st12 --quiet
+"$B" check --dataset fwd_ds/clear_0003 --quiet > check.txt 2>&1 && fail "check accepts a forward baseline"
+grep -q "vcam_1_f00001_cam.txt (with .*): the stereo baseline is mostly along the optical axis" check.txt || fail "check does not name the forward baseline: $(tail -2 check.txt)"
+mkdir -p model_dir && mkfifo model.fifo
+expect_refusal "--model is a directory" "model_dir: model file is a directory, not a file" -- "$B" model-info --model model_dir
+expect_refusal "--model is a FIFO" "model.fifo: model file is a named pipe \(FIFO\), not a file" -- "$B" model-info --model model.fifo
+expect_refusal "--model is /dev/zero" "/dev/zero: model file is a device, not a file" -- "$B" model-info --model /dev/zero
+expect_refusal "an unknown command is named" "unknown command 'frobnicate'; the commands are: check, " -- "$B" frobnicate
+expect_refusal "an unknown subcommand of eval is named" "unknown command 'frob' of 'eval'; the commands of 'eval' are: depth, disparity, mesh, semantics" -- "$B" eval frob
+"$B" --version > out.txt 2>&1; rc=$?
+[ $rc -eq 0 ] && [ "$(cat out.txt)" = "geosem 0.1.0" ] && [ "$(wc -l < out.txt)" = 1 ] || fail "--version: exit $rc, '$(cat out.txt)'"
+echo "| geosem --version | \`geosem --version\` | (exit 0) $(cat out.txt) |" >> "$TABLE"
+grep -q "warning: only .* of the observed voxels were seen 4 times (a short sequence?): the evidence filter was relaxed from --min-weight 4 to" r0.err || fail "run on 2 rig positions did not say what it relaxed: $(cat r0.err)"
+echo "| run on 2 rig positions (default evidence filter) | \`geosem run --sequence $SEQ --depth gt --labels gt ...\` | (exit 0) $(head -1 r0.err) |" >> "$TABLE"
+printf 'ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n' > empty.ply
+SECONDS=0
+expect_refusal "run --gt with an empty PLY fails before the pipeline" "empty.ply: .*(no points|has 0)" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --gt empty.ply --out r10 --quiet
+[ ! -e r10 ] || fail "run --gt empty.ply created its output folder before refusing"
+
 # ---- model files (a build with the network only)
 if "$B" model-info --help >/dev/null 2>&1; then
   python3 - "$REPO/models/multitask_sgbm.pt" <<'EOF'
@@ -193,6 +289,32 @@ EOF
   expect_refusal "model file whose code record crashed LibTorch (SIGSEGV)" "code.pt: not a readable model file .*fails its CRC-32 check" -- "$B" model-info --model code.pt
   cp "$REPO/fuzz/regressions/fuzz_model/memo_index_huge_multitask" memo.pt
   expect_refusal "model file that made LibTorch ask for 28 GB" "memo.pt: not a readable model file" -- "$B" infer --sequence "$SEQ" --model memo.pt --out inf1 --quiet
+  # issue 24: the network's commands
+  mkdir -p O3 && ln -s "$PWD/$SEQ/vcam_0" O3/vcam_0
+  expect_refusal "infer --cams 0 --out with a link into the sequence inside it" "--out O3 holds the symbolic link vcam_0" -- "$B" infer --sequence "$SEQ" --cams 0 --out O3 --quiet
+  expect_refusal "infer: a camera emptied (vcam_2)" "vcam_2_f00001_undist.png: missing \(rig position 1 has images of other cameras; vcam_2 has no frames\)" -- "$B" infer --sequence $CS --out inf2 --quiet
+  expect_refusal "infer --work-size 99999x99999" "--work-size 99999x99999: each side must be 8 to 4096" -- "$B" infer --sequence "$SEQ" --work-size 99999x99999 --out inf3 --quiet
+  # The raw-depth cache: a plausible constant map planted over a cached file is caught by its
+  # checksum and recomputed, never trained on.
+  mkdir -p train_ds && cp -r "$SEQ" train_ds/clear_0003 && rm train_ds/clear_0003/geosem-manifest.json
+  TS=train_ds/clear_0003
+  "$B" train --data $TS --epochs 1 --max-images 2 --work-size 64x48 --crop 32x24 --width 0.0625 --out tc.pt --quiet > out.txt 2>&1 || fail "tiny training failed: $(tail -2 out.txt)"
+  cf=$(ls $TS/.geosem-cache/raw-sgbm-*/*_dmap.bin | head -1)
+  python3 -c "import struct; open('$cf','wb').write(struct.pack('>f', 2.0) * (160*120))"
+  "$B" train --data $TS --epochs 1 --max-images 2 --work-size 64x48 --crop 32x24 --width 0.0625 --out tc2.pt --quiet > out.txt 2> err.txt || fail "training after a damaged cache entry failed: $(tail -2 err.txt)"
+  grep -q "$(basename "$cf"): changed since it was cached (CRC-32 mismatch); recomputing it" err.txt || fail "a damaged cache file was used without a word: $(cat err.txt)"
+  python3 -c "import struct,sys; d=open('$cf','rb').read(); sys.exit(0 if d != struct.pack('>f', 2.0)*(160*120) else 1)" || fail "the damaged cache file was not recomputed"
+  echo "| train on a damaged raw-depth cache file | \`geosem train --data $TS ...\` | (exit 0) $(head -1 err.txt | sed 's/.*\.geosem-cache/…\/.geosem-cache/') |" >> "$TABLE"
+  # Fine-tuning keeps what it promises: settings not given come from the --init model.
+  "$B" train --model multitask --init "$REPO/models/multitask_sgbm.pt" --freeze encoder,depth --data $TS --epochs 1 --max-images 1 --out ft.pt --quiet > out.txt 2>&1 || fail "fine-tuning with --init failed: $(tail -2 out.txt)"
+  grep -q "train: from the --init model .*: --work-size 240x180, --crop 192x144" out.txt || fail "fine-tuning did not take the init model's settings: $(head -3 out.txt)"
+  "$B" model-info --model ft.pt > mi.txt 2>&1
+  head -20 mi.txt | grep -q '"work_width": 240' && head -20 mi.txt | grep -q '"work_height": 180' || fail "the fine-tuned model's working size is not the init model's: $(grep -m2 work_ mi.txt)"
+  # Every depth weight frozen: its depth is the shipped model's, bit for bit.
+  "$B" infer --sequence "$SEQ" --cams 0 --model ft.pt --out inf_ft --no-vis --quiet >/dev/null 2>&1 &&
+    "$B" infer --sequence "$SEQ" --cams 0 --out inf_shipped --no-vis --quiet >/dev/null 2>&1 || fail "infer with the fine-tuned model failed"
+  cmp -s inf_ft/vcam_0/vcam_0_f00001_dmap.bin inf_shipped/vcam_0/vcam_0_f00001_dmap.bin || fail "fine-tuning with a frozen depth branch changed the depth output"
+  echo "| train --init ... --freeze encoder,depth, no other flag | \`geosem train --init models/multitask_sgbm.pt --freeze encoder,depth ...\` | (exit 0) $(head -1 out.txt | sed "s|$REPO/||") |" >> "$TABLE"
 fi
 
 echo "reliability: $(grep -c . "$TABLE") cases, $FAILS failures"

@@ -27,4 +27,6 @@ if(GEOSEM_BUILD_TESTS)
   add_test(NAME cli/reliability COMMAND bash ${PROJECT_SOURCE_DIR}/tests/reliability.sh $<TARGET_FILE:geosem>
            ${GEOSEM_SHARED_DATA})
   set_tests_properties(cli/reliability PROPERTIES TIMEOUT 600 LABELS cli)
+  add_test(NAME cli/symlinks COMMAND bash ${PROJECT_SOURCE_DIR}/tests/symlinks.sh $<TARGET_FILE:geosem>)
+  set_tests_properties(cli/symlinks PROPERTIES TIMEOUT 900 LABELS cli)
 endif()

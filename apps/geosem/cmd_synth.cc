@@ -1,6 +1,7 @@
 // geosem synth --scene 0001 --env clear --frames N --out DIR: renders a procedural garden in the
 // 3DRMS 2018 layout (DIR/<env>_<scene>/vcam_k/..., DIR/model_10mm_<scene>.ply).
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -41,7 +42,22 @@ int RunSynth(SynthArgs& args) {
     geosem::OutputGuard guard;
     guard.InputFolder(seq, "the new sequence");
     guard.OutputFile(args.contact_sheet, "--contact-sheet");
+    guard.Check(/*arm=*/false);  // the sequence is this command's own output
+  }
+  {
+    // What synth writes in --out (the sequence folder and the GT cloud) must not be a link: the
+    // rest of the folder (a dataset root holding other sequences) is left as it is.
+    geosem::OutputGuard guard;
+    guard.OutputFolder(args.out, "--out");
     guard.Check();
+    const std::string model = args.out + "/model_10mm_" + args.options.SceneName() + ".ply";
+    for (const std::string& p : {seq, model}) {
+      std::error_code ec;
+      if (std::filesystem::is_symlink(std::filesystem::symlink_status(p, ec)))
+        geosem::Fail("--out ", args.out, ": ", p, " is a symbolic link (to ", std::filesystem::read_symlink(p, ec).string(),
+                     "): geosem never writes or removes through a link inside an output folder; remove the link, or "
+                     "choose another folder");
+    }
   }
   // The sequence folder is the run folder: a second synth into it is refused unless --overwrite
   // (a re-render with other settings never mixes with the old frames).

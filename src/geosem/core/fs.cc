@@ -73,7 +73,18 @@ void EnsureDirectory(const std::string& path) {
   CheckWriteTarget(path, /*directory=*/true);
   std::error_code ec;
   fs::create_directories(path, ec);
-  if (ec || !fs::is_directory(path)) Fail(path, ": cannot create output directory (", ec.message(), ")");
+  if (ec || !fs::is_directory(path)) {
+    // Name a dangling link on the way, the usual reason for "File exists".
+    fs::path cur;
+    std::error_code ec2;
+    for (const auto& part : fs::path(path)) {
+      cur /= part;
+      if (fs::is_symlink(fs::symlink_status(cur, ec2)) && !fs::exists(cur, ec2))
+        Fail(path, ": cannot create output directory: ", cur.string(), " is a symbolic link to ",
+             fs::read_symlink(cur, ec2).string(), ", which does not exist");
+    }
+    Fail(path, ": cannot create output directory (", ec.message(), ")");
+  }
   if (access(path.c_str(), W_OK) != 0) Fail(path, ": output directory is not writable");
 }
 

@@ -111,7 +111,7 @@ void OutputGuard::OutputFolder(const std::string& path, const std::string& what)
   outputs_.push_back({path, ResolvePath(path), what, true});
 }
 
-void OutputGuard::Check() const {
+void OutputGuard::Check(bool arm) const {
   for (const Entry& out : outputs_) {
     for (const Entry& in : inputs_) {
       if (out.resolved == in.resolved)
@@ -131,6 +131,7 @@ void OutputGuard::Check() const {
              " are the same file: one output would overwrite the other");
     }
   // Armed for every later write of this process (CheckWriteTarget).
+  if (!arm) return;
   Armed& armed = TheArmed();
   std::lock_guard<std::mutex> lock(armed.mu);
   for (const Entry& in : inputs_) armed.inputs.push_back({Absolute(in.path), in.resolved, in.what, in.path, in.folder});

@@ -57,8 +57,10 @@ class OutputGuard {
   void InputFolder(const std::string& path, const std::string& what);
   void OutputFile(const std::string& path, const std::string& what);
   void OutputFolder(const std::string& path, const std::string& what);
-  // Throws geosem::Error on the first conflict (see above).
-  void Check() const;
+  // Throws geosem::Error on the first conflict (see above); then, with `arm`, keeps the rules for
+  // every later write of the process (CheckWriteTarget). arm = false: a check of paths only (e.g.
+  // a side file that must not land in a folder the command itself is about to write).
+  void Check(bool arm = true) const;
 
  private:
   struct Entry {

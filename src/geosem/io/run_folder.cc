@@ -353,9 +353,9 @@ void AddRunFolderAnnex(const std::string& dir, const std::string& file) {
 }
 
 std::string FindEnclosingRunFolder(const std::string& path) {
-  std::error_code ec;
-  const fs::path p = fs::weakly_canonical(fs::absolute(path), ec);
-  if (ec || !p.has_parent_path()) return "";
+  // Resolved physically, dangling links included (a link to a folder not yet made inside a run).
+  const fs::path p(ResolvePath(path));
+  if (!p.has_parent_path()) return "";
   const auto root = NearestRunRoot(p.parent_path());
   return root && root->finished ? root->dir.string() : "";
 }
