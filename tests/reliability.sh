@@ -219,7 +219,7 @@ data = b''.join(c.compress(row) for _ in range(h)) + c.flush()
 open('huge.png', 'wb').write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack('>IIBBBBB', w, h, 8, 0, 0, 0, 0)) + chunk(b'IDAT', data) + chunk(b'IEND', b''))
 PY
 mkdir -p huge_ds && cp -r "$SEQ" huge_ds/clear_0003 && rm huge_ds/clear_0003/geosem-manifest.json && cp huge.png huge_ds/clear_0003/vcam_0/vcam_0_f00001_undist.png
-expect_refusal "stereo: an all-zero 16000x16000 PNG (750 KB) as a left image" "vcam_0_f00001_undist.png: image is 16000x16000 \(256 megapixels\), above geosem's limit" -- timeout 60 "$B" stereo --sequence huge_ds/clear_0003 --cams 0 --out st_huge --quiet
+expect_refusal "stereo: an all-zero 16000x16000 PNG (750 KB) as a left image" "vcam_0_f00001_undist.png: image is 16000x16000 \(256 megapixels\), above geosem's limit" -- "$B" stereo --sequence huge_ds/clear_0003 --cams 0 --out st_huge --quiet
 "$B" check --dataset huge_ds/clear_0003 --quiet > check.txt 2>&1; grep -q "above geosem's limit" check.txt || fail "check does not refuse the 16000x16000 image the same way"
 expect_refusal "run --net-work-size 99999x99999" "--net-work-size 99999x99999: each side must be 8 to 4096" -- "$B" run --sequence "$SEQ" --net-work-size 99999x99999 --out r6 --quiet
 for v in 0 -1 nan 1e-9; do

@@ -1,6 +1,7 @@
 // Small helpers shared by the cmd_*.cc files.
 #pragma once
 
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
 #include <sstream>
@@ -123,6 +124,39 @@ inline DepthWeighting ParseWeighting(const std::string& s) {
   GEOSEM_CHECK(s == "constant" || s == "inverse-square", "--weighting expects constant or inverse-square, got '", s,
                "'");
   return s == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
+}
+
+// Option validators with plain messages ("must be > 0, got -3"; CLI11's own print the range up
+// to the largest double).
+inline CLI::Validator Positive() {
+  return CLI::Validator(
+      [](std::string& v) -> std::string {
+        double x = 0;
+        try {
+          size_t pos = 0;
+          x = std::stod(v, &pos);
+          if (pos != v.size()) return "expects a number > 0, got '" + v + "'";
+        } catch (const std::exception&) {
+          return "expects a number > 0, got '" + v + "'";
+        }
+        return x > 0 ? std::string() : "must be > 0, got " + v;
+      },
+      "> 0");
+}
+inline CLI::Validator NonNegative() {
+  return CLI::Validator(
+      [](std::string& v) -> std::string {
+        double x = 0;
+        try {
+          size_t pos = 0;
+          x = std::stod(v, &pos);
+          if (pos != v.size()) return "expects a number >= 0, got '" + v + "'";
+        } catch (const std::exception&) {
+          return "expects a number >= 0, got '" + v + "'";
+        }
+        return x >= 0 ? std::string() : "must be >= 0, got " + v;
+      },
+      ">= 0");
 }
 
 // The largest network working or crop size a flag accepts (each side): 4096 pixels, about 70x the

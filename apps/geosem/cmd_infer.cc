@@ -181,7 +181,7 @@ geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined d
                               app.add_flag("--no-vis", a->no_vis, "Do not write the colourised depth PNGs");
                               app.add_option("--threads", a->threads, "LibTorch threads (0 = all cores)")->default_val(0);
                               app.add_option("--device", a->device, "cpu or cuda")->default_val("cpu");
-                              app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64)->check(CLI::PositiveNumber);
+                              app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64)->check(geosem::cli::Positive());
                               app.add_flag("--flip-average", a->flip_average, "Average with the mirrored image (test-time augmentation; 2x network time)");
                               app.add_flag("--full-res-raw", a->full_res_raw, "Ablation: add the upsampled correction to the full-resolution raw depth");
                               app.add_option("--work-size", a->work_size, "Working resolution WxH (default: the model's)");

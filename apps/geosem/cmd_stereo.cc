@@ -250,15 +250,15 @@ geosem::cli::Registrar reg({"stereo", "Stereo depth (SGBM or ELAS) for a 3DRMS s
                               app.add_option("--right", a->right, "Right image of a rectified pair (pair mode)");
                               app.add_option("--calib", a->calib, "Middlebury / ETH3D calib.txt (pair mode; gives ndisp)");
                               app.add_option("--ndisp", a->ndisp, "Disparities searched (default: calib.txt's ndisp, or 64 for sequences)")
-                                  ->check(CLI::PositiveNumber);
-                              app.add_option("--min-disparity", a->min_disparity, "Smallest disparity searched")->default_val(0)->check(CLI::NonNegativeNumber);
+                                  ->check(geosem::cli::Positive());
+                              app.add_option("--min-disparity", a->min_disparity, "Smallest disparity searched")->default_val(0)->check(geosem::cli::NonNegative());
                               app.add_option("--out", a->out, "Sequence mode: output folder; pair mode: disparity .pfm")->required();
                               app.add_option("--method", a->method, "sgbm or elas")->default_val("sgbm");
                               app.add_option("--preset", a->preset, "ELAS parameters: middlebury (dense) or robotics (sparse; default)");
                               app.add_option("--sgbm-mode", a->sgbm_mode, "SGBM variant: sgbm, hh, 3way, hh4")->default_val("sgbm");
                               app.add_flag("--speckle", a->speckle, "SGBM: speckle filter of the reference (window 100, range 2); default raw");
-                              app.add_option("--speckle-window", a->speckle_window, "SGBM speckle window (pixels; 0 = off)")->check(CLI::NonNegativeNumber);
-                              app.add_option("--speckle-range", a->speckle_range, "SGBM speckle range (pixels)")->check(CLI::NonNegativeNumber);
+                              app.add_option("--speckle-window", a->speckle_window, "SGBM speckle window (pixels; 0 = off)")->check(geosem::cli::NonNegative());
+                              app.add_option("--speckle-range", a->speckle_range, "SGBM speckle range (pixels)")->check(geosem::cli::NonNegative());
                               app.add_flag("--gray", a->gray, "SGBM: match on gray images instead of colour");
                               app.add_option("--min-depth", a->min_depth, "Sequence mode: depths below become invalid (m)")->default_val(0);
                               app.add_option("--max-depth", a->max_depth, "Sequence mode: depths above become invalid (m; 0 = no clip)")->default_val(0);
