@@ -120,6 +120,7 @@ int RunFuse(const FuseArgs& args) {
   o.mesh.max_crossing_jump = args.max_jump;
   o.min_weight = args.min_weight;
   o.adapt_min_weight = !args.min_weight_given;
+  o.keep_unfiltered = true;  // the map file holds the map as fused (map_outputs.h)
   o.incremental = args.incremental;
   o.overlap = false;
   o.threads = args.threads;
@@ -173,7 +174,10 @@ int RunFuse(const FuseArgs& args) {
                " against the depth maps, --voxel ", args.voxel, ", --cams and --min-weight ", args.min_weight);
 
   const std::string json_path = args.out + "/timings.json";
-  const TriangleMesh sub = cli::WriteMapOutputs(args.out, mesh, map);
+  const TriangleMesh sub = cli::WriteMapOutputs(
+      args.out, mesh, mapper.unfiltered_map(),
+      cli::MapMetadata(map, mapper.options().integrate, {args.sequence, source.jobs(), args.depth, args.labels}, "",
+                       sum.min_weight_used));
 
   nlohmann::json j;
   j["integrate_ms"] = integrate_ms;

@@ -27,6 +27,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -72,7 +74,62 @@ struct RunArgs {
   bool overwrite = false;
   std::string weighting = "constant";  // constant | inverse-square
   bool gradient_given = false, radius_given = false;  // --gradient / --erosion-radius on the command line
+  std::string map_in;  // a saved map to continue ("" = a new map)
+  // Fusion settings given on the command line (with --map-in the others come from the map).
+  bool voxel_given = false, trunc_given = false, range_given = false, weighting_given = false,
+       max_weight_given = false, ref_depth_given = false;
 };
+
+// --map-in: the saved map and its settings. Settings not given on the command line come from the
+// map's metadata; a given one that differs is refused (one map, one set of fusion settings).
+TsdfMap LoadMapToContinue(const RunArgs& a, pipeline::MapperOptions* o, std::string* metadata) {
+  TsdfMap map = LoadMap(a.map_in, metadata);
+  const nlohmann::json meta = nlohmann::json::parse(*metadata, nullptr, false);
+  auto differs = [&](const char* flag, const std::string& given, const std::string& mapv) {
+    Fail("--map-in ", a.map_in, ": the map was fused with ", flag, " ", mapv, ", this run gives ", given,
+         ": a map continues with its own settings (leave ", flag, " out)");
+  };
+  auto num = [](double v) {
+    std::ostringstream os;
+    os << v;
+    return os.str();
+  };
+  if (a.voxel_given && o->map.voxel_size != map.voxel_size()) differs("--voxel", num(o->map.voxel_size), num(map.voxel_size()));
+  o->map.voxel_size = map.voxel_size();
+  o->map.semantic_fusion = map.semantic_fusion();
+  if (meta.is_object()) {
+    if (meta.contains("truncation_m")) {
+      const double t = meta["truncation_m"].get<double>();
+      const double mine = o->integrate.TruncationFor(o->map.voxel_size);
+      if (a.trunc_given && std::abs(mine - t) > 1e-12) differs("--trunc", num(mine), num(t));
+      o->integrate.truncation = t;
+    }
+    if (meta.contains("range_m") && meta["range_m"].size() == 2) {
+      const double r0 = meta["range_m"][0].get<double>(), r1 = meta["range_m"][1].get<double>();
+      if (a.range_given && (o->integrate.min_range != r0 || o->integrate.max_range != r1))
+        differs("--range", num(o->integrate.min_range) + "," + num(o->integrate.max_range), num(r0) + "," + num(r1));
+      o->integrate.min_range = r0;
+      o->integrate.max_range = r1;
+    }
+    if (meta.contains("weighting")) {
+      const std::string w = meta["weighting"].get<std::string>();
+      const std::string mine = o->integrate.weighting == DepthWeighting::kConstant ? "constant" : "inverse-square";
+      if (a.weighting_given && w != mine) differs("--weighting", mine, w);
+      o->integrate.weighting = cli::ParseWeighting(w);
+    }
+    if (meta.contains("weight_ref_depth_m")) {
+      const double v = meta["weight_ref_depth_m"].get<double>();
+      if (a.ref_depth_given && v != o->integrate.weight_ref_depth) differs("--weight-ref-depth", num(o->integrate.weight_ref_depth), num(v));
+      o->integrate.weight_ref_depth = v;
+    }
+    if (meta.contains("max_weight")) {
+      const double v = meta["max_weight"].get<double>();
+      if (a.max_weight_given && v != o->integrate.max_weight) differs("--max-weight", num(o->integrate.max_weight), num(v));
+      o->integrate.max_weight = v;
+    }
+  }
+  return map;
+}
 
 std::vector<double> StageList(const std::vector<pipeline::StageTimes>& t, double pipeline::StageTimes::*f) {
   std::vector<double> v;
@@ -94,12 +151,23 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
     guard.InputFolder(a.sequence, "--sequence");
     if (!a.gt.empty()) guard.InputFile(a.gt, "--gt");
     if (!o.model.empty()) guard.InputFile(o.model, "--model");
+    if (!a.map_in.empty()) {
+      guard.InputFile(a.map_in, "--map-in");
+      guard.OutputFile(a.out + "/map" + kMapFileExtension, "--out's map");
+      GEOSEM_CHECK(!PathIsInside(ResolvePath(a.map_in), ResolvePath(a.out)), "--map-in ", a.map_in,
+                   " lies inside --out ", a.out, ": a continued run writes a new map beside the old one; choose another --out");
+    }
     guard.OutputFolder(a.out, "--out");
     guard.Check();
     io::VerifyIfGeosemFolder(a.sequence, "--sequence");
   }
   o.integrate.min_range = a.range[0];
   o.integrate.max_range = a.range[1];
+  o.integrate.weighting = cli::ParseWeighting(a.weighting);  // weight_ref_depth: checked by the Mapper
+  std::string map_in_meta;
+  std::optional<TsdfMap> map_in;
+  if (!a.map_in.empty()) map_in.emplace(LoadMapToContinue(a, &o, &map_in_meta));
+  o.keep_unfiltered = true;
   {
     // The preset's thresholds, or the flags' values when given (checked under their names: a NaN
     // or negative --gradient is refused, never replaced by the default).
@@ -117,7 +185,6 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   o.fuse_scores = !a.hard_labels;
   o.overlap = !a.no_overlap;
   if (a.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
-  o.integrate.weighting = cli::ParseWeighting(a.weighting);  // weight_ref_depth: checked by the Mapper
   cli::RequireDistinct(a.pairs, "--pairs", "pair");
   so.cams.clear();
   for (int p : a.pairs) {
@@ -143,6 +210,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   }
   pipeline::SequenceSource source(seq, so);
   pipeline::Mapper mapper(o);
+  if (map_in) mapper.StartFrom(std::move(*map_in), a.map_in);
   io::RunFolder run_folder = cli::BeginRunFolder(a.out, a.overwrite);
 
   // Sample frames saved for the report: evenly spread over the stream.
@@ -198,7 +266,10 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                " blocks); check --range, --pairs, --filter, --min-weight (a short sequence sees few surfaces often enough) and the depth source");
 
   const std::string sub_path = a.out + "/submission.ply";
-  const TriangleMesh sub = cli::WriteMapOutputs(a.out, mesh, map);
+  const TriangleMesh sub = cli::WriteMapOutputs(
+      a.out, mesh, mapper.unfiltered_map(),
+      cli::MapMetadata(map, mapper.options().integrate, {a.sequence, source.jobs(), o.depth, o.labels}, map_in_meta,
+                       sum.min_weight_used));
 
   // Timings.
   nlohmann::json t;
@@ -309,10 +380,14 @@ geosem::cli::Registrar reg(
        app.add_option("--model", o->model, "Network model file (default: the shipped models/multitask_sgbm.pt)");
        app.add_option("--depth", o->depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
        app.add_option("--labels", o->labels, "Labels fused: net, gt or none")->capture_default_str();
-       app.add_option("--voxel", o->map.voxel_size, "Voxel size in metres")->capture_default_str();
-       app.add_option("--trunc", o->integrate.truncation, "Truncation in metres (0 = 3 voxels)")->capture_default_str();
-       app.add_option("--range", a->range, "Depth range min,max in metres")->delimiter(',')->expected(2)
+       CLI::Option* f_voxel = app.add_option("--voxel", o->map.voxel_size, "Voxel size in metres")->capture_default_str();
+       CLI::Option* f_trunc =
+           app.add_option("--trunc", o->integrate.truncation, "Truncation in metres (0 = 3 voxels)")->capture_default_str();
+       CLI::Option* f_range = app.add_option("--range", a->range, "Depth range min,max in metres")->delimiter(',')->expected(2)
            ->default_str("0.5,5");
+       app.add_option("--map-in", a->map_in,
+                      "Continue this saved map (a run's map.gstsdf): same world frame; voxel size, truncation, range "
+                      "and weighting come from it");
        app.add_option("--filter", a->filter, "Depth filter: none, gradient (Background + |grad d|/d) or erosion")
            ->capture_default_str();
        CLI::Option* grad = app.add_option("--gradient", o->filter.max_relative_gradient,
@@ -340,11 +415,14 @@ geosem::cli::Registrar reg(
                           "Evidence filter: remove voxels below this weight at the end (not given: relaxed on short "
                           "sequences that see too few voxels this often, with a warning)")
                ->capture_default_str();
-       app.add_option("--max-weight", o->integrate.max_weight, "Weight cap in observations")->capture_default_str();
-       app.add_option("--weighting", a->weighting, "Observation weight: constant or inverse-square (min(1, (ref/d)^2))")
-           ->capture_default_str();
-       app.add_option("--weight-ref-depth", o->integrate.weight_ref_depth, "Reference depth (m) of --weighting inverse-square")
-           ->capture_default_str();
+       CLI::Option* f_maxw =
+           app.add_option("--max-weight", o->integrate.max_weight, "Weight cap in observations")->capture_default_str();
+       CLI::Option* f_weighting =
+           app.add_option("--weighting", a->weighting, "Observation weight: constant or inverse-square (min(1, (ref/d)^2))")
+               ->capture_default_str();
+       CLI::Option* f_ref = app.add_option("--weight-ref-depth", o->integrate.weight_ref_depth,
+                                           "Reference depth (m) of --weighting inverse-square")
+                                ->capture_default_str();
        app.add_flag("--hard-labels", a->hard_labels, "Fuse the network's argmax labels, not its probabilities");
        app.add_flag("--bayes", a->bayes, "Bayesian log-probability label fusion instead of averaging");
        app.add_flag("--flip-average", o->flip_average, "Network mirror test-time averaging (2x network time)");
@@ -360,7 +438,13 @@ geosem::cli::Registrar reg(
        app.add_flag("--no-eval", a->no_eval, "Skip the 3D evaluation");
        app.add_flag("--quiet", a->quiet, "No progress line");
        cli::AddOverwriteFlag(app, &a->overwrite);
-       return [a, o, so, grad, radius, min_weight_flag] {
+       return [=] {
+         a->voxel_given = f_voxel->count() > 0;
+         a->trunc_given = f_trunc->count() > 0;
+         a->range_given = f_range->count() > 0;
+         a->weighting_given = f_weighting->count() > 0;
+         a->max_weight_given = f_maxw->count() > 0;
+         a->ref_depth_given = f_ref->count() > 0;
          // A threshold the chosen filter does not use is a mistake, not something to ignore.
          GEOSEM_CHECK(grad->count() == 0 || a->filter != "none", "--gradient needs --filter gradient or erosion");
          GEOSEM_CHECK(radius->count() == 0 || a->filter == "erosion", "--erosion-radius needs --filter erosion");

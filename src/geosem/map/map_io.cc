@@ -50,19 +50,22 @@ uint32_t Crc32(const uint8_t* data, size_t size, uint32_t crc) {
   return ~crc;
 }
 
-std::vector<uint8_t> SerializeMap(const TsdfMap& map) {
+std::vector<uint8_t> SerializeMap(const TsdfMap& map, const std::string& metadata) {
   const int C = map.num_classes();
+  GEOSEM_CHECK(metadata.size() < (1u << 30), "map metadata of ", metadata.size(), " bytes is too large");
   std::vector<uint8_t> out;
-  out.reserve(kFixedHeader + C + map.num_blocks() * BlockBytes(C) + 4);
+  out.reserve(kFixedHeader + C + 4 + metadata.size() + map.num_blocks() * BlockBytes(C) + 4);
   out.resize(8);
   std::memcpy(out.data(), kMagic, 8);
   Put<uint32_t>(&out, kMapFormatVersion);
-  Put<uint32_t>(&out, static_cast<uint32_t>(kFixedHeader - 16 + C));
+  Put<uint32_t>(&out, static_cast<uint32_t>(kFixedHeader - 16 + C + 4 + metadata.size()));
   Put<double>(&out, map.voxel_size());
   Put<uint32_t>(&out, static_cast<uint32_t>(map.semantic_fusion()));
   Put<uint32_t>(&out, static_cast<uint32_t>(C));
   Put<uint64_t>(&out, static_cast<uint64_t>(map.num_blocks()));
   for (uint8_t id : map.class_ids()) out.push_back(id);
+  Put<uint32_t>(&out, static_cast<uint32_t>(metadata.size()));
+  out.insert(out.end(), metadata.begin(), metadata.end());
   for (int32_t slot : map.SortedSlots()) {
     const Eigen::Vector3i b = map.block_index(slot);
     Put<int32_t>(&out, b.x());
@@ -81,12 +84,12 @@ std::vector<uint8_t> SerializeMap(const TsdfMap& map) {
   return out;
 }
 
-TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name) {
+TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name, std::string* metadata) {
   GEOSEM_CHECK(in.size() >= 16, name, ": truncated map file (", in.size(), " bytes, shorter than the header)");
   GEOSEM_CHECK(std::memcmp(in.data(), kMagic, 8) == 0, name, ": not a geosem map file (bad magic)");
   const uint32_t version = Get<uint32_t>(in, 8);
-  GEOSEM_CHECK(version == kMapFormatVersion, name, ": map format version ", version, " is not supported (expected ",
-               kMapFormatVersion, ")");
+  GEOSEM_CHECK(version == 1 || version == 2, name, ": map format version ", version,
+               " is not supported (this geosem reads versions 1 and 2)");
   const uint32_t header_rest = Get<uint32_t>(in, 12);
   GEOSEM_CHECK(header_rest >= kFixedHeader - 16 && in.size() >= 16 + static_cast<size_t>(header_rest),
                name, ": truncated map file (header)");
@@ -94,10 +97,18 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name) 
   const uint32_t fusion = Get<uint32_t>(in, 24);
   const uint32_t C = Get<uint32_t>(in, 28);
   const uint64_t N = Get<uint64_t>(in, 32);
-  GEOSEM_CHECK(C <= 64 && header_rest == kFixedHeader - 16 + C, name, ": corrupt header (num_classes ", C, ")");
+  GEOSEM_CHECK(C <= 64, name, ": corrupt header (num_classes ", C, ")");
+  size_t meta_bytes = 0, meta_field = 0;
+  if (version >= 2) {
+    meta_field = 4;
+    GEOSEM_CHECK(header_rest >= kFixedHeader - 16 + C + 4, name, ": corrupt header (no metadata length)");
+    meta_bytes = Get<uint32_t>(in, kFixedHeader + C);
+  }
+  GEOSEM_CHECK(header_rest == kFixedHeader - 16 + C + meta_field + meta_bytes, name, ": corrupt header (num_classes ",
+               C, ", metadata ", meta_bytes, " bytes)");
   const size_t block_bytes = BlockBytes(static_cast<int>(C));
   GEOSEM_CHECK(N <= (in.size() / block_bytes), name, ": truncated map file (header says ", N, " blocks)");
-  const size_t expected = kFixedHeader + C + N * block_bytes + 4;
+  const size_t expected = kFixedHeader + C + meta_field + meta_bytes + N * block_bytes + 4;
   GEOSEM_CHECK(in.size() >= expected, name, ": truncated map file (", in.size(), " bytes, expected ", expected, ")");
   GEOSEM_CHECK(in.size() == expected, name, ": map file has ", in.size() - expected, " unexpected trailing bytes");
   const uint32_t stored_crc = Get<uint32_t>(in, expected - 4);
@@ -114,8 +125,10 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name) 
   } catch (const Error& e) {
     Fail(name, ": invalid map options in header: ", e.what());
   }
+  if (metadata != nullptr)
+    metadata->assign(reinterpret_cast<const char*>(in.data()) + kFixedHeader + C + meta_field, meta_bytes);
   TsdfMap map(opts);
-  size_t off = kFixedHeader + C;
+  size_t off = kFixedHeader + C + meta_field + meta_bytes;
   for (uint64_t i = 0; i < N; ++i) {
     const int32_t x = Get<int32_t>(in, off), y = Get<int32_t>(in, off + 4), z = Get<int32_t>(in, off + 8);
     GEOSEM_CHECK(BlockIndexInRange(x, y, z), name, ": block ", i, " has an out-of-range index");
@@ -136,11 +149,14 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name) 
   return map;
 }
 
-void SaveMap(const std::string& path, const TsdfMap& map) {
-  const std::vector<uint8_t> bytes = SerializeMap(map);
+void SaveMap(const std::string& path, const TsdfMap& map, const std::string& metadata) {
+  const std::vector<uint8_t> bytes = SerializeMap(map, metadata);
   WriteFileAtomic(path, bytes.data(), bytes.size());
 }
 
-TsdfMap LoadMap(const std::string& path) { return DeserializeMap(ReadFileBytes(path), path); }
+TsdfMap LoadMap(const std::string& path, std::string* metadata) {
+  RequireRegularFile(path, "map file");
+  return DeserializeMap(ReadFileBytes(path), path, metadata);
+}
 
 }  // namespace geosem

@@ -9,6 +9,11 @@
 //         28   uint32   num_classes C
 //         32   uint64   num_blocks N
 //         40   uint8[C] class ids
+//   version 2 adds, after the class ids:
+//       40+C   uint32   metadata bytes M
+//       44+C   char[M]  metadata: UTF-8 JSON written by the pipeline (how the map was made and
+//                       from what: truncation, range, weighting, weight cap, class names, the
+//                       sequences and frames fused; opaque to map/). Version 1 files read with "".
 //   body: N blocks in ascending block-key order, each
 //         int32 x, y, z; int16 distance[512]; uint16 weight[512]; uint16 sem_weight[512];
 //         uint16 scores[512 * C]
@@ -25,16 +30,17 @@
 
 namespace geosem {
 
-inline constexpr uint32_t kMapFormatVersion = 1;
+inline constexpr uint32_t kMapFormatVersion = 2;  // written; versions 1 and 2 are read
 inline constexpr const char* kMapFileExtension = ".gstsdf";
 
-// Serialises / parses the format above. `name` is used in error messages.
-std::vector<uint8_t> SerializeMap(const TsdfMap& map);
-TsdfMap DeserializeMap(const std::vector<uint8_t>& bytes, const std::string& name);
+// Serialises / parses the format above. `name` is used in error messages; `metadata` (may be
+// null when parsing) is the JSON text of version 2 ("" for version 1 files).
+std::vector<uint8_t> SerializeMap(const TsdfMap& map, const std::string& metadata = "");
+TsdfMap DeserializeMap(const std::vector<uint8_t>& bytes, const std::string& name, std::string* metadata = nullptr);
 
 // Throws geosem::Error "<path>: <what is wrong>" for a missing, truncated or corrupt file.
-void SaveMap(const std::string& path, const TsdfMap& map);
-TsdfMap LoadMap(const std::string& path);
+void SaveMap(const std::string& path, const TsdfMap& map, const std::string& metadata = "");
+TsdfMap LoadMap(const std::string& path, std::string* metadata = nullptr);
 
 // CRC-32 (reflected, polynomial 0xEDB88320), as used by zlib and PNG.
 uint32_t Crc32(const uint8_t* data, size_t size, uint32_t crc = 0);

@@ -122,13 +122,14 @@ std::string MapperOptions::ToString() const {
      << "} filter={" << filter.ToString() << "} map={" << map.ToString() << "} integrate={"
      << integrate.ToString() << "} mesh={min_weight=" << mesh.min_weight
      << " max_crossing_jump=" << mesh.max_crossing_jump << "} min_weight=" << min_weight
-     << " adapt_min_weight=" << adapt_min_weight << " incremental=" << incremental << " overlap=" << overlap << " skip_bad_frames=" << skip_bad_frames
+     << " adapt_min_weight=" << adapt_min_weight << " keep_unfiltered=" << keep_unfiltered << " incremental=" << incremental << " overlap=" << overlap << " skip_bad_frames=" << skip_bad_frames
      << " threads=" << threads;
   return os.str();
 }
 
 struct Mapper::Impl {
   TsdfMap map;
+  std::unique_ptr<TsdfMap> unfiltered;  // keep_unfiltered: the map before the evidence filter
   TsdfIntegrator integrator;
   IncrementalMesher mesher;
   stereo::RawDepthOptions net_raw;   // the network's input stereo (the model's settings)
@@ -424,6 +425,7 @@ TriangleMesh Mapper::Finish() {
   GEOSEM_CHECK(!impl_->finished, "Mapper: Finish() called twice");
   impl_->finished = true;
   summary_.blocks_before_filter = impl_->map.num_blocks();
+  if (options_.keep_unfiltered) impl_->unfiltered = std::make_unique<TsdfMap>(impl_->map);
   Stopwatch fw;
   double threshold = options_.min_weight;
   const size_t observed = impl_->map.num_voxels_observed();
@@ -445,6 +447,25 @@ TriangleMesh Mapper::Finish() {
   }
   summary_.final_mesh_ms = mw.ElapsedMs();
   return mesh;
+}
+
+void Mapper::StartFrom(TsdfMap map, const std::string& where) {
+  GEOSEM_CHECK(impl_->next_index == 0 && !impl_->finished, "Mapper::StartFrom: call before the first frame");
+  const TsdfMapOptions& want = options_.map;
+  GEOSEM_CHECK(map.voxel_size() == want.voxel_size, where, ": the map's voxel size is ", map.voxel_size(),
+               " m, this run's is ", want.voxel_size, " m (--voxel): a map continues at its own voxel size");
+  GEOSEM_CHECK(map.class_ids() == want.class_ids, where, ": the map has ", map.num_classes(),
+               " classes, this run fuses ", want.class_ids.size(), " (another class table)");
+  GEOSEM_CHECK(map.semantic_fusion() == want.semantic_fusion, where, ": the map fuses classes by ",
+               SemanticFusionName(map.semantic_fusion()), ", this run by ", SemanticFusionName(want.semantic_fusion),
+               " (--bayes)");
+  for (int32_t s = 0; s < map.num_blocks(); ++s) map.SetDirty(s);
+  impl_->map = std::move(map);
+}
+
+const TsdfMap& Mapper::unfiltered_map() const {
+  GEOSEM_CHECK(impl_->unfiltered != nullptr, "Mapper::unfiltered_map: needs options.keep_unfiltered and Finish()");
+  return *impl_->unfiltered;
 }
 
 TriangleMesh Mapper::CurrentMesh() {

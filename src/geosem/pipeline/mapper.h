@@ -83,6 +83,9 @@ struct MapperOptions {
   bool skip_bad_frames = false;  // a frame that fails is reported and skipped, the run goes on
   int threads = 0;             // integration / meshing threads (0 = all cores)
   bool keep_scores = false;    // hand the fused class probabilities out in FrameReport::scores
+  // Keep a copy of the map as fused, before the evidence filter (unfiltered_map()): what a saved
+  // map holds, so that it can be continued (--map-in), merged and re-meshed at another threshold.
+  bool keep_unfiltered = false;
 
   void Check() const;  // throws geosem::Error naming the flag (--depth, --labels, ...)
   // Every setting, one "key=value" per field, for the run's JSON.
@@ -168,9 +171,16 @@ class Mapper {
   using FrameFn = std::function<void(FrameReport& report)>;
   void ProcessStream(const NextFn& next, const FrameFn& on_frame);
 
+  // Continues a saved map (geosem run --map-in): it must have options.map's voxel size, class ids
+  // and semantic fusion, else geosem::Error naming `where` and what differs. Call before the
+  // first frame; the map is then integrated into exactly as if its frames had been fused here.
+  void StartFrom(TsdfMap map, const std::string& where);
+
   // The evidence filter (voxels below min_weight removed) and the final mesh. Call once, after
   // the last frame.
   TriangleMesh Finish();
+  // With options.keep_unfiltered, after Finish: the map before the evidence filter.
+  const TsdfMap& unfiltered_map() const;
 
   // The current mesh (incremental: the blocks meshed so far; otherwise a full extraction).
   TriangleMesh CurrentMesh();

@@ -1,0 +1,81 @@
+// What a saved map answers without re-running anything (geosem map info|mesh|merge|raster|query):
+// its summary, its mesh at another evidence threshold or of some classes only, the fusion of two
+// maps of one garden, a top-down class raster, and distances to the nearest surface of any class
+// or of one class (a per-class distance field).
+//
+// Maps here are maps as fused, before the evidence filter (what geosem run / fuse save; see
+// apps/geosem/map_outputs.h): every function that needs surfaces applies `min_weight` itself, on
+// a copy, exactly as the pipeline's Finish does, so `MeshMap(map, w)` is the mesh `geosem run
+// --min-weight w` wrote.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "geosem/core/geometry.h"
+#include "geosem/map/tsdf_map.h"
+#include "geosem/mesh/mesher.h"
+
+namespace geosem::maptools {
+
+struct MapSummary {
+  size_t blocks = 0, voxels_allocated = 0, voxels_observed = 0;
+  size_t memory_bytes = 0, bytes_per_voxel = 0;
+  Eigen::Vector3d min = Eigen::Vector3d::Zero(), max = Eigen::Vector3d::Zero();  // observed voxel centres (m)
+  std::vector<uint8_t> class_ids;
+  std::vector<size_t> class_voxels;  // observed voxels whose fused class is class_ids[c]
+  size_t voxels_without_class = 0;   // observed, no class evidence
+  uint32_t voxel_data_crc32 = 0;     // CRC-32 of the serialised map without metadata (content identity)
+};
+MapSummary SummarizeMap(const TsdfMap& map);
+
+// The labelled mesh of `map` after the evidence filter at `min_weight` (on a copy), with only the
+// faces whose three vertices are of one of `classes` (empty: all), vertices re-indexed.
+TriangleMesh MeshMap(const TsdfMap& map, double min_weight, const MeshOptions& options = {},
+                     const std::vector<uint8_t>& classes = {});
+
+// Fuses `other` into `into` as integration would have (both maps as fused, same voxel size,
+// classes and semantic fusion, else geosem::Error naming `what`): per voxel the weighted mean of
+// the distances, weights added and capped at `max_weight` observations, class scores combined by
+// their semantic weights (average fusion) or log-probabilities added (Bayesian fusion).
+void MergeInto(TsdfMap* into, const TsdfMap& other, double max_weight, const std::string& what);
+
+// A top-down class map: per cell of `resolution` metres, the class of the highest mesh vertex.
+struct ClassRaster {
+  int width = 0, height = 0;
+  double resolution = 0.05;
+  double origin_x = 0, origin_y = 0;  // world x, y of the lower-left corner of cell (0, height-1)
+  std::vector<uint8_t> labels;        // row-major, row 0 = north (largest y); 0 = empty
+  std::vector<float> heights;         // z of that vertex (NaN: empty)
+};
+ClassRaster RasterizeTopDown(const TriangleMesh& mesh, double resolution);
+
+// Distances to the surfaces of a mesh extracted from the map: to any surface, and per class.
+// Exact Euclidean distance to the nearest surface vertex (a k-d tree per class; vertices lie on
+// the zero crossing, at most 0.87 voxel apart on a surface), signed by the map's TSDF where the
+// query voxel is observed (negative behind a surface), capped at `max_distance`: beyond it, or
+// with no surface of that class, the distance is max_distance and `known` is false.
+class DistanceField {
+ public:
+  DistanceField(const TsdfMap& map, const TriangleMesh& mesh, double max_distance);
+  ~DistanceField();
+  struct Result {
+    float distance = 0;        // metres, signed (see above)
+    uint8_t nearest_class = 0;  // class id of the nearest surface vertex (0: unknown)
+    bool known = false;
+  };
+  Result Nearest(const Eigen::Vector3d& p) const;
+  Result NearestOfClass(const Eigen::Vector3d& p, uint8_t class_id) const;
+  double max_distance() const { return max_distance_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  double max_distance_;
+};
+
+}  // namespace geosem::maptools
