@@ -151,6 +151,23 @@ int RunMesh(const MeshArgs& a) {
   return 0;
 }
 
+// The gardens (3DRMS scene numbers, from `<env>_<NNNN>` sequence names) a map's provenance names:
+// maps of different gardens are in different world frames.
+std::vector<std::string> Gardens(const json& meta) {
+  std::vector<std::string> out;
+  for (const auto& e : meta.value("provenance", json::array())) {
+    std::string name = e.value("sequence_resolved", e.value("sequence", ""));
+    while (!name.empty() && name.back() == '/') name.pop_back();
+    name = name.substr(name.find_last_of('/') + 1);
+    const size_t us = name.rfind('_');
+    if (us == std::string::npos || us + 1 >= name.size()) continue;
+    const std::string scene = name.substr(us + 1);
+    if (scene.find_first_not_of("0123456789") != std::string::npos) continue;
+    if (std::find(out.begin(), out.end(), scene) == out.end()) out.push_back(scene);
+  }
+  return out;
+}
+
 // ---- map merge
 struct MergeArgs {
   std::vector<std::string> maps;
@@ -174,11 +191,17 @@ int RunMerge(const MergeArgs& a) {
     std::string text;
     const TsdfMap m = LoadMap(a.maps[i], &text);
     const json meta = ParseMeta(text);
+    GEOSEM_CHECK(m.voxel_size() == merged.voxel_size(), a.maps[i], ": voxel size ", m.voxel_size(), " m, the first map's is ",
+                 merged.voxel_size(), " m: maps of different voxel sizes cannot be merged");
     // One world frame, one set of fusion settings: what a map records must agree.
     for (const char* k : {"truncation_m", "range_m", "weighting", "max_weight"})
       if (meta0.contains(k) && meta.contains(k) && meta0[k] != meta[k])
         Fail(a.maps[i], ": fused with ", k, " ", meta[k].dump(), ", ", a.maps[0], " with ", meta0[k].dump(),
              ": maps fused with other settings are not merged");
+    for (const auto& g : Gardens(meta))
+      for (const auto& g0 : Gardens(meta0))
+        GEOSEM_CHECK(g == g0, a.maps[i], ": a map of garden ", g, ", ", a.maps[0], " is of garden ", g0,
+                     ": different gardens are different world frames; maps are merged only within one garden");
     maptools::MergeInto(&merged, m, max_weight, a.maps[i]);
     for (const auto& e : meta.value("provenance", json::array())) prov.push_back(e);
   }

@@ -154,11 +154,11 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
     if (!a.map_in.empty()) {
       guard.InputFile(a.map_in, "--map-in");
       guard.OutputFile(a.out + "/map" + kMapFileExtension, "--out's map");
-      GEOSEM_CHECK(!PathIsInside(ResolvePath(a.map_in), ResolvePath(a.out)), "--map-in ", a.map_in,
-                   " lies inside --out ", a.out, ": a continued run writes a new map beside the old one; choose another --out");
     }
     guard.OutputFolder(a.out, "--out");
     guard.Check();
+    GEOSEM_CHECK(a.map_in.empty() || !PathIsInside(ResolvePath(a.map_in), ResolvePath(a.out)), "--map-in ", a.map_in,
+                 " lies inside --out ", a.out, ": a continued run writes a new map beside the old one; choose another --out");
     io::VerifyIfGeosemFolder(a.sequence, "--sequence");
   }
   o.integrate.min_range = a.range[0];
