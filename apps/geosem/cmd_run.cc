@@ -220,6 +220,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   eval::DepthEvaluator fused_eval(cli::NetEval::Opts(false));
   bool have_2d = false, have_raw = false;
   std::vector<pipeline::StageTimes> times;  // per pair, in stream order
+  std::vector<size_t> mesh_blocks;            // blocks re-meshed per pair
   Stopwatch stream_watch;
   std::vector<double> done_at;
   Progress progress("run", n, "pairs", !a.quiet);
@@ -249,6 +250,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                            }
                          }
                          times.push_back(r.times);
+                         mesh_blocks.push_back(r.mesh_blocks);
                          progress.Advance();
                        });
   progress.Finish();
@@ -288,6 +290,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   std::vector<double> interval;
   for (size_t i = 0; i < done_at.size(); ++i) interval.push_back(done_at[i] - (i ? done_at[i - 1] : 0.0));
   t["frame_interval_ms"] = interval;
+  t["mesh_blocks"] = mesh_blocks;
   t["median"] = med;
   t["pairs"] = sum.frames;
   t["stream_ms"] = stream_ms;

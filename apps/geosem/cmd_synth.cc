@@ -1,5 +1,6 @@
 // geosem synth --scene 0001 --env clear --frames N --out DIR: renders a procedural garden in the
 // 3DRMS 2018 layout (DIR/<env>_<scene>/vcam_k/..., DIR/model_10mm_<scene>.ply).
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -11,6 +12,7 @@
 #include "geosem/core/error.h"
 #include "geosem/core/timing.h"
 #include "geosem/synth/contact_sheet.h"
+#include "geosem/synth/garden.h"
 #include "geosem/synth/synth.h"
 
 namespace {
@@ -69,6 +71,16 @@ int RunSynth(SynthArgs& args) {
               args.options.width, args.options.height);
   if (args.options.write_gt_model)
     std::printf("wrote %s/model_10mm_%s.ply\n", args.out.c_str(), args.options.SceneName().c_str());
+  {
+    // The route is a closed loop along the paved path: how much of it these frames cover, and
+    // what covers it once (a whole-garden map: docs/pipeline.md).
+    const double loop = geosem::synth::BuildGarden(args.options.scene).RouteLength();
+    const double driven = args.options.frames > 1 ? (args.options.frames - 1) * args.options.frame_step_m : 0.0;
+    std::printf("route: a %.1f m loop; %d rig positions %.2f m apart drive %.1f m (%.0f %% of it); one loop is "
+                "--frames %d at --step %.2f\n",
+                loop, args.options.frames, args.options.frame_step_m, driven, 100.0 * driven / loop,
+                static_cast<int>(std::ceil(loop / args.options.frame_step_m)), args.options.frame_step_m);
+  }
   if (!args.contact_sheet.empty()) {
     geosem::synth::ContactSheetOptions cs;
     geosem::synth::WriteContactSheet({seq}, args.contact_sheet, cs);

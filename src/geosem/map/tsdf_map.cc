@@ -56,6 +56,7 @@ TsdfMap::TsdfMap(const TsdfMap& o) { *this = o; }
 TsdfMap& TsdfMap::operator=(const TsdfMap& o) {
   if (this == &o) return *this;
   options_ = o.options_;
+  removal_generation_ = std::max(removal_generation_, o.removal_generation_) + 1;
   table_ = o.table_;
   keys_ = o.keys_;
   dirty_ = o.dirty_;
@@ -195,6 +196,7 @@ std::vector<int32_t> TsdfMap::SortedSlots() const {
 }
 
 size_t TsdfMap::PruneEmptyBlocks() {
+  ++removal_generation_;
   int32_t out = 0;
   const int32_t n = num_blocks();
   const int C = num_classes();
@@ -245,6 +247,7 @@ void TsdfMap::Reserve(size_t blocks) {
 }
 
 void TsdfMap::Clear() {
+  ++removal_generation_;
   table_ = BlockHashTable();
   keys_.clear();
   dirty_.clear();

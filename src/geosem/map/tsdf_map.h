@@ -144,6 +144,10 @@ class TsdfMap {
 
   // Slots sorted by block key (a canonical order, independent of allocation order).
   std::vector<int32_t> SortedSlots() const;
+  // Counts the calls that can remove blocks (PruneEmptyBlocks, Clear, assignment): a consumer
+  // that caches per-block results (the incremental mesher) looks for removed blocks only when it
+  // changed, so its per-frame cost follows what changed, not the map's size.
+  uint64_t removal_generation() const { return removal_generation_; }
 
  private:
   // Storage grows in chunks of 2048 blocks: each per-voxel array of a chunk is a whole number of
@@ -163,6 +167,7 @@ class TsdfMap {
   void AddChunk();
 
   TsdfMapOptions options_;
+  uint64_t removal_generation_ = 0;
   BlockHashTable table_;
   std::vector<uint64_t> keys_;
   std::vector<uint8_t> dirty_;

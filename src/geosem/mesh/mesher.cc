@@ -167,13 +167,17 @@ size_t IncrementalMesher::Update(TsdfMap* map) {
   GEOSEM_CHECK(map != nullptr, "IncrementalMesher::Update: map is null");
   std::vector<Eigen::Vector3i> seeds;
   for (int32_t s : map->DirtyBlocks()) seeds.push_back(map->block_index(s));
-  // Meshes of blocks that were removed from the map: drop them, re-mesh their neighbours.
-  for (auto it = meshes_.begin(); it != meshes_.end();) {
-    if (map->FindBlock(it->first) < 0) {
-      seeds.push_back(UnpackBlockKey(it->first));
-      it = meshes_.erase(it);
-    } else {
-      ++it;
+  // Meshes of blocks that were removed from the map: drop them, re-mesh their neighbours. Only
+  // after something may have removed blocks; otherwise every cached mesh's block still exists.
+  if (map->removal_generation() != seen_generation_ || map->num_blocks() < seen_blocks_ ||
+      meshes_.size() > static_cast<size_t>(map->num_blocks())) {
+    for (auto it = meshes_.begin(); it != meshes_.end();) {
+      if (map->FindBlock(it->first) < 0) {
+        seeds.push_back(UnpackBlockKey(it->first));
+        it = meshes_.erase(it);
+      } else {
+        ++it;
+      }
     }
   }
   std::unordered_set<int32_t> pending;
@@ -186,6 +190,8 @@ size_t IncrementalMesher::Update(TsdfMap* map) {
   std::sort(slots.begin(), slots.end());
   MeshBlocks(*map, slots);
   map->ClearDirty();
+  seen_generation_ = map->removal_generation();
+  seen_blocks_ = map->num_blocks();
   return slots.size();
 }
 

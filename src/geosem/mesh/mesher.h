@@ -72,6 +72,11 @@ class IncrementalMesher {
   void MeshBlocks(const TsdfMap& map, const std::vector<int32_t>& slots);
   MeshOptions options_;
   std::unordered_map<uint64_t, BlockMesh> meshes_;
+  // What the map looked like at the last Update: blocks are looked for among the cached meshes
+  // only when the map may have removed some (TsdfMap::removal_generation), so an Update costs
+  // what changed, not the size of the map.
+  uint64_t seen_generation_ = ~uint64_t{0};
+  int32_t seen_blocks_ = 0;
 };
 
 // Meshes one block's cells (exposed for tests and benchmarks).

@@ -323,7 +323,7 @@ void Mapper::RunFuse(Work* w) {
   r.times.integrate_ms = iw.ElapsedMs();
   if (options_.incremental) {
     Stopwatch mw;
-    impl_->mesher.Update(&impl_->map);
+    r.mesh_blocks = impl_->mesher.Update(&impl_->map);
     r.times.mesh_ms = mw.ElapsedMs();
   }
   // Hand the inputs out without copying (the frame is done with them).

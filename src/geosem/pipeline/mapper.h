@@ -126,6 +126,7 @@ struct FrameReport {
   bool skipped = false;      // failed with skip_bad_frames: `error` says why
   std::string error;
   StageTimes times;
+  size_t mesh_blocks = 0;    // blocks re-meshed after this frame (incremental)
   filter::FilterStats filter;
   IntegrateStats integrate;
   DepthImage raw_depth;      // stereo depth: the network's input when it runs, else the fused
