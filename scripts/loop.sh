@@ -74,6 +74,7 @@ for g in gardens:
             'last_over_first': med(iv[-f:]) / med(iv[:f]),
             'mesh_ms_first_fifth': med(mesh[:f]), 'mesh_ms_last_fifth': med(mesh[-f:]),
             'mesh_blocks_first_fifth': med(mb[:f]), 'mesh_blocks_last_fifth': med(mb[-f:]),
+            'stereo_ms_median': med(t['stereo_ms']), 'net_ms_median': med(t['net_ms']),
             'peak_rss_mb': rss / 1024, 'map_blocks': info['blocks'], 'map_memory_mb': info['memory_bytes'] / 1e6,
             'bytes_per_allocated_voxel': info['memory_bytes'] / info['voxels_allocated'],
             'voxels_observed': info['voxels_observed'], 'mesh_faces': r['mesh_faces'],
@@ -85,13 +86,14 @@ res = {'cpu': cpu, 'frames': frames, 'rows': rows,
                       'completeness (GT points within 5 cm) over the whole GT cloud; GT depth = GT depth and labels through the same settings'}
 json.dump(res, open(os.path.join(out, 'loop_results.json'), 'w'), indent=2)
 md = ['# Whole-garden loops (%d rig positions, %s)' % (frames, cpu), '',
-      '| garden | lighting | pairs | 3DRMS acc. | completeness | GT depth: acc. / compl. | of GT depth\'s | wall | per pair first / last fifth | mesh ms (blocks) first / last fifth | peak RSS | map | B / voxel |',
-      '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+      'Reference measured in the same run: SGBM (the stereo stage) and network medians per pair.', '',
+      '| garden | lighting | pairs | 3DRMS acc. | completeness | GT depth: acc. / compl. | of GT depth\'s | wall | per pair first / last fifth | SGBM / net ms | mesh ms (blocks) first / last fifth | peak RSS | map | B / voxel |',
+      '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
 for r in rows:
-    md.append('| %04d | %s | %d | %.4f m | %.1f %% | %.4f m / %.1f %% | %.0f %% | %.0f s | %.0f / %.0f ms (x%.2f) | %.1f (%d) / %.1f (%d) | %.0f MB | %d blocks, %.0f MB | %.1f |' % (
+    md.append('| %04d | %s | %d | %.4f m | %.1f %% | %.4f m / %.1f %% | %.0f %% | %.0f s | %.0f / %.0f ms (x%.2f) | %.0f / %.0f | %.1f (%d) / %.1f (%d) | %.0f MB | %d blocks, %.0f MB | %.1f |' % (
         r['garden'], r['lighting'], r['pairs'], r['rdms_accuracy_m'], 100 * r['completeness'], r['gt_depth_rdms_accuracy_m'],
         100 * r['gt_depth_completeness'], 100 * r['completeness_of_gt_depths'], r['stream_s'], r['per_pair_ms_first_fifth'],
-        r['per_pair_ms_last_fifth'], r['last_over_first'], r['mesh_ms_first_fifth'], r['mesh_blocks_first_fifth'],
+        r['per_pair_ms_last_fifth'], r['last_over_first'], r['stereo_ms_median'], r['net_ms_median'], r['mesh_ms_first_fifth'], r['mesh_blocks_first_fifth'],
         r['mesh_ms_last_fifth'], r['mesh_blocks_last_fifth'], r['peak_rss_mb'], r['map_blocks'], r['map_memory_mb'],
         r['bytes_per_allocated_voxel']))
 open(os.path.join(out, 'loop_results.md'), 'w').write('\n'.join(md) + '\n')

@@ -24,7 +24,7 @@ for f in "$C"/fuzz_cam_txt/*; do { printf '\x04\x03'; cat "$f"; } > "$f.seed" &&
 cp "$S/stereo/middlebury2014-motorcycle-quarter/calib.txt" "$C/fuzz_calib_txt/middlebury_calib.txt"
 cp "$S/stereo/playground/calib.txt" "$C/fuzz_calib_txt/eth3d_calib.txt"
 "$B" fuse --sequence "$Q" --depth gt --labels gt --voxel 0.3 --trunc 0.6 --cams 0 --min-weight 1 --out "$T/f" --quiet >/dev/null
-cp "$T/f/map.gstsdf" "$C/fuzz_map/"
+cp "$T/f/map.gstsdf" "$C/fuzz_map/map_v2.gstsdf"  # format 2 (metadata); map.gstsdf is a format-1 seed kept from before
 cp "$T/f/geosem-manifest.json" "$C/fuzz_manifest/fuse_manifest.json"
 cp "$Q/geosem-manifest.json" "$C/fuzz_manifest/synth_manifest.json"
 python3 - "$T/f/submission.ply" "$T/f/mesh.ply" "$C/fuzz_ply" <<'PY'

@@ -344,6 +344,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   r["frames"] = sum.frames;
   r["skipped"] = sum.skipped;
   r["min_weight_used"] = sum.min_weight_used;
+  r["kept_fraction_at_min_weight"] = sum.kept_fraction_at_min_weight;  // observed voxels seen --min-weight times
   r["cameras"] = source.cameras();
   r["inputs_left_out"] = source.skipped();
   r["skipped_frames"] = sum.skipped_frames;
