@@ -48,6 +48,12 @@ assert rows[0]['distance_known'] == '1' and float(rows[0]['distance_m']) < 2, ro
 assert rows[1]['nearest_class'] == 'unknown' and float(rows[1]['distance_m']) == 2.0 and rows[1]['distance_known'] == '0', rows[1]
 PY
 
+# The report shows the saved map from above beside the GT on the same grid, and map info's numbers.
+"$B" report --run full --out rep --no-viewer --quiet >/dev/null 2>&1 || fail "report on a run with a map failed"
+grep -q "Whole garden: the saved map from above" rep/index.html && [ -s rep/img/run0_garden_classes.png ] && [ -s rep/img/run0_garden_gt.png ] ||
+  fail "the report has no whole-garden view"
+grep -q "observed voxels: Hedge" rep/index.html || fail "the report does not show map info's per-class numbers"
+
 # Bad input: one line, exit 2, the input map untouched.
 cp full/map.gstsdf keep.gstsdf
 SUM=$(sha1sum keep.gstsdf)

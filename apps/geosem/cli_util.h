@@ -127,37 +127,25 @@ inline DepthWeighting ParseWeighting(const std::string& s) {
 }
 
 // Option validators with plain messages ("must be > 0, got -3"; CLI11's own print the range up
-// to the largest double).
-inline CLI::Validator Positive() {
+// to the largest double). `bound` is "> 0" or ">= 0".
+inline CLI::Validator NumberAtLeast(bool strict) {
+  const std::string bound = strict ? "> 0" : ">= 0";
   return CLI::Validator(
-      [](std::string& v) -> std::string {
+      [strict, bound](std::string& v) -> std::string {
         double x = 0;
+        size_t pos = 0;
         try {
-          size_t pos = 0;
           x = std::stod(v, &pos);
-          if (pos != v.size()) return "expects a number > 0, got '" + v + "'";
         } catch (const std::exception&) {
-          return "expects a number > 0, got '" + v + "'";
+          pos = 0;
         }
-        return x > 0 ? std::string() : "must be > 0, got " + v;
+        if (pos == 0 || pos != v.size()) return "expects a number " + bound + ", got '" + v + "'";
+        return (strict ? x > 0 : x >= 0) ? std::string() : "must be " + bound + ", got " + v;
       },
-      "> 0");
+      bound);
 }
-inline CLI::Validator NonNegative() {
-  return CLI::Validator(
-      [](std::string& v) -> std::string {
-        double x = 0;
-        try {
-          size_t pos = 0;
-          x = std::stod(v, &pos);
-          if (pos != v.size()) return "expects a number >= 0, got '" + v + "'";
-        } catch (const std::exception&) {
-          return "expects a number >= 0, got '" + v + "'";
-        }
-        return x >= 0 ? std::string() : "must be >= 0, got " + v;
-      },
-      ">= 0");
-}
+inline CLI::Validator Positive() { return NumberAtLeast(true); }
+inline CLI::Validator NonNegative() { return NumberAtLeast(false); }
 
 // The largest network working or crop size a flag accepts (each side): 4096 pixels, about 70x the
 // shipped model's 240x180 in pixels (a 4096x4096 frame needs several GB of activations).

@@ -237,16 +237,10 @@ int RunRaster(const RasterArgs& a) {
   const TriangleMesh mesh = maptools::MeshMap(map, w);
   GEOSEM_CHECK(mesh.num_vertices() > 0, a.map, ": no surface at --min-weight ", w);
   const maptools::ClassRaster r = maptools::RasterizeTopDown(mesh, a.resolution);
-  ImageRgb img(r.width, r.height, Rgb8{0, 0, 0});
   std::vector<size_t> cells(256, 0);
-  for (int y = 0; y < r.height; ++y)
-    for (int x = 0; x < r.width; ++x) {
-      const uint8_t id = r.labels[static_cast<size_t>(y) * r.width + x];
-      if (std::isnan(r.heights[static_cast<size_t>(y) * r.width + x])) continue;
-      img(x, y) = ClassTable::Color(id);
-      ++cells[id];
-    }
-  io::WritePngRgb(a.out, img);
+  for (size_t c = 0; c < r.labels.size(); ++c)
+    if (!std::isnan(r.heights[c])) ++cells[r.labels[c]];
+  io::WritePngRgb(a.out, maptools::RasterImage(r));
   json j;
   j["image"] = a.out;
   j["map"] = a.map;

@@ -11,12 +11,13 @@
 
 #include <nlohmann/json.hpp>
 
-#include <ctime>
+#include <algorithm>
 #include <string>
 #include <vector>
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/output_guard.h"
+#include "geosem/core/timing.h"
 #include "geosem/integrate/integrator.h"
 #include "geosem/io/ply.h"
 #include "geosem/map/map_io.h"
@@ -42,15 +43,6 @@ struct MapInput {
   std::vector<std::pair<int, int>> jobs;  // (camera, frame) fused, in order
   std::string depth, labels;             // sources
 };
-
-inline std::string UtcNow() {
-  std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 // The metadata JSON of a map written now: the fusion settings, and `previous`'s provenance (the
 // metadata of a map continued with --map-in, "" for none) followed by this run's entry.
@@ -91,7 +83,7 @@ inline std::string MapMetadata(const TsdfMap& map, const IntegratorOptions& io, 
   e["labels"] = in.labels;
   e["command"] = CurrentRunInfo().command_line;
   e["geosem_version"] = CurrentRunInfo().version;
-  e["finished"] = UtcNow();
+  e["finished"] = UtcNowIso8601();
   prov.push_back(e);
   j["provenance"] = prov;
   return j.dump(1);

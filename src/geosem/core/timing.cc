@@ -1,5 +1,7 @@
 #include "geosem/core/timing.h"
 
+#include <ctime>
+
 #include <algorithm>
 #include <cstdio>
 
@@ -62,6 +64,15 @@ std::string Timers::SummaryText() const {
 void Timers::Clear() {
   std::lock_guard<std::mutex> lock(mutex_);
   samples_.clear();
+}
+
+std::string UtcNowIso8601() {
+  std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
 }
 
 }  // namespace geosem

@@ -62,4 +62,7 @@ class ScopedTimer {
 // Median of a sample (copy); 0 for an empty sample.
 double Median(std::vector<double> v);
 
+// The current time in UTC, ISO 8601 ("2026-12-21T12:00:00Z"): manifests, map provenance.
+std::string UtcNowIso8601();
+
 }  // namespace geosem

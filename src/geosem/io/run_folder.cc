@@ -17,6 +17,7 @@
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/output_guard.h"
+#include "geosem/core/timing.h"
 
 namespace geosem::io {
 namespace fs = std::filesystem;
@@ -42,14 +43,7 @@ bool ProcessAlive(long pid) {
   return kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM;
 }
 
-std::string NowUtc() {
-  std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
+std::string NowUtc() { return UtcNowIso8601(); }
 
 // Every file below `dir` that a manifest lists: relative '/'-separated paths, sorted. Skips the
 // manifest, the journal, .geosem-cache/ and temporaries.

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 
+#include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/eval/point_index.h"
 #include "geosem/map/map_io.h"
@@ -142,6 +143,45 @@ void MergeInto(TsdfMap* into, const TsdfMap& other, double max_weight, const std
   }
 }
 
+namespace {
+void AddToRaster(const Eigen::Vector3f& v, uint8_t label, ClassRaster* r) {
+  const double fx = (v.x() - r->origin_x) / r->resolution, fy = (v.y() - r->origin_y) / r->resolution;
+  if (!(fx >= 0 && fy >= 0)) return;
+  const int ix = std::min(r->width - 1, static_cast<int>(fx));
+  const int iy = std::min(r->height - 1, static_cast<int>(fy));
+  if (fx >= r->width + 1e-6 || fy >= r->height + 1e-6) return;
+  const size_t cell = static_cast<size_t>(r->height - 1 - iy) * r->width + ix;
+  if (std::isnan(r->heights[cell]) || v.z() > r->heights[cell]) {
+    r->heights[cell] = v.z();
+    r->labels[cell] = label;
+  }
+}
+}  // namespace
+
+ClassRaster RasterizeOnGrid(const std::vector<Eigen::Vector3f>& points, const std::vector<uint8_t>& labels,
+                            const ClassRaster& grid) {
+  ClassRaster r;
+  r.width = grid.width;
+  r.height = grid.height;
+  r.resolution = grid.resolution;
+  r.origin_x = grid.origin_x;
+  r.origin_y = grid.origin_y;
+  r.labels.assign(static_cast<size_t>(r.width) * r.height, 0);
+  r.heights.assign(r.labels.size(), std::numeric_limits<float>::quiet_NaN());
+  for (size_t i = 0; i < points.size(); ++i) AddToRaster(points[i], labels.size() == points.size() ? labels[i] : 0, &r);
+  return r;
+}
+
+ImageRgb RasterImage(const ClassRaster& r) {
+  ImageRgb img(std::max(1, r.width), std::max(1, r.height), Rgb8{0, 0, 0});
+  for (int y = 0; y < r.height; ++y)
+    for (int x = 0; x < r.width; ++x) {
+      const size_t cell = static_cast<size_t>(y) * r.width + x;
+      if (!std::isnan(r.heights[cell])) img(x, y) = ClassTable::Color(r.labels[cell]);
+    }
+  return img;
+}
+
 ClassRaster RasterizeTopDown(const TriangleMesh& mesh, double resolution) {
   GEOSEM_CHECK(std::isfinite(resolution) && resolution > 0, "--resolution must be > 0 metres, got ", resolution);
   ClassRaster r;
@@ -158,16 +198,8 @@ ClassRaster RasterizeTopDown(const TriangleMesh& mesh, double resolution) {
   r.origin_y = lo.y();
   r.labels.assign(static_cast<size_t>(r.width) * r.height, 0);
   r.heights.assign(r.labels.size(), std::numeric_limits<float>::quiet_NaN());
-  for (size_t i = 0; i < mesh.num_vertices(); ++i) {
-    const Eigen::Vector3f& v = mesh.vertices[i];
-    const int ix = std::min(r.width - 1, static_cast<int>((v.x() - lo.x()) / resolution));
-    const int iy = std::min(r.height - 1, static_cast<int>((v.y() - lo.y()) / resolution));
-    const size_t cell = static_cast<size_t>(r.height - 1 - iy) * r.width + ix;
-    if (std::isnan(r.heights[cell]) || v.z() > r.heights[cell]) {
-      r.heights[cell] = v.z();
-      r.labels[cell] = mesh.vertex_labels.empty() ? 0 : mesh.vertex_labels[i];
-    }
-  }
+  for (size_t i = 0; i < mesh.num_vertices(); ++i)
+    AddToRaster(mesh.vertices[i], mesh.vertex_labels.empty() ? 0 : mesh.vertex_labels[i], &r);
   return r;
 }
 

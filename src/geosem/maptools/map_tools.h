@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "geosem/core/geometry.h"
+#include "geosem/core/image.h"
 #include "geosem/map/tsdf_map.h"
 #include "geosem/mesh/mesher.h"
 
@@ -53,6 +54,12 @@ struct ClassRaster {
   std::vector<float> heights;         // z of that vertex (NaN: empty)
 };
 ClassRaster RasterizeTopDown(const TriangleMesh& mesh, double resolution);
+// The same for labelled points (e.g. the GT cloud) on the grid of `grid` (its size, origin and
+// resolution): points outside it are left out, so both rasters line up cell for cell.
+ClassRaster RasterizeOnGrid(const std::vector<Eigen::Vector3f>& points, const std::vector<uint8_t>& labels,
+                            const ClassRaster& grid);
+// The raster as an image: class colours, black where there is no surface.
+ImageRgb RasterImage(const ClassRaster& raster);
 
 // Distances to the surfaces of a mesh extracted from the map: to any surface, and per class.
 // Exact Euclidean distance to the nearest surface vertex (a k-d tree per class; vertices lie on

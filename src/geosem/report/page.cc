@@ -1,4 +1,6 @@
 #include "geosem/report/page.h"
+#include "geosem/map/map_io.h"
+#include "geosem/maptools/map_tools.h"
 
 #include <algorithm>
 #include <chrono>
@@ -8,6 +10,7 @@
 #include <filesystem>
 #include <map>
 #include <optional>
+#include <functional>
 #include <sstream>
 
 #include "geosem/core/class_table.h"
@@ -281,6 +284,12 @@ struct RunAssets {
   std::string data_js;  // relative path
   std::string top_down_png;
   std::vector<std::string> ply_files;
+  // The whole-garden view from the run's saved map (map.gstsdf): the top-down class raster, the
+  // GT cloud's on the same grid, and what `geosem map info` says.
+  std::string raster_png, gt_raster_png;
+  std::optional<maptools::MapSummary> map_info;
+  double raster_resolution = 0;
+  size_t provenance_runs = 0;
 };
 
 std::string Cell(const std::optional<double>& v, const std::string& f) {
@@ -573,6 +582,40 @@ std::string PlotsSection(const std::vector<LoadedRun>& runs) {
 
 }  // namespace
 
+namespace {
+// The whole-garden view of one run (docs/report.md): empty when the run has no map.
+void WriteGardenView(const LoadedRun& r, const std::string& tag, const ReportOptions& o, RunAssets* a,
+                     ReportSummary* sum) {
+  const std::string map_path = r.dir + "/map" + kMapFileExtension;
+  if (!FileExists(map_path)) return;
+  std::string meta_text;
+  const TsdfMap map = LoadMap(map_path, &meta_text);
+  const json meta = json::parse(meta_text, nullptr, false);
+  double w = 4.0;
+  if (meta.is_object() && meta.contains("mesh_min_weight") && meta["mesh_min_weight"].is_number())
+    w = meta["mesh_min_weight"].get<double>();
+  if (meta.is_object() && meta.contains("provenance") && meta["provenance"].is_array())
+    a->provenance_runs = meta["provenance"].size();
+  a->map_info = maptools::SummarizeMap(map);
+  const TriangleMesh mesh = maptools::MeshMap(map, w);
+  if (mesh.vertices.empty()) return;
+  // About 600 cells across the longer side, 5 cm at the finest.
+  const Eigen::Vector3d ext = a->map_info->max - a->map_info->min;
+  const double res = std::max(0.05, std::max(ext.x(), ext.y()) / 600.0);
+  const maptools::ClassRaster raster = maptools::RasterizeTopDown(mesh, res);
+  a->raster_resolution = res;
+  a->raster_png = "img/" + tag + "_garden_classes.png";
+  WritePng(o.out, a->raster_png, maptools::RasterImage(raster), sum);
+  const json* gt = r.run && r.run->contains("gt") ? &(*r.run)["gt"] : nullptr;
+  if (gt && gt->is_string() && FileExists(gt->get<std::string>())) {
+    const PointCloud cloud = io::ReadPlyPointCloud(gt->get<std::string>());
+    a->gt_raster_png = "img/" + tag + "_garden_gt.png";
+    WritePng(o.out, a->gt_raster_png, maptools::RasterImage(maptools::RasterizeOnGrid(cloud.points, cloud.labels, raster)),
+             sum);
+  }
+}
+}  // namespace
+
 ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOptions& o) {
   o.Check();
   GEOSEM_CHECK(!runs.empty(), "report: at least one --run is required");
@@ -619,6 +662,7 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
       WritePng(o.out, "img/" + tag + "_top_rec_to_gt.png", RenderTopDown(v.mesh, c, o.top_down_width), &sum);
     }
     assets[k].viewer = std::move(v);
+    WriteGardenView(r, tag, o, &assets[k], &sum);
     if (!o.quiet)
       std::fprintf(stderr, "geosem report: %s: mesh %zu triangles (%zu shown) in %.0f ms\n", r.name.c_str(),
                    sum.faces_full[k], sum.faces_shown[k], sw.ElapsedMs());
@@ -740,7 +784,56 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
       h << "<div class=\"panel\"><img style=\"width:440px\" src=\"" << heat << "\" alt=\"top-down error\">"
         << HtmlEscape(runs[k].name) << ": error reconstruction&rarr;GT</div>";
   }
-  h << "</div></section>\n";
+  h << "</div>";
+  bool any_garden = false;
+  for (const auto& a : assets) any_garden = any_garden || a.map_info.has_value();
+  if (any_garden) {
+    h << "<h3>Whole garden: the saved map from above (geosem map raster) beside the GT</h3><div class=\"frames\">";
+    for (size_t k = 0; k < runs.size(); ++k) {
+      const RunAssets& a = assets[k];
+      if (!a.map_info) continue;
+      if (!a.raster_png.empty())
+        h << "<div class=\"panel\"><img style=\"width:440px;image-rendering:pixelated\" src=\"" << a.raster_png
+          << "\" alt=\"map raster\">" << HtmlEscape(runs[k].name) << ": classes of the highest surface, "
+          << Fmt("%.2f", a.raster_resolution) << " m cells</div>";
+      if (!a.gt_raster_png.empty())
+        h << "<div class=\"panel\"><img style=\"width:440px;image-rendering:pixelated\" src=\"" << a.gt_raster_png
+          << "\" alt=\"GT raster\">GT cloud on the same grid</div>";
+    }
+    h << "</div><table><tr><th>map (geosem map info)</th>";
+    for (size_t k = 0; k < runs.size(); ++k)
+      if (assets[k].map_info) h << "<th>" << HtmlEscape(runs[k].name) << "</th>";
+    h << "</tr>";
+    auto row = [&](const char* name, const std::function<std::string(const maptools::MapSummary&, const RunAssets&)>& f) {
+      h << "<tr><td>" << name << "</td>";
+      for (size_t k = 0; k < runs.size(); ++k)
+        if (assets[k].map_info) h << "<td>" << f(*assets[k].map_info, assets[k]) << "</td>";
+      h << "</tr>";
+    };
+    row("blocks", [](const maptools::MapSummary& m, const RunAssets&) { return std::to_string(m.blocks); });
+    row("voxels observed / allocated", [](const maptools::MapSummary& m, const RunAssets&) {
+      return std::to_string(m.voxels_observed) + " / " + std::to_string(m.voxels_allocated);
+    });
+    row("memory", [](const maptools::MapSummary& m, const RunAssets&) {
+      return Fmt("%.1f MB", m.memory_bytes / 1e6) + " (" + std::to_string(m.bytes_per_voxel) + " B/voxel)";
+    });
+    row("extent (m)", [](const maptools::MapSummary& m, const RunAssets&) {
+      const Eigen::Vector3d e = m.max - m.min;
+      return Fmt("%.1f", e.x()) + " x " + Fmt("%.1f", e.y()) + " x " + Fmt("%.1f", e.z());
+    });
+    row("runs fused into it", [](const maptools::MapSummary&, const RunAssets& a) { return std::to_string(a.provenance_runs); });
+    for (size_t c = 0; c < ClassTable::FusedIds().size(); ++c) {
+      const uint8_t id = ClassTable::FusedIds()[c];
+      const std::string name = std::string("observed voxels: ") + ClassTable::Name(id);
+      row(name.c_str(), [id](const maptools::MapSummary& m, const RunAssets&) {
+        for (size_t i = 0; i < m.class_ids.size(); ++i)
+          if (m.class_ids[i] == id) return std::to_string(m.class_voxels[i]);
+        return std::string("&ndash;");
+      });
+    }
+    h << "</table>";
+  }
+  h << "</section>\n";
 
   h << MetricTables(per_run, runs) << "\n";
   h << PlotsSection(runs) << "\n";
