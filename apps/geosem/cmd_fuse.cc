@@ -120,7 +120,6 @@ int RunFuse(const FuseArgs& args) {
   o.mesh.max_crossing_jump = args.max_jump;
   o.min_weight = args.min_weight;
   o.adapt_min_weight = !args.min_weight_given;
-  o.keep_unfiltered = true;  // the map file holds the map as fused (map_outputs.h)
   o.incremental = args.incremental;
   o.overlap = false;
   o.threads = args.threads;
@@ -158,7 +157,12 @@ int RunFuse(const FuseArgs& args) {
         progress.Advance();
       });
   progress.Finish();
-  const TriangleMesh mesh = mapper.Finish();
+  // The map file: the map as fused, saved before the evidence filter (map_outputs.h).
+  const TriangleMesh mesh = mapper.Finish([&](const TsdfMap& fused, double min_weight) {
+    SaveMap(args.out + "/map" + kMapFileExtension, fused,
+            cli::MapMetadata(fused, mapper.options().integrate, {args.sequence, source.jobs(), args.depth, args.labels},
+                             "", min_weight));
+  });
   const pipeline::MapperSummary& sum = mapper.summary();
   const TsdfMap& map = mapper.map();
   if (sum.min_weight_used != args.min_weight)
@@ -174,10 +178,7 @@ int RunFuse(const FuseArgs& args) {
                " against the depth maps, --voxel ", args.voxel, ", --cams and --min-weight ", args.min_weight);
 
   const std::string json_path = args.out + "/timings.json";
-  const TriangleMesh sub = cli::WriteMapOutputs(
-      args.out, mesh, mapper.unfiltered_map(),
-      cli::MapMetadata(map, mapper.options().integrate, {args.sequence, source.jobs(), args.depth, args.labels}, "",
-                       sum.min_weight_used));
+  const TriangleMesh sub = cli::WriteMeshOutputs(args.out, mesh);
 
   nlohmann::json j;
   j["integrate_ms"] = integrate_ms;

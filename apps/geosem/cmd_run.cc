@@ -167,7 +167,6 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   std::string map_in_meta;
   std::optional<TsdfMap> map_in;
   if (!a.map_in.empty()) map_in.emplace(LoadMapToContinue(a, &o, &map_in_meta));
-  o.keep_unfiltered = true;
   {
     // The preset's thresholds, or the flags' values when given (checked under their names: a NaN
     // or negative --gradient is refused, never replaced by the default).
@@ -255,7 +254,12 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                        });
   progress.Finish();
   const double stream_ms = stream_watch.ElapsedMs();
-  const TriangleMesh mesh = mapper.Finish();
+  // The map file: the map as fused, saved before the evidence filter (map_outputs.h).
+  const TriangleMesh mesh = mapper.Finish([&](const TsdfMap& fused, double min_weight) {
+    SaveMap(a.out + "/map" + kMapFileExtension, fused,
+            cli::MapMetadata(fused, mapper.options().integrate, {a.sequence, source.jobs(), o.depth, o.labels}, map_in_meta,
+                             min_weight));
+  });
   const pipeline::MapperSummary& sum = mapper.summary();
   const TsdfMap& map = mapper.map();
   GEOSEM_CHECK(sum.skipped < sum.frames, seq.dir(), ": every frame failed (", sum.skipped, " skipped)");
@@ -268,10 +272,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                " blocks); check --range, --pairs, --filter, --min-weight (a short sequence sees few surfaces often enough) and the depth source");
 
   const std::string sub_path = a.out + "/submission.ply";
-  const TriangleMesh sub = cli::WriteMapOutputs(
-      a.out, mesh, mapper.unfiltered_map(),
-      cli::MapMetadata(map, mapper.options().integrate, {a.sequence, source.jobs(), o.depth, o.labels}, map_in_meta,
-                       sum.min_weight_used));
+  const TriangleMesh sub = cli::WriteMeshOutputs(a.out, mesh);
 
   // Timings.
   nlohmann::json t;

@@ -26,14 +26,14 @@
 
 namespace geosem::cli {
 
-inline TriangleMesh WriteMapOutputs(const std::string& out, const TriangleMesh& mesh, const TsdfMap& map,
-                                    const std::string& metadata = "") {
+// OUT/mesh.ply and OUT/submission.ply; returns the submission mesh. The map file is written by
+// SaveRunMap from Mapper::Finish's before-filter callback (the map as fused, without a copy).
+inline TriangleMesh WriteMeshOutputs(const std::string& out, const TriangleMesh& mesh) {
   WriteLabelledMeshPly(out + "/mesh.ply", mesh);
   TriangleMesh sub = MakeSubmissionMesh(mesh);
   io::PlyWriteOptions po;
   po.format = io::PlyFormat::kAscii;
   io::WritePlyMesh(out + "/submission.ply", sub, po);
-  SaveMap(out + "/map" + kMapFileExtension, map, metadata);
   return sub;
 }
 

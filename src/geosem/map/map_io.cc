@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cstring>
+#include <ostream>
 
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
@@ -150,8 +151,42 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name, 
 }
 
 void SaveMap(const std::string& path, const TsdfMap& map, const std::string& metadata) {
-  const std::vector<uint8_t> bytes = SerializeMap(map, metadata);
-  WriteFileAtomic(path, bytes.data(), bytes.size());
+  // Streamed block by block (the same bytes as SerializeMap): saving a whole-garden map costs no
+  // second copy of it in memory.
+  WriteFileAtomic(path, [&](std::ostream& os) {
+    uint32_t crc = 0;
+    std::vector<uint8_t> buf;
+    auto flush = [&] {
+      crc = Crc32(buf.data(), buf.size(), crc);
+      os.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+      buf.clear();
+    };
+    const TsdfMap empty(map.options());
+    buf = SerializeMap(empty, metadata);  // the header with no blocks, then its block count fixed
+    buf.resize(buf.size() - 4);           // without that file's CRC
+    const uint64_t n = static_cast<uint64_t>(map.num_blocks());
+    std::memcpy(buf.data() + 32, &n, sizeof n);
+    flush();
+    const int C = map.num_classes();
+    for (int32_t slot : map.SortedSlots()) {
+      const Eigen::Vector3i b = map.block_index(slot);
+      Put<int32_t>(&buf, b.x());
+      Put<int32_t>(&buf, b.y());
+      Put<int32_t>(&buf, b.z());
+      auto append = [&](const void* p, size_t bytes) {
+        const auto* u = static_cast<const uint8_t*>(p);
+        buf.insert(buf.end(), u, u + bytes);
+      };
+      append(map.distance(slot), TsdfMap::kBlockVoxels * sizeof(int16_t));
+      append(map.weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
+      append(map.sem_weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
+      if (C > 0) append(map.scores(slot), TsdfMap::kBlockVoxels * C * sizeof(uint16_t));
+      if (buf.size() >= (1u << 20)) flush();
+    }
+    flush();
+    Put<uint32_t>(&buf, crc);
+    os.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+  });
 }
 
 TsdfMap LoadMap(const std::string& path, std::string* metadata) {

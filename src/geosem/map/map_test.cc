@@ -168,6 +168,18 @@ TEST(MapIo, SaveLoadRoundTrip) {
     // Canonical bytes: saving the loaded map (different slot order is possible) gives the same file.
     EXPECT_EQ(SerializeMap(loaded), ReadFileBytes(path));
   }
+  {
+    // A map of several MB with metadata: SaveMap streams it in pieces, and the file is still
+    // exactly SerializeMap's bytes (header, metadata, blocks, CRC).
+    const TsdfMap big = RandomMap(300, 11, TsdfMapOptions{});
+    const std::string path = dir + "/big.gstsdf";
+    SaveMap(path, big, "{\"provenance\": []}");
+    EXPECT_GT(ReadFileBytes(path).size(), 3u << 20);
+    EXPECT_EQ(SerializeMap(big, "{\"provenance\": []}"), ReadFileBytes(path));
+    std::string meta;
+    ExpectSameMaps(big, LoadMap(path, &meta));
+    EXPECT_EQ(meta, "{\"provenance\": []}");
+  }
   TsdfMapOptions geo;
   geo.class_ids.clear();
   const TsdfMap g = RandomMap(5, 3, geo);

@@ -421,12 +421,11 @@ void Mapper::ProcessStream(const NextFn& next, const FrameFn& on_frame) {
   summary_.wall_ms += wall.ElapsedMs();
 }
 
-TriangleMesh Mapper::Finish() {
+TriangleMesh Mapper::Finish(const BeforeFilterFn& before_filter) {
   GEOSEM_CHECK(!impl_->finished, "Mapper: Finish() called twice");
   impl_->finished = true;
   summary_.blocks_before_filter = impl_->map.num_blocks();
   if (options_.keep_unfiltered) impl_->unfiltered = std::make_unique<TsdfMap>(impl_->map);
-  Stopwatch fw;
   double threshold = options_.min_weight;
   const size_t observed = impl_->map.num_voxels_observed();
   summary_.kept_fraction_at_min_weight =
@@ -435,6 +434,8 @@ TriangleMesh Mapper::Finish() {
     while (threshold > 1 && CountVoxelsWithWeightAtLeast(impl_->map, threshold) * 100 < observed)
       threshold = std::max(1.0, threshold / 2);
   summary_.min_weight_used = threshold;
+  if (before_filter) before_filter(impl_->map, threshold);
+  Stopwatch fw;
   summary_.voxels_filtered = FilterLowWeightVoxels(&impl_->map, threshold);
   summary_.filter_weight_ms = fw.ElapsedMs();
   Stopwatch mw;

@@ -178,8 +178,10 @@ class Mapper {
   void StartFrom(TsdfMap map, const std::string& where);
 
   // The evidence filter (voxels below min_weight removed) and the final mesh. Call once, after
-  // the last frame.
-  TriangleMesh Finish();
+  // the last frame. `before_filter`, when given, sees the map as fused (before the filter) and
+  // the threshold about to be applied: e.g. to save it (what run and fuse do) without a copy.
+  using BeforeFilterFn = std::function<void(const TsdfMap& map, double min_weight)>;
+  TriangleMesh Finish(const BeforeFilterFn& before_filter = nullptr);
   // With options.keep_unfiltered, after Finish: the map before the evidence filter.
   const TsdfMap& unfiltered_map() const;
 
