@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cstring>
+#include <functional>
 #include <ostream>
 
 #include "geosem/core/error.h"
@@ -51,37 +52,55 @@ uint32_t Crc32(const uint8_t* data, size_t size, uint32_t crc) {
   return ~crc;
 }
 
-std::vector<uint8_t> SerializeMap(const TsdfMap& map, const std::string& metadata) {
+uint32_t WriteMapBytes(const TsdfMap& map, const std::string& metadata,
+                       const std::function<void(const uint8_t*, size_t)>& sink) {
   const int C = map.num_classes();
   GEOSEM_CHECK(metadata.size() < (1u << 30), "map metadata of ", metadata.size(), " bytes is too large");
-  std::vector<uint8_t> out;
-  out.reserve(kFixedHeader + C + 4 + metadata.size() + map.num_blocks() * BlockBytes(C) + 4);
-  out.resize(8);
-  std::memcpy(out.data(), kMagic, 8);
-  Put<uint32_t>(&out, kMapFormatVersion);
-  Put<uint32_t>(&out, static_cast<uint32_t>(kFixedHeader - 16 + C + 4 + metadata.size()));
-  Put<double>(&out, map.voxel_size());
-  Put<uint32_t>(&out, static_cast<uint32_t>(map.semantic_fusion()));
-  Put<uint32_t>(&out, static_cast<uint32_t>(C));
-  Put<uint64_t>(&out, static_cast<uint64_t>(map.num_blocks()));
-  for (uint8_t id : map.class_ids()) out.push_back(id);
-  Put<uint32_t>(&out, static_cast<uint32_t>(metadata.size()));
-  out.insert(out.end(), metadata.begin(), metadata.end());
+  uint32_t crc = 0;
+  std::vector<uint8_t> buf;
+  auto flush = [&] {
+    crc = Crc32(buf.data(), buf.size(), crc);
+    if (sink) sink(buf.data(), buf.size());
+    buf.clear();
+  };
+  buf.resize(8);
+  std::memcpy(buf.data(), kMagic, 8);
+  Put<uint32_t>(&buf, kMapFormatVersion);
+  Put<uint32_t>(&buf, static_cast<uint32_t>(kFixedHeader - 16 + C + 4 + metadata.size()));
+  Put<double>(&buf, map.voxel_size());
+  Put<uint32_t>(&buf, static_cast<uint32_t>(map.semantic_fusion()));
+  Put<uint32_t>(&buf, static_cast<uint32_t>(C));
+  Put<uint64_t>(&buf, static_cast<uint64_t>(map.num_blocks()));
+  for (uint8_t id : map.class_ids()) buf.push_back(id);
+  Put<uint32_t>(&buf, static_cast<uint32_t>(metadata.size()));
+  buf.insert(buf.end(), metadata.begin(), metadata.end());
+  auto append = [&](const void* p, size_t bytes) {
+    const auto* u = static_cast<const uint8_t*>(p);
+    buf.insert(buf.end(), u, u + bytes);
+  };
   for (int32_t slot : map.SortedSlots()) {
     const Eigen::Vector3i b = map.block_index(slot);
-    Put<int32_t>(&out, b.x());
-    Put<int32_t>(&out, b.y());
-    Put<int32_t>(&out, b.z());
-    auto append = [&](const void* p, size_t bytes) {
-      const auto* u = static_cast<const uint8_t*>(p);
-      out.insert(out.end(), u, u + bytes);
-    };
+    Put<int32_t>(&buf, b.x());
+    Put<int32_t>(&buf, b.y());
+    Put<int32_t>(&buf, b.z());
     append(map.distance(slot), TsdfMap::kBlockVoxels * sizeof(int16_t));
     append(map.weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
     append(map.sem_weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
     if (C > 0) append(map.scores(slot), TsdfMap::kBlockVoxels * C * sizeof(uint16_t));
+    if (buf.size() >= (1u << 20)) flush();
   }
-  Put<uint32_t>(&out, Crc32(out.data(), out.size()));
+  flush();
+  const uint32_t body_crc = crc;
+  Put<uint32_t>(&buf, body_crc);
+  if (sink) sink(buf.data(), buf.size());
+  return body_crc;
+}
+
+std::vector<uint8_t> SerializeMap(const TsdfMap& map, const std::string& metadata) {
+  std::vector<uint8_t> out;
+  out.reserve(kFixedHeader + map.num_classes() + 4 + metadata.size() +
+              map.num_blocks() * BlockBytes(map.num_classes()) + 4);
+  WriteMapBytes(map, metadata, [&](const uint8_t* p, size_t n) { out.insert(out.end(), p, p + n); });
   return out;
 }
 
@@ -151,41 +170,11 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name, 
 }
 
 void SaveMap(const std::string& path, const TsdfMap& map, const std::string& metadata) {
-  // Streamed block by block (the same bytes as SerializeMap): saving a whole-garden map costs no
-  // second copy of it in memory.
+  // Streamed in pieces of about 1 MB: saving a whole-garden map costs no second copy of it.
   WriteFileAtomic(path, [&](std::ostream& os) {
-    uint32_t crc = 0;
-    std::vector<uint8_t> buf;
-    auto flush = [&] {
-      crc = Crc32(buf.data(), buf.size(), crc);
-      os.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
-      buf.clear();
-    };
-    const TsdfMap empty(map.options());
-    buf = SerializeMap(empty, metadata);  // the header with no blocks, then its block count fixed
-    buf.resize(buf.size() - 4);           // without that file's CRC
-    const uint64_t n = static_cast<uint64_t>(map.num_blocks());
-    std::memcpy(buf.data() + 32, &n, sizeof n);
-    flush();
-    const int C = map.num_classes();
-    for (int32_t slot : map.SortedSlots()) {
-      const Eigen::Vector3i b = map.block_index(slot);
-      Put<int32_t>(&buf, b.x());
-      Put<int32_t>(&buf, b.y());
-      Put<int32_t>(&buf, b.z());
-      auto append = [&](const void* p, size_t bytes) {
-        const auto* u = static_cast<const uint8_t*>(p);
-        buf.insert(buf.end(), u, u + bytes);
-      };
-      append(map.distance(slot), TsdfMap::kBlockVoxels * sizeof(int16_t));
-      append(map.weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
-      append(map.sem_weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
-      if (C > 0) append(map.scores(slot), TsdfMap::kBlockVoxels * C * sizeof(uint16_t));
-      if (buf.size() >= (1u << 20)) flush();
-    }
-    flush();
-    Put<uint32_t>(&buf, crc);
-    os.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+    WriteMapBytes(map, metadata, [&](const uint8_t* p, size_t n) {
+      os.write(reinterpret_cast<const char*>(p), static_cast<std::streamsize>(n));
+    });
   });
 }
 

@@ -23,6 +23,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,12 @@ inline constexpr const char* kMapFileExtension = ".gstsdf";
 // null when parsing) is the JSON text of version 2 ("" for version 1 files).
 std::vector<uint8_t> SerializeMap(const TsdfMap& map, const std::string& metadata = "");
 TsdfMap DeserializeMap(const std::vector<uint8_t>& bytes, const std::string& name, std::string* metadata = nullptr);
+
+// The one serialiser behind SerializeMap and SaveMap: hands the file's bytes to `sink` in pieces
+// (null: nothing handed out) and returns the CRC-32 of all bytes before the footer (the footer's
+// value). With metadata "" that CRC identifies the map's content (geosem map info).
+uint32_t WriteMapBytes(const TsdfMap& map, const std::string& metadata,
+                       const std::function<void(const uint8_t*, size_t)>& sink);
 
 // Throws geosem::Error "<path>: <what is wrong>" for a missing, truncated or corrupt file.
 void SaveMap(const std::string& path, const TsdfMap& map, const std::string& metadata = "");

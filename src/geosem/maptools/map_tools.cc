@@ -46,8 +46,7 @@ MapSummary SummarizeMap(const TsdfMap& map) {
     s.min = lo.cast<double>() * map.voxel_size();
     s.max = hi.cast<double>() * map.voxel_size();
   }
-  const std::vector<uint8_t> bytes = SerializeMap(map);
-  s.voxel_data_crc32 = Crc32(bytes.data(), bytes.size() - 4);  // the file's own CRC (its last 4 bytes) left out
+  s.voxel_data_crc32 = WriteMapBytes(map, "", nullptr);  // no copy of the map
   return s;
 }
 

@@ -48,8 +48,7 @@ AnalyticScene Scene() {
   return s;
 }
 
-TsdfMap Fuse(const std::vector<Frame>& frames, size_t begin, size_t end, TsdfMap map, SemanticFusion fusion) {
-  (void)fusion;
+TsdfMap Fuse(const std::vector<Frame>& frames, size_t begin, size_t end, TsdfMap map) {
   IntegratorOptions io;
   io.max_range = 8.0;
   TsdfIntegrator integ(io);
@@ -71,12 +70,12 @@ TEST(MapTools, ContinuingASavedMapGivesTheMapOfAllFramesBitForBit) {
   const AnalyticScene scene = Scene();
   const auto mo = MapOptions(SemanticFusion::kAverage);
   const auto frames = Frames(scene, 8, mo.class_ids);
-  const TsdfMap whole = Fuse(frames, 0, 8, TsdfMap(mo), SemanticFusion::kAverage);
-  const TsdfMap first = Fuse(frames, 0, 3, TsdfMap(mo), SemanticFusion::kAverage);
+  const TsdfMap whole = Fuse(frames, 0, 8, TsdfMap(mo));
+  const TsdfMap first = Fuse(frames, 0, 3, TsdfMap(mo));
   std::string meta;
   TsdfMap loaded = DeserializeMap(SerializeMap(first, "{\"x\": 1}"), "saved", &meta);
   EXPECT_EQ(meta, "{\"x\": 1}");
-  const TsdfMap continued = Fuse(frames, 3, 8, std::move(loaded), SemanticFusion::kAverage);
+  const TsdfMap continued = Fuse(frames, 3, 8, std::move(loaded));
   EXPECT_TRUE(SerializeMap(continued) == SerializeMap(whole));
   EXPECT_EQ(SummarizeMap(continued).voxel_data_crc32, SummarizeMap(whole).voxel_data_crc32);
 }
@@ -89,7 +88,7 @@ TEST(MapTools, MergingTwoHalvesEqualsTheWholeWithinRounding) {
   for (SemanticFusion fusion : {SemanticFusion::kAverage, SemanticFusion::kBayesian}) {
     const auto mo = MapOptions(fusion);
     const auto frames = Frames(scene, 10, mo.class_ids);
-    const TsdfMap whole = Fuse(frames, 0, 10, TsdfMap(mo), fusion);
+    const TsdfMap whole = Fuse(frames, 0, 10, TsdfMap(mo));
     // Interleaved halves: two robots driving the loop, each seeing every other position.
     TsdfMap a(mo), b(mo);
     {
@@ -146,7 +145,7 @@ TEST(MapTools, DistanceFieldMatchesTheExactGeometryAndBruteForce) {
   const AnalyticScene scene = Scene();
   const auto mo = MapOptions(SemanticFusion::kAverage);
   const auto frames = Frames(scene, 12, mo.class_ids);
-  const TsdfMap map = Fuse(frames, 0, 12, TsdfMap(mo), SemanticFusion::kAverage);
+  const TsdfMap map = Fuse(frames, 0, 12, TsdfMap(mo));
   const TriangleMesh mesh = MeshMap(map, 2.0);
   ASSERT_GT(mesh.num_vertices(), 1000u);
   const double max_d = 1.0;
@@ -201,7 +200,7 @@ TEST(MapTools, TopDownRasterShowsTheHighestSurfacesClass) {
   const AnalyticScene scene = Scene();
   const auto mo = MapOptions(SemanticFusion::kAverage);
   const auto frames = Frames(scene, 12, mo.class_ids);
-  const TsdfMap map = Fuse(frames, 0, 12, TsdfMap(mo), SemanticFusion::kAverage);
+  const TsdfMap map = Fuse(frames, 0, 12, TsdfMap(mo));
   const ClassRaster r = RasterizeTopDown(MeshMap(map, 2.0), 0.1);
   ASSERT_GT(r.width, 10);
   auto at = [&](double x, double y) {
@@ -218,7 +217,7 @@ TEST(MapTools, MeshOfSomeClassesKeepsOnlyTheirFaces) {
   const AnalyticScene scene = Scene();
   const auto mo = MapOptions(SemanticFusion::kAverage);
   const auto frames = Frames(scene, 8, mo.class_ids);
-  const TsdfMap map = Fuse(frames, 0, 8, TsdfMap(mo), SemanticFusion::kAverage);
+  const TsdfMap map = Fuse(frames, 0, 8, TsdfMap(mo));
   const TriangleMesh all = MeshMap(map, 2.0);
   const TriangleMesh hedge = MeshMap(map, 2.0, MeshOptions{}, {ClassTable::kHedge});
   ASSERT_GT(hedge.num_faces(), 100u);

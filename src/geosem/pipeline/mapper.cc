@@ -122,14 +122,13 @@ std::string MapperOptions::ToString() const {
      << "} filter={" << filter.ToString() << "} map={" << map.ToString() << "} integrate={"
      << integrate.ToString() << "} mesh={min_weight=" << mesh.min_weight
      << " max_crossing_jump=" << mesh.max_crossing_jump << "} min_weight=" << min_weight
-     << " adapt_min_weight=" << adapt_min_weight << " keep_unfiltered=" << keep_unfiltered << " incremental=" << incremental << " overlap=" << overlap << " skip_bad_frames=" << skip_bad_frames
+     << " adapt_min_weight=" << adapt_min_weight << " incremental=" << incremental << " overlap=" << overlap << " skip_bad_frames=" << skip_bad_frames
      << " threads=" << threads;
   return os.str();
 }
 
 struct Mapper::Impl {
   TsdfMap map;
-  std::unique_ptr<TsdfMap> unfiltered;  // keep_unfiltered: the map before the evidence filter
   TsdfIntegrator integrator;
   IncrementalMesher mesher;
   stereo::RawDepthOptions net_raw;   // the network's input stereo (the model's settings)
@@ -425,14 +424,15 @@ TriangleMesh Mapper::Finish(const BeforeFilterFn& before_filter) {
   GEOSEM_CHECK(!impl_->finished, "Mapper: Finish() called twice");
   impl_->finished = true;
   summary_.blocks_before_filter = impl_->map.num_blocks();
-  if (options_.keep_unfiltered) impl_->unfiltered = std::make_unique<TsdfMap>(impl_->map);
   double threshold = options_.min_weight;
   const size_t observed = impl_->map.num_voxels_observed();
-  summary_.kept_fraction_at_min_weight =
-      observed > 0 ? double(CountVoxelsWithWeightAtLeast(impl_->map, threshold)) / observed : 0.0;
+  size_t kept = CountVoxelsWithWeightAtLeast(impl_->map, threshold);
+  summary_.kept_fraction_at_min_weight = observed > 0 ? double(kept) / observed : 0.0;
   if (options_.adapt_min_weight)
-    while (threshold > 1 && CountVoxelsWithWeightAtLeast(impl_->map, threshold) * 100 < observed)
+    while (threshold > 1 && kept * 100 < observed) {
       threshold = std::max(1.0, threshold / 2);
+      kept = CountVoxelsWithWeightAtLeast(impl_->map, threshold);
+    }
   summary_.min_weight_used = threshold;
   if (before_filter) before_filter(impl_->map, threshold);
   Stopwatch fw;
@@ -462,11 +462,6 @@ void Mapper::StartFrom(TsdfMap map, const std::string& where) {
                " (--bayes)");
   for (int32_t s = 0; s < map.num_blocks(); ++s) map.SetDirty(s);
   impl_->map = std::move(map);
-}
-
-const TsdfMap& Mapper::unfiltered_map() const {
-  GEOSEM_CHECK(impl_->unfiltered != nullptr, "Mapper::unfiltered_map: needs options.keep_unfiltered and Finish()");
-  return *impl_->unfiltered;
 }
 
 TriangleMesh Mapper::CurrentMesh() {

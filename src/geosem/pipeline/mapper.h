@@ -83,9 +83,6 @@ struct MapperOptions {
   bool skip_bad_frames = false;  // a frame that fails is reported and skipped, the run goes on
   int threads = 0;             // integration / meshing threads (0 = all cores)
   bool keep_scores = false;    // hand the fused class probabilities out in FrameReport::scores
-  // Keep a copy of the map as fused, before the evidence filter (unfiltered_map()): what a saved
-  // map holds, so that it can be continued (--map-in), merged and re-meshed at another threshold.
-  bool keep_unfiltered = false;
 
   void Check() const;  // throws geosem::Error naming the flag (--depth, --labels, ...)
   // Every setting, one "key=value" per field, for the run's JSON.
@@ -182,8 +179,6 @@ class Mapper {
   // the threshold about to be applied: e.g. to save it (what run and fuse do) without a copy.
   using BeforeFilterFn = std::function<void(const TsdfMap& map, double min_weight)>;
   TriangleMesh Finish(const BeforeFilterFn& before_filter = nullptr);
-  // With options.keep_unfiltered, after Finish: the map before the evidence filter.
-  const TsdfMap& unfiltered_map() const;
 
   // The current mesh (incremental: the blocks meshed so far; otherwise a full extraction).
   TriangleMesh CurrentMesh();
