@@ -9,7 +9,7 @@
 # clang + libclang-rt-14-dev build the libFuzzer targets (fuzz/, scripts/fuzz.sh; ASan + UBSan).
 # Idempotent: packages already installed are skipped without touching apt.
 #   scripts/install-deps.sh            build + tests + demo
-#   scripts/install-deps.sh --bench    also Open3D (side-by-side benchmarks)
+#   scripts/install-deps.sh --bench    also Open3D, NumPy and SciPy (side-by-side benchmarks)
 set -euo pipefail
 
 PACKAGES=(
@@ -25,7 +25,7 @@ PACKAGES=(
 command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
 for arg in "$@"; do
   case "$arg" in
-    --bench) PACKAGES+=(libopen3d-dev) ;;
+    --bench) PACKAGES+=(libopen3d-dev python3-scipy python3-numpy) ;;
     *) echo "install-deps.sh: unknown option $arg" >&2; exit 2 ;;
   esac
 done

@@ -48,6 +48,36 @@ assert rows[0]['distance_known'] == '1' and float(rows[0]['distance_m']) < 2, ro
 assert rows[1]['nearest_class'] == 'unknown' and float(rows[1]['distance_m']) == 2.0 and rows[1]['distance_known'] == '0', rows[1]
 PY
 
+# The distance field on a garden: the ESDF (default) against the exact k-d tree distances over the
+# same mesh, at 3000 random points over the garden: within one voxel for >= 99 % of the points
+# within the maximum distance, per class too; `map esdf` writes its slice and statistics.
+python3 - <<'PY'
+import random
+random.seed(5)
+with open('qr.csv', 'w') as f:
+    f.write('x,y,z\n')
+    for _ in range(3000):
+        f.write('%.4f,%.4f,%.4f\n' % (random.uniform(0, 12), random.uniform(0, 12), random.uniform(-0.2, 2.5)))
+PY
+"$B" map query --map full/map.gstsdf --points qr.csv --out qe.csv --class Hedge --max-distance 1 >/dev/null || fail "map query (esdf) failed"
+"$B" map query --map full/map.gstsdf --points qr.csv --out qx.csv --class Hedge --max-distance 1 --method exact >/dev/null || fail "map query --method exact failed"
+python3 - <<'PY' || fail "the ESDF is not within a voxel of the exact distance"
+import csv
+e = list(csv.DictReader(open('qe.csv'))); x = list(csv.DictReader(open('qx.csv')))
+assert len(e) == len(x) == 3000
+for col, known in (('distance_m', 'distance_known'), ('class_distance_m', 'class_distance_known')):
+    pairs = [(float(a[col]), float(b[col])) for a, b in zip(e, x) if b[known] == '1']
+    within = sum(abs(abs(a) - abs(b)) <= 0.03 for a, b in pairs)
+    print('ESDF %s: %d of %d within one voxel of the exact distance' % (col, within, len(pairs)))
+    assert len(pairs) > 300 and within >= 0.99 * len(pairs), (within, len(pairs))
+PY
+"$B" map esdf --map full/map.gstsdf --class Hedge --max-distance 0.6 --out esdf.png --json esdf_stats.json --compare-exact >/dev/null || fail "map esdf failed"
+python3 -c "
+import json; j = json.load(open('esdf_stats.json')); w = json.load(open('esdf.json'))
+assert j['voxels'] > 1000 and j['exact']['fraction_within_voxel'] >= 0.99 and j['class'] == 'Hedge', j
+assert w['width'] > 10 and w['resolution_m'] == 0.03 and w['max_distance_m'] == 0.6, w" || fail "map esdf statistics or world file"
+[ -s esdf.png ] || fail "map esdf wrote no slice image"
+
 # The report shows the saved map from above beside the GT on the same grid, and map info's numbers.
 "$B" report --run full --out rep --no-viewer --quiet >/dev/null 2>&1 || fail "report on a run with a map failed"
 grep -q "Whole garden: the saved map from above" rep/index.html && [ -s rep/img/run0_garden_classes.png ] && [ -s rep/img/run0_garden_gt.png ] ||
@@ -83,6 +113,8 @@ refuse "run --map-in is the output map" "--out's map full/map.gstsdf is the inpu
 cmp -s full/map.gstsdf keep.gstsdf || fail "run --map-in over its own output changed the map"
 refuse "map mesh --class not in the map" "--class 'Sky': " "$B" map mesh --map keep.gstsdf --out x.ply --class Sky
 printf 'x,y,z\n1,2,3\n1,two,3\n' > bad.csv
+refuse "map esdf: a class not in the map" "--class 'Sky': " "$B" map esdf --map keep.gstsdf --class Sky
+refuse "map esdf: --max-distance not positive" "--max-distance must be > 0" "$B" map esdf --map keep.gstsdf --max-distance -1
 refuse "map query: a point that is not numbers" "bad.csv:3: expected three finite numbers x,y,z, got '1,two,3'" "$B" map query --map keep.gstsdf --points bad.csv --out qb.csv
 "$B" synth --scene 6 --frames 1 --width 160 --height 120 --out data6 --quiet >/dev/null
 "$B" fuse --sequence data6/clear_0006 --voxel 0.05 --out f5 --quiet --min-weight 1 >/dev/null 2>&1

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <map>
 
+#include <tbb/parallel_for.h>
+
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/eval/point_index.h"
@@ -202,28 +204,55 @@ ClassRaster RasterizeTopDown(const TriangleMesh& mesh, double resolution) {
   return r;
 }
 
+const char* DistanceMethodName(DistanceMethod m) { return m == DistanceMethod::kEsdf ? "esdf" : "exact"; }
+
 struct DistanceField::Impl {
   const TsdfMap* map = nullptr;
+  // kExact
   std::vector<Eigen::Vector3f> all;
   std::vector<uint8_t> all_labels;
   std::unique_ptr<eval::PointIndex> all_index;
   std::map<uint8_t, std::vector<Eigen::Vector3f>> by_class;
   std::map<uint8_t, std::unique_ptr<eval::PointIndex>> class_index;
+  // kEsdf: key 0 = any class
+  std::map<uint8_t, std::unique_ptr<Esdf>> esdf;
 };
 
-DistanceField::DistanceField(const TsdfMap& map, const TriangleMesh& mesh, double max_distance)
-    : impl_(std::make_unique<Impl>()), max_distance_(max_distance) {
+DistanceField::DistanceField(const TsdfMap& map, const TriangleMesh& mesh, double max_distance,
+                             const std::vector<uint8_t>& classes, DistanceMethod method)
+    : impl_(std::make_unique<Impl>()), max_distance_(max_distance), method_(method) {
   GEOSEM_CHECK(std::isfinite(max_distance) && max_distance > 0, "--max-distance must be > 0 metres, got ", max_distance);
   impl_->map = &map;
-  impl_->all = mesh.vertices;
-  impl_->all_labels = mesh.vertex_labels;
-  if (impl_->all_labels.size() != impl_->all.size()) impl_->all_labels.assign(impl_->all.size(), 0);
-  impl_->all_index = std::make_unique<eval::PointIndex>(impl_->all);
-  for (size_t i = 0; i < impl_->all.size(); ++i) impl_->by_class[impl_->all_labels[i]].push_back(impl_->all[i]);
-  for (auto& [id, pts] : impl_->by_class) impl_->class_index[id] = std::make_unique<eval::PointIndex>(pts);
+  std::vector<uint8_t> labels = mesh.vertex_labels;
+  if (labels.size() != mesh.vertices.size()) labels.assign(mesh.vertices.size(), 0);
+  if (method == DistanceMethod::kExact) {
+    impl_->all = mesh.vertices;
+    impl_->all_labels = labels;
+    impl_->all_index = std::make_unique<eval::PointIndex>(impl_->all);
+    for (size_t i = 0; i < impl_->all.size(); ++i) impl_->by_class[impl_->all_labels[i]].push_back(impl_->all[i]);
+    for (auto& [id, pts] : impl_->by_class) impl_->class_index[id] = std::make_unique<eval::PointIndex>(pts);
+    return;
+  }
+  std::vector<uint8_t> ids = {0};
+  for (const uint8_t c : classes)
+    if (c != 0 && std::find(ids.begin(), ids.end(), c) == ids.end()) ids.push_back(c);
+  std::vector<std::unique_ptr<Esdf>> fields(ids.size());
+  tbb::parallel_for(size_t{0}, ids.size(), [&](size_t k) {
+    std::vector<Eigen::Vector3f> sites;
+    std::vector<uint8_t> site_labels;
+    for (size_t i = 0; i < mesh.vertices.size(); ++i)
+      if (ids[k] == 0 || labels[i] == ids[k]) sites.push_back(mesh.vertices[i]), site_labels.push_back(labels[i]);
+    fields[k] = std::make_unique<Esdf>(std::move(sites), std::move(site_labels), map.voxel_size(), max_distance);
+  });
+  for (size_t k = 0; k < ids.size(); ++k) impl_->esdf[ids[k]] = std::move(fields[k]);
 }
 
 DistanceField::~DistanceField() = default;
+
+const Esdf* DistanceField::esdf(uint8_t class_id) const {
+  const auto it = impl_->esdf.find(class_id);
+  return it == impl_->esdf.end() ? nullptr : it->second.get();
+}
 
 namespace {
 float Signed(const TsdfMap& map, const Eigen::Vector3d& p, float d) {
@@ -236,7 +265,16 @@ float Signed(const TsdfMap& map, const Eigen::Vector3d& p, float d) {
 DistanceField::Result DistanceField::Nearest(const Eigen::Vector3d& p) const {
   Result r;
   r.distance = static_cast<float>(max_distance_);
-  if (!p.allFinite() || impl_->all.empty()) return r;
+  if (!p.allFinite()) return r;
+  if (method_ == DistanceMethod::kEsdf) {
+    const Esdf::Result e = impl_->esdf.at(0)->Nearest(p);
+    if (!e.known) return r;
+    r.known = true;
+    r.nearest_class = e.nearest_class;
+    r.distance = Signed(*impl_->map, p, e.distance);
+    return r;
+  }
+  if (impl_->all.empty()) return r;
   const eval::Neighbor n = impl_->all_index->Nearest(p.cast<float>());
   if (n.index < 0 || n.distance > max_distance_) return r;
   r.known = true;
@@ -248,6 +286,17 @@ DistanceField::Result DistanceField::Nearest(const Eigen::Vector3d& p) const {
 DistanceField::Result DistanceField::NearestOfClass(const Eigen::Vector3d& p, uint8_t class_id) const {
   Result r;
   r.distance = static_cast<float>(max_distance_);
+  if (method_ == DistanceMethod::kEsdf) {
+    const Esdf* f = esdf(class_id);
+    GEOSEM_CHECK(f != nullptr && class_id != 0, "no distance field was built for class id ", int(class_id));
+    if (!p.allFinite()) return r;
+    const Esdf::Result e = f->Nearest(p);
+    if (!e.known) return r;
+    r.known = true;
+    r.nearest_class = class_id;
+    r.distance = Signed(*impl_->map, p, e.distance);
+    return r;
+  }
   const auto it = impl_->class_index.find(class_id);
   if (!p.allFinite() || it == impl_->class_index.end()) return r;
   const eval::Neighbor n = it->second->Nearest(p.cast<float>());

@@ -19,6 +19,7 @@
 #include "geosem/core/geometry.h"
 #include "geosem/core/image.h"
 #include "geosem/map/tsdf_map.h"
+#include "geosem/maptools/esdf.h"
 #include "geosem/mesh/mesher.h"
 
 namespace geosem::maptools {
@@ -62,13 +63,23 @@ ClassRaster RasterizeOnGrid(const std::vector<Eigen::Vector3f>& points, const st
 ImageRgb RasterImage(const ClassRaster& raster);
 
 // Distances to the surfaces of a mesh extracted from the map: to any surface, and per class.
-// Exact Euclidean distance to the nearest surface vertex (a k-d tree per class; vertices lie on
-// the zero crossing, at most 0.87 voxel apart on a surface), signed by the map's TSDF where the
-// query voxel is observed (negative behind a surface), capped at `max_distance`: beyond it, or
-// with no surface of that class, the distance is max_distance and `known` is false.
+// Sites are the mesh's vertices (they lie on the zero crossing, at most 0.87 voxel apart on a
+// surface). Two ways to find the nearest:
+//   kEsdf   the Euclidean distance field on the map's voxel grid (esdf.h), one for any class and
+//           one per class in `classes`, built once; within one voxel of the exact distance for
+//           >= 99 % of query points (MapTools tests), usually equal to it.
+//   kExact  a k-d tree per class over the vertices: the exact distance to the nearest vertex
+//           (the reference the ESDF is checked against; every class is available).
+// The distance is signed by the map's TSDF where the query voxel is observed (negative behind a
+// surface) and capped at `max_distance`: beyond it, or with no surface of that class, it is
+// max_distance and `known` is false.
+enum class DistanceMethod { kEsdf, kExact };
+const char* DistanceMethodName(DistanceMethod m);
+
 class DistanceField {
  public:
-  DistanceField(const TsdfMap& map, const TriangleMesh& mesh, double max_distance);
+  DistanceField(const TsdfMap& map, const TriangleMesh& mesh, double max_distance,
+                const std::vector<uint8_t>& classes = {}, DistanceMethod method = DistanceMethod::kEsdf);
   ~DistanceField();
   struct Result {
     float distance = 0;        // metres, signed (see above)
@@ -76,13 +87,18 @@ class DistanceField {
     bool known = false;
   };
   Result Nearest(const Eigen::Vector3d& p) const;
+  // kEsdf: `class_id` must be one of the constructor's `classes` (geosem::Error otherwise).
   Result NearestOfClass(const Eigen::Vector3d& p, uint8_t class_id) const;
   double max_distance() const { return max_distance_; }
+  DistanceMethod method() const { return method_; }
+  // kEsdf: the field of one class (0: any class), or nullptr.
+  const Esdf* esdf(uint8_t class_id) const;
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   double max_distance_;
+  DistanceMethod method_;
 };
 
 }  // namespace geosem::maptools

@@ -139,9 +139,14 @@ TEST(MapTools, MergingTwoHalvesEqualsTheWholeWithinRounding) {
 }
 
 // Distances against the scene's exact geometry: within one voxel for >= 99 % of query points
-// that lie within the maximum distance of a surface, per class too; and exactly the brute-force
-// distance to the mesh's vertices.
-TEST(MapTools, DistanceFieldMatchesTheExactGeometryAndBruteForce) {
+// that lie within the maximum distance of a surface, per class too; against the brute-force
+// distance to the mesh's vertices: exactly (k-d trees), or within one voxel for >= 99 % and within
+// a tenth of a voxel for >= 99 % of them (the ESDF).
+class DistanceFieldTest : public ::testing::TestWithParam<DistanceMethod> {};
+
+TEST_P(DistanceFieldTest, MatchesTheExactGeometryAndBruteForce) {
+  const DistanceMethod method = GetParam();
+  const bool exact = method == DistanceMethod::kExact;
   const AnalyticScene scene = Scene();
   const auto mo = MapOptions(SemanticFusion::kAverage);
   const auto frames = Frames(scene, 12, mo.class_ids);
@@ -149,10 +154,11 @@ TEST(MapTools, DistanceFieldMatchesTheExactGeometryAndBruteForce) {
   const TriangleMesh mesh = MeshMap(map, 2.0);
   ASSERT_GT(mesh.num_vertices(), 1000u);
   const double max_d = 1.0;
-  const DistanceField field(map, mesh, max_d);
+  const DistanceField field(map, mesh, max_d, {ClassTable::kHedge, ClassTable::kTree}, method);
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> ux(-1.5, 1.5), uz(0.05, 1.5);
-  size_t n = 0, within = 0, hedge_n = 0, hedge_within = 0;
+  size_t n = 0, within = 0, hedge_n = 0, hedge_within = 0, brute_within = 0, brute_equal = 0;
+  float brute_worst = 0;
   for (int q = 0; q < 2000; ++q) {
     const Eigen::Vector3d p(ux(rng), ux(rng), uz(rng));
     const double truth = std::abs(scene.SignedDistance(p));
@@ -166,7 +172,10 @@ TEST(MapTools, DistanceFieldMatchesTheExactGeometryAndBruteForce) {
       if (mesh.vertex_labels[i] == ClassTable::kHedge) best_hedge = std::min(best_hedge, d);
     }
     ASSERT_TRUE(r.known);
-    EXPECT_NEAR(std::abs(r.distance), best, 1e-5);
+    if (exact) EXPECT_NEAR(std::abs(r.distance), best, 1e-5);
+    brute_within += std::abs(std::abs(r.distance) - best) <= mo.voxel_size;
+    brute_equal += std::abs(std::abs(r.distance) - best) <= 0.1 * mo.voxel_size;
+    brute_worst = std::max(brute_worst, std::abs(std::abs(r.distance) - best));
     ++n;
     within += std::abs(std::abs(r.distance) - truth) <= mo.voxel_size;
     // Per class: the hedge box, against its exact distance.
@@ -176,22 +185,107 @@ TEST(MapTools, DistanceFieldMatchesTheExactGeometryAndBruteForce) {
     if (hedge_truth > 0 && hedge_truth < 0.8 * max_d) {
       const auto rh = field.NearestOfClass(p, ClassTable::kHedge);
       ASSERT_TRUE(rh.known);
-      EXPECT_NEAR(std::abs(rh.distance), best_hedge, 1e-5);
+      if (exact) EXPECT_NEAR(std::abs(rh.distance), best_hedge, 1e-5);
+      brute_within += std::abs(std::abs(rh.distance) - best_hedge) <= mo.voxel_size;
+      brute_equal += std::abs(std::abs(rh.distance) - best_hedge) <= 0.1 * mo.voxel_size;
+      brute_worst = std::max(brute_worst, std::abs(std::abs(rh.distance) - best_hedge));
       ++hedge_n;
       hedge_within += std::abs(std::abs(rh.distance) - hedge_truth) <= mo.voxel_size;
     }
   }
-  std::printf("distance field: %zu of %zu queries within one voxel of the exact distance, hedge %zu of %zu\n", within, n,
-              hedge_within, hedge_n);
+  std::printf("distance field (%s): %zu of %zu queries within one voxel of the exact distance, hedge %zu of %zu; "
+              "against brute force %zu of %zu within a voxel, %zu within 0.1 voxel, worst %.3f voxel\n",
+              DistanceMethodName(method), within, n, hedge_within, hedge_n, brute_within, n + hedge_n, brute_equal,
+              brute_worst / mo.voxel_size);
   ASSERT_GT(n, 500u);
   ASSERT_GT(hedge_n, 100u);
   EXPECT_GE(double(within) / n, 0.99) << within << " of " << n;
   EXPECT_GE(double(hedge_within) / hedge_n, 0.99) << hedge_within << " of " << hedge_n;
+  EXPECT_GE(double(brute_within) / (n + hedge_n), 0.99) << brute_within << " of " << n + hedge_n;
+  EXPECT_GE(double(brute_equal) / (n + hedge_n), 0.99) << brute_equal << " of " << n + hedge_n;
   // Far from everything: the maximum, marked unknown, never garbage.
   const auto far = field.Nearest(Eigen::Vector3d(100, 100, 100));
   EXPECT_FALSE(far.known);
   EXPECT_EQ(far.distance, float(max_d));
   EXPECT_FALSE(field.NearestOfClass(Eigen::Vector3d(0, 0, 0.5), ClassTable::kTree).known);  // no tree in the map
+  EXPECT_FALSE(field.Nearest(Eigen::Vector3d(std::nan(""), 0, 0)).known);
+  EXPECT_FALSE(field.Nearest(Eigen::Vector3d(1e12, 0, 0)).known);
+}
+
+INSTANTIATE_TEST_SUITE_P(Methods, DistanceFieldTest, ::testing::Values(DistanceMethod::kEsdf, DistanceMethod::kExact),
+                         [](const auto& info) { return std::string(DistanceMethodName(info.param)); });
+
+// The ESDF against a slow reference: at every voxel it allocated, the distance from the voxel
+// centre to its site is the distance to the nearest of all sites (brute force) within a small
+// fraction of a voxel, and exactly equal for nearly all voxels; every voxel centre within
+// max_distance of a site has a site; far away, unknown. Random sites on a sphere, a plane and a
+// scattered cloud, with negative coordinates (blocks below zero).
+TEST(Esdf, VoxelDistancesMatchBruteForceOverAllSites) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<Eigen::Vector3f> sites;
+  std::vector<uint8_t> labels;
+  for (int i = 0; i < 800; ++i) {
+    Eigen::Vector3f d(u(rng), u(rng), u(rng));
+    if (d.norm() < 1e-3f) continue;
+    sites.push_back(Eigen::Vector3f(-0.3f, 0.2f, 0.1f) + 0.35f * d.normalized()), labels.push_back(1);
+  }
+  for (int i = 0; i < 600; ++i) sites.push_back(Eigen::Vector3f(u(rng), u(rng), -0.4f)), labels.push_back(2);
+  for (int i = 0; i < 40; ++i) sites.push_back(Eigen::Vector3f(u(rng), u(rng), u(rng))), labels.push_back(3);
+  const double h = 0.05, max_d = 0.4;
+  const Esdf field(sites, labels, h, max_d);
+  size_t checked = 0, equal = 0, missing = 0;
+  double worst = 0;
+  for (int z = -30; z <= 30; ++z)
+    for (int y = -30; y <= 30; ++y)
+      for (int x = -30; x <= 30; ++x) {
+        const Eigen::Vector3i v(x, y, z);
+        const Eigen::Vector3f c = v.cast<float>() * float(h);
+        float best = std::numeric_limits<float>::infinity();
+        for (const auto& s : sites) best = std::min(best, (c - s).norm());
+        const float got = field.VoxelDistance(v);
+        if (best <= max_d && !std::isfinite(got)) ++missing;
+        if (!std::isfinite(got)) continue;
+        ASSERT_GE(got, best - 1e-5f);  // a real site: never nearer than the nearest
+        ++checked;
+        equal += got - best <= 1e-5f;
+        worst = std::max(worst, double(got - best));
+      }
+  std::printf("ESDF: %zu voxels checked, %zu exactly the nearest site, worst %.3f voxel, %zu blocks, %zu relaxations, "
+              "%.1f ms\n", checked, equal, worst / h, field.num_blocks(), field.relaxations(), field.build_ms());
+  EXPECT_EQ(missing, 0u);
+  ASSERT_GT(checked, 50000u);
+  EXPECT_GE(double(equal) / checked, 0.99);
+  EXPECT_LE(worst, 0.25 * h);
+  // Query points between voxel centres: the nearest of all sites, within a tenth of a voxel.
+  std::uniform_real_distribution<double> uq(-1.2, 1.2);
+  size_t queries = 0, close = 0;
+  for (int q = 0; q < 3000; ++q) {
+    const Eigen::Vector3d p(uq(rng), uq(rng), uq(rng));
+    double best = 1e9;
+    int best_i = -1;
+    for (size_t i = 0; i < sites.size(); ++i) {
+      const double d = (p - sites[i].cast<double>()).norm();
+      if (d < best) best = d, best_i = int(i);
+    }
+    const auto r = field.Nearest(p);
+    if (best > max_d) {
+      EXPECT_FALSE(r.known && r.distance < best - 1e-5) << "a site nearer than the nearest";
+      continue;
+    }
+    ASSERT_TRUE(r.known) << p.transpose() << " is " << best << " m from a site";
+    ++queries;
+    close += std::abs(r.distance - best) <= 0.1 * h;
+    if (std::abs(r.distance - best) <= 1e-6) EXPECT_EQ(r.nearest_class, labels[best_i]);
+  }
+  EXPECT_GE(double(close) / queries, 0.995) << close << " of " << queries;
+  EXPECT_FALSE(field.Nearest(Eigen::Vector3d(50, 50, 50)).known);
+  EXPECT_EQ(field.Nearest(Eigen::Vector3d(50, 50, 50)).distance, float(max_d));
+  EXPECT_THROW(Esdf(sites, labels, 0.0, 1.0), Error);
+  EXPECT_THROW(Esdf(sites, labels, 0.05, -1.0), Error);
+  EXPECT_THROW(Esdf({Eigen::Vector3f(1e9f, 0, 0)}, {}, 0.05, 1.0), Error);
+  const Esdf empty({}, {}, 0.05, 1.0);
+  EXPECT_FALSE(empty.Nearest(Eigen::Vector3d::Zero()).known);
 }
 
 // The top-down raster: the highest surface's class per cell (the sphere and the hedge above the
