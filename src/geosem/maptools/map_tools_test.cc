@@ -172,7 +172,9 @@ TEST_P(DistanceFieldTest, MatchesTheExactGeometryAndBruteForce) {
       if (mesh.vertex_labels[i] == ClassTable::kHedge) best_hedge = std::min(best_hedge, d);
     }
     ASSERT_TRUE(r.known);
-    if (exact) EXPECT_NEAR(std::abs(r.distance), best, 1e-5);
+    if (exact) {
+      EXPECT_NEAR(std::abs(r.distance), best, 1e-5);
+    }
     brute_within += std::abs(std::abs(r.distance) - best) <= mo.voxel_size;
     brute_equal += std::abs(std::abs(r.distance) - best) <= 0.1 * mo.voxel_size;
     brute_worst = std::max(brute_worst, std::abs(std::abs(r.distance) - best));
@@ -185,7 +187,9 @@ TEST_P(DistanceFieldTest, MatchesTheExactGeometryAndBruteForce) {
     if (hedge_truth > 0 && hedge_truth < 0.8 * max_d) {
       const auto rh = field.NearestOfClass(p, ClassTable::kHedge);
       ASSERT_TRUE(rh.known);
-      if (exact) EXPECT_NEAR(std::abs(rh.distance), best_hedge, 1e-5);
+      if (exact) {
+        EXPECT_NEAR(std::abs(rh.distance), best_hedge, 1e-5);
+      }
       brute_within += std::abs(std::abs(rh.distance) - best_hedge) <= mo.voxel_size;
       brute_equal += std::abs(std::abs(rh.distance) - best_hedge) <= 0.1 * mo.voxel_size;
       brute_worst = std::max(brute_worst, std::abs(std::abs(rh.distance) - best_hedge));
@@ -276,7 +280,9 @@ TEST(Esdf, VoxelDistancesMatchBruteForceOverAllSites) {
     ASSERT_TRUE(r.known) << p.transpose() << " is " << best << " m from a site";
     ++queries;
     close += std::abs(r.distance - best) <= 0.1 * h;
-    if (std::abs(r.distance - best) <= 1e-6) EXPECT_EQ(r.nearest_class, labels[best_i]);
+    if (std::abs(r.distance - best) <= 1e-6) {
+      EXPECT_EQ(r.nearest_class, labels[best_i]);
+    }
   }
   EXPECT_GE(double(close) / queries, 0.995) << close << " of " << queries;
   EXPECT_FALSE(field.Nearest(Eigen::Vector3d(50, 50, 50)).known);
