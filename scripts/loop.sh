@@ -34,7 +34,7 @@ for g in $GARDENS; do
       echo "[loop] $name: route loop $loop m, $FRAMES rig positions $step m apart"
       "$B" synth --scene "$g" --env "$e" --frames "$FRAMES" --step "$step" --out "$OUT/data_$name" --quiet
     fi
-    if [ ! -f "$OUT/run_$name/geosem-manifest.json" ]; then
+    if [ ! -f "$OUT/run_$name/geosem-manifest.json" ] || ! grep -q mesh_faces "$OUT/run_$name/timings.json"; then
       /usr/bin/time -v "$B" run --sequence "$seq" --model "$MODEL" --save-frames 2 --out "$OUT/run_$name" --overwrite \
         --quiet 2> "$OUT/run_$name.time" | tail -3
     fi
@@ -62,6 +62,7 @@ for g in gardens:
         info = json.load(open(os.path.join(out, 'run_%s.mapinfo.json' % name)))
         rss = int(re.search(r'Maximum resident set size \(kbytes\): (\d+)', open(os.path.join(out, 'run_%s.time' % name)).read()).group(1))
         iv, mesh, mb = t['frame_interval_ms'], t['mesh_ms'], t['mesh_blocks']
+        mf = t.get('mesh_faces') or [0] * len(mesh)  # runs before mesh_faces was written have none
         n = len(iv); f = max(1, n // 5)
         med = lambda v: statistics.median(v)
         row = {
@@ -74,6 +75,9 @@ for g in gardens:
             'last_over_first': med(iv[-f:]) / med(iv[:f]),
             'mesh_ms_first_fifth': med(mesh[:f]), 'mesh_ms_last_fifth': med(mesh[-f:]),
             'mesh_blocks_first_fifth': med(mb[:f]), 'mesh_blocks_last_fifth': med(mb[-f:]),
+            'mesh_faces_first_fifth': med(mf[:f]), 'mesh_faces_last_fifth': med(mf[-f:]),
+            'mesh_ns_per_face_first_fifth': med([1e6 * m / x for m, x in zip(mesh[:f], mf[:f]) if x] or [0]),
+            'mesh_ns_per_face_last_fifth': med([1e6 * m / x for m, x in zip(mesh[-f:], mf[-f:]) if x] or [0]),
             'stereo_ms_median': med(t['stereo_ms']), 'net_ms_median': med(t['net_ms']),
             'peak_rss_mb': rss / 1024, 'map_blocks': info['blocks'], 'map_memory_mb': info['memory_bytes'] / 1e6,
             'bytes_per_allocated_voxel': info['memory_bytes'] / info['voxels_allocated'],
@@ -87,14 +91,15 @@ res = {'cpu': cpu, 'frames': frames, 'rows': rows,
 json.dump(res, open(os.path.join(out, 'loop_results.json'), 'w'), indent=2)
 md = ['# Whole-garden loops (%d rig positions, %s)' % (frames, cpu), '',
       'Reference measured in the same run: SGBM (the stereo stage) and network medians per pair.', '',
-      '| garden | lighting | pairs | 3DRMS acc. | completeness | GT depth: acc. / compl. | of GT depth\'s | wall | per pair first / last fifth | SGBM / net ms | mesh ms (blocks) first / last fifth | peak RSS | map | B / voxel |',
-      '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+      '| garden | lighting | pairs | 3DRMS acc. | completeness | GT depth: acc. / compl. | of GT depth\'s | wall | per pair first / last fifth | SGBM / net ms | mesh ms (blocks, faces) first / last fifth | mesh ns per face first / last | peak RSS | map | B / voxel |',
+      '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
 for r in rows:
-    md.append('| %04d | %s | %d | %.4f m | %.1f %% | %.4f m / %.1f %% | %.0f %% | %.0f s | %.0f / %.0f ms (x%.2f) | %.0f / %.0f | %.1f (%d) / %.1f (%d) | %.0f MB | %d blocks, %.0f MB | %.1f |' % (
+    md.append('| %04d | %s | %d | %.4f m | %.1f %% | %.4f m / %.1f %% | %.0f %% | %.0f s | %.0f / %.0f ms (x%.2f) | %.0f / %.0f | %.1f (%d, %d) / %.1f (%d, %d) | %.0f / %.0f | %.0f MB | %d blocks, %.0f MB | %.1f |' % (
         r['garden'], r['lighting'], r['pairs'], r['rdms_accuracy_m'], 100 * r['completeness'], r['gt_depth_rdms_accuracy_m'],
         100 * r['gt_depth_completeness'], 100 * r['completeness_of_gt_depths'], r['stream_s'], r['per_pair_ms_first_fifth'],
         r['per_pair_ms_last_fifth'], r['last_over_first'], r['stereo_ms_median'], r['net_ms_median'], r['mesh_ms_first_fifth'], r['mesh_blocks_first_fifth'],
-        r['mesh_ms_last_fifth'], r['mesh_blocks_last_fifth'], r['peak_rss_mb'], r['map_blocks'], r['map_memory_mb'],
+        r['mesh_faces_first_fifth'], r['mesh_ms_last_fifth'], r['mesh_blocks_last_fifth'], r['mesh_faces_last_fifth'],
+        r['mesh_ns_per_face_first_fifth'], r['mesh_ns_per_face_last_fifth'], r['peak_rss_mb'], r['map_blocks'], r['map_memory_mb'],
         r['bytes_per_allocated_voxel']))
 open(os.path.join(out, 'loop_results.md'), 'w').write('\n'.join(md) + '\n')
 print('\n'.join(md))

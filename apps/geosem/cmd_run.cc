@@ -220,6 +220,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   bool have_2d = false, have_raw = false;
   std::vector<pipeline::StageTimes> times;  // per pair, in stream order
   std::vector<size_t> mesh_blocks;            // blocks re-meshed per pair
+  std::vector<size_t> mesh_faces;             // triangles they gave
   Stopwatch stream_watch;
   std::vector<double> done_at;
   Progress progress("run", n, "pairs", !a.quiet);
@@ -250,6 +251,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                          }
                          times.push_back(r.times);
                          mesh_blocks.push_back(r.mesh_blocks);
+                         mesh_faces.push_back(r.mesh_faces);
                          progress.Advance();
                        });
   progress.Finish();
@@ -292,6 +294,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   for (size_t i = 0; i < done_at.size(); ++i) interval.push_back(done_at[i] - (i ? done_at[i - 1] : 0.0));
   t["frame_interval_ms"] = interval;
   t["mesh_blocks"] = mesh_blocks;
+  t["mesh_faces"] = mesh_faces;
   t["median"] = med;
   t["pairs"] = sum.frames;
   t["stream_ms"] = stream_ms;

@@ -156,8 +156,10 @@ void IncrementalMesher::MeshBlocks(const TsdfMap& map, const std::vector<int32_t
   ParallelFor(slots.size(), options_.threads, 4, [&](size_t b, size_t e) {
     for (size_t i = b; i < e; ++i) results[i] = MeshBlock(map, slots[i], options_);
   });
+  last_update_faces_ = 0;
   for (size_t i = 0; i < slots.size(); ++i) {
     const uint64_t key = map.block_key(slots[i]);
+    last_update_faces_ += results[i].faces.size();
     if (results[i].faces.empty()) meshes_.erase(key);
     else meshes_[key] = std::move(results[i]);
   }

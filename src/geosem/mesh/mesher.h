@@ -66,6 +66,8 @@ class IncrementalMesher {
   TriangleMesh Assemble() const;
 
   size_t num_block_meshes() const { return meshes_.size(); }
+  // Triangles the last Update / UpdateAll produced (the work of marching cubes it did).
+  size_t last_update_faces() const { return last_update_faces_; }
   void Clear() { meshes_.clear(); }
 
  private:
@@ -77,6 +79,7 @@ class IncrementalMesher {
   // what changed, not the size of the map.
   uint64_t seen_generation_ = ~uint64_t{0};
   int32_t seen_blocks_ = 0;
+  size_t last_update_faces_ = 0;
 };
 
 // Meshes one block's cells (exposed for tests and benchmarks).

@@ -323,6 +323,7 @@ void Mapper::RunFuse(Work* w) {
   if (options_.incremental) {
     Stopwatch mw;
     r.mesh_blocks = impl_->mesher.Update(&impl_->map);
+    r.mesh_faces = impl_->mesher.last_update_faces();
     r.times.mesh_ms = mw.ElapsedMs();
   }
   // Hand the inputs out without copying (the frame is done with them).

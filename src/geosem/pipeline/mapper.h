@@ -124,6 +124,7 @@ struct FrameReport {
   std::string error;
   StageTimes times;
   size_t mesh_blocks = 0;    // blocks re-meshed after this frame (incremental)
+  size_t mesh_faces = 0;     // triangles those blocks gave (the meshing work done)
   filter::FilterStats filter;
   IntegrateStats integrate;
   DepthImage raw_depth;      // stereo depth: the network's input when it runs, else the fused
