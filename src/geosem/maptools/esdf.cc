@@ -22,11 +22,14 @@ inline int LocalOf(int v, int b) { return v - 8 * b; }
 }  // namespace
 
 Esdf::Esdf(std::vector<Eigen::Vector3f> sites, std::vector<uint8_t> site_labels, double voxel_size,
-           double max_distance)
+           double max_distance, int connectivity)
     : voxel_size_(voxel_size),
       max_distance_(max_distance),
+      connectivity_(connectivity),
       sites_(std::move(sites)),
       labels_(std::move(site_labels)) {
+  GEOSEM_CHECK(connectivity == 6 || connectivity == 18 || connectivity == 26, "--connectivity expects 6, 18 or 26, got ",
+               connectivity);
   GEOSEM_CHECK(std::isfinite(voxel_size) && voxel_size > 0, "ESDF voxel size must be > 0 metres, got ",
                voxel_size);
   GEOSEM_CHECK(std::isfinite(max_distance) && max_distance > 0, "--max-distance must be > 0 metres, got ",
@@ -113,12 +116,16 @@ void Esdf::Build() {
     int dx, dy, dz, didx;
   };
   std::array<Offset, 26> offsets;
+  int num_offsets = 0;
   {
-    int n = 0;
+    const int conn = connectivity_;
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx)
-          if (dx || dy || dz) offsets[n++] = {dx, dy, dz, dx + kSide * dy + kSide * kSide * dz};
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int k = std::abs(dx) + std::abs(dy) + std::abs(dz);
+          if (k == 0 || (conn == 6 && k > 1) || (conn == 18 && k > 2)) continue;
+          offsets[num_offsets++] = {dx, dy, dz, dx + kSide * dy + kSide * kSide * dz};
+        }
   }
   // Propagation in order of distance, bucket by bucket (label-correcting within a bucket; what a
   // bucket's voxels add to the bucket itself is processed in the same pass). Sorting each pass by
@@ -139,7 +146,8 @@ void Esdf::Build() {
                     ez = (o.z() + lz) * hf - sites_[site].z();
         const bool interior =
             lx > 0 && lx < kSide - 1 && ly > 0 && ly < kSide - 1 && lz > 0 && lz < kSide - 1;
-        for (const Offset& off : offsets) {
+        for (int oi = 0; oi < num_offsets; ++oi) {
+          const Offset& off = offsets[oi];
           const float fx = ex + off.dx * hf, fy = ey + off.dy * hf, fz = ez + off.dz * hf;
           const float c2 = fx * fx + fy * fy + fz * fz;
           // Only outwards: a neighbour nearer to this site than this voxel was reached first.

@@ -7,8 +7,9 @@
 // zero crossings, on the edges between voxel centres), all of them or those of one class. The
 // field is sparse, in 8x8x8 blocks like the map, allocated only within reach of a site.
 //
-// How it is computed: in one pass after mapping, not incrementally. Every voxel is seeded with
-// the nearest site inside it; then sites spread to the 26 neighbours in order of distance (a
+// How it is computed: in one pass after mapping, not incrementally. Every voxel within one voxel
+// of a site is seeded with the nearest such site, measured directly; then sites spread to the
+// 26 (or 6) neighbours in order of distance (a
 // bucketed Dijkstra over the grid that carries the site, not a distance, so the distance stays
 // Euclidean instead of a chamfer sum: "vector propagation", as nvblox and FIESTA do). A voxel
 // keeps a neighbour's site when that site is nearer to its centre than its own. This is exact
@@ -39,8 +40,11 @@ class Esdf {
   // `sites` in world metres, `site_labels` their class ids (same length, or empty: class 0);
   // `voxel_size` > 0 and `max_distance` > 0 in metres. Voxels are filled up to max_distance plus
   // 1.8 voxels from a site, so every query point within max_distance has the voxels it reads.
-  Esdf(std::vector<Eigen::Vector3f> sites, std::vector<uint8_t> site_labels, double voxel_size,
-       double max_distance);
+  // `connectivity`: the neighbours a site spreads to, 26 (faces, edges and corners) or 6 (faces
+  // only: 1.7x faster on a whole-loop map, voxel-centre distances up to 0.3 voxel long instead of
+  // 0.14; docs/maps.md) or 18.
+  Esdf(std::vector<Eigen::Vector3f> sites, std::vector<uint8_t> site_labels, double voxel_size, double max_distance,
+       int connectivity = 26);
 
   struct Result {
     float distance = 0;         // metres, unsigned; max_distance when !known
@@ -82,6 +86,7 @@ class Esdf {
   void Build();
 
   double voxel_size_, max_distance_;
+  int connectivity_;
   std::vector<Eigen::Vector3f> sites_;
   std::vector<uint8_t> labels_;
   BlockHashTable table_;

@@ -219,7 +219,7 @@ struct DistanceField::Impl {
 };
 
 DistanceField::DistanceField(const TsdfMap& map, const TriangleMesh& mesh, double max_distance,
-                             const std::vector<uint8_t>& classes, DistanceMethod method)
+                             const std::vector<uint8_t>& classes, DistanceMethod method, int esdf_connectivity)
     : impl_(std::make_unique<Impl>()), max_distance_(max_distance), method_(method) {
   GEOSEM_CHECK(std::isfinite(max_distance) && max_distance > 0, "--max-distance must be > 0 metres, got ", max_distance);
   impl_->map = &map;
@@ -242,7 +242,8 @@ DistanceField::DistanceField(const TsdfMap& map, const TriangleMesh& mesh, doubl
     std::vector<uint8_t> site_labels;
     for (size_t i = 0; i < mesh.vertices.size(); ++i)
       if (ids[k] == 0 || labels[i] == ids[k]) sites.push_back(mesh.vertices[i]), site_labels.push_back(labels[i]);
-    fields[k] = std::make_unique<Esdf>(std::move(sites), std::move(site_labels), map.voxel_size(), max_distance);
+    fields[k] = std::make_unique<Esdf>(std::move(sites), std::move(site_labels), map.voxel_size(), max_distance,
+                                       esdf_connectivity);
   });
   for (size_t k = 0; k < ids.size(); ++k) impl_->esdf[ids[k]] = std::move(fields[k]);
 }

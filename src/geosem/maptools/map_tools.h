@@ -79,7 +79,8 @@ const char* DistanceMethodName(DistanceMethod m);
 class DistanceField {
  public:
   DistanceField(const TsdfMap& map, const TriangleMesh& mesh, double max_distance,
-                const std::vector<uint8_t>& classes = {}, DistanceMethod method = DistanceMethod::kEsdf);
+                const std::vector<uint8_t>& classes = {}, DistanceMethod method = DistanceMethod::kEsdf,
+                int esdf_connectivity = 26);
   ~DistanceField();
   struct Result {
     float distance = 0;        // metres, signed (see above)

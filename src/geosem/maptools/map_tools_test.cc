@@ -292,6 +292,27 @@ TEST(Esdf, VoxelDistancesMatchBruteForceOverAllSites) {
   EXPECT_THROW(Esdf({Eigen::Vector3f(1e9f, 0, 0)}, {}, 0.05, 1.0), Error);
   const Esdf empty({}, {}, 0.05, 1.0);
   EXPECT_FALSE(empty.Nearest(Eigen::Vector3d::Zero()).known);
+  EXPECT_THROW(Esdf(sites, labels, 0.05, 1.0, 8), Error);
+  // Six neighbours: faster, a little less exact, still within a third of a voxel everywhere.
+  const Esdf six(sites, labels, h, max_d, 6);
+  size_t six_checked = 0, six_equal = 0;
+  double six_worst = 0;
+  for (int z = -30; z <= 30; z += 2)
+    for (int y = -30; y <= 30; ++y)
+      for (int x = -30; x <= 30; ++x) {
+        const Eigen::Vector3i v(x, y, z);
+        const float got = six.VoxelDistance(v);
+        if (!std::isfinite(got)) continue;
+        const Eigen::Vector3f c = v.cast<float>() * float(h);
+        float best = std::numeric_limits<float>::infinity();
+        for (const auto& s : sites) best = std::min(best, (c - s).norm());
+        ++six_checked;
+        six_equal += got - best <= 1e-5f;
+        six_worst = std::max(six_worst, double(got - best));
+      }
+  std::printf("ESDF, 6 neighbours: %zu of %zu voxels exact, worst %.3f voxel\n", six_equal, six_checked, six_worst / h);
+  EXPECT_GE(double(six_equal) / six_checked, 0.97);
+  EXPECT_LE(six_worst, 0.35 * h);
 }
 
 // The top-down raster: the highest surface's class per cell (the sphere and the hedge above the
