@@ -54,8 +54,8 @@ void BM_PipelinePerPair(benchmark::State& state) {
   const io::Sequence seq = io::Sequence::Open(SequenceDir());
   pipeline::MapperOptions o;
 #ifndef GEOSEM_HAVE_TORCH
-  o.depth = "sgbm";
-  o.labels = "gt";
+  o.depth = pipeline::DepthSource::kSgbm;
+  o.labels = pipeline::LabelSource::kGt;
 #endif
   o.overlap = overlap;
   if (state.range(1) != 0) {  // stereo agreement with an ELAS run beside the network's SGBM input

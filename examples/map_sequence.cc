@@ -20,8 +20,8 @@ int main(int argc, char** argv) {
   }
   try {
     geosem::pipeline::MapperOptions options;  // the paper's best setting: network, gradient filter, 3 cm
-    if (argc > 3) options.depth = argv[3];
-    if (argc > 4) options.labels = argv[4];
+    if (argc > 3) options.depth = geosem::pipeline::ParseDepthSource(argv[3]);
+    if (argc > 4) options.labels = geosem::pipeline::ParseLabelSource(argv[4]);
     geosem::pipeline::Mapper mapper(options);
 
     const geosem::io::Sequence seq = geosem::io::Sequence::Open(argv[1]);

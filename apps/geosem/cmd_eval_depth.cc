@@ -13,6 +13,7 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/io/run_folder.h"
 #include "geosem/core/error.h"
@@ -115,9 +116,9 @@ int RunEvalDepth(const EvalDepthArgs& a) {
   // "kitti_background_fill": predictions filled first (FillHolesBackground), density 1.
   j["protocol"] = a.fill_holes ? "kitti_background_fill" : "sparse";
   j["per_camera"] = per_cam;
-  const std::string json = a.json.empty() ? a.pred + "/eval_depth.json" : a.json;
+  const std::string json = a.json.empty() ? io::run_layout::RunFile(a.pred, io::run_layout::kEvalDepth) : a.json;
   if (a.json.empty())
-    io::WriteRunFolderAnnex(a.pred, "eval_depth.json", j.dump(2) + "\n");
+    io::WriteRunFolderAnnex(a.pred, io::run_layout::kEvalDepth, j.dump(2) + "\n");
   else {
     WriteFileAtomic(json, [&](std::ostream& os) { os << j.dump(2) << "\n"; });
     io::AnnexIfInsideRunFolder(json);

@@ -11,6 +11,7 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/io/run_folder.h"
 #include "geosem/core/error.h"
@@ -53,9 +54,9 @@ int RunEvalSemantics(const EvalSemanticsArgs& a) {
   nlohmann::json j = eval::SemanticFolderToJson(r, o);
   j["pred"] = a.pred;
   j["sequence"] = a.sequence;
-  const std::string json = a.json.empty() ? a.pred + "/eval_semantics.json" : a.json;
+  const std::string json = a.json.empty() ? io::run_layout::RunFile(a.pred, io::run_layout::kEvalSemantics) : a.json;
   if (a.json.empty())
-    io::WriteRunFolderAnnex(a.pred, "eval_semantics.json", j.dump(2) + "\n");
+    io::WriteRunFolderAnnex(a.pred, io::run_layout::kEvalSemantics, j.dump(2) + "\n");
   else {
     WriteFileAtomic(json, [&](std::ostream& os) { os << j.dump(2) << "\n"; });
     io::AnnexIfInsideRunFolder(json);

@@ -29,6 +29,7 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/output_guard.h"
@@ -76,13 +77,11 @@ struct ExpArgs {
 };
 
 // One frame's inputs, computed once: what every setting fuses.
+// A frame as Perception saw it once (network depth, labels and probabilities, SGBM as
+// raw_depth, the GT), plus ELAS when a setting needs it; every setting filters and fuses it.
 struct CachedFrame {
-  View left;              // camera, pose, GT depth and labels
-  std::string where;
-  DepthImage sgbm, elas;  // raw stereo
-  DepthImage net_depth;
-  LabelImage net_labels;
-  ClassScores net_scores;
+  pipeline::PerceivedFrame net;
+  DepthImage elas;
 };
 
 struct Setting {
@@ -163,39 +162,33 @@ class Experiment {
     }
     const bool agree_elas = s.depth == "net" && s.agree > 0 && s.agree_source == "elas";
     LoadFrames(s.depth == "elas" || agree_elas);
-    pipeline::MapperOptions o;
-    o.depth = "given";
-    o.labels = "given";
-    o.filter = filter::DepthFilterOptions::Preset(s.filter, s.Gradient(a_), s.Radius(a_));
+    filter::DepthFilterOptions filter = filter::DepthFilterOptions::Preset(s.filter, s.Gradient(a_), s.Radius(a_));
+    filter.require_stereo_support = s.Support(a_) && s.depth == "net";
+    if (s.depth == "net") filter.max_stereo_disagreement = s.agree;
+    pipeline::SemanticMapperOptions o;
     o.integrate.max_range = s.max_range;
     o.map.voxel_size = s.voxel;
     o.min_weight = s.MinWeight(a_);
-    o.filter.require_stereo_support = s.Support(a_) && s.depth == "net";
-    if (s.depth == "net") o.filter.max_stereo_disagreement = s.agree;
-    pipeline::Mapper m(o);
-    size_t next = 0;
+    pipeline::SemanticMapper m(o);
     Stopwatch fuse_watch;
-    m.ProcessStream(
-        [&](pipeline::FrameInput* in) {
-          if (next >= frames_.size()) return false;
-          const CachedFrame& f = frames_[next++];
-          *in = pipeline::FrameInput();
-          in->pair.left = f.left;
-          in->where = f.where;
-          in->depth = s.depth == "net" ? f.net_depth
-                      : s.depth == "sgbm" ? f.sgbm
-                      : s.depth == "elas" ? f.elas
-                                          : f.left.depth;
-          if (s.depth == "net") in->raw_depth = agree_elas ? f.elas : f.sgbm;
-          if (s.labels == "net") {
-            in->scores = f.net_scores;
-            in->labels = f.net_labels;
-          } else {
-            in->labels = f.left.labels;
-          }
-          return true;
-        },
-        [](pipeline::FrameReport&) {});
+    const DepthImage no_stereo;
+    for (const CachedFrame& c : frames_) {
+      const pipeline::PerceivedFrame& n = c.net;
+      pipeline::PerceivedFrame f;
+      f.where = n.where;
+      f.camera = n.camera;
+      f.cam_from_world = n.cam_from_world;
+      f.depth = s.depth == "net" ? n.depth : s.depth == "sgbm" ? n.raw_depth : s.depth == "elas" ? c.elas : n.gt_depth;
+      if (s.labels == "net") {
+        f.scores = n.scores;
+        f.labels = n.labels;
+      } else {
+        f.labels = n.gt_labels;
+      }
+      const DepthImage* stereo = s.depth != "net" ? &no_stereo : agree_elas ? &c.elas : &n.raw_depth;
+      pipeline::FinishFrame(&f, filter, stereo, m.map().class_ids());
+      m.Integrate(f);
+    }
     const TriangleMesh mesh = m.Finish();
     const double fuse_ms = fuse_watch.ElapsedMs();
     GEOSEM_CHECK(mesh.num_faces() > 0, s.name, ": the map has no surface");
@@ -295,18 +288,16 @@ class Experiment {
     so.cams.clear();
     for (int p : a_.pairs) so.cams.push_back(2 * p);
     pipeline::SequenceSource src(*seq_, so);
-    std::unique_ptr<pipeline::Mapper> net;
+    std::unique_ptr<pipeline::Perception> net;
     if (first) {
-      pipeline::MapperOptions o;  // network depth + probabilities; its fusion is not used
+      pipeline::PerceptionOptions o;  // network depth + probabilities, unfiltered
       o.model = a_.model;
       o.full_res_raw = a_.full_res_raw;
       o.flip_average = a_.flip_average;
       if (!a_.net_work_size.empty())
         cli::ParseSize(a_.net_work_size, "--net-work-size", &o.net_work_width, &o.net_work_height);
-      o.keep_scores = true;
       o.filter = filter::DepthFilterOptions::Preset("none");
-      o.incremental = false;
-      net = std::make_unique<pipeline::Mapper>(o);
+      net = std::make_unique<pipeline::Perception>(o, TsdfMapOptions().class_ids);
     }
     stereo::RawDepthOptions elas;
     elas.method = "elas";
@@ -316,16 +307,9 @@ class Experiment {
     while (src.Next(&in)) {
       if (first) {
         CachedFrame f;
-        f.left = in.pair.left;
-        f.left.rgb = ImageRgb();
-        f.where = in.where;
-        StereoFrame pair = in.pair;
-        pipeline::FrameReport r = net->Process(std::move(in));
-        f.sgbm = std::move(r.raw_depth);
-        f.net_depth = std::move(r.depth);
-        f.net_labels = std::move(r.labels);
-        f.net_scores = std::move(r.scores);
-        if (need_elas) f.elas = stereo::ComputeRawDepth(pair, elas, f.where);
+        if (need_elas) f.elas = stereo::ComputeRawDepth(in.pair, elas, in.where);
+        f.net = net->Perceive(std::move(in.pair), in.where);
+        f.net.fused_depth = DepthImage();  // unfiltered: each setting filters `depth` itself
         frames_.push_back(std::move(f));
       } else {
         frames_[i].elas = stereo::ComputeRawDepth(in.pair, elas, in.where);
@@ -510,7 +494,7 @@ int RunFig5(const ExpArgs& a) {
   }
   WriteText(a.out + "/fig5.dat", dat.str());
   json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"curves", curves}};
-  WriteText(a.out + "/fig5.json", out.dump(2) + "\n");
+  WriteText(io::run_layout::RunFile(a.out, io::run_layout::kFig5), out.dump(2) + "\n");
   if (HaveGnuplot()) {
     std::ostringstream gp;
     gp << "set terminal png size 800,600\nset output '" << a.out << "/fig5.png'\n"

@@ -7,7 +7,7 @@
 // format: ASCII, per-face colour, labels 1-8), OUT/map.gstsdf (map/map_io.h) and
 // OUT/timings.json (integrate_ms per depth map, mesh_ms, counts, bytes).
 // --depth DIR / --labels DIR read DIR/vcam_k/vcam_k_fNNNNN_dmap.bin / _sem.png (_scores.bin with
-// --scores). The per-frame loop is pipeline::Mapper (geosem run is the full pipeline).
+// --scores). The per-frame loop feeds pipeline::SemanticMapper (geosem run is the full pipeline).
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -21,6 +21,7 @@
 #include "command.h"
 #include "run_context.h"
 #include "map_outputs.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
@@ -32,7 +33,8 @@
 #include "geosem/io/rdms.h"
 #include "geosem/map/map_io.h"
 #include "geosem/mesh/mesher.h"
-#include "geosem/pipeline/mapper.h"
+#include "geosem/pipeline/perception.h"
+#include "geosem/pipeline/semantic_mapper.h"
 #include "geosem/pipeline/sequence_source.h"
 
 namespace {
@@ -102,13 +104,10 @@ int RunFuse(const FuseArgs& args) {
   io::VerifyIfGeosemFolder(args.sequence, "--sequence");
   if (args.depth != "gt") io::VerifyRunFolder(args.depth, "--depth");
   if (args.labels != "gt" && args.labels != "none") io::VerifyRunFolder(args.labels, "--labels");
-  // The per-frame loop is the pipeline's Mapper with given depth and labels, no stereo, no
-  // network and no depth filter (same maps and meshes, byte for byte, as before it moved there).
-  pipeline::MapperOptions o;
-  o.depth = args.depth == "gt" ? "gt" : "given";
-  o.labels = args.labels == "gt" || args.labels == "none" ? args.labels : "given";
-  o.filter = filter::DepthFilterOptions::Preset("none");
-  o.filter.remove_background = false;
+  // The per-frame loop: the semantic map fed the depth and labels of files (or the GT), no
+  // stereo, no network, no depth filter.
+  pipeline::SemanticMapperOptions o;
+  if (args.labels == "none") o.map.class_ids.clear();
   o.map.voxel_size = args.voxel;
   o.map.semantic_fusion = args.bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
   o.integrate.min_range = args.range[0];
@@ -121,9 +120,10 @@ int RunFuse(const FuseArgs& args) {
   o.min_weight = args.min_weight;
   o.adapt_min_weight = !args.min_weight_given;
   o.incremental = args.incremental;
-  o.overlap = false;
   o.threads = args.threads;
-  pipeline::Mapper mapper(o);
+  pipeline::SemanticMapper mapper(o);
+  filter::DepthFilterOptions no_filter = filter::DepthFilterOptions::Preset("none");
+  no_filter.remove_background = false;
 
   const io::Sequence seq = io::Sequence::Open(args.sequence);
   pipeline::SequenceSourceOptions so;
@@ -132,8 +132,8 @@ int RunFuse(const FuseArgs& args) {
   so.rgb = false;
   so.gt_depth = args.depth == "gt";
   so.gt_labels = args.labels == "gt";
-  if (o.depth == "given") so.depth_dir = args.depth;
-  if (o.labels == "given") so.labels_dir = args.labels;
+  if (args.depth != "gt") so.depth_dir = args.depth;
+  if (args.labels != "gt" && args.labels != "none") so.labels_dir = args.labels;
   so.scores = args.scores;
   so.first_frame = args.first_frame;
   so.last_frame = args.last_frame;
@@ -144,26 +144,25 @@ int RunFuse(const FuseArgs& args) {
 
   std::vector<double> integrate_ms, mesh_update_ms, load_ms;
   Progress progress("fuse", source.size(), "depth maps", !args.quiet);
-  mapper.ProcessStream(
-      [&](pipeline::FrameInput* in) {
-        Stopwatch w;
-        const bool more = source.Next(in);
-        if (more) load_ms.push_back(w.ElapsedMs());
-        return more;
-      },
-      [&](pipeline::FrameReport& r) {
-        integrate_ms.push_back(r.times.integrate_ms);
-        if (args.incremental) mesh_update_ms.push_back(r.times.mesh_ms);
-        progress.Advance();
-      });
+  pipeline::PerceivedFrame f;
+  for (;;) {
+    Stopwatch w;
+    if (!source.NextPerceived(&f)) break;
+    load_ms.push_back(w.ElapsedMs());
+    pipeline::FinishFrame(&f, no_filter, nullptr, mapper.map().class_ids());
+    const pipeline::IntegrationReport r = mapper.Integrate(f);
+    integrate_ms.push_back(r.integrate_ms);
+    if (args.incremental) mesh_update_ms.push_back(r.mesh_ms);
+    progress.Advance();
+  }
   progress.Finish();
   // The map file: the map as fused, saved before the evidence filter (map_outputs.h).
   const TriangleMesh mesh = mapper.Finish([&](const TsdfMap& fused, double min_weight) {
-    SaveMap(args.out + "/map" + kMapFileExtension, fused,
+    SaveMap(io::run_layout::RunFile(args.out, io::run_layout::kMap), fused,
             cli::MapMetadata(fused, mapper.options().integrate, {args.sequence, source.jobs(), args.depth, args.labels},
                              "", min_weight));
   });
-  const pipeline::MapperSummary& sum = mapper.summary();
+  const pipeline::SemanticMapperSummary& sum = mapper.summary();
   const TsdfMap& map = mapper.map();
   if (sum.min_weight_used != args.min_weight)
     std::fprintf(stderr,
@@ -177,7 +176,7 @@ int RunFuse(const FuseArgs& args) {
                sum.pixels_used, " depth pixels used); check --range ", args.range[0], ",", args.range[1],
                " against the depth maps, --voxel ", args.voxel, ", --cams and --min-weight ", args.min_weight);
 
-  const std::string json_path = args.out + "/timings.json";
+  const std::string json_path = io::run_layout::RunFile(args.out, io::run_layout::kTimings);
   const TriangleMesh sub = cli::WriteMeshOutputs(args.out, mesh);
 
   nlohmann::json j;
@@ -207,8 +206,8 @@ int RunFuse(const FuseArgs& args) {
   j["map_options"] = mapper.options().map.ToString();
   j["integrator_options"] = mapper.options().integrate.ToString();
   j["mapper_options"] = mapper.options().ToString();
-  const std::string text = j.dump(2) + "\n";
-  WriteFileAtomic(json_path, text.data(), text.size());
+  j["filter_options"] = no_filter.ToString();
+  io::run_layout::WriteJson(json_path, j);
   run_folder.Finish();
   std::printf("fused %zu depth maps of cameras %s: %d blocks, %zu observed voxels (%zu B/voxel), mesh %zu vertices %zu faces; "
               "integrate median %.1f ms, mesh %.1f ms -> %s\n",

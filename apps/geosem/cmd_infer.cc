@@ -20,6 +20,7 @@
 #include "cli_util.h"
 #include "command.h"
 #include "run_context.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
@@ -28,9 +29,9 @@
 #include "geosem/io/class_scores.h"
 #include "geosem/io/png.h"
 #include "geosem/io/rdms.h"
-#include "geosem/net/predictor.h"
-#include "geosem/net/raw_depth.h"
+#include "geosem/net/model_file.h"
 #include "geosem/net/train.h"
+#include "geosem/pipeline/perception.h"
 #include "geosem/stereo/visualize.h"
 #include "net_eval.h"
 
@@ -66,26 +67,25 @@ int RunInfer(const InferArgs& a) {
     guard.OutputFolder(a.out, "--out");
     guard.Check();
   }
-  net::PredictorOptions po;
+  // The network through the pipeline's Perception, in its network-only mode: any model, the raw
+  // depth input given here (or the model's own), no filters and no map.
+  pipeline::PerceptionOptions po;
+  po.network_only = true;
+  po.model = model_path;
   po.device = a.device;
-  po.threads = a.threads;
-  po.scores = a.scores;
+  po.net_threads = a.threads;
+  po.fuse_scores = a.scores;
   po.full_res_raw = a.full_res_raw;
   po.flip_average = a.flip_average;
-  if (!a.work_size.empty()) cli::ParseSize(a.work_size, "--work-size", &po.work_width, &po.work_height);
-
-  const net::DepthSemanticsPredictor pred = net::DepthSemanticsPredictor::Load(model_path, po);
-  net::RawDepthOptions raw;
-  raw.method = a.depth_input.empty() ? pred.config().depth_input : a.depth_input;
-  const bool no_stereo = raw.method == "none";
-  GEOSEM_CHECK(!no_stereo || !pred.config().UsesDepthInput(), "--depth-input none: the ", pred.config().arch,
-               " model needs a raw depth input");
-  if (no_stereo) raw.method = "sgbm";  // unused: the model takes no depth
-  raw.num_disparities = a.ndisp;
-  raw.Check();
-  if (!no_stereo && !pred.config().stereo_config.empty() && raw.ToString() != pred.config().stereo_config)
+  po.network_input = a.depth_input;
+  po.network_disparities = a.ndisp;
+  if (!a.work_size.empty()) cli::ParseSize(a.work_size, "--work-size", &po.net_work_width, &po.net_work_height);
+  pipeline::Perception perception(po, {});
+  const bool no_stereo = perception.network_input_none();
+  const stereo::RawDepthOptions& raw = perception.network_input();
+  if (!no_stereo && !perception.model_stereo_config().empty() && raw.ToString() != perception.model_stereo_config())
     std::fprintf(stderr, "infer: warning: raw depth '%s' differs from what %s was trained on ('%s')\n",
-                 raw.ToString().c_str(), model_path.c_str(), pred.config().stereo_config.c_str());
+                 raw.ToString().c_str(), model_path.c_str(), perception.model_stereo_config().c_str());
 
   // One sequence (outputs in OUT/vcam_k/) or a root of sequences (outputs in OUT/<name>/vcam_k/).
   std::vector<std::string> seq_dirs = net::ExpandSequences({a.sequence});
@@ -121,19 +121,24 @@ int RunInfer(const InferArgs& a) {
     const io::Sequence& seq = seqs[j.seq];
     const int cam = j.cam, frame = j.frame;
     const std::string out_dir = single ? a.out : a.out + "/" + seq.name();
-    const StereoFrame f = seq.LoadStereo(cam, frame, io::ViewParts{true, true, true});
-    Stopwatch sw;
-    const DepthImage rawd = no_stereo ? DepthImage() : net::ComputeRawDepth(f, raw, seq.Path(cam, frame, io::kImageSuffix));
-    stereo_ms.push_back(sw.ElapsedMs());
-    const net::Prediction r = pred.Predict(f.left.rgb, rawd);
-    infer_ms.push_back(r.net_ms);
-    if (!r.depth.empty()) io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kDepthSuffix), r.depth);
-    if (!r.labels.empty()) io::WriteLabelPng(io::FramePath(out_dir, cam, frame, io::kPredLabelSuffix), r.labels);
-    if (a.scores && !r.labels.empty()) io::WriteClassScores(io::FramePath(out_dir, cam, frame, io::kScoresSuffix), r.scores, 1);
-    if (!a.no_vis && !r.depth.empty())
-      io::WritePngRgb(io::FramePath(out_dir, cam, frame, "_dmap.png"), stereo::ColorizeDepth(r.depth, 0.3f, 10.f));
-    if (!f.left.labels.empty() && !f.left.depth.empty()) {
-      ev.Add(f.left.labels, f.left.depth, r.labels, r.depth, no_stereo ? nullptr : &rawd, seq.Path(cam, frame, io::kLabelSuffix));
+    pipeline::Perception::Job job;
+    job.pair = seq.LoadStereo(cam, frame, io::ViewParts{true, true, true});
+    pipeline::Perception::Start(&job, seq.Path(cam, frame, io::kImageSuffix));
+    perception.RunStereo(&job);
+    stereo_ms.push_back(job.out.stereo_ms);
+    perception.RunNetwork(&job);
+    infer_ms.push_back(job.out.net_ms);
+    const DepthImage& rawd = job.out.raw_depth;
+    const View& left = job.pair.left;
+    if (!job.net_depth.empty()) io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kDepthSuffix), job.net_depth);
+    if (!job.net_labels.empty()) io::WriteLabelPng(io::FramePath(out_dir, cam, frame, io::kPredLabelSuffix), job.net_labels);
+    if (a.scores && !job.net_labels.empty())
+      io::WriteClassScores(io::FramePath(out_dir, cam, frame, io::kScoresSuffix), job.net_scores, 1);
+    if (!a.no_vis && !job.net_depth.empty())
+      io::WritePngRgb(io::FramePath(out_dir, cam, frame, "_dmap.png"), stereo::ColorizeDepth(job.net_depth, 0.3f, 10.f));
+    if (!left.labels.empty() && !left.depth.empty()) {
+      ev.Add(left.labels, left.depth, job.net_labels, job.net_depth, no_stereo ? nullptr : &rawd,
+             seq.Path(cam, frame, io::kLabelSuffix));
       ++evaluated;
     }
     progress.Advance();
@@ -141,8 +146,8 @@ int RunInfer(const InferArgs& a) {
   progress.Finish();
   nlohmann::json t;
   t["model"] = model_path;
-  t["model_config"] = nlohmann::json::parse(pred.config().ToJson());
-  t["parameters"] = pred.num_parameters();
+  t["model_config"] = nlohmann::json::parse(perception.model_description());
+  t["parameters"] = perception.num_network_parameters();
   t["raw_depth"] = raw.ToString();
   t["device"] = a.device;
   t["frames"] = jobs.size();
@@ -158,10 +163,10 @@ int RunInfer(const InferArgs& a) {
     m["full_res_raw"] = a.full_res_raw;
     m["flip_average"] = a.flip_average;
     m["raw_method"] = no_stereo ? std::string("none") : raw.method;
-    WriteFileAtomic(a.out + "/metrics.json", [&](std::ostream& os) { os << m.dump(2) << "\n"; });
+    io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kMetrics), m);
     std::printf("infer: %s\n", ev.Line(!no_stereo).c_str());
   }
-  WriteFileAtomic(a.out + "/timings.json", [&](std::ostream& os) { os << t.dump(2) << "\n"; });
+  io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kTimings), t);
   run_folder.Finish();
   std::printf("infer: %zu frames (left cameras %s), network median %.1f ms per frame (stereo %.1f ms), %s -> %s\n",
               jobs.size(), cli::CamListString(all_cams).c_str(), Median(infer_ms), Median(stereo_ms),

@@ -16,7 +16,7 @@
 #include "geosem/core/fs.h"
 #include "geosem/core/timing.h"
 #include "geosem/report/page.h"
-#include "geosem/report/run_folder.h"
+#include "geosem/report/run_results.h"
 
 namespace {
 

@@ -37,6 +37,7 @@
 #include "run_context.h"
 #include "map_outputs.h"
 #include "eval_mesh_cmd.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/output_guard.h"
@@ -58,6 +59,8 @@ namespace fs = std::filesystem;
 struct RunArgs {
   std::string sequence;
   std::string out;
+  std::string depth = pipeline::DepthSourceName(pipeline::PerceptionOptions().depth);    // --depth
+  std::string labels = pipeline::LabelSourceName(pipeline::PerceptionOptions().labels);  // --labels
   std::string filter = "gradient";
   std::vector<int> pairs = {0, 1, 2, 3, 4};
   std::vector<double> range = {0.5, 5.0};
@@ -153,7 +156,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
     if (!o.model.empty()) guard.InputFile(o.model, "--model");
     if (!a.map_in.empty()) {
       guard.InputFile(a.map_in, "--map-in");
-      guard.OutputFile(a.out + "/map" + kMapFileExtension, "--out's map");
+      guard.OutputFile(io::run_layout::RunFile(a.out, io::run_layout::kMap), "--out's map");
     }
     guard.OutputFolder(a.out, "--out");
     guard.Check();
@@ -178,7 +181,9 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   }
   o.filter.require_stereo_support = a.stereo_support;
   o.filter.max_stereo_disagreement = a.stereo_agreement;
-  GEOSEM_CHECK(o.depth == "net" || (a.stereo_agreement == 0 && o.check_stereo.empty()),
+  o.depth = pipeline::ParseDepthSource(a.depth);
+  o.labels = pipeline::ParseLabelSource(a.labels);
+  GEOSEM_CHECK(o.depth == pipeline::DepthSource::kNet || (a.stereo_agreement == 0 && o.check_stereo.empty()),
                "--stereo-agreement and --check-stereo judge network depth: they need --depth net");
   if (!a.net_work_size.empty()) cli::ParseSize(a.net_work_size, "--net-work-size", &o.net_work_width, &o.net_work_height);
   o.fuse_scores = !a.hard_labels;
@@ -240,7 +245,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                              have_raw = have_raw || !r.raw_depth.empty();
                            }
                            if (every > 0 && r.index % every == 0 && r.index / every < static_cast<size_t>(a.save_frames)) {
-                             const std::string dir = a.out + "/frames";
+                             const std::string dir = io::run_layout::RunFile(a.out, io::run_layout::kFramesDir);
                              const std::string stem = io::FramePath(dir, r.cam, r.frame, "");
                              EnsureDirectory(fs::path(stem).parent_path().string());
                              io::WriteDmap(stem + "_dmap.bin", r.depth);
@@ -258,8 +263,8 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   const double stream_ms = stream_watch.ElapsedMs();
   // The map file: the map as fused, saved before the evidence filter (map_outputs.h).
   const TriangleMesh mesh = mapper.Finish([&](const TsdfMap& fused, double min_weight) {
-    SaveMap(a.out + "/map" + kMapFileExtension, fused,
-            cli::MapMetadata(fused, mapper.options().integrate, {a.sequence, source.jobs(), o.depth, o.labels}, map_in_meta,
+    SaveMap(io::run_layout::RunFile(a.out, io::run_layout::kMap), fused,
+            cli::MapMetadata(fused, mapper.options().integrate, {a.sequence, source.jobs(), a.depth, a.labels}, map_in_meta,
                              min_weight));
   });
   const pipeline::MapperSummary& sum = mapper.summary();
@@ -273,7 +278,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   GEOSEM_CHECK(mesh.num_faces() > 0, "the map has no surface (", map.num_blocks(),
                " blocks); check --range, --pairs, --filter, --min-weight (a short sequence sees few surfaces often enough) and the depth source");
 
-  const std::string sub_path = a.out + "/submission.ply";
+  const std::string sub_path = io::run_layout::RunFile(a.out, io::run_layout::kSubmission);
   const TriangleMesh sub = cli::WriteMeshOutputs(a.out, mesh);
 
   // Timings.
@@ -305,21 +310,17 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   t["frame_ms_definition"] =
       "wall time of one stereo pair from the start of its first stage (load) to its mesh update; with overlap "
       "it includes waiting for the previous pair's stages; per_pair_ms = stream wall time / pairs";
-  {
-    const std::string text = t.dump(2) + "\n";
-    WriteFileAtomic(a.out + "/timings.json", text.data(), text.size());
-  }
+  io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kTimings), t);
   // 2D metrics.
   if (have_2d) {
     nlohmann::json m = ev2d.Json(have_raw);
     m["depth_fused"] = cli::NetEval::DepthJson(fused_eval.Result());
     m["depth_fused_note"] = "the depth after the filters (what was fused), on its own pixels";
-    m["depth_source"] = o.depth;
-    m["labels_source"] = o.labels;
+    m["depth_source"] = a.depth;
+    m["labels_source"] = a.labels;
     m["sequence"] = a.sequence;
     m["frames"] = sum.frames - sum.skipped;
-    const std::string text = m.dump(2) + "\n";
-    WriteFileAtomic(a.out + "/metrics.json", text.data(), text.size());
+    io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kMetrics), m);
     std::printf("2D: %s\n", ev2d.Line(have_raw).c_str());
   }
   // 3D evaluation against the GT cloud.
@@ -328,10 +329,10 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
     cli::EvalMeshArgs e;
     e.mesh = sub_path;
     e.gt = gt;
-    e.heatmaps = a.out + "/heat";
+    e.heatmaps = io::run_layout::RunFile(a.out, io::run_layout::kHeatDir);
     e.quiet = a.quiet;
     cli::RunEvalMesh(e);
-    eval_json = a.out + "/submission.eval.json";
+    eval_json = io::run_layout::RunFile(a.out, io::run_layout::kSubmissionEval);
   }
   // The completion record, last.
   nlohmann::json r;
@@ -361,11 +362,8 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   r["mesh_faces"] = mesh.num_faces();
   r["submission_faces"] = sub.num_faces();
   r["eval"] = eval_json;
-  r["files"] = {"mesh.ply", "submission.ply", std::string("map") + kMapFileExtension, "timings.json"};
-  {
-    const std::string text = r.dump(2) + "\n";
-    WriteFileAtomic(a.out + "/run.json", text.data(), text.size());
-  }
+  r["files"] = {io::run_layout::kMesh, io::run_layout::kSubmission, io::run_layout::kMap, io::run_layout::kTimings};
+  io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kRunJson), r);
   run_folder.Finish();
   std::printf("run: %zu pairs of left cameras %s (%zu skipped), %.0f ms per pair (median frame %.0f ms: stereo %.0f, net %.0f, filter "
               "%.1f, integrate %.1f, mesh %.1f), mesh %zu vertices %zu faces -> %s\n",
@@ -386,8 +384,8 @@ geosem::cli::Registrar reg(
        app.add_option("--sequence", a->sequence, "Sequence folder (<env>_<scene> with vcam_<k>/)")->required();
        app.add_option("--out", a->out, "Output folder")->required();
        app.add_option("--model", o->model, "Network model file (default: the shipped models/multitask_sgbm.pt)");
-       app.add_option("--depth", o->depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
-       app.add_option("--labels", o->labels, "Labels fused: net, gt or none")->capture_default_str();
+       app.add_option("--depth", a->depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
+       app.add_option("--labels", a->labels, "Labels fused: net, gt or none")->capture_default_str();
        CLI::Option* f_voxel = app.add_option("--voxel", o->map.voxel_size, "Voxel size in metres")->capture_default_str();
        CLI::Option* f_trunc =
            app.add_option("--trunc", o->integrate.truncation, "Truncation in metres (0 = 3 voxels)")->capture_default_str();

@@ -21,6 +21,7 @@
 #include "cli_util.h"
 #include "command.h"
 #include "run_context.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/output_guard.h"
@@ -227,7 +228,7 @@ int RunSequence(const StereoArgs& a) {
   run["median_ms"] = Median(frame_ms);
   run["mean_density"] = mean_density;
   run["frames_rectified_by_geosem"] = rectified_here.load();
-  WriteFileAtomic(a.out + "/stereo_run.json", [&](std::ostream& os) { os << run.dump(2) << "\n"; });
+  io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kStereoRun), run);
   run_folder.Finish();
   std::printf("%s: %zu frames of %zu camera pair(s) (left cameras %s; %zu needed rectification), median %.1f ms per "
               "frame, mean density %.3f -> %s\n",

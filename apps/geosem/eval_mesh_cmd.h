@@ -11,6 +11,7 @@
 #include <vector>
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/output_guard.h"
@@ -81,14 +82,14 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
     if (!args.sequence.empty()) guard.InputFolder(args.sequence, "--sequence");
     guard.OutputFile(json_path, args.json.empty() ? "the report (default --json)" : "--json");
     if (!args.heatmaps.empty()) {
-      guard.OutputFile(args.heatmaps + "/gt_to_mesh.ply", "--heatmaps");
-      guard.OutputFile(args.heatmaps + "/mesh_to_gt.ply", "--heatmaps");
+      guard.OutputFile(io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatGtToMesh), "--heatmaps");
+      guard.OutputFile(io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatMeshToGt), "--heatmaps");
     }
     guard.Check();
     io::CheckAnnexable(json_path);
     if (!args.heatmaps.empty()) {
-      io::CheckAnnexable(args.heatmaps + "/gt_to_mesh.ply");
-      io::CheckAnnexable(args.heatmaps + "/mesh_to_gt.ply");
+      io::CheckAnnexable(io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatGtToMesh));
+      io::CheckAnnexable(io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatMeshToGt));
     }
   }
   eval::EvalMeshOptions o;
@@ -156,8 +157,8 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
   j["sequence"] = args.sequence.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.sequence);
   j["heatmaps"] = args.heatmaps.empty()
                       ? nlohmann::json(nullptr)
-                      : nlohmann::json({{"gt_to_mesh", args.heatmaps + "/gt_to_mesh.ply"},
-                                        {"mesh_to_gt", args.heatmaps + "/mesh_to_gt.ply"},
+                      : nlohmann::json({{"gt_to_mesh", io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatGtToMesh)},
+                                        {"mesh_to_gt", io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatMeshToGt)},
                                         {"scale_max_m", args.heatmap_max}});
   j["options"] = {{"threshold_m", args.threshold},
                   {"quantile", o.metrics.quantile},
@@ -178,8 +179,8 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
   // as an annex, so the folder still verifies (io/run_folder.h).
   io::AnnexIfInsideRunFolder(json_path);
   if (!args.heatmaps.empty()) {
-    io::AnnexIfInsideRunFolder(args.heatmaps + "/gt_to_mesh.ply");
-    io::AnnexIfInsideRunFolder(args.heatmaps + "/mesh_to_gt.ply");
+    io::AnnexIfInsideRunFolder(io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatGtToMesh));
+    io::AnnexIfInsideRunFolder(io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatMeshToGt));
   }
 
   std::fputs(eval::FormatReport(report).c_str(), stdout);

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "geosem/io/run_layout.h"
 #include "geosem/core/class_table.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/core/timing.h"
@@ -29,11 +30,11 @@ namespace geosem::cli {
 // OUT/mesh.ply and OUT/submission.ply; returns the submission mesh. The map file is written by
 // SaveRunMap from Mapper::Finish's before-filter callback (the map as fused, without a copy).
 inline TriangleMesh WriteMeshOutputs(const std::string& out, const TriangleMesh& mesh) {
-  WriteLabelledMeshPly(out + "/mesh.ply", mesh);
+  WriteLabelledMeshPly(io::run_layout::RunFile(out, io::run_layout::kMesh), mesh);
   TriangleMesh sub = MakeSubmissionMesh(mesh);
   io::PlyWriteOptions po;
   po.format = io::PlyFormat::kAscii;
-  io::WritePlyMesh(out + "/submission.ply", sub, po);
+  io::WritePlyMesh(io::run_layout::RunFile(out, io::run_layout::kSubmission), sub, po);
   return sub;
 }
 

@@ -13,6 +13,7 @@
 #include "geosem/core/fs.h"
 #include "geosem/core/timing.h"
 #include "geosem/eval/point_index.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/io/rdms.h"
 
 namespace geosem::eval {
@@ -330,8 +331,8 @@ std::string FormatReport(const MeshEvalReport& r) {
 
 void WriteHeatmaps(const std::string& dir, const PointCloud& gt, const MeshEvalReport& report, float max_m) {
   EnsureDirectory(dir);
-  WriteHeatmapPly(dir + "/gt_to_mesh.ply", gt.points, report.distances.gt_to_mesh, max_m);
-  WriteHeatmapPly(dir + "/mesh_to_gt.ply", report.used_vertices, report.distances.mesh_to_gt, max_m);
+  WriteHeatmapPly(io::run_layout::RunFile(dir, io::run_layout::kHeatGtToMesh), gt.points, report.distances.gt_to_mesh, max_m);
+  WriteHeatmapPly(io::run_layout::RunFile(dir, io::run_layout::kHeatMeshToGt), report.used_vertices, report.distances.mesh_to_gt, max_m);
 }
 
 namespace {

@@ -139,8 +139,8 @@ TEST(Garden, SyntheticDatasetGtDepthAndLabels) {
   const io::Sequence seq = io::Sequence::Open((root / ("clear_" + so.SceneName())).string());
   // Through the pipeline, as `geosem fuse` / `geosem run --depth gt --labels gt --filter none` run it.
   pipeline::MapperOptions po;
-  po.depth = "gt";
-  po.labels = "gt";
+  po.depth = pipeline::DepthSource::kGt;
+  po.labels = pipeline::LabelSource::kGt;
   po.filter = filter::DepthFilterOptions::Preset("none");
   po.filter.remove_background = false;
   po.incremental = false;

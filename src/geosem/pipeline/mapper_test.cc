@@ -98,8 +98,8 @@ TEST_F(MapperTest, GtDepthAndLabelsReproduceAHandWrittenIntegratorLoop) {
 
   MapperOptions o;
   o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
-  o.depth = "gt";
-  o.labels = "gt";
+  o.depth = DepthSource::kGt;
+  o.labels = LabelSource::kGt;
   o.filter = filter::DepthFilterOptions::Preset("none");
   o.filter.remove_background = false;
   o.incremental = false;
@@ -125,8 +125,8 @@ TEST_F(MapperTest, IncrementalMeshEqualsOneShotExtraction) {
   for (int inc = 0; inc < 2; ++inc) {
     MapperOptions o;
     o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
-    o.depth = "gt";
-    o.labels = "gt";
+    o.depth = DepthSource::kGt;
+    o.labels = LabelSource::kGt;
     o.incremental = inc == 1;
     Mapper m(o);
     SequenceSourceOptions so;
@@ -149,8 +149,8 @@ TEST_F(MapperTest, OverlappedStreamGivesTheSequentialMap) {
   for (int overlap = 0; overlap < 2; ++overlap) {
     MapperOptions o;
     o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
-    o.depth = "sgbm";
-    o.labels = "gt";
+    o.depth = DepthSource::kSgbm;
+    o.labels = LabelSource::kGt;
     o.overlap = overlap == 1;
     Mapper m(o);
     SequenceSourceOptions so;
@@ -178,8 +178,8 @@ TEST_F(MapperTest, GradientFilterRemovesPixelsTheUnfilteredRunFuses) {
   for (int f = 0; f < 2; ++f) {
     MapperOptions o;
     o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
-    o.depth = "gt";
-    o.labels = "gt";
+    o.depth = DepthSource::kGt;
+    o.labels = LabelSource::kGt;
     o.filter = filter::DepthFilterOptions::Preset(f ? "gradient" : "none");
     Mapper m(o);
     SequenceSourceOptions so;
@@ -204,8 +204,8 @@ TEST_F(MapperTest, BadFramesNameTheFrameOrAreSkipped) {
   const io::Sequence seq = io::Sequence::Open(bad);
   MapperOptions o;
   o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
-  o.depth = "sgbm";
-  o.labels = "gt";
+  o.depth = DepthSource::kSgbm;
+  o.labels = LabelSource::kGt;
   {
     Mapper m(o);
     SequenceSource src(seq, SequenceSourceOptions{});
@@ -255,22 +255,25 @@ TEST_F(MapperTest, ScoresFromFilesFuseLikeTheLabelsTheyEncode) {
     }
   std::string bytes[2];
   for (int from_scores = 0; from_scores < 2; ++from_scores) {
-    MapperOptions o;
+    SemanticMapperOptions o;
     o.min_weight = 2;
-    o.depth = "gt";
-    o.labels = from_scores ? "given" : "gt";
-    o.filter = filter::DepthFilterOptions::Preset("none");
-    o.filter.remove_background = false;
-    Mapper m(o);
+    SemanticMapper m(o);
     SequenceSourceOptions so;
     so.stereo = false;
     so.rgb = false;
+    so.gt_labels = !from_scores;
     if (from_scores) {
       so.labels_dir = dir;
       so.scores = true;
     }
     SequenceSource src(seq, so);
-    RunAll(&m, &src);
+    PerceivedFrame f;
+    filter::DepthFilterOptions none = filter::DepthFilterOptions::Preset("none");
+    none.remove_background = false;
+    while (src.NextPerceived(&f)) {
+      FinishFrame(&f, none, nullptr, m.map().class_ids());
+      m.Integrate(f);
+    }
     EXPECT_GT(m.Finish().num_faces(), 1000u);
     bytes[from_scores] = MapBytes(m.map(), tmp_->path(), "scores" + std::to_string(from_scores));
   }
@@ -301,8 +304,8 @@ TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
   in.where = "zero_baseline_frame";
   MapperOptions o;
   o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
-  o.depth = "sgbm";
-  o.labels = "gt";
+  o.depth = DepthSource::kSgbm;
+  o.labels = LabelSource::kGt;
   Mapper m(o);
   ExpectErrorNaming([&] { m.Process(std::move(in)); }, "zero_baseline_frame");
 }
@@ -310,8 +313,10 @@ TEST_F(MapperTest, ZeroBaselinePairIsAnErrorNamingTheFrame) {
 TEST_F(MapperTest, OptionErrorsNameTheFlag) {
   MapperOptions o;
   o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
-  o.depth = "lidar";
-  ExpectErrorNaming([&] { Mapper m(o); }, "--depth");
+  ExpectErrorNaming([&] { ParseDepthSource("lidar"); }, "--depth");
+  ExpectErrorNaming([&] { ParseLabelSource("lidar"); }, "--labels");
+  o.check_stereo = "lidar";
+  ExpectErrorNaming([&] { Mapper m(o); }, "--check-stereo");
   SequenceSourceOptions so;
   so.cams = {0, 0};
   EXPECT_THROW(so.Check(), Error);
@@ -324,16 +329,48 @@ TEST_F(MapperTest, GivenDepthOfAnotherSizeIsAnError) {
   SequenceSourceOptions so;
   so.stereo = false;
   SequenceSource src(seq, so);
-  FrameInput in;
-  ASSERT_TRUE(src.Next(&in));
-  in.depth = DepthImage(10, 10, 1.0f);
-  in.where = "small_depth";
+  PerceivedFrame f;
+  ASSERT_TRUE(src.NextPerceived(&f));
+  f.depth = DepthImage(10, 10, 1.0f);
+  f.where = "small_depth";
+  ExpectErrorNaming([&] { FinishFrame(&f, filter::DepthFilterOptions::Preset("gradient"), nullptr, TsdfMapOptions().class_ids); },
+                    "small_depth: depth map is 10x10");
+  f.depth = DepthImage(f.camera.width, f.camera.height, 1.0f);
+  f.scores = ClassScores(f.camera.width, f.camera.height, 3);
+  ExpectErrorNaming([&] { FinishFrame(&f, filter::DepthFilterOptions::Preset("gradient"), nullptr, TsdfMapOptions().class_ids); },
+                    "small_depth: class scores are");
+}
+
+// The two halves on their own make the Mapper's map: perceiving each pair (SGBM depth, GT
+// labels, the gradient filter) and feeding the SemanticMapper gives the map the Mapper makes with
+// its stages overlapped, bit for bit.
+TEST_F(MapperTest, PerceptionThenSemanticMapperEqualsTheMapper) {
+  const io::Sequence seq = io::Sequence::Open(seq_dir_);
   MapperOptions o;
-  o.min_weight = 2;  // 3 rig positions: the pipeline default (4) would leave little
-  o.depth = "given";
-  o.labels = "gt";
-  Mapper m(o);
-  ExpectErrorNaming([&] { m.Process(std::move(in)); }, "small_depth: depth map is 10x10");
+  o.min_weight = 2;
+  o.depth = DepthSource::kSgbm;
+  o.labels = LabelSource::kGt;
+  Mapper whole(o);
+  {
+    SequenceSource src(seq, SequenceSourceOptions{});
+    RunAll(&whole, &src);
+  }
+  Perception perception(o.perception(), o.map.class_ids);
+  SemanticMapper mapper(o.mapping());
+  SequenceSource src(seq, SequenceSourceOptions{});
+  FrameInput in;
+  size_t frames = 0;
+  while (src.Next(&in)) {
+    const PerceivedFrame f = perception.Perceive(std::move(in.pair), in.where);
+    EXPECT_FALSE(f.fused_depth.empty());
+    EXPECT_FALSE(f.labels.empty());
+    mapper.Integrate(f);
+    ++frames;
+  }
+  ASSERT_GT(frames, 5u);
+  EXPECT_GT(mapper.map().num_voxels_observed(), 10000u);
+  EXPECT_TRUE(MapBytes(whole.map(), tmp_->path(), "whole") == MapBytes(mapper.map(), tmp_->path(), "halves"));
+  EXPECT_EQ(whole.Finish().num_faces(), mapper.Finish().num_faces());
 }
 
 }  // namespace

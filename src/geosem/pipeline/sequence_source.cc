@@ -82,24 +82,48 @@ bool SequenceSource::Next(FrameInput* in) {
   } else {
     in->pair.left = seq_.LoadView(cam, frame, parts);
   }
-  const int w = in->pair.left.camera.width, h = in->pair.left.camera.height;
-  if (!options_.depth_dir.empty())
-    in->depth = io::ReadDmap(io::FramePath(options_.depth_dir, cam, frame, io::kDepthSuffix), w, h, io::DepthRole::kPrediction);
+  return true;
+}
+
+bool SequenceSource::NextPerceived(PerceivedFrame* f) {
+  if (next_ >= jobs_.size()) return false;
+  const auto [cam, frame] = jobs_[next_];
+  FrameInput in;
+  Next(&in);
+  View& v = in.pair.left;
+  *f = PerceivedFrame();
+  f->cam = cam;
+  f->frame = frame;
+  f->where = in.where;
+  f->camera = v.camera;
+  f->cam_from_world = v.cam_from_world;
+  const int w = v.camera.width, h = v.camera.height;
+  if (!options_.depth_dir.empty()) {
+    f->depth = io::ReadDmap(io::FramePath(options_.depth_dir, cam, frame, io::kDepthSuffix), w, h, io::DepthRole::kPrediction);
+  } else {
+    GEOSEM_CHECK(!v.depth.empty(), f->where, ": no GT depth (_dmap.bin) for --depth gt");
+    f->depth = v.depth;
+  }
   if (!options_.labels_dir.empty()) {
     if (options_.scores) {
       const std::string p = io::FramePath(options_.labels_dir, cam, frame, io::kScoresSuffix);
       int first_id = 1;
-      in->scores = io::ReadClassScores(p, &first_id);
+      f->scores = io::ReadClassScores(p, &first_id);
       GEOSEM_CHECK(first_id == 1, p, ": class scores start at id ", first_id, ", the map's classes at 1");
-      GEOSEM_CHECK(in->scores.width == w && in->scores.height == h, p, ": scores are ", in->scores.width, "x",
-                   in->scores.height, ", expected ", w, "x", h);
+      GEOSEM_CHECK(f->scores.width == w && f->scores.height == h, p, ": scores are ", f->scores.width, "x",
+                   f->scores.height, ", expected ", w, "x", h);
     } else {
       const std::string p = io::FramePath(options_.labels_dir, cam, frame, io::kPredLabelSuffix);
-      in->labels = io::ReadLabelPng(p);
-      GEOSEM_CHECK(in->labels.SameSize(w, h), p, ": label image is ", in->labels.width(), "x", in->labels.height(),
+      f->labels = io::ReadLabelPng(p);
+      GEOSEM_CHECK(f->labels.SameSize(w, h), p, ": label image is ", f->labels.width(), "x", f->labels.height(),
                    ", expected ", w, "x", h);
     }
+  } else if (options_.gt_labels) {
+    GEOSEM_CHECK(!v.labels.empty(), f->where, ": no GT labels (_gtr.png) for --labels gt");
+    f->labels = v.labels;
   }
+  f->gt_depth = std::move(v.depth);
+  f->gt_labels = std::move(v.labels);
   return true;
 }
 

@@ -1,5 +1,7 @@
-// Frames of a 3DRMS-layout sequence, in the order a rig delivers them, as Mapper inputs: for
-// every selected frame number, the selected cameras in the order given.
+// Frames of a 3DRMS-layout sequence, in the order a rig delivers them: for every selected frame
+// number, the selected cameras in the order given. As Mapper inputs (stereo pairs), or as
+// perceived frames whose depth and labels are files of an earlier run or the GT (what geosem
+// fuse feeds the SemanticMapper).
 #pragma once
 
 #include <string>
@@ -17,8 +19,8 @@ struct SequenceSourceOptions {
   bool rgb = true;         // load the left RGB image (stereo and the network need it)
   bool gt_depth = true;    // load the GT depth when the sequence has it
   bool gt_labels = true;   // load the GT labels when the sequence has it
-  std::string depth_dir;   // depth = given: DIR/vcam_k/vcam_k_fNNNNN_dmap.bin
-  std::string labels_dir;  // labels = given: DIR/vcam_k/vcam_k_fNNNNN_sem.png (or _scores.bin)
+  std::string depth_dir;   // NextPerceived: depth from DIR/vcam_k/vcam_k_fNNNNN_dmap.bin (else GT)
+  std::string labels_dir;  // NextPerceived: labels from DIR/vcam_k/vcam_k_fNNNNN_sem.png (or _scores.bin)
   bool scores = false;     // read _scores.bin (probabilities) from labels_dir instead of _sem.png
   int first_frame = -1;    // frame numbers in [first, last] (-1 = open), every frame_step-th
   int last_frame = -1;
@@ -46,6 +48,10 @@ class SequenceSource {
   // Loads the next input (false at the end). Advances even when loading throws, so a caller
   // that skips bad frames goes on with the next one.
   bool Next(FrameInput* input);
+  // The next view as a perceived frame (not yet finished: see FinishFrame): depth from
+  // depth_dir, else the GT depth (an error naming the frame when it has none); labels from
+  // labels_dir (scores with `scores`), else the GT labels when gt_labels, else none.
+  bool NextPerceived(PerceivedFrame* frame);
 
  private:
   const io::Sequence& seq_;

@@ -81,8 +81,8 @@ TEST(ShippedPipeline, HeldOutGardenAccuracyCompletenessLabels) {
   net.min_weight = 2;  // 3 rig positions see few surfaces 4 times
   const Result r = RunOn(seq, gt, net, tmp.path(), "net");
   MapperOptions ref;
-  ref.depth = "gt";
-  ref.labels = "gt";
+  ref.depth = DepthSource::kGt;
+  ref.labels = LabelSource::kGt;
   ref.filter = filter::DepthFilterOptions::Preset("none");
   ref.min_weight = 2;
   const Result g = RunOn(seq, gt, ref, tmp.path(), "gt");

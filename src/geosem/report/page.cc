@@ -20,6 +20,7 @@
 #include "geosem/eval/mesh_metrics.h"
 #include "geosem/io/ply.h"
 #include "geosem/io/png.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/io/rdms.h"
 #include "geosem/report/images.h"
 #include "geosem/stereo/visualize.h"
@@ -586,7 +587,7 @@ namespace {
 // The whole-garden view of one run (docs/report.md): empty when the run has no map.
 void WriteGardenView(const LoadedRun& r, const std::string& tag, const ReportOptions& o, RunAssets* a,
                      ReportSummary* sum) {
-  const std::string map_path = r.dir + "/map" + kMapFileExtension;
+  const std::string map_path = io::run_layout::RunFile(r.dir, io::run_layout::kMap);
   if (!FileExists(map_path)) return;
   std::string meta_text;
   const TsdfMap map = LoadMap(map_path, &meta_text);

@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "geosem/report/run_folder.h"
+#include "geosem/report/run_results.h"
 #include "geosem/report/viewer_data.h"
 
 namespace geosem::report {

@@ -12,7 +12,7 @@
 #include "geosem/io/rdms.h"
 #include "geosem/report/images.h"
 #include "geosem/report/page.h"
-#include "geosem/report/run_folder.h"
+#include "geosem/report/run_results.h"
 #include "geosem/report/viewer_data.h"
 
 namespace geosem::report {

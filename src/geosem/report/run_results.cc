@@ -1,4 +1,4 @@
-#include "geosem/report/run_folder.h"
+#include "geosem/report/run_results.h"
 
 #include <algorithm>
 #include <cmath>
@@ -10,6 +10,7 @@
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/io/png.h"
+#include "geosem/io/run_layout.h"
 #include "geosem/io/rdms.h"
 
 namespace geosem::report {
@@ -61,6 +62,7 @@ double Median(std::vector<double> v) {
 }  // namespace
 
 LoadedRun LoadRun(const RunInputs& in) {
+  using namespace io::run_layout;
   GEOSEM_CHECK(!in.dir.empty(), "report: --run needs a folder");
   GEOSEM_CHECK(fs::is_directory(in.dir), in.dir, ": run folder does not exist (--run)");
   LoadedRun r;
@@ -69,31 +71,32 @@ LoadedRun LoadRun(const RunInputs& in) {
   if (r.name.empty() || r.name == ".") r.name = fs::absolute(in.dir).lexically_normal().parent_path().filename().string();
   const std::string d = in.dir + "/";
 
-  if (FileExists(d + "mesh.ply")) r.mesh_path = d + "mesh.ply";
-  else if (FileExists(d + "submission.ply")) r.mesh_path = d + "submission.ply";
+  if (FileExists(d + kMesh)) r.mesh_path = d + kMesh;
+  else if (FileExists(d + kSubmission)) r.mesh_path = d + kSubmission;
   else r.missing.push_back("no mesh (mesh.ply or submission.ply): no 3D view");
 
-  r.timings = ReadJsonIf(d + "timings.json");
+  r.timings = ReadJsonIf(d + kTimings);
   if (!r.timings) r.missing.push_back("no timings.json: no per-stage timings");
-  r.run = ReadJsonIf(d + "run.json");
-  r.eval = ReadJsonIf(d + "submission.eval.json");
-  if (!r.eval) r.eval = ReadJsonIf(d + "mesh.eval.json");
+  r.run = ReadJsonIf(d + kRunJson);
+  r.eval = ReadJsonIf(d + kSubmissionEval);
+  if (!r.eval) r.eval = ReadJsonIf(d + kMeshEval);
   if (!r.eval)
     r.missing.push_back("no submission.eval.json (geosem eval mesh): no 3D geometry, 3DRMS or 3D semantics metrics");
-  if (FileExists(d + "heat/mesh_to_gt.ply")) r.heat_mesh_to_gt = d + "heat/mesh_to_gt.ply";
-  if (FileExists(d + "heat/gt_to_mesh.ply")) r.heat_gt_to_mesh = d + "heat/gt_to_mesh.ply";
+  const std::string heat = RunFile(in.dir, kHeatDir) + "/";
+  if (FileExists(heat + kHeatMeshToGt)) r.heat_mesh_to_gt = heat + kHeatMeshToGt;
+  if (FileExists(heat + kHeatGtToMesh)) r.heat_gt_to_mesh = heat + kHeatGtToMesh;
   if (r.heat_mesh_to_gt.empty() && r.heat_gt_to_mesh.empty())
     r.missing.push_back("no heat/ folder (eval mesh --heatmaps): no error heat maps");
 
-  r.metrics = ReadJsonIf(d + "metrics.json");
+  r.metrics = ReadJsonIf(d + kMetrics);
   if (!in.pred.empty()) {
     GEOSEM_CHECK(fs::is_directory(in.pred), in.pred, ": prediction folder does not exist (--pred)");
-    if (!r.metrics) r.metrics = ReadJsonIf(in.pred + "/metrics.json");
-    r.pred_timings = ReadJsonIf(in.pred + "/timings.json");
+    if (!r.metrics) r.metrics = ReadJsonIf(RunFile(in.pred, kMetrics));
+    r.pred_timings = ReadJsonIf(RunFile(in.pred, kTimings));
   }
   if (!r.metrics) r.missing.push_back("no metrics.json (geosem infer / run): no 2D semantics and depth metrics");
 
-  if (HasVcam(d + "frames")) r.frames_dir = d + "frames";
+  if (HasVcam(d + kFramesDir)) r.frames_dir = d + kFramesDir;
   else if (HasVcam(in.pred)) r.frames_dir = in.pred;
   else if (HasVcam(in.dir)) r.frames_dir = in.dir;
   else r.missing.push_back("no prediction frames (frames/vcam_k/): no image panels");
@@ -113,7 +116,7 @@ LoadedRun LoadRun(const RunInputs& in) {
   if (!in.sequence.empty()) GEOSEM_CHECK(!seq.empty(), in.sequence, ": sequence folder does not exist (--sequence)");
   r.sequence = seq;
 
-  const std::string fig5 = in.fig5.empty() ? d + "fig5.json" : in.fig5;
+  const std::string fig5 = in.fig5.empty() ? d + kFig5 : in.fig5;
   if (!in.fig5.empty()) GEOSEM_CHECK(FileExists(in.fig5), in.fig5, ": fig5 JSON does not exist (--fig5)");
   r.fig5 = ReadJsonIf(fig5);
   if (!r.fig5) r.missing.push_back("no fig5.json: no completeness-versus-accuracy plot");

@@ -1,6 +1,6 @@
 // What `geosem report` reads from a run folder (`geosem run` / `geosem fuse` output, optionally
 // with `geosem eval mesh` and `geosem infer` outputs beside it), tolerating every part's absence,
-// and the metric tables it shows.
+// and the metric tables it shows. The file names are io/run_layout.h's, shared with the writers.
 //
 //   LoadedRun r = LoadRun({.dir = "R"});          // r.missing lists what was not there
 //   std::vector<MetricSection> t = CollectMetrics(r);

@@ -1,0 +1,105 @@
+// The semantic map fed by its caller: depth maps with their camera, pose and labels or class
+// probabilities in, one at a time; a semantic TSDF and its labelled mesh, kept current, out (the
+// shape of nvblox's Mapper::integrateDepth). Where the depth and labels come from is the
+// caller's business: Perception (perception.h) for stereo pairs, files of an earlier run
+// (geosem fuse), a Python loop.
+//
+//   pipeline::SemanticMapper mapper(options);
+//   for (...) mapper.Integrate(depth, camera, cam_from_world, &labels, &scores);
+//   TriangleMesh mesh = mapper.Finish();   // evidence filter + final mesh
+#pragma once
+
+#include <functional>
+#include <string>
+
+#include "geosem/core/geometry.h"
+#include "geosem/core/image.h"
+#include "geosem/integrate/integrator.h"
+#include "geosem/map/tsdf_map.h"
+#include "geosem/mesh/mesher.h"
+
+namespace geosem::pipeline {
+
+struct PerceivedFrame;
+
+struct SemanticMapperOptions {
+  TsdfMapOptions map;          // voxel 3 cm, classes 1..9, running-average label fusion
+  IntegratorOptions integrate; // range 0.5-5 m, truncation 3 voxels
+  MeshOptions mesh;
+  // Evidence filter before the final mesh: voxels observed less than this (observations) are
+  // removed. 4 for the network pipeline: its dense depth makes surfaces seen by one to three
+  // views whose errors fusion cannot average out (docs/pipeline.md, the sweep: 3DRMS accuracy
+  // 0.069 -> 0.038 m for completeness 24.7 -> 17.8 % on 8 rig positions). geosem fuse keeps 2.
+  double min_weight = 4.0;
+  // A short sequence sees few voxels min_weight times: with this on (the CLI's default when
+  // --min-weight is not given), a threshold that would keep less than 1 % of the observed voxels
+  // is halved, down to 1 observation, and the summary says what was used (docs/pipeline.md).
+  bool adapt_min_weight = false;
+  bool incremental = true;     // re-mesh touched blocks after every frame (false: mesh at Finish)
+  int threads = 0;             // integration / meshing threads (0 = all cores)
+
+  void Check() const;  // throws geosem::Error naming the flag
+  std::string ToString() const;
+};
+
+// What integrating one frame did.
+struct IntegrationReport {
+  IntegrateStats integrate;
+  size_t mesh_blocks = 0;  // blocks re-meshed after it (incremental)
+  size_t mesh_faces = 0;   // triangles those blocks gave (the meshing work done)
+  double integrate_ms = 0, mesh_ms = 0;
+};
+
+struct SemanticMapperSummary {
+  size_t frames = 0;
+  size_t pixels_used = 0, pixels_nonfinite = 0;
+  size_t blocks_before_filter = 0, voxels_filtered = 0;
+  double min_weight_used = 0;     // the evidence threshold applied (min_weight, or relaxed)
+  double kept_fraction_at_min_weight = 0;  // observed voxels with weight >= min_weight (before any relaxing)
+  double filter_weight_ms = 0;  // evidence filter at Finish
+  double final_mesh_ms = 0;     // final meshing at Finish
+};
+
+class SemanticMapper {
+ public:
+  explicit SemanticMapper(const SemanticMapperOptions& options);  // geosem::Error on invalid options
+
+  const SemanticMapperOptions& options() const { return options_; }
+
+  // Fuses one depth map (metres, 0 / non-finite = none) seen by `camera` at `cam_from_world`,
+  // with class probabilities (`scores`, channels = the map's class ids) or else hard labels, or
+  // neither (geometry only); then re-meshes what changed when incremental. Frames must come in
+  // order: the map is the same whichever thread calls.
+  IntegrationReport Integrate(const DepthImage& depth, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                              const LabelImage* labels = nullptr, const ClassScores* scores = nullptr);
+  // A perceived frame's fused depth with its scores, or else its labels.
+  IntegrationReport Integrate(const PerceivedFrame& frame);
+
+  // Continues a saved map (geosem run --map-in): it must have options.map's voxel size, class ids
+  // and semantic fusion, else geosem::Error naming `where` and what differs. Call before the
+  // first frame; the map is then integrated into exactly as if its frames had been fused here.
+  void StartFrom(TsdfMap map, const std::string& where);
+
+  // The evidence filter (voxels below min_weight removed) and the final mesh. Call once, after
+  // the last frame. `before_filter`, when given, sees the map as fused (before the filter) and
+  // the threshold about to be applied: e.g. to save it (what run and fuse do) without a copy.
+  using BeforeFilterFn = std::function<void(const TsdfMap& map, double min_weight)>;
+  TriangleMesh Finish(const BeforeFilterFn& before_filter = nullptr);
+  bool finished() const { return finished_; }
+
+  // The current mesh (incremental: the blocks meshed so far; otherwise a full extraction).
+  TriangleMesh CurrentMesh();
+
+  const TsdfMap& map() const { return map_; }
+  const SemanticMapperSummary& summary() const { return summary_; }
+
+ private:
+  SemanticMapperOptions options_;
+  TsdfMap map_;
+  TsdfIntegrator integrator_;
+  IncrementalMesher mesher_;
+  SemanticMapperSummary summary_;
+  bool finished_ = false;
+};
+
+}  // namespace geosem::pipeline
