@@ -435,285 +435,339 @@ TsdfIntegrator::TsdfIntegrator(const IntegratorOptions& options) : options_(opti
 
 TsdfIntegrator::~TsdfIntegrator() = default;
 
+struct TsdfIntegrator::Frame {
+  const DepthImage& depth;
+  const PinholeCamera& camera;
+  const SemanticFrame& sem;
+  Rigid3d pose;  // cam_from_world, rotation normalised
+  double vs = 0;
+  int W = 0, H = 0, C = 0;
+  float dmin = 0, dmax = 0, trunc = 0;
+  bool use_scores = false, use_labels = false, bayes = false, inv_sq = false, vector_path = false;
+  int8_t label_lut[256] = {};
+  const uint8_t* lab = nullptr;
+};
+
 IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, const PinholeCamera& camera,
                                          const Rigid3d& cam_from_world, const SemanticFrame& sem) {
   GEOSEM_CHECK(map != nullptr, "integrate: map is null");
   Stopwatch total_watch;
-  const double vs = map->voxel_size();
-  options_.Check(vs);
+  Frame f{depth, camera, sem, Rigid3d()};
+  f.vs = map->voxel_size();
+  options_.Check(f.vs);
   CheckIntegrationInput(*map, depth, camera, cam_from_world, sem);
-  const Rigid3d pose(cam_from_world.rotation.normalized(), cam_from_world.translation);
-  const int W = depth.width(), H = depth.height();
-  const int C = map->num_classes();
-  const float dmin = static_cast<float>(options_.min_range), dmax = static_cast<float>(options_.max_range);
-  const double trunc_d = options_.TruncationFor(vs);
-  const float trunc = static_cast<float>(trunc_d);
+  f.pose = Rigid3d(cam_from_world.rotation.normalized(), cam_from_world.translation);
+  f.W = depth.width();
+  f.H = depth.height();
+  f.C = map->num_classes();
+  f.dmin = static_cast<float>(options_.min_range);
+  f.dmax = static_cast<float>(options_.max_range);
+  f.trunc = static_cast<float>(options_.TruncationFor(f.vs));
+  f.use_scores = sem.scores != nullptr && f.C > 0;
+  f.use_labels = sem.labels != nullptr && f.C > 0;
+  f.bayes = map->semantic_fusion() == SemanticFusion::kBayesian;
+  f.inv_sq = options_.weighting == DepthWeighting::kInverseSquare;
+  std::fill(f.label_lut, f.label_lut + 256, static_cast<int8_t>(-1));
+  for (int c = 0; c < f.C; ++c) f.label_lut[map->class_ids()[c]] = static_cast<int8_t>(c);
+  f.lab = f.use_labels ? sem.labels->data() : nullptr;
+  f.vector_path = options_.vectorize && IntegratorVectorPathAvailable();
   IntegrateStats stats;
-  stats.pixels = static_cast<size_t>(W) * H;
-  Impl& im = *impl_;
-  const bool use_scores = sem.scores != nullptr && C > 0;
-  const bool use_labels = sem.labels != nullptr && C > 0;
-  const bool bayes = map->semantic_fusion() == SemanticFusion::kBayesian;
-  const bool inv_sq = options_.weighting == DepthWeighting::kInverseSquare;
-
-  int8_t label_lut[256];
-  std::fill(label_lut, label_lut + 256, static_cast<int8_t>(-1));
-  for (int c = 0; c < C; ++c) label_lut[map->class_ids()[c]] = static_cast<int8_t>(c);
-  const uint8_t* lab = use_labels ? sem.labels->data() : nullptr;
-  const bool vector_path = options_.vectorize && IntegratorVectorPathAvailable();
-
-  im.limit.Run([&] {
-    // ---- Block allocation from the truncation band of every used pixel.
-    Stopwatch alloc_watch;
-    const Rigid3d world_from_cam = pose.Inverse();
-    const Eigen::Matrix3d Rwc = world_from_cam.R();
-    const double inv_bs = 1.0 / (vs * TsdfMap::kBlockSide);
-    // q(z) = (z * dir_w + t_wc) * inv_bs + 1/16 in block coordinates.
-    const Eigen::Vector3f tq =
-        (world_from_cam.translation * inv_bs).cast<float>() + Eigen::Vector3f::Constant(1.0f / 16);
-    const Eigen::Vector3d col0 = Rwc.col(0) * (inv_bs / camera.fx);
-    const int stride = options_.alloc_stride;
-    tbb::enumerable_thread_specific<AllocLocal> alloc_locals;
-    const float tol = static_cast<float>(options_.probability_tolerance);
-    const float* sc_in = use_scores ? sem.scores->data.data() : nullptr;
-    // One pass over all pixels: counts, the check of every used pixel's class probabilities (so
-    // an invalid frame is rejected before the map changes), and the block allocation rays.
-    auto pixel_pass = [&](auto class_count) {
-      constexpr int kC = decltype(class_count)::value;
-      const int CC = kC > 0 ? kC : C;
-      ParallelFor(static_cast<size_t>(H), 0, 4, [&](size_t y0, size_t y1) {
-        AllocLocal& L = alloc_locals.local();
-        for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
-          const float* drow = depth.row(y);
-          const bool cast_row = y % stride == 0;
-          const Eigen::Vector3d row0 =
-              Rwc * Eigen::Vector3d(-camera.cx / camera.fx, (y - camera.cy) / camera.fy, 1.0) * inv_bs;
-          // Counts (local, so the loop keeps them in registers).
-          size_t used = 0, nonfinite = 0;
-          for (int x = 0; x < W; ++x) {
-            const float d = drow[x];
-            used += (d >= dmin) & (d <= dmax);
-            nonfinite += !std::isfinite(d);
-          }
-          L.used += used;
-          L.nonfinite += nonfinite;
-          L.out_of_range += static_cast<size_t>(W) - used - nonfinite;
-          if (lab) {
-            const uint8_t* lrow = lab + static_cast<size_t>(y) * W;
-            size_t no_class = 0;
-            for (int x = 0; x < W; ++x)
-              no_class += (drow[x] >= dmin) & (drow[x] <= dmax) & (label_lut[lrow[x]] < 0);
-            L.no_class += no_class;
-          }
-          if (sc_in) {
-            const int bad = CheckProbabilityRow<kC>(sc_in + static_cast<size_t>(y) * W * CC, drow, W, CC,
-                                                    dmin, dmax, tol, vector_path);
-            if (bad >= 0) L.first_bad = std::min(L.first_bad, static_cast<int64_t>(y) * W + bad);
-          }
-          if (!cast_row) continue;
-          for (int x = 0; x < W; x += stride) {
-            const float d = drow[x];
-            if (!(d >= dmin && d <= dmax)) continue;
-            const Eigen::Vector3f dir = (row0 + col0 * x).cast<float>();
-            const float z0 = std::max(d - trunc, 1e-3f), z1 = d + trunc;
-            const Eigen::Vector3f q0 = dir * z0 + tq, q1 = dir * z1 + tq;
-            int b[3] = {static_cast<int>(std::floor(q0.x())), static_cast<int>(std::floor(q0.y())),
-                        static_cast<int>(std::floor(q0.z()))};
-            const int e[3] = {static_cast<int>(std::floor(q1.x())), static_cast<int>(std::floor(q1.y())),
-                              static_cast<int>(std::floor(q1.z()))};
-            auto insert = [&](int bx, int by, int bz) {
-              const uint64_t key = PackBlockKey(bx, by, bz);
-              uint64_t& c = L.cache[(key ^ (key >> 21) ^ (key >> 42)) & 63];
-              if (c == key) return;
-              c = key;
-              L.keys.Insert(key, 0);
-            };
-            insert(b[0], b[1], b[2]);
-            int steps = std::abs(e[0] - b[0]) + std::abs(e[1] - b[1]) + std::abs(e[2] - b[2]);
-            if (steps == 0) continue;
-            const float dq[3] = {q1.x() - q0.x(), q1.y() - q0.y(), q1.z() - q0.z()};
-            const float qq0[3] = {q0.x(), q0.y(), q0.z()};
-            int step[3];
-            float tmax[3], tdelta[3];
-            for (int a = 0; a < 3; ++a) {
-              step[a] = e[a] > b[a] ? 1 : (e[a] < b[a] ? -1 : 0);
-              if (step[a] == 0) {
-                tmax[a] = std::numeric_limits<float>::infinity();
-                tdelta[a] = 0;
-              } else {
-                const float next = static_cast<float>(step[a] > 0 ? b[a] + 1 : b[a]);
-                tmax[a] = (next - qq0[a]) / dq[a];
-                tdelta[a] = static_cast<float>(step[a]) / dq[a];
-              }
-            }
-            while (steps-- > 0) {
-              int a = 0;
-              if (tmax[1] < tmax[a]) a = 1;
-              if (tmax[2] < tmax[a]) a = 2;
-              b[a] += step[a];
-              tmax[a] += tdelta[a];
-              if (b[a] == e[a]) tmax[a] = std::numeric_limits<float>::infinity();
-              insert(b[0], b[1], b[2]);
-            }
-          }
-        }
-      });
-    };
-    if (C == 9)
-      pixel_pass(std::integral_constant<int, 9>{});
-    else
-      pixel_pass(std::integral_constant<int, 0>{});
-    int64_t first_bad = std::numeric_limits<int64_t>::max();
-    for (const AllocLocal& L : alloc_locals) first_bad = std::min(first_bad, L.first_bad);
-    if (first_bad != std::numeric_limits<int64_t>::max()) {
-      const int64_t p = first_bad;
-      const float* q = sem.scores->data.data() + p * C;
-      double sum = 0;
-      std::ostringstream vals;
-      for (int c = 0; c < C; ++c) {
-        sum += q[c];
-        vals << (c ? ", " : "") << q[c];
-      }
-      Fail("integrate: class probabilities at pixel (", p % W, ", ", p / W, ") are (", vals.str(), "), sum ",
-           sum, "; expected non-negative finite values summing to 1 within ", options_.probability_tolerance);
-    }
-
-    // ---- Pre-pass (options only): log-probabilities for Bayesian fusion, per-pixel weights for
-    // inverse-square weighting. The probabilities were validated by the pixel pass above.
-    if ((use_scores && bayes) || inv_sq) {
-      if (use_scores && bayes) im.log_probs.resize(stats.pixels * C);
-      if (inv_sq) im.pixel_w.assign(stats.pixels + 1, 0);  // +1: the vector path's 32-bit gathers
-      const float logmin = static_cast<float>(std::log(options_.min_probability));
-      ParallelFor(static_cast<size_t>(H), 0, 8, [&](size_t y0, size_t y1) {
-        for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
-          const float* drow = depth.row(y);
-          for (int x = 0; x < W; ++x) {
-            const float d = drow[x];
-            if (!(d >= dmin && d <= dmax)) continue;
-            const size_t p = static_cast<size_t>(y) * W + x;
-            if (inv_sq) im.pixel_w[p] = ObservationWeightUnits(options_, d);
-            if (!(use_scores && bayes)) continue;
-            const float* q = sem.scores->data.data() + p * C;
-            const float inv = 1.0f / ClassSum(q, C);
-            float* lp = im.log_probs.data() + p * C;
-            for (int c = 0; c < C; ++c)
-              lp[c] = q[c] * inv > options_.min_probability ? std::log(q[c] * inv) : logmin;
-          }
-        }
-      });
-    }
-
-    // Merge: touched blocks, and new keys allocated in ascending key order.
-    im.touched.clear();
-    im.new_keys.clear();
-    im.touched_flag.assign(map->num_blocks(), 0);
-    for (AllocLocal& L : alloc_locals) {
-      stats.pixels_used += L.used;
-      stats.pixels_nonfinite += L.nonfinite;
-      stats.pixels_out_of_range += L.out_of_range;
-      stats.pixels_no_class += L.no_class;
-      L.keys.ForEach([&](uint64_t key, int32_t) {
-        const int32_t s = map->FindBlock(key);
-        if (s < 0) {
-          im.new_keys.push_back(key);
-        } else if (!im.touched_flag[s]) {
-          im.touched_flag[s] = 1;
-          im.touched.push_back(s);
-        }
-      });
-    }
-    std::sort(im.new_keys.begin(), im.new_keys.end());
-    im.new_keys.erase(std::unique(im.new_keys.begin(), im.new_keys.end()), im.new_keys.end());
-    // New blocks are zeroed by their update task (in parallel, right before the update).
-    const int32_t first_new_slot = map->num_blocks();
-    for (uint64_t key : im.new_keys) im.touched.push_back(map->AllocateBlock(key, /*zero=*/false));
-    std::sort(im.touched.begin(), im.touched.end());
-    stats.blocks_allocated = im.new_keys.size();
-    stats.blocks_touched = im.touched.size();
-    stats.alloc_ms = alloc_watch.ElapsedMs();
-
-    // ---- Voxel update, parallel over touched blocks.
-    Stopwatch update_watch;
-    const Eigen::Matrix3d Rcw = pose.R();
-    const Eigen::Vector3f dx = (Rcw.col(0) * vs).cast<float>(), dy = (Rcw.col(1) * vs).cast<float>(),
-                          dz = (Rcw.col(2) * vs).cast<float>();
-    const float fx = static_cast<float>(camera.fx), fy = static_cast<float>(camera.fy);
-    const float cx = static_cast<float>(camera.cx), cy = static_cast<float>(camera.cy);
-    const float fW = static_cast<float>(W), fH = static_cast<float>(H);
-    const float dist_scale = static_cast<float>(TsdfMap::kDistanceUnitsPerVoxel / vs);
-    const float maxw = static_cast<float>(std::floor(options_.max_weight * TsdfMap::kWeightUnits + 0.5));
-    const uint16_t const_w = ObservationWeightUnits(options_, 1.0);
-    const float log_hit = static_cast<float>(std::log(options_.label_confidence));
-    const float log_miss =
-        C > 1 ? static_cast<float>(std::log((1 - options_.label_confidence) / (C - 1))) : 0.0f;
-    const float* dep = depth.data();
-    const float* sc = use_scores ? sem.scores->data.data() : nullptr;
-    UpdateParams P;
-    P.dx = dx;
-    P.dy = dy;
-    P.dz = dz;
-    P.fx = fx;
-    P.fy = fy;
-    P.cx = cx;
-    P.cy = cy;
-    P.fW = fW;
-    P.fH = fH;
-    P.W = W;
-    P.dmin = dmin;
-    P.dmax = dmax;
-    P.trunc = trunc;
-    P.dist_scale = dist_scale;
-    P.maxw = maxw;
-    P.const_w = static_cast<float>(const_w);
-    P.depth = dep;
-    P.pixel_w = inv_sq ? im.pixel_w.data() : nullptr;
-    P.C = C;
-    P.use_labels = use_labels;
-    P.use_scores = use_scores;
-    P.bayes = bayes;
-    P.label_lut = label_lut;
-    P.labels = lab;
-    P.scores = sc;
-    P.log_probs = use_scores && bayes ? im.log_probs.data() : nullptr;
-    P.log_hit = log_hit;
-    P.log_miss = log_miss;
-    tbb::enumerable_thread_specific<UpdateLocal> upd_locals;
-    // The class count is a compile-time constant for the default 9 classes (unrolled loops).
-    auto update_all = [&](auto class_count) {
-      constexpr int kC = decltype(class_count)::value;
-      ParallelFor(im.touched.size(), 0, 2, [&](size_t t0, size_t t1) {
-        UpdateLocal& U = upd_locals.local();
-        for (size_t ti = t0; ti < t1; ++ti) {
-          const int32_t slot = im.touched[ti];
-          if (slot >= first_new_slot) map->ZeroBlock(slot);
-          const Eigen::Vector3d origin_w =
-              map->block_index(slot).cast<double>() * (TsdfMap::kBlockSide * vs);
-          const Eigen::Vector3f base = (Rcw * origin_w + pose.translation).cast<float>();
-          int16_t* dist = map->distance(slot);
-          uint16_t* wgt = map->weight(slot);
-          uint16_t* semw = map->sem_weight(slot);
-          uint16_t* scores = C > 0 ? map->scores(slot) : nullptr;
-          size_t updated;
-#if GEOSEM_INTEGRATE_AVX2
-          if (vector_path)
-            updated = UpdateBlockAvx2<kC>(P, base, dist, wgt, semw, scores);
-          else
-#endif
-            updated = UpdateBlockScalar<kC>(P, base, dist, wgt, semw, scores);
-          if (updated) map->SetDirty(slot);
-          U.voxels += updated;
-        }
-      });
-    };
-    if (C == 9)
-      update_all(std::integral_constant<int, 9>{});
-    else
-      update_all(std::integral_constant<int, 0>{});
-    for (const UpdateLocal& U : upd_locals) stats.voxels_updated += U.voxels;
-    stats.update_ms = update_watch.ElapsedMs();
+  stats.pixels = static_cast<size_t>(f.W) * f.H;
+  impl_->limit.Run([&] {
+    const int32_t first_new_slot = AllocateBlocks(f, map, &stats);
+    PrePass(f);
+    UpdateBlocks(f, first_new_slot, map, &stats);
   });
   stats.total_ms = total_watch.ElapsedMs();
   return stats;
+}
+
+int32_t TsdfIntegrator::AllocateBlocks(const Frame& f, TsdfMap* map, IntegrateStats* out) {
+  const DepthImage& depth = f.depth;
+  const PinholeCamera& camera = f.camera;
+  const SemanticFrame& sem = f.sem;
+  const double vs = f.vs;
+  const int W = f.W, H = f.H, C = f.C;
+  const float dmin = f.dmin, dmax = f.dmax, trunc = f.trunc;
+  const bool use_scores = f.use_scores, vector_path = f.vector_path;
+  const int8_t* label_lut = f.label_lut;
+  const uint8_t* lab = f.lab;
+  const Rigid3d& pose = f.pose;
+  Impl& im = *impl_;
+  IntegrateStats& stats = *out;
+  // ---- Block allocation from the truncation band of every used pixel.
+  Stopwatch alloc_watch;
+  const Rigid3d world_from_cam = pose.Inverse();
+  const Eigen::Matrix3d Rwc = world_from_cam.R();
+  const double inv_bs = 1.0 / (vs * TsdfMap::kBlockSide);
+  // q(z) = (z * dir_w + t_wc) * inv_bs + 1/16 in block coordinates.
+  const Eigen::Vector3f tq =
+      (world_from_cam.translation * inv_bs).cast<float>() + Eigen::Vector3f::Constant(1.0f / 16);
+  const Eigen::Vector3d col0 = Rwc.col(0) * (inv_bs / camera.fx);
+  const int stride = options_.alloc_stride;
+  tbb::enumerable_thread_specific<AllocLocal> alloc_locals;
+  const float tol = static_cast<float>(options_.probability_tolerance);
+  const float* sc_in = use_scores ? sem.scores->data.data() : nullptr;
+  // One pass over all pixels: counts, the check of every used pixel's class probabilities (so
+  // an invalid frame is rejected before the map changes), and the block allocation rays.
+  auto pixel_pass = [&](auto class_count) {
+    constexpr int kC = decltype(class_count)::value;
+    const int CC = kC > 0 ? kC : C;
+    ParallelFor(static_cast<size_t>(H), 0, 4, [&](size_t y0, size_t y1) {
+      AllocLocal& L = alloc_locals.local();
+      for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
+        const float* drow = depth.row(y);
+        const bool cast_row = y % stride == 0;
+        const Eigen::Vector3d row0 =
+            Rwc * Eigen::Vector3d(-camera.cx / camera.fx, (y - camera.cy) / camera.fy, 1.0) * inv_bs;
+        // Counts (local, so the loop keeps them in registers).
+        size_t used = 0, nonfinite = 0;
+        for (int x = 0; x < W; ++x) {
+          const float d = drow[x];
+          used += (d >= dmin) & (d <= dmax);
+          nonfinite += !std::isfinite(d);
+        }
+        L.used += used;
+        L.nonfinite += nonfinite;
+        L.out_of_range += static_cast<size_t>(W) - used - nonfinite;
+        if (lab) {
+          const uint8_t* lrow = lab + static_cast<size_t>(y) * W;
+          size_t no_class = 0;
+          for (int x = 0; x < W; ++x)
+            no_class += (drow[x] >= dmin) & (drow[x] <= dmax) & (label_lut[lrow[x]] < 0);
+          L.no_class += no_class;
+        }
+        if (sc_in) {
+          const int bad = CheckProbabilityRow<kC>(sc_in + static_cast<size_t>(y) * W * CC, drow, W, CC,
+                                                  dmin, dmax, tol, vector_path);
+          if (bad >= 0) L.first_bad = std::min(L.first_bad, static_cast<int64_t>(y) * W + bad);
+        }
+        if (!cast_row) continue;
+        for (int x = 0; x < W; x += stride) {
+          const float d = drow[x];
+          if (!(d >= dmin && d <= dmax)) continue;
+          const Eigen::Vector3f dir = (row0 + col0 * x).cast<float>();
+          const float z0 = std::max(d - trunc, 1e-3f), z1 = d + trunc;
+          const Eigen::Vector3f q0 = dir * z0 + tq, q1 = dir * z1 + tq;
+          int b[3] = {static_cast<int>(std::floor(q0.x())), static_cast<int>(std::floor(q0.y())),
+                      static_cast<int>(std::floor(q0.z()))};
+          const int e[3] = {static_cast<int>(std::floor(q1.x())), static_cast<int>(std::floor(q1.y())),
+                            static_cast<int>(std::floor(q1.z()))};
+          auto insert = [&](int bx, int by, int bz) {
+            const uint64_t key = PackBlockKey(bx, by, bz);
+            uint64_t& c = L.cache[(key ^ (key >> 21) ^ (key >> 42)) & 63];
+            if (c == key) return;
+            c = key;
+            L.keys.Insert(key, 0);
+          };
+          insert(b[0], b[1], b[2]);
+          int steps = std::abs(e[0] - b[0]) + std::abs(e[1] - b[1]) + std::abs(e[2] - b[2]);
+          if (steps == 0) continue;
+          const float dq[3] = {q1.x() - q0.x(), q1.y() - q0.y(), q1.z() - q0.z()};
+          const float qq0[3] = {q0.x(), q0.y(), q0.z()};
+          int step[3];
+          float tmax[3], tdelta[3];
+          for (int a = 0; a < 3; ++a) {
+            step[a] = e[a] > b[a] ? 1 : (e[a] < b[a] ? -1 : 0);
+            if (step[a] == 0) {
+              tmax[a] = std::numeric_limits<float>::infinity();
+              tdelta[a] = 0;
+            } else {
+              const float next = static_cast<float>(step[a] > 0 ? b[a] + 1 : b[a]);
+              tmax[a] = (next - qq0[a]) / dq[a];
+              tdelta[a] = static_cast<float>(step[a]) / dq[a];
+            }
+          }
+          while (steps-- > 0) {
+            int a = 0;
+            if (tmax[1] < tmax[a]) a = 1;
+            if (tmax[2] < tmax[a]) a = 2;
+            b[a] += step[a];
+            tmax[a] += tdelta[a];
+            if (b[a] == e[a]) tmax[a] = std::numeric_limits<float>::infinity();
+            insert(b[0], b[1], b[2]);
+          }
+        }
+      }
+    });
+  };
+  if (C == 9)
+    pixel_pass(std::integral_constant<int, 9>{});
+  else
+    pixel_pass(std::integral_constant<int, 0>{});
+  int64_t first_bad = std::numeric_limits<int64_t>::max();
+  for (const AllocLocal& L : alloc_locals) first_bad = std::min(first_bad, L.first_bad);
+  if (first_bad != std::numeric_limits<int64_t>::max()) {
+    const int64_t p = first_bad;
+    const float* q = sem.scores->data.data() + p * C;
+    double sum = 0;
+    std::ostringstream vals;
+    for (int c = 0; c < C; ++c) {
+      sum += q[c];
+      vals << (c ? ", " : "") << q[c];
+    }
+    Fail("integrate: class probabilities at pixel (", p % W, ", ", p / W, ") are (", vals.str(), "), sum ",
+         sum, "; expected non-negative finite values summing to 1 within ", options_.probability_tolerance);
+  }
+
+  // Merge: touched blocks, and new keys allocated in ascending key order.
+  im.touched.clear();
+  im.new_keys.clear();
+  im.touched_flag.assign(map->num_blocks(), 0);
+  for (AllocLocal& L : alloc_locals) {
+    stats.pixels_used += L.used;
+    stats.pixels_nonfinite += L.nonfinite;
+    stats.pixels_out_of_range += L.out_of_range;
+    stats.pixels_no_class += L.no_class;
+    L.keys.ForEach([&](uint64_t key, int32_t) {
+      const int32_t s = map->FindBlock(key);
+      if (s < 0) {
+        im.new_keys.push_back(key);
+      } else if (!im.touched_flag[s]) {
+        im.touched_flag[s] = 1;
+        im.touched.push_back(s);
+      }
+    });
+  }
+  std::sort(im.new_keys.begin(), im.new_keys.end());
+  im.new_keys.erase(std::unique(im.new_keys.begin(), im.new_keys.end()), im.new_keys.end());
+  // New blocks are zeroed by their update task (in parallel, right before the update).
+  const int32_t first_new_slot = map->num_blocks();
+  for (uint64_t key : im.new_keys) im.touched.push_back(map->AllocateBlock(key, /*zero=*/false));
+  std::sort(im.touched.begin(), im.touched.end());
+  stats.blocks_allocated = im.new_keys.size();
+  stats.blocks_touched = im.touched.size();
+  stats.alloc_ms = alloc_watch.ElapsedMs();
+  return first_new_slot;
+}
+
+void TsdfIntegrator::PrePass(const Frame& f) {
+  const DepthImage& depth = f.depth;
+  const SemanticFrame& sem = f.sem;
+  const int W = f.W, H = f.H, C = f.C;
+  const float dmin = f.dmin, dmax = f.dmax;
+  const bool use_scores = f.use_scores, bayes = f.bayes, inv_sq = f.inv_sq;
+  const size_t pixels = static_cast<size_t>(W) * H;
+  Impl& im = *impl_;
+  // ---- Pre-pass (options only): log-probabilities for Bayesian fusion, per-pixel weights for
+  // inverse-square weighting. The probabilities were validated by the pixel pass above.
+  if ((use_scores && bayes) || inv_sq) {
+    if (use_scores && bayes) im.log_probs.resize(pixels * C);
+    if (inv_sq) im.pixel_w.assign(pixels + 1, 0);  // +1: the vector path's 32-bit gathers
+    const float logmin = static_cast<float>(std::log(options_.min_probability));
+    ParallelFor(static_cast<size_t>(H), 0, 8, [&](size_t y0, size_t y1) {
+      for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
+        const float* drow = depth.row(y);
+        for (int x = 0; x < W; ++x) {
+          const float d = drow[x];
+          if (!(d >= dmin && d <= dmax)) continue;
+          const size_t p = static_cast<size_t>(y) * W + x;
+          if (inv_sq) im.pixel_w[p] = ObservationWeightUnits(options_, d);
+          if (!(use_scores && bayes)) continue;
+          const float* q = sem.scores->data.data() + p * C;
+          const float inv = 1.0f / ClassSum(q, C);
+          float* lp = im.log_probs.data() + p * C;
+          for (int c = 0; c < C; ++c)
+            lp[c] = q[c] * inv > options_.min_probability ? std::log(q[c] * inv) : logmin;
+        }
+      }
+    });
+  }
+}
+
+void TsdfIntegrator::UpdateBlocks(const Frame& f, int32_t first_new_slot, TsdfMap* map, IntegrateStats* out) {
+  const DepthImage& depth = f.depth;
+  const PinholeCamera& camera = f.camera;
+  const SemanticFrame& sem = f.sem;
+  const double vs = f.vs;
+  const int W = f.W, H = f.H, C = f.C;
+  const float dmin = f.dmin, dmax = f.dmax, trunc = f.trunc;
+  const bool use_scores = f.use_scores, use_labels = f.use_labels, bayes = f.bayes, inv_sq = f.inv_sq,
+             vector_path = f.vector_path;
+  const int8_t* label_lut = f.label_lut;
+  const uint8_t* lab = f.lab;
+  const Rigid3d& pose = f.pose;
+  Impl& im = *impl_;
+  IntegrateStats& stats = *out;
+  // ---- Voxel update, parallel over touched blocks.
+  Stopwatch update_watch;
+  const Eigen::Matrix3d Rcw = pose.R();
+  const Eigen::Vector3f dx = (Rcw.col(0) * vs).cast<float>(), dy = (Rcw.col(1) * vs).cast<float>(),
+                        dz = (Rcw.col(2) * vs).cast<float>();
+  const float fx = static_cast<float>(camera.fx), fy = static_cast<float>(camera.fy);
+  const float cx = static_cast<float>(camera.cx), cy = static_cast<float>(camera.cy);
+  const float fW = static_cast<float>(W), fH = static_cast<float>(H);
+  const float dist_scale = static_cast<float>(TsdfMap::kDistanceUnitsPerVoxel / vs);
+  const float maxw = static_cast<float>(std::floor(options_.max_weight * TsdfMap::kWeightUnits + 0.5));
+  const uint16_t const_w = ObservationWeightUnits(options_, 1.0);
+  const float log_hit = static_cast<float>(std::log(options_.label_confidence));
+  const float log_miss =
+      C > 1 ? static_cast<float>(std::log((1 - options_.label_confidence) / (C - 1))) : 0.0f;
+  const float* dep = depth.data();
+  const float* sc = use_scores ? sem.scores->data.data() : nullptr;
+  UpdateParams P;
+  P.dx = dx;
+  P.dy = dy;
+  P.dz = dz;
+  P.fx = fx;
+  P.fy = fy;
+  P.cx = cx;
+  P.cy = cy;
+  P.fW = fW;
+  P.fH = fH;
+  P.W = W;
+  P.dmin = dmin;
+  P.dmax = dmax;
+  P.trunc = trunc;
+  P.dist_scale = dist_scale;
+  P.maxw = maxw;
+  P.const_w = static_cast<float>(const_w);
+  P.depth = dep;
+  P.pixel_w = inv_sq ? im.pixel_w.data() : nullptr;
+  P.C = C;
+  P.use_labels = use_labels;
+  P.use_scores = use_scores;
+  P.bayes = bayes;
+  P.label_lut = label_lut;
+  P.labels = lab;
+  P.scores = sc;
+  P.log_probs = use_scores && bayes ? im.log_probs.data() : nullptr;
+  P.log_hit = log_hit;
+  P.log_miss = log_miss;
+  tbb::enumerable_thread_specific<UpdateLocal> upd_locals;
+  // The class count is a compile-time constant for the default 9 classes (unrolled loops).
+  auto update_all = [&](auto class_count) {
+    constexpr int kC = decltype(class_count)::value;
+    ParallelFor(im.touched.size(), 0, 2, [&](size_t t0, size_t t1) {
+      UpdateLocal& U = upd_locals.local();
+      for (size_t ti = t0; ti < t1; ++ti) {
+        const int32_t slot = im.touched[ti];
+        if (slot >= first_new_slot) map->ZeroBlock(slot);
+        const Eigen::Vector3d origin_w =
+            map->block_index(slot).cast<double>() * (TsdfMap::kBlockSide * vs);
+        const Eigen::Vector3f base = (Rcw * origin_w + pose.translation).cast<float>();
+        int16_t* dist = map->distance(slot);
+        uint16_t* wgt = map->weight(slot);
+        uint16_t* semw = map->sem_weight(slot);
+        uint16_t* scores = C > 0 ? map->scores(slot) : nullptr;
+        size_t updated;
+#if GEOSEM_INTEGRATE_AVX2
+        if (vector_path)
+          updated = UpdateBlockAvx2<kC>(P, base, dist, wgt, semw, scores);
+        else
+#endif
+          updated = UpdateBlockScalar<kC>(P, base, dist, wgt, semw, scores);
+        if (updated) map->SetDirty(slot);
+        U.voxels += updated;
+      }
+    });
+  };
+  if (C == 9)
+    update_all(std::integral_constant<int, 9>{});
+  else
+    update_all(std::integral_constant<int, 0>{});
+  for (const UpdateLocal& U : upd_locals) stats.voxels_updated += U.voxels;
+  stats.update_ms = update_watch.ElapsedMs();
 }
 
 }  // namespace geosem

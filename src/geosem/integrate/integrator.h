@@ -112,6 +112,15 @@ class TsdfIntegrator {
 
  private:
   struct Impl;
+  struct Frame;  // one frame's inputs and the constants derived from them
+  // The three stages of Integrate (as Open3D separates finding the touched blocks from the
+  // update): the pixel pass (counts, the probability check, block allocation along the
+  // truncation band of every used pixel; returns the first new slot, whose blocks the update
+  // zeroes); the optional per-pixel pre-pass (log-probabilities for Bayesian fusion,
+  // inverse-square weights); the voxel update of every touched block.
+  int32_t AllocateBlocks(const Frame& f, TsdfMap* map, IntegrateStats* stats);
+  void PrePass(const Frame& f);
+  void UpdateBlocks(const Frame& f, int32_t first_new_slot, TsdfMap* map, IntegrateStats* stats);
   IntegratorOptions options_;
   std::unique_ptr<Impl> impl_;
 };

@@ -135,8 +135,12 @@ TEST(ShippedPipeline, StereoAgreementFusesOnlyNetworkDepthWithinTheThresholdOfAn
       if (e > 0) {
         ++checked;
         // Fused exactly where the network's depth is within 10 % of ELAS's (and not sky).
-        if (d > 0) EXPECT_LE(std::fabs(d - e), 0.1f * e * (1 + 1e-5f)) << r.where << " pixel " << i;
-        if (std::fabs(n - e) > 0.1f * e * (1 + 1e-5f)) EXPECT_EQ(d, 0.f) << r.where << " pixel " << i;
+        if (d > 0) {
+          EXPECT_LE(std::fabs(d - e), 0.1f * e * (1 + 1e-5f)) << r.where << " pixel " << i;
+        }
+        if (std::fabs(n - e) > 0.1f * e * (1 + 1e-5f)) {
+          EXPECT_EQ(d, 0.f) << r.where << " pixel " << i;
+        }
       }
     }
   }
