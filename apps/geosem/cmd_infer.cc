@@ -20,6 +20,7 @@
 #include "cli_util.h"
 #include "command.h"
 #include "run_context.h"
+#include "geosem/eval/net_eval.h"
 #include "geosem/io/run_layout.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
@@ -33,7 +34,6 @@
 #include "geosem/net/train.h"
 #include "geosem/pipeline/perception.h"
 #include "geosem/stereo/visualize.h"
-#include "net_eval.h"
 
 namespace {
 
@@ -115,7 +115,7 @@ int RunInfer(const InferArgs& a) {
 
   Progress progress("infer", jobs.size(), "frames", !a.quiet);
   std::vector<double> infer_ms, stereo_ms;
-  cli::NetEval ev;
+  eval::NetEval ev;
   size_t evaluated = 0;
   for (const Job& j : jobs) {
     const io::Sequence& seq = seqs[j.seq];

@@ -37,6 +37,7 @@
 #include "run_context.h"
 #include "map_outputs.h"
 #include "eval_mesh_cmd.h"
+#include "geosem/eval/net_eval.h"
 #include "geosem/io/run_layout.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
@@ -49,7 +50,6 @@
 #include "geosem/mesh/mesher.h"
 #include "geosem/pipeline/mapper.h"
 #include "geosem/pipeline/sequence_source.h"
-#include "net_eval.h"
 
 namespace {
 
@@ -220,8 +220,8 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   // Sample frames saved for the report: evenly spread over the stream.
   const size_t n = source.size();
   const size_t every = a.save_frames > 0 ? std::max<size_t>(1, n / static_cast<size_t>(a.save_frames)) : 0;
-  cli::NetEval ev2d;
-  eval::DepthEvaluator fused_eval(cli::NetEval::Opts(false));
+  eval::NetEval ev2d;
+  eval::DepthEvaluator fused_eval(eval::DepthMetricsOptions::SurfaceProtocol());
   bool have_2d = false, have_raw = false;
   std::vector<pipeline::StageTimes> times;  // per pair, in stream order
   std::vector<size_t> mesh_blocks;            // blocks re-meshed per pair
@@ -239,8 +239,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                              ev2d.Add(r.gt_labels, r.gt_depth, r.labels, r.depth,
                                       r.raw_depth.empty() ? nullptr : &r.raw_depth, r.where);
                              if (!r.gt_depth.empty())
-                               fused_eval.Add(r.fused_depth, cli::NetEval::SurfaceDepth(r.gt_depth, r.gt_labels),
-                                              r.where);
+                               fused_eval.Add(r.fused_depth, r.gt_depth, r.where, &r.gt_labels);
                              have_2d = true;
                              have_raw = have_raw || !r.raw_depth.empty();
                            }
@@ -314,7 +313,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   // 2D metrics.
   if (have_2d) {
     nlohmann::json m = ev2d.Json(have_raw);
-    m["depth_fused"] = cli::NetEval::DepthJson(fused_eval.Result());
+    m["depth_fused"] = eval::NetEval::DepthJson(fused_eval.Result());
     m["depth_fused_note"] = "the depth after the filters (what was fused), on its own pixels";
     m["depth_source"] = a.depth;
     m["labels_source"] = a.labels;

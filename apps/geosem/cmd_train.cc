@@ -14,13 +14,13 @@
 
 #include "cli_util.h"
 #include "command.h"
+#include "geosem/eval/net_eval.h"
 #include "geosem/io/run_folder.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/core/progress.h"
 #include "geosem/net/model_file.h"
 #include "geosem/net/train.h"
-#include "net_eval.h"
 
 namespace {
 
@@ -144,7 +144,7 @@ int RunTrain(TrainArgs& a) {
   o.flip = !a.no_flip;
   o.progress = !a.quiet;
   o.validate = [](const net::DepthSemanticsPredictor& p, const std::vector<net::EvalFrame>& frames) {
-    cli::NetEval ev;
+    eval::NetEval ev;
     for (const auto& f : frames) {
       const net::Prediction r = p.Predict(f.view.rgb, f.raw);
       ev.Add(f.view.labels, f.view.depth, r.labels, r.depth, f.raw.empty() ? nullptr : &f.raw, f.name);

@@ -6,6 +6,7 @@
 #include <limits>
 #include <sstream>
 
+#include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 
 namespace geosem::eval {
@@ -40,9 +41,27 @@ inline bool ValidDepth(float d) { return std::isfinite(d) && d > 0; }
 }  // namespace
 
 
-void DepthEvaluator::Add(const DepthImage& pred_in, const DepthImage& gt, const std::string& where) {
+DepthMetricsOptions DepthMetricsOptions::SurfaceProtocol(bool fill) {
+  DepthMetricsOptions o;
+  o.fill_holes = fill;
+  o.classes = ClassTable::SurfaceIds();
+  return o;
+}
+
+void DepthEvaluator::Add(const DepthImage& pred_in, const DepthImage& gt, const std::string& where,
+                         const LabelImage* gt_labels) {
   GEOSEM_CHECK(pred_in.SameSize(gt), where, ": prediction is ", pred_in.width(), "x", pred_in.height(),
                " but ground truth is ", gt.width(), "x", gt.height());
+  bool keep[256];
+  const bool masked = !options_.classes.empty();
+  if (masked) {
+    GEOSEM_CHECK(gt_labels != nullptr && gt_labels->SameSize(gt), where,
+                 ": the depth evaluation's class mask needs GT labels of the GT depth's size");
+    std::fill(keep, keep + 256, false);
+    for (int v = 0; v < 256; ++v)
+      keep[v] = std::find(options_.classes.begin(), options_.classes.end(),
+                          ClassTable::ToChallengeId(static_cast<uint8_t>(v))) != options_.classes.end();
+  }
   ++frames_;
   DepthImage filled;
   if (options_.fill_holes) filled = FillHolesBackground(pred_in);
@@ -52,6 +71,7 @@ void DepthEvaluator::Add(const DepthImage& pred_in, const DepthImage& gt, const 
   for (size_t i = 0; i < gt.size(); ++i) {
     const double g = gt.data()[i];
     if (!std::isfinite(g) || !(g > 0) || g < options_.min_depth_m || g > options_.max_depth_m) continue;
+    if (masked && !keep[gt_labels->data()[i]]) continue;
     ++evaluated_;
     if (ValidDepth(pred_in.data()[i])) ++predicted_raw_;
     const double p = pred.data()[i];
@@ -75,7 +95,7 @@ void DepthEvaluator::Add(const DepthImage& pred_in, const DepthImage& gt, const 
 void DepthEvaluator::Merge(const DepthEvaluator& o) {
   GEOSEM_CHECK(o.options_.error_thresholds_m == options_.error_thresholds_m &&
                    o.options_.distance_bin_edges_m == options_.distance_bin_edges_m &&
-                   o.options_.fill_holes == options_.fill_holes,
+                   o.options_.fill_holes == options_.fill_holes && o.options_.classes == options_.classes,
                "DepthEvaluator::Merge: evaluators have different options");
   frames_ += o.frames_;
   evaluated_ += o.evaluated_;

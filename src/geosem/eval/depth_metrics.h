@@ -37,6 +37,14 @@ struct DepthMetricsOptions {
   // Fill the holes of each prediction with FillHolesBackground before evaluating (KITTI
   // protocol: every GT-valid pixel in range is evaluated). Default false (sparse protocol).
   bool fill_holes = false;
+  // Class mask: empty = every pixel; else only pixels whose GT class (ClassTable::ToChallengeId
+  // of the labels given to Add) is one of these ids.
+  std::vector<uint8_t> classes;
+
+  // The paper's protocol for the network's depth (Table 3, geosem infer / run / train, the
+  // report's curves): GT-valid pixels of classes 1-8 (the surfaces, not Unknown or Background)
+  // in 0.5-10 m.
+  static DepthMetricsOptions SurfaceProtocol(bool fill_holes = false);
 
   void Check() const;  // throws geosem::Error naming the bad field
 };
@@ -68,9 +76,11 @@ struct DepthMetrics {
 class DepthEvaluator {
  public:
   explicit DepthEvaluator(const DepthMetricsOptions& options = {});
-  // Adds one frame; throws geosem::Error (prefixed with `where`) if the sizes differ. With
+  // Adds one frame; throws geosem::Error (prefixed with `where`) if the sizes differ, or if the
+  // options have a class mask and `gt_labels` is missing or of another size. With
   // options.fill_holes the prediction is filled by FillHolesBackground first.
-  void Add(const DepthImage& pred, const DepthImage& gt, const std::string& where = "depth evaluation");
+  void Add(const DepthImage& pred, const DepthImage& gt, const std::string& where = "depth evaluation",
+           const LabelImage* gt_labels = nullptr);
   void Merge(const DepthEvaluator& other);
   DepthMetrics Result() const;
 

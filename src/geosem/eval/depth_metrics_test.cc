@@ -7,6 +7,8 @@
 #include <limits>
 #include <random>
 
+#include "geosem/core/class_table.h"
+#include "geosem/core/error.h"
 #include "geosem/eval/depth_metrics.h"
 
 namespace geosem::eval {
@@ -267,6 +269,52 @@ TEST(DepthMetrics, FillHolesOnRandomFramesEvaluatesEveryGtPixel) {
   EXPECT_NEAR(m.rms_m, std::sqrt(ref.sq / ref.n_pred), 1e-9);
   DepthEvaluator plain;
   EXPECT_THROW(e.Merge(plain), Error);  // protocols must not be mixed
+}
+
+// The class mask (the paper's protocol: classes 1-8) against a reference: the same pixels left
+// out by zeroing the GT depth where the class is Unknown or Background (what the network's
+// evaluation did before the mask), over random frames with labels of every kind, ids above 9
+// included (they count as Background).
+TEST(DepthMetrics, ClassMaskEqualsLeavingThoseGtPixelsOut) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> ud(0.2f, 12.f), un(-0.5f, 0.5f);
+  std::uniform_int_distribution<int> ul(0, 12);
+  DepthEvaluator masked(DepthMetricsOptions::SurfaceProtocol()), zeroed{DepthMetricsOptions()};
+  size_t kept = 0, total = 0;
+  for (int f = 0; f < 4; ++f) {
+    DepthImage gt(40, 30), pred(40, 30);
+    LabelImage lab(40, 30);
+    for (size_t i = 0; i < gt.size(); ++i) {
+      gt.data()[i] = ud(rng);
+      pred.data()[i] = i % 7 == 0 ? 0.f : gt.data()[i] + un(rng);
+      lab.data()[i] = static_cast<uint8_t>(ul(rng));
+    }
+    DepthImage z = gt;
+    for (size_t i = 0; i < z.size(); ++i) {
+      const uint8_t id = ClassTable::ToChallengeId(lab.data()[i]);
+      if (id == ClassTable::kUnknown || id == ClassTable::kBackground) z.data()[i] = 0;
+      else ++kept;
+      ++total;
+    }
+    masked.Add(pred, gt, "frame", &lab);
+    zeroed.Add(pred, z, "frame");
+  }
+  const DepthMetrics a = masked.Result(), b = zeroed.Result();
+  ASSERT_GT(kept, total / 3);
+  ASSERT_LT(kept, total);
+  EXPECT_EQ(a.evaluated, b.evaluated);
+  EXPECT_EQ(a.predicted, b.predicted);
+  EXPECT_EQ(a.abs_rel, b.abs_rel);
+  EXPECT_EQ(a.rms_m, b.rms_m);
+  EXPECT_EQ(a.under_all, b.under_all);
+  EXPECT_EQ(a.bin_count, b.bin_count);
+  // A mask needs the labels, of the GT's size.
+  DepthImage gt(4, 4, 1.0f);
+  EXPECT_THROW(masked.Add(gt, gt, "no labels"), Error);
+  LabelImage small(2, 2, 1);
+  EXPECT_THROW(masked.Add(gt, gt, "small labels", &small), Error);
+  // Evaluators of different masks do not merge.
+  EXPECT_THROW(masked.Merge(zeroed), Error);
 }
 
 TEST(DepthMetrics, RejectsBadInput) {

@@ -9,6 +9,7 @@
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/eval/depth_metrics.h"
 #include "geosem/io/png.h"
 #include "geosem/io/run_layout.h"
 #include "geosem/io/rdms.h"
@@ -335,13 +336,12 @@ json DepthCurves(const LoadedRun& r, int max_frames) {
     for (int i = 0; i <= 40; ++i) t.push_back(0.005 * std::pow(10.0, i * 2.0 / 40));  // 5 mm .. 0.5 m, log
     return t;
   }();
-  const std::vector<double> edges = {0.5, 1, 2, 3, 4, 5, 6, 8, 10};
-  struct Acc {
-    std::vector<double> errors;  // |pred - gt| (inf: no prediction)
-    std::vector<double> sq;      // per bin sum of squares
-    std::vector<size_t> n;
-  };
-  std::map<std::string, Acc> acc;
+  // The paper's protocol (classes 1-8, 0.5-10 m) through the one depth evaluator, with the
+  // report's finer thresholds and bins.
+  eval::DepthMetricsOptions opts = eval::DepthMetricsOptions::SurfaceProtocol();
+  opts.error_thresholds_m = thresholds;
+  opts.distance_bin_edges_m = {0.5, 1, 2, 3, 4, 5, 6, 8, 10};
+  std::map<std::string, eval::DepthEvaluator> acc;
   const std::vector<std::pair<std::string, std::string>> methods = {{"refined", "_dmap.bin"}, {"raw", "_raw_dmap.bin"}, {"fused", "_fused_dmap.bin"}};
   for (const auto& [cam, frame] : SampleFrames(r.frames_dir, max_frames)) {
     if (!seq.Has(cam, frame, io::kDepthSuffix) || !seq.Has(cam, frame, io::kLabelSuffix) ||
@@ -355,38 +355,18 @@ json DepthCurves(const LoadedRun& r, int max_frames) {
       const std::string p = io::FramePath(r.frames_dir, cam, frame, suffix.c_str());
       if (!FileExists(p)) continue;
       const DepthImage pred = io::ReadDmap(p, w, h, io::DepthRole::kPrediction);
-      Acc& a = acc[name];
-      a.sq.resize(edges.size() - 1, 0.0);
-      a.n.resize(edges.size() - 1, 0);
-      for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-          const float g = gt(x, y);
-          const uint8_t c = ClassTable::ToChallengeId(lab(x, y));
-          if (!(g >= 0.5f && g <= 10.f) || c < 1 || c > 8) continue;
-          const float q = pred(x, y);
-          if (!(q > 0) || !std::isfinite(q)) {
-            a.errors.push_back(std::numeric_limits<double>::infinity());
-            continue;
-          }
-          const double e = std::abs(static_cast<double>(q) - g);
-          a.errors.push_back(e);
-          const size_t b = static_cast<size_t>(std::upper_bound(edges.begin(), edges.end(), g) - edges.begin());
-          if (b >= 1 && b < edges.size()) a.sq[b - 1] += e * e, ++a.n[b - 1];
-        }
+      acc.try_emplace(name, opts).first->second.Add(pred, gt, p, &lab);
     }
   }
   if (acc.empty()) return nullptr;
   json out = json::object();
-  for (auto& [name, a] : acc) {
-    std::sort(a.errors.begin(), a.errors.end());
-    json cdf = json::array(), rms = json::array();
-    for (double t : thresholds)
-      cdf.push_back(static_cast<double>(std::upper_bound(a.errors.begin(), a.errors.end(), t) - a.errors.begin()) /
-                    std::max<size_t>(1, a.errors.size()));
-    for (size_t b = 0; b + 1 < edges.size(); ++b)
-      rms.push_back(a.n[b] ? json(std::sqrt(a.sq[b] / a.n[b])) : json(nullptr));
-    out[name] = {{"cdf_thresholds_m", thresholds}, {"cdf", cdf}, {"bin_edges_m", edges}, {"rms_per_bin", rms},
-                 {"pixels", a.errors.size()}, {"source", "computed by geosem report from the sample frames"}};
+  for (const auto& [name, ev] : acc) {
+    const eval::DepthMetrics m = ev.Result();
+    json rms = json::array();
+    for (double v : m.bin_rms_m) rms.push_back(std::isfinite(v) ? json(v) : json(nullptr));
+    out[name] = {{"cdf_thresholds_m", thresholds}, {"cdf", m.under_all}, {"bin_edges_m", m.bin_edges_m},
+                 {"rms_per_bin", rms}, {"pixels", m.evaluated},
+                 {"source", "computed by geosem report from the sample frames"}};
   }
   return out;
 }

@@ -1,5 +1,5 @@
-// 2D metrics of network predictions against GT (shared by `geosem train` validation and
-// `geosem infer`): semantics (OA, mean accuracy, mIoU over classes 1-8 and 1-9, per-class IoU)
+// 2D metrics of network predictions against GT (shared by `geosem train` validation,
+// `geosem infer` and `geosem run`): semantics (OA, mean accuracy, mIoU over classes 1-8 and 1-9, per-class IoU)
 // and depth (abs rel, RMS, density over GT-valid pixels of classes 1-8 in 0.5-10 m; the raw
 // stereo input both on its own pixels and hole-filled with the KITTI background interpolation).
 // A semantics-only model (empty predicted depth) adds no depth; a depth-only model (empty
@@ -15,29 +15,20 @@
 #include "geosem/eval/depth_metrics.h"
 #include "geosem/eval/semantic_metrics.h"
 
-namespace geosem::cli {
+namespace geosem::eval {
 
 struct NetEval {
-  eval::ConfusionMatrix confusion;
-  eval::DepthEvaluator refined, refined_on_raw, raw_sparse, raw_filled;
+  ConfusionMatrix confusion;
+  // Depth by the paper's protocol (DepthMetricsOptions::SurfaceProtocol: classes 1-8, 0.5-10 m).
+  DepthEvaluator refined, refined_on_raw, raw_sparse, raw_filled;
   bool has_semantics = false, has_depth = false;
   NetEval()
-      : confusion(), refined(Opts(false)), refined_on_raw(Opts(false)), raw_sparse(Opts(false)), raw_filled(Opts(true)) {}
+      : confusion(),
+        refined(DepthMetricsOptions::SurfaceProtocol()),
+        refined_on_raw(DepthMetricsOptions::SurfaceProtocol()),
+        raw_sparse(DepthMetricsOptions::SurfaceProtocol()),
+        raw_filled(DepthMetricsOptions::SurfaceProtocol(/*fill_holes=*/true)) {}
 
-  static eval::DepthMetricsOptions Opts(bool fill) {
-    eval::DepthMetricsOptions o;
-    o.fill_holes = fill;
-    return o;
-  }
-  // GT depth restricted to classes 1..8 (0 elsewhere = not evaluated).
-  static DepthImage SurfaceDepth(const DepthImage& gt, const LabelImage& labels) {
-    DepthImage d = gt;
-    for (size_t i = 0; i < d.size(); ++i) {
-      const uint8_t id = ClassTable::ToChallengeId(labels.data()[i]);
-      if (id == ClassTable::kUnknown || id == ClassTable::kBackground) d.data()[i] = 0;
-    }
-    return d;
-  }
   void Add(const LabelImage& gt_labels, const DepthImage& gt_depth, const LabelImage& pred_labels,
            const DepthImage& pred_depth, const DepthImage* raw, const std::string& where) {
     if (!pred_labels.empty()) {
@@ -47,9 +38,10 @@ struct NetEval {
       has_semantics = true;
     }
     if (!gt_depth.empty()) {
-      const DepthImage d = SurfaceDepth(gt_depth, gt_labels);
+      const DepthImage& d = gt_depth;
+      const LabelImage* l = &gt_labels;
       if (!pred_depth.empty()) {
-        refined.Add(pred_depth, d, where);
+        refined.Add(pred_depth, d, where, l);
         has_depth = true;
       }
       if (raw && !pred_depth.empty()) {
@@ -58,16 +50,16 @@ struct NetEval {
           const float z = raw->data()[i];
           if (!(z > 0 && std::isfinite(z))) on_raw.data()[i] = 0;
         }
-        refined_on_raw.Add(on_raw, d, where);
-        raw_sparse.Add(*raw, d, where);
-        raw_filled.Add(*raw, d, where);
+        refined_on_raw.Add(on_raw, d, where, l);
+        raw_sparse.Add(*raw, d, where, l);
+        raw_filled.Add(*raw, d, where, l);
       }
     }
   }
-  static double MeanIou(const eval::SemanticScores& s, bool with_background) {
-    return eval::MeanIouOver(s, with_background ? ClassTable::FusedIds() : ClassTable::SurfaceIds());
+  static double MeanIou(const SemanticScores& s, bool with_background) {
+    return MeanIouOver(s, with_background ? ClassTable::FusedIds() : ClassTable::SurfaceIds());
   }
-  static nlohmann::json DepthJson(const eval::DepthMetrics& m) {
+  static nlohmann::json DepthJson(const DepthMetrics& m) {
     return {{"abs_rel", m.abs_rel}, {"rms_m", m.rms_m}, {"mae_m", m.mae_m}, {"density", m.density},
             {"density_raw", m.density_raw}, {"evaluated_pixels", m.evaluated}};
   }
@@ -115,4 +107,4 @@ struct NetEval {
   }
 };
 
-}  // namespace geosem::cli
+}  // namespace geosem::eval
