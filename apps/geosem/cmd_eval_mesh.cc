@@ -11,19 +11,27 @@
 #include "cli_util.h"
 #include "command.h"
 #include "geosem/core/error.h"
-#include "geosem/core/fs.h"
-#include "geosem/core/timing.h"
 #include "geosem/eval/mesh_eval.h"
-#include "geosem/io/ply.h"
-#include "geosem/io/rdms.h"
-
-#include "eval_mesh_cmd.h"
+#include "geosem/eval/mesh_eval_files.h"
 
 namespace {
 
 using namespace geosem;
-using cli::EvalMeshArgs;
-using cli::RunEvalMesh;
+
+struct EvalMeshArgs : eval::MeshEvalFiles {
+  std::string cams_flag;  // --cams "0,2,4"
+};
+
+int RunEvalMesh(EvalMeshArgs& a) {
+  a.cams = cli::ParseCamList(a.cams_flag, "");
+  const eval::MeshEvalFilesResult r = eval::EvaluateMeshFiles(a);
+  std::fputs(eval::FormatReport(r.report).c_str(), stdout);
+  std::printf("\nwrote %s", r.json_path.c_str());
+  if (!a.heatmaps.empty()) std::printf(", %s/gt_to_mesh.ply, %s/mesh_to_gt.ply", a.heatmaps.c_str(), a.heatmaps.c_str());
+  std::printf("\n");
+  std::fflush(stdout);
+  return 0;
+}
 
 geosem::cli::Registrar reg(
     {"eval mesh", "Evaluate a reconstructed mesh against a GT point cloud (paper Tables 4-5, 3DRMS protocol)",
@@ -36,7 +44,7 @@ geosem::cli::Registrar reg(
        app.add_option("--json", a->json, "Output JSON (default: <mesh without .ply>.eval.json)");
        app.add_option("--sequence", a->sequence,
                       "Sequence folder: also render the mesh labels into its labelled views (3DRMS semantic accuracy)");
-       app.add_option("--cams", a->cams, "Cameras of --sequence to render, e.g. 0,2,4 (default: all)");
+       app.add_option("--cams", a->cams_flag, "Cameras of --sequence to render, e.g. 0,2,4 (default: all)");
        app.add_option("--frame-step", a->frame_step, "Use every n-th frame of --sequence")->default_val(1);
        app.add_option("--heatmaps", a->heatmaps, "Folder for error heat-map clouds gt_to_mesh.ply and mesh_to_gt.ply");
        app.add_option("--heatmap-max", a->heatmap_max, "Heat-map colour scale top in metres (red)")->default_val(0.10);

@@ -36,7 +36,7 @@
 #include "command.h"
 #include "run_context.h"
 #include "map_outputs.h"
-#include "eval_mesh_cmd.h"
+#include "geosem/eval/mesh_eval_files.h"
 #include "geosem/eval/net_eval.h"
 #include "geosem/io/run_layout.h"
 #include "geosem/core/error.h"
@@ -325,12 +325,16 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   // 3D evaluation against the GT cloud.
   nlohmann::json eval_json = nullptr;
   if (!a.no_eval && !gt.empty()) {
-    cli::EvalMeshArgs e;
+    eval::MeshEvalFiles e;
     e.mesh = sub_path;
     e.gt = gt;
     e.heatmaps = io::run_layout::RunFile(a.out, io::run_layout::kHeatDir);
     e.quiet = a.quiet;
-    cli::RunEvalMesh(e);
+    const eval::MeshEvalFilesResult er = eval::EvaluateMeshFiles(e);
+    std::fputs(eval::FormatReport(er.report).c_str(), stdout);
+    std::printf("\nwrote %s, %s/gt_to_mesh.ply, %s/mesh_to_gt.ply\n", er.json_path.c_str(), e.heatmaps.c_str(),
+                e.heatmaps.c_str());
+    std::fflush(stdout);
     eval_json = io::run_layout::RunFile(a.out, io::run_layout::kSubmissionEval);
   }
   // The completion record, last.

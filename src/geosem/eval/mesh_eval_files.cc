@@ -1,49 +1,23 @@
-// `geosem eval mesh` as a function, shared by the command and by `geosem run` (which evaluates
-// its mesh when the sequence's GT cloud exists).
-#pragma once
+#include "geosem/eval/mesh_eval_files.h"
 
 #include <cmath>
 #include <cstdio>
-#include <memory>
 #include <optional>
-#include <sstream>
-#include <string>
-#include <vector>
-#include "cli_util.h"
-#include "command.h"
-#include "geosem/io/run_layout.h"
+
+#include <nlohmann/json.hpp>
+
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/core/timing.h"
-#include "geosem/eval/mesh_eval.h"
 #include "geosem/io/ply.h"
 #include "geosem/io/rdms.h"
 #include "geosem/io/run_folder.h"
+#include "geosem/io/run_layout.h"
 
-namespace geosem::cli {
+namespace geosem::eval {
 
-struct EvalMeshArgs {
-  std::string mesh;          // reconstructed mesh PLY (required; needs faces)
-  std::string gt;            // GT point cloud PLY, labels in scalar_s (required)
-  std::string json;          // output JSON; default: the mesh path with .ply replaced by .eval.json
-  std::string sequence;      // optional sequence folder: 3DRMS semantic accuracy on its labelled views
-  std::string cams;          // cameras of the sequence to render, "0,2,4" (default: all)
-  int frame_step = 1;        // every n-th frame of each camera
-  std::string heatmaps;      // optional folder for gt_to_mesh.ply and mesh_to_gt.ply
-  double heatmap_max = 0.10; // heat-map colour scale top (metres): 0 blue ... heatmap_max red
-  double threshold = 0.05;   // "% < 5 cm" and completeness threshold (metres)
-  double crop_z = 1.0;       // cropped scene: z < crop_z (metres)
-  double density = 10000;    // 3DRMS mesh sampling density (points / m^2)
-  uint64_t seed = 1;         // sampling seed
-  bool no_protocol = false;  // skip the 3DRMS protocol geometry
-  bool drop_background = false;  // evaluate without the mesh's Background faces
-  bool ignore_colors = false;    // do not read class colours as labels (mesh without a label property)
-  double max_gt_distance = 0;    // Table 5 only over GT points within this of the mesh (metres; 0 = all)
-  int threads = 0;           // 0 = all cores
-  bool quiet = false;        // no progress line
-
-  void Check() const {
+void MeshEvalFiles::Check() const {
     GEOSEM_CHECK(!mesh.empty(), "--mesh is required");
     GEOSEM_CHECK(!gt.empty(), "--gt is required");
     GEOSEM_CHECK(FileExists(mesh), mesh, ": mesh file does not exist (--mesh)");
@@ -56,23 +30,16 @@ struct EvalMeshArgs {
     GEOSEM_CHECK(std::isfinite(density) && density > 0, "--density must be > 0 points per m^2, got ", density);
     GEOSEM_CHECK(std::isfinite(threshold) && threshold > 0, "--threshold must be > 0 metres, got ", threshold);
     GEOSEM_CHECK(frame_step >= 1, "--frame-step must be >= 1, got ", frame_step);
-  }
-};
+}
 
-inline std::vector<int> ParseEvalCams(const std::string& s) { return cli::ParseCamList(s, ""); }
-
-inline std::string DefaultEvalJsonPath(const std::string& mesh) {
+std::string DefaultEvalJsonPath(const std::string& mesh) {
   const std::string ext = ".ply";
   if (mesh.size() > ext.size() && mesh.compare(mesh.size() - ext.size(), ext.size(), ext) == 0)
     return mesh.substr(0, mesh.size() - ext.size()) + ".eval.json";
   return mesh + ".eval.json";
 }
 
-// Sample points the 3DRMS protocol may draw (--density x mesh area) before it is refused: 1e8
-// points are 1.2 GB of samples alone, a minute of closest-point queries on 2 cores.
-inline constexpr double kMaxProtocolSamples = 1e8;
-
-inline int RunEvalMesh(const EvalMeshArgs& args) {
+MeshEvalFilesResult EvaluateMeshFiles(const MeshEvalFiles& args) {
   args.Check();
   const std::string json_path = args.json.empty() ? DefaultEvalJsonPath(args.mesh) : args.json;
   {
@@ -92,7 +59,7 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
       io::CheckAnnexable(io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatMeshToGt));
     }
   }
-  eval::EvalMeshOptions o;
+  EvalMeshOptions o;
   o.metrics.threshold_m = args.threshold;
   o.metrics.crop_z_max_m = args.crop_z;
   o.rdms.completeness_threshold_m = args.threshold;
@@ -106,8 +73,8 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
   o.show_progress = !args.quiet;
   o.mesh_name = args.mesh;
   o.gt_name = args.gt;
-  eval::ViewSelection views;
-  views.cams = ParseEvalCams(args.cams);
+  ViewSelection views;
+  views.cams = args.cams;
   views.frame_step = args.frame_step;
   views.Check();
   o.Check();
@@ -117,7 +84,7 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
   GEOSEM_CHECK(!mesh.faces.empty(), args.mesh, ": the mesh has no faces (element face); eval mesh needs a triangle mesh");
   io::ValidateClassIds(mesh.vertex_labels, args.mesh, "vertex labels");
   io::ValidateClassIds(mesh.face_labels, args.mesh, "face labels");
-  const eval::DegenerateFaces degenerate = eval::RemoveDegenerateFaces(&mesh);
+  const DegenerateFaces degenerate = RemoveDegenerateFaces(&mesh);
   if (degenerate.total() > 0)
     std::fprintf(stderr, "geosem eval mesh: %s: skipped %zu degenerate faces (%zu with a repeated vertex, %zu of zero area, %zu duplicates)\n",
                  args.mesh.c_str(), degenerate.total(), degenerate.repeated_vertex, degenerate.zero_area,
@@ -125,7 +92,7 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
   GEOSEM_CHECK(!mesh.faces.empty(), args.mesh, ": every one of its ", degenerate.total(),
                " faces is degenerate (repeated vertex, zero area or duplicate): no surface to evaluate");
   if (!args.no_protocol) {
-    const double area = eval::MeshArea(mesh);
+    const double area = MeshArea(mesh);
     const double samples = area * args.density;
     GEOSEM_CHECK(samples <= kMaxProtocolSamples, "--density ", args.density, " on ", args.mesh, " (", area, " m^2) asks for ", samples, " sample points, about ", samples * 12 / 1e9,
                  " GB; at most ", kMaxProtocolSamples, " are allowed: lower --density (the 3DRMS protocol uses 10000)");
@@ -137,18 +104,18 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
   if (!args.sequence.empty()) seq = io::Sequence::Open(args.sequence);
   const double read_ms = total.ElapsedMs();
 
-  eval::MeshEvalReport report = eval::EvaluateMesh(gt, mesh, o, seq ? &*seq : nullptr, views);
+  MeshEvalReport report = EvaluateMesh(gt, mesh, o, seq ? &*seq : nullptr, views);
   report.timings_ms["read_inputs"] = read_ms;
   if (!report.table5_skipped.empty())
     std::fprintf(stderr, "geosem eval mesh: Table 5 skipped: %s\n", report.table5_skipped.c_str());
   if (!args.heatmaps.empty()) {
     Stopwatch sw;
-    eval::WriteHeatmaps(args.heatmaps, gt, report, static_cast<float>(args.heatmap_max));
+    WriteHeatmaps(args.heatmaps, gt, report, static_cast<float>(args.heatmap_max));
     report.timings_ms["heatmaps"] = sw.ElapsedMs();
   }
   report.timings_ms["total"] = total.ElapsedMs();
 
-  nlohmann::json j = eval::ReportToJson(report);
+  nlohmann::json j = ReportToJson(report);
   j["degenerate_faces_skipped"] = {{"repeated_vertex", degenerate.repeated_vertex},
                                    {"zero_area", degenerate.zero_area},
                                    {"duplicate", degenerate.duplicate}};
@@ -173,8 +140,7 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
                   {"labels_from_colors", !args.ignore_colors},
                   {"max_gt_distance_m", args.max_gt_distance > 0 ? nlohmann::json(args.max_gt_distance)
                                                                  : nlohmann::json(nullptr)}};
-  const std::string text = j.dump(2) + "\n";
-  WriteFileAtomic(json_path, text.data(), text.size());
+  io::run_layout::WriteJson(json_path, j);
   // A report written into a finished run folder (e.g. beside a fuse output's mesh) is listed there
   // as an annex, so the folder still verifies (io/run_folder.h).
   io::AnnexIfInsideRunFolder(json_path);
@@ -182,13 +148,7 @@ inline int RunEvalMesh(const EvalMeshArgs& args) {
     io::AnnexIfInsideRunFolder(io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatGtToMesh));
     io::AnnexIfInsideRunFolder(io::run_layout::RunFile(args.heatmaps, io::run_layout::kHeatMeshToGt));
   }
-
-  std::fputs(eval::FormatReport(report).c_str(), stdout);
-  std::printf("\nwrote %s", json_path.c_str());
-  if (!args.heatmaps.empty()) std::printf(", %s/gt_to_mesh.ply, %s/mesh_to_gt.ply", args.heatmaps.c_str(), args.heatmaps.c_str());
-  std::printf("\n");
-  std::fflush(stdout);
-  return 0;
+  return {json_path, std::move(report)};
 }
 
-}  // namespace geosem::cli
+}  // namespace geosem::eval
