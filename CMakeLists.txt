@@ -54,7 +54,7 @@ if(GEOSEM_WITH_TORCH)
 endif()
 
 # Modules, bottom layer first (see ARCHITECTURE.md). Each module directory owns its CMakeLists.
-foreach(mod core io synth stereo filter map integrate mesh net eval maptools netexp pipeline report)
+foreach(mod core io synth stereo filter map integrate mesh net eval maptools netexp pipeline mapexp report)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/geosem/${mod}/CMakeLists.txt)
     add_subdirectory(src/geosem/${mod})
   endif()

@@ -2,7 +2,7 @@
 file(GLOB GEOSEM_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cc)
 add_executable(geosem main.cc ${GEOSEM_CMD_SOURCES})
 set(GEOSEM_APP_DEPS)
-foreach(mod core io synth stereo filter map integrate mesh net eval maptools netexp pipeline report)
+foreach(mod core io synth stereo filter map integrate mesh net eval maptools netexp pipeline mapexp report)
   if(TARGET geosem_${mod})
     list(APPEND GEOSEM_APP_DEPS geosem_${mod})
   endif()
