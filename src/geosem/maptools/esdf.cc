@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 #include "geosem/core/timing.h"
+#include "geosem/eval/point_index.h"
 
 namespace geosem::maptools {
 namespace {
@@ -284,6 +286,45 @@ std::vector<uint8_t> SiteOccupancy(const Esdf& field, Eigen::Vector3i* lo, Eigen
     occ[(static_cast<size_t>(q.z()) * dims->y() + q.y()) * dims->x() + q.x()] = 1;
   }
   return occ;
+}
+
+EsdfComparison CompareWithExact(const Esdf& field, const std::vector<Eigen::Vector3f>& sites, size_t max_voxels) {
+  EsdfComparison c;
+  Stopwatch kb;
+  const eval::PointIndex index(sites);
+  c.kd_build_ms = kb.ElapsedMs();
+  std::vector<Eigen::Vector3i> voxels;
+  voxels.reserve(field.num_voxels());
+  field.ForEachVoxel([&](const Eigen::Vector3i& v, int32_t) { voxels.push_back(v); });
+  std::mt19937 rng(1);
+  if (voxels.size() > max_voxels) {
+    std::shuffle(voxels.begin(), voxels.end(), rng);
+    voxels.resize(max_voxels);
+  }
+  const float h = static_cast<float>(field.voxel_size());
+  std::vector<float> ref(voxels.size());
+  Stopwatch kq;
+  for (size_t i = 0; i < voxels.size(); ++i) ref[i] = index.Nearest(voxels[i].cast<float>() * h).distance;
+  const double kd_query_ms = kq.ElapsedMs();
+  size_t equal = 0, within_tenth = 0, within_voxel = 0;
+  double worst = 0;
+  for (size_t i = 0; i < voxels.size(); ++i) {
+    if (ref[i] > field.max_distance()) continue;
+    const double e = field.VoxelDistance(voxels[i]) - ref[i];
+    ++c.voxels_compared;
+    equal += e <= 1e-5;
+    within_tenth += e <= 0.1 * h;
+    within_voxel += e <= h;
+    worst = std::max(worst, e);
+  }
+  const double n = static_cast<double>(c.voxels_compared);
+  c.kd_query_us = kd_query_ms * 1000.0 / std::max<size_t>(1, voxels.size());
+  c.kd_all_voxels_ms = c.kd_build_ms + c.kd_query_us * field.num_voxels() / 1000.0;
+  c.fraction_equal = n > 0 ? equal / n : 0.0;
+  c.fraction_within_tenth_voxel = n > 0 ? within_tenth / n : 0.0;
+  c.fraction_within_voxel = n > 0 ? within_voxel / n : 0.0;
+  c.worst_voxels = worst / h;
+  return c;
 }
 
 }  // namespace geosem::maptools

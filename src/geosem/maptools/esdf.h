@@ -108,4 +108,16 @@ ImageRgb EsdfSliceImage(const Esdf& field, double z, double* origin_x, double* o
 // transform on the same grid (scripts/bench_esdf.sh, SciPy's distance_transform_edt).
 std::vector<uint8_t> SiteOccupancy(const Esdf& field, Eigen::Vector3i* lo, Eigen::Vector3i* dims);
 
+// The field against the exact reference: a k-d tree over the same sites, queried at (up to
+// `max_voxels`, a random sample of) the field's voxel centres within its maximum distance.
+struct EsdfComparison {
+  double kd_build_ms = 0, kd_query_us = 0;
+  double kd_all_voxels_ms = 0;  // build + queries at all of the field's voxels (extrapolated)
+  size_t voxels_compared = 0;
+  double fraction_equal = 0, fraction_within_tenth_voxel = 0, fraction_within_voxel = 0;
+  double worst_voxels = 0;  // the largest ESDF - exact, in voxels
+};
+EsdfComparison CompareWithExact(const Esdf& field, const std::vector<Eigen::Vector3f>& sites,
+                                size_t max_voxels = 2000000);
+
 }  // namespace geosem::maptools

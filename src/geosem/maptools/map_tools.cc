@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <sstream>
+#include <fstream>
 
 #include <tbb/parallel_for.h>
 
@@ -306,6 +308,41 @@ DistanceField::Result DistanceField::NearestOfClass(const Eigen::Vector3d& p, ui
   r.nearest_class = class_id;
   r.distance = Signed(*impl_->map, p, n.distance);
   return r;
+}
+
+std::vector<Eigen::Vector3d> ReadQueryPoints(const std::string& path) {
+  std::vector<Eigen::Vector3d> pts;
+  {
+    std::ifstream in(path);
+    std::string line;
+    int n = 0;
+    while (std::getline(in, line)) {
+      ++n;
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      if (line.find_first_not_of(" \t") == std::string::npos) continue;
+      double v[3];
+      int k = 0;
+      bool ok = true;
+      std::stringstream ss(line);
+      std::string tok;
+      while (std::getline(ss, tok, ',')) {
+        size_t pos = 0;
+        try {
+          if (k < 3) v[k] = std::stod(tok, &pos);
+        } catch (const std::exception&) {
+          ok = false;
+        }
+        ok = ok && k < 3 && tok.find_first_not_of(" \t", pos) == std::string::npos && std::isfinite(v[k]);
+        ++k;
+      }
+      ok = ok && k == 3;
+      if (!ok && n == 1 && pts.empty()) continue;  // header
+      GEOSEM_CHECK(ok, path, ":", n, ": expected three finite numbers x,y,z, got '", line, "'");
+      pts.emplace_back(v[0], v[1], v[2]);
+    }
+  }
+  GEOSEM_CHECK(!pts.empty(), path, ": no query points");
+  return pts;
 }
 
 }  // namespace geosem::maptools

@@ -102,4 +102,9 @@ class DistanceField {
   DistanceMethod method_;
 };
 
+// Query points of a CSV file (geosem map query --points): x,y,z per line, metres; a first line
+// that is not three numbers is a header, blank lines are skipped. geosem::Error naming the file
+// and line for anything else, or when there is no point.
+std::vector<Eigen::Vector3d> ReadQueryPoints(const std::string& path);
+
 }  // namespace geosem::maptools
