@@ -55,12 +55,7 @@ int RunQuery(const QueryArgs& a) {
   RequireRegularFile(a.points, "points file");
   std::string meta_text;
   const TsdfMap map = LoadMap(a.map, &meta_text);
-  uint8_t class_id = 0;
-  if (!a.cls.empty()) {
-    const std::vector<uint8_t> ids = ParseClasses(a.cls, map, a.map);
-    GEOSEM_CHECK(ids.size() == 1, "--class takes one class name, got '", a.cls, "'");
-    class_id = ids[0];
-  }
+  const uint8_t class_id = cli::ParseOneClass(a.cls, map, a.map);
   const std::vector<Eigen::Vector3d> pts = maptools::ReadQueryPoints(a.points);
   const double w = a.min_weight >= 0 ? a.min_weight : DefaultMinWeight(ParseMeta(meta_text));
   Stopwatch sw;
@@ -122,12 +117,7 @@ int RunEsdf(const EsdfArgs& a) {
   }
   std::string meta_text;
   const TsdfMap map = LoadMap(a.map, &meta_text);
-  uint8_t class_id = 0;
-  if (!a.cls.empty()) {
-    const std::vector<uint8_t> ids = ParseClasses(a.cls, map, a.map);
-    GEOSEM_CHECK(ids.size() == 1, "--class takes one class name, got '", a.cls, "'");
-    class_id = ids[0];
-  }
+  const uint8_t class_id = cli::ParseOneClass(a.cls, map, a.map);
   const double w = a.min_weight >= 0 ? a.min_weight : DefaultMinWeight(ParseMeta(meta_text));
   const TriangleMesh mesh = maptools::MeshMap(map, w);
   std::vector<Eigen::Vector3f> sites;

@@ -53,4 +53,12 @@ inline double DefaultMinWeight(const nlohmann::json& meta) {
                                                                                   : 4.0;
 }
 
+// --class NAME (one class of the map) -> its id; 0 when `s` is empty.
+inline uint8_t ParseOneClass(const std::string& s, const TsdfMap& map, const std::string& path) {
+  if (s.empty()) return 0;
+  const std::vector<uint8_t> ids = ParseClasses(s, map, path);
+  GEOSEM_CHECK(ids.size() == 1, "--class takes one class name, got '", s, "'");
+  return ids[0];
+}
+
 }  // namespace geosem::cli

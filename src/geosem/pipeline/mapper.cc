@@ -61,18 +61,10 @@ Perception& Mapper::perception() { return impl_->perception; }
 SemanticMapper& Mapper::semantic_mapper() { return impl_->mapper; }
 
 MapperSummary Mapper::summary() const {
-  const SemanticMapperSummary& m = impl_->mapper.summary();
   MapperSummary s;
+  static_cast<SemanticMapperSummary&>(s) = impl_->mapper.summary();
   s.frames = impl_->frames;
   s.skipped = impl_->skipped;
-  s.pixels_used = m.pixels_used;
-  s.pixels_nonfinite = m.pixels_nonfinite;
-  s.blocks_before_filter = m.blocks_before_filter;
-  s.voxels_filtered = m.voxels_filtered;
-  s.min_weight_used = m.min_weight_used;
-  s.kept_fraction_at_min_weight = m.kept_fraction_at_min_weight;
-  s.filter_weight_ms = m.filter_weight_ms;
-  s.final_mesh_ms = m.final_mesh_ms;
   s.wall_ms = impl_->wall_ms;
   s.skipped_frames = impl_->skipped_frames;
   return s;

@@ -92,14 +92,10 @@ struct FrameReport {
   DepthImage gt_depth;
 };
 
-struct MapperSummary {
-  size_t frames = 0, skipped = 0;
-  size_t pixels_used = 0, pixels_nonfinite = 0;
-  size_t blocks_before_filter = 0, voxels_filtered = 0;
-  double min_weight_used = 0;     // the evidence threshold applied (min_weight, or relaxed)
-  double kept_fraction_at_min_weight = 0;  // observed voxels with weight >= min_weight (before any relaxing)
-  double filter_weight_ms = 0;  // evidence filter at Finish
-  double final_mesh_ms = 0;     // final meshing at Finish
+// The SemanticMapper's summary (frames: every frame of the stream, skipped ones included) and
+// the stream's.
+struct MapperSummary : SemanticMapperSummary {
+  size_t skipped = 0;
   double wall_ms = 0;           // Process / ProcessStream wall time, all frames
   std::vector<std::string> skipped_frames;  // "where: error"
 };
