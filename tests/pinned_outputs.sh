@@ -19,6 +19,7 @@ set -uo pipefail
 B=$1
 MODE=${2:-compare}
 HERE=$(cd "$(dirname "$0")" && pwd)
+export PIN_REPO=$(cd "$HERE/.." && pwd -P)
 PINS=$HERE/pinned_outputs.txt
 T=$(mktemp -d)
 [ -n "${GEOSEM_PIN_KEEP:-}" ] || trap 'rm -rf "$T"' EXIT
@@ -31,10 +32,11 @@ TORCH=$(dpkg-query -W -f='${Version}' libtorch-dev 2>/dev/null || echo none)
 SIG="cpu=$CPU$FLAGS torch=$TORCH threads=2"
 
 # SHA-256 of each file named on stdin; JSON without its timing and date fields, HTML and Markdown
-# with times ("12.3 ms", "4 s"), dates, the report's timing table and charts and the path of the
-# binary that made a run masked: they change from run to run.
+# with times ("12.3 ms", "4 s"), dates, the report's timing table and charts, the path of the
+# binary that made a run and the checkout's own path masked: they change from run to run and from
+# clone to clone.
 NORMALISE='
-import hashlib, json, re, sys
+import hashlib, json, os, re, sys
 TIMING = re.compile(r"(_ms|_s|_seconds)$|^timings|time|date|wall|elapsed")
 def clean(x):
     if isinstance(x, dict):
@@ -42,8 +44,11 @@ def clean(x):
     if isinstance(x, list):
         return [clean(v) for v in x]
     return x
+REPO = os.environ["PIN_REPO"]
 for path in sys.stdin.read().split():
     data = open(path, "rb").read()
+    if path.endswith((".json", ".html", ".md")):  # mask the path of this checkout (the model file in run.json)
+        data = data.replace(REPO.encode(), b"<repo>")
     if path.endswith(".json"):
         data = json.dumps(clean(json.loads(data)), sort_keys=True).encode()
     elif path.endswith((".html", ".md")):
