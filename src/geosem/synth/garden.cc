@@ -394,8 +394,18 @@ class GardenGenerator {
     g_.footprints.push_back(f);
   }
 
+  // The layout, part by part, in this order (each draws from the scene's random stream).
   void PlanLayout() {
     L_.size = g_.size_m;
+    PlanGround();
+    const V2 centre = PlanRoute();
+    PlanSidePaths(centre);
+    PlanBorderBeds();
+    PlanInnerBeds();
+  }
+
+  // Ground undulation and the lawn.
+  void PlanGround() {
     // Ground undulation: 3 waves, wavelengths 3-9 m, total amplitude <= ~8 cm.
     for (int i = 0; i < 3; ++i) {
       const double lambda = rng_.Uniform(3.0, 9.0), dir = rng_.Uniform(0, 2 * kPi);
@@ -405,7 +415,10 @@ class GardenGenerator {
       L_.wave_amp.push_back(rng_.Uniform(0.01, 0.03));
     }
     L_.lawn_object = mb_.NewObject();
-    // The route: a superellipse loop with a gentle wobble.
+  }
+
+  // The route: a superellipse loop around `centre` (returned) with a gentle wobble.
+  V2 PlanRoute() {
     const double cx = 6 + rng_.Uniform(-0.4, 0.4), cy = 6 + rng_.Uniform(-0.4, 0.4);
     const double rx = rng_.Uniform(2.9, 3.6), ry = rng_.Uniform(2.9, 3.6);
     const double n = rng_.Uniform(2.0, 4.0);
@@ -427,7 +440,12 @@ class GardenGenerator {
       L_.route_material = m < 0.45 ? Material::kPavingSlab : (m < 0.75 ? Material::kPavingSett : Material::kGravel);
     }
     L_.route_object = mb_.NewObject();
-    // Side paths: an entrance from the loop to a border, and sometimes a path across.
+    return V2(cx, cy);
+  }
+
+  // Side paths: an entrance from the loop to a border, and sometimes a path across.
+  void PlanSidePaths(const V2& centre) {
+    const double cx = centre.x(), cy = centre.y();
     const int entrances = rng_.Int(1, 2);
     for (int e = 0; e < entrances; ++e) {
       const int side = rng_.Int(0, 3);
@@ -464,6 +482,10 @@ class GardenGenerator {
       ps.b = b;
       L_.paths.push_back(ps);
     }
+  }
+
+  // Hedge or fence per side, and the beds in front of them.
+  void PlanBorderBeds() {
     // Border beds (in front of hedges and fences) are decided with the borders; inner beds now.
     side_kind_.resize(4);
     int hedges = 0;
@@ -506,7 +528,10 @@ class GardenGenerator {
         side_bed_index_.push_back(-1);
       }
     }
-    // Inner beds: a round or oval bed inside the loop, sometimes one outside.
+  }
+
+  // Inner beds: a round or oval bed inside the loop, sometimes one outside.
+  void PlanInnerBeds() {
     const int inner = rng_.Int(1, 2);
     for (int i = 0; i < inner; ++i) {
       Bed b;
