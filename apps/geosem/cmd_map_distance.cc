@@ -122,10 +122,7 @@ int RunEsdf(const EsdfArgs& a) {
   const TriangleMesh mesh = maptools::MeshMap(map, w);
   std::vector<Eigen::Vector3f> sites;
   std::vector<uint8_t> labels;
-  for (size_t i = 0; i < mesh.num_vertices(); ++i) {
-    const uint8_t l = mesh.vertex_labels.empty() ? 0 : mesh.vertex_labels[i];
-    if (class_id == 0 || l == class_id) sites.push_back(mesh.vertices[i]), labels.push_back(l);
-  }
+  maptools::SurfaceSites(mesh, class_id, &sites, &labels);
   const std::string what = class_id ? ClassTable::Name(class_id) : "any class";
   GEOSEM_CHECK(!sites.empty(), a.map, ": no surface of ", what, " at --min-weight ", w);
   const maptools::Esdf field(sites, labels, map.voxel_size(), a.max_distance, a.connectivity);

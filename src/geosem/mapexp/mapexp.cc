@@ -188,8 +188,7 @@ class Experiment {
     j["vertex_label_agreement"] = VertexLabelAgreement(sub, gt);
     j["fuse_ms"] = fuse_ms;
     j["frames"] = frames_.size();
-    const std::string text = j.dump(2) + "\n";
-    WriteFileAtomic(path, text.data(), text.size());
+    io::run_layout::WriteJson(path, j);
     return j;
   }
 
@@ -395,7 +394,7 @@ std::string RunTable4(const ExperimentOptions& a) {
     md << "\n";
   }
   json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"pairs", a.pairs}, {"rows", rows}};
-  WriteText(a.out + "/table4.json", out.dump(2) + "\n");
+  io::run_layout::WriteJson(a.out + "/table4.json", out);
   WriteText(a.out + "/table4.md", md.str());
   return md.str();
 }
@@ -417,7 +416,7 @@ std::string RunTable5(const ExperimentOptions& a) {
        << " | " << Fmt(Get(r, {"table5", "cropped", "mean_accuracy"})) << " | "
        << Fmt(Get(r, {"table5", "cropped", "mean_iou"})) << " | " << Fmt(Get(r, {"vertex_label_agreement"})) << " |\n";
   json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"rows", rows}};
-  WriteText(a.out + "/table5.json", out.dump(2) + "\n");
+  io::run_layout::WriteJson(a.out + "/table5.json", out);
   WriteText(a.out + "/table5.md", md.str());
   return md.str();
 }
@@ -461,7 +460,7 @@ std::string RunFig5(const ExperimentOptions& a) {
   }
   WriteText(a.out + "/fig5.dat", dat.str());
   json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"curves", curves}};
-  WriteText(io::run_layout::RunFile(a.out, io::run_layout::kFig5), out.dump(2) + "\n");
+  io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kFig5), out);
   if (HaveGnuplot()) {
     std::ostringstream gp;
     gp << "set terminal png size 800,600\nset output '" << a.out << "/fig5.png'\n"
@@ -543,7 +542,7 @@ std::string RunTimings(const ExperimentOptions& a, int timing_frames) {
          << Fmt(per_pair, "%.0f") << " | " << Fmt(m.summary().final_mesh_ms, "%.0f") << " |\n";
     }
   json out = {{"sequence", e.sequence_dir()}, {"frames", timing_frames}, {"rows", rows}};
-  WriteText(a.out + "/timings.json", out.dump(2) + "\n");
+  io::run_layout::WriteJson(a.out + "/timings.json", out);
   WriteText(a.out + "/timings.md", md.str());
   return md.str();
 }
@@ -590,7 +589,7 @@ std::string RunSweep(const ExperimentOptions& a, const SweepOptions& sw) {
        << Fmt(100 * Get(r, {"table4", "full", "gt_to_rec", "frac_below"}), "%.1f") << " | "
        << Fmt(100 * Get(r, {"vertex_label_agreement"}), "%.1f %%") << " |\n";
   json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"rows", rows}};
-  WriteText(a.out + "/sweep.json", out.dump(2) + "\n");
+  io::run_layout::WriteJson(a.out + "/sweep.json", out);
   WriteText(a.out + "/sweep.md", md.str());
   return md.str();
 }

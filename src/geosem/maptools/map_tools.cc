@@ -206,6 +206,17 @@ ClassRaster RasterizeTopDown(const TriangleMesh& mesh, double resolution) {
   return r;
 }
 
+void SurfaceSites(const TriangleMesh& mesh, uint8_t class_id, std::vector<Eigen::Vector3f>* sites,
+                  std::vector<uint8_t>* labels) {
+  sites->clear();
+  labels->clear();
+  const bool labelled = mesh.vertex_labels.size() == mesh.vertices.size();
+  for (size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const uint8_t l = labelled ? mesh.vertex_labels[i] : 0;
+    if (class_id == 0 || l == class_id) sites->push_back(mesh.vertices[i]), labels->push_back(l);
+  }
+}
+
 const char* DistanceMethodName(DistanceMethod m) { return m == DistanceMethod::kEsdf ? "esdf" : "exact"; }
 
 struct DistanceField::Impl {
@@ -242,8 +253,7 @@ DistanceField::DistanceField(const TsdfMap& map, const TriangleMesh& mesh, doubl
   tbb::parallel_for(size_t{0}, ids.size(), [&](size_t k) {
     std::vector<Eigen::Vector3f> sites;
     std::vector<uint8_t> site_labels;
-    for (size_t i = 0; i < mesh.vertices.size(); ++i)
-      if (ids[k] == 0 || labels[i] == ids[k]) sites.push_back(mesh.vertices[i]), site_labels.push_back(labels[i]);
+    SurfaceSites(mesh, ids[k], &sites, &site_labels);
     fields[k] = std::make_unique<Esdf>(std::move(sites), std::move(site_labels), map.voxel_size(), max_distance,
                                        esdf_connectivity);
   });

@@ -74,6 +74,11 @@ ImageRgb RasterImage(const ClassRaster& raster);
 // surface) and capped at `max_distance`: beyond it, or with no surface of that class, it is
 // max_distance and `known` is false.
 enum class DistanceMethod { kEsdf, kExact };
+
+// The distance fields' sites: the mesh's vertices with their labels (0 without labels), all of
+// them (class_id 0) or those of one class.
+void SurfaceSites(const TriangleMesh& mesh, uint8_t class_id, std::vector<Eigen::Vector3f>* sites,
+                  std::vector<uint8_t>* labels);
 const char* DistanceMethodName(DistanceMethod m);
 
 class DistanceField {

@@ -24,24 +24,23 @@ std::string MapperOptions::ToString() const {
 
 namespace {
 // The options as the Mapper runs them: no classes fused without labels, the integration and
-// meshing threads set from `threads`.
+// meshing threads set from `threads`. Each half checks its own options when it is built.
 MapperOptions Resolved(MapperOptions o) {
   if (o.labels == LabelSource::kNone) o.map.class_ids.clear();
-  o.integrate.threads = o.threads;
-  o.mesh.threads = o.threads;
-  o.Check();
+  static_cast<SemanticMapperOptions&>(o) = o.mapping().WithThreadsApplied();
   return o;
 }
 }  // namespace
 
 struct Mapper::Impl {
-  Perception perception;
+  // The map first: its options are checked before the network is loaded.
   SemanticMapper mapper;
+  Perception perception;
   int next_index = 0;
   size_t frames = 0, skipped = 0;
   double wall_ms = 0;
   std::vector<std::string> skipped_frames;
-  explicit Impl(const MapperOptions& o) : perception(o.perception(), o.map.class_ids), mapper(o.mapping()) {}
+  explicit Impl(const MapperOptions& o) : mapper(o.mapping()), perception(o.perception(), o.map.class_ids) {}
 };
 
 struct Mapper::Work {

@@ -26,17 +26,23 @@ std::string SemanticMapperOptions::ToString() const {
   return os.str();
 }
 
+SemanticMapperOptions SemanticMapperOptions::WithThreadsApplied() const {
+  SemanticMapperOptions o = *this;
+  o.integrate.threads = threads;
+  o.mesh.threads = threads;
+  return o;
+}
+
 namespace {
-SemanticMapperOptions WithThreads(SemanticMapperOptions o) {
-  o.integrate.threads = o.threads;
-  o.mesh.threads = o.threads;
+SemanticMapperOptions Checked(const SemanticMapperOptions& options) {
+  SemanticMapperOptions o = options.WithThreadsApplied();
   o.Check();
   return o;
 }
 }  // namespace
 
 SemanticMapper::SemanticMapper(const SemanticMapperOptions& options)
-    : options_(WithThreads(options)), map_(options_.map), integrator_(options_.integrate), mesher_(options_.mesh) {}
+    : options_(Checked(options)), map_(options_.map), integrator_(options_.integrate), mesher_(options_.mesh) {}
 
 IntegrationReport SemanticMapper::Integrate(const DepthImage& depth, const PinholeCamera& camera,
                                             const Rigid3d& cam_from_world, const LabelImage* labels,
@@ -82,7 +88,7 @@ void SemanticMapper::StartFrom(TsdfMap map, const std::string& where) {
 }
 
 TriangleMesh SemanticMapper::Finish(const BeforeFilterFn& before_filter) {
-  GEOSEM_CHECK(!finished_, "Mapper: Finish() called twice");
+  GEOSEM_CHECK(!finished_, "SemanticMapper: Finish() called twice");
   finished_ = true;
   summary_.blocks_before_filter = map_.num_blocks();
   double threshold = options_.min_weight;

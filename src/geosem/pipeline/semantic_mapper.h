@@ -40,6 +40,8 @@ struct SemanticMapperOptions {
 
   void Check() const;  // throws geosem::Error naming the flag
   std::string ToString() const;
+  // A copy with `threads` given to the integrator and the mesher (what the SemanticMapper runs).
+  SemanticMapperOptions WithThreadsApplied() const;
 };
 
 // What integrating one frame did.
