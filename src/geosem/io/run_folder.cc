@@ -18,6 +18,7 @@
 #include "geosem/core/fs.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/core/timing.h"
+#include "geosem/io/json_number.h"
 
 namespace geosem::io {
 namespace fs = std::filesystem;
@@ -155,7 +156,7 @@ Manifest ReadManifest(const std::string& dir) {
   const json j = ReadJsonFile(path);
   Manifest m;
   try {
-    m.format = j.at("format").get<int>();
+    m.format = JsonInteger<int>(j.at("format"), "format");
     GEOSEM_CHECK(m.format == kManifestFormat, path, ": manifest format ", m.format, ", this geosem reads ", kManifestFormat);
     GEOSEM_CHECK(j.at("complete").get<bool>(), path, ": says the run is not complete");
     m.info.command = j.at("command").get<std::string>();
@@ -172,7 +173,7 @@ Manifest ReadManifest(const std::string& dir) {
       bool ok = !e.path.empty() && rel.is_relative() && e.path.find('\0') == std::string::npos;
       for (const auto& part : rel) ok = ok && part != ".." && part != "." && !part.empty();
       GEOSEM_CHECK(ok, path, ": lists '", e.path, "', which is not a plain relative path inside the folder");
-      e.size = f.at("size").get<uint64_t>();
+      e.size = JsonInteger<uint64_t>(f.at("size"), "size");
       e.crc32 = static_cast<uint32_t>(std::stoul(f.at("crc32").get<std::string>(), nullptr, 16));
       m.files.push_back(std::move(e));
     }
@@ -237,9 +238,9 @@ RunFolder RunFolder::Begin(const std::string& dir, const RunInfo& info, bool ove
     std::string command = "?";
     try {
       const json j = ReadJsonFile(journal);
-      pid = j.value("pid", -1L);
+      if (j.contains("pid")) pid = JsonInteger<long>(j["pid"], "pid");
       command = j.value("command", "?");
-    } catch (const geosem::Error&) {
+    } catch (const std::exception&) {
       // A damaged journal is still the mark of an unfinished run.
     }
     GEOSEM_CHECK(!ProcessAlive(pid) || pid == static_cast<long>(getpid()), flag, " ", dir,

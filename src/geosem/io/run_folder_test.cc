@@ -205,6 +205,36 @@ TEST(RunFolder, ManifestNamingFilesOutsideTheFolderIsRefusedAndNothingIsRemoved)
   EXPECT_TRUE(FileExists(t.path() + "/precious.txt"));
 }
 
+TEST(RunFolder, ManifestNumbersOutOfRangeAreRefusedWithTheirName) {
+  // Found by fuzz_manifest: a size of 1.5e89 was cast to uint64 (undefined behaviour).
+  TempDir t("rf_numbers");
+  const std::string dir = t.path() + "/run";
+  MakeRun(dir, "stereo", {"a.bin"});
+  const std::string path = dir + "/" + std::string(kManifestName);
+  const std::string good = ReadFileText(path);
+  const size_t at = good.find("\"size\": ");
+  ASSERT_NE(at, std::string::npos);
+  const size_t end = good.find_first_of(",\n}", at + 8);
+  for (const std::string bad : {"1.54478e+89", "-3", "2.5", "\"12\"", "18446744073709551616"}) {
+    std::string m = good;
+    m.replace(at + 8, end - at - 8, bad);
+    WriteText(path, m);
+    const std::string e = ErrorOf([&] { ReadManifest(dir); });
+    EXPECT_NE(e.find("malformed manifest"), std::string::npos) << bad << ": " << e;
+  }
+  for (const std::string bad : {"1e30", "-2147483649", "1.5"}) {
+    std::string m = good;
+    const size_t f = m.find("\"format\": ");
+    ASSERT_NE(f, std::string::npos);
+    m.replace(f + 10, 1, bad);
+    WriteText(path, m);
+    const std::string e = ErrorOf([&] { ReadManifest(dir); });
+    EXPECT_NE(e.find("malformed manifest"), std::string::npos) << bad << ": " << e;
+  }
+  WriteText(path, good);
+  EXPECT_NO_THROW(ReadManifest(dir));
+}
+
 TEST(RunFolder, LinksInsideAnOutputFolderAreRefusedAndNothingIsRemoved) {
   TempDir tmp("rf_links");
   const std::string seq = tmp.path() + "/seq", other = tmp.path() + "/other";

@@ -11,6 +11,7 @@
 
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/io/json_number.h"
 #include "geosem/net/archive_check.h"
 #include "geosem/net/model_io.h"
 
@@ -72,14 +73,14 @@ ModelConfig ModelConfig::FromJson(const std::string& text, const std::string& wh
     const auto j = nlohmann::json::parse(text);
     c.arch = j.at("arch").get<std::string>();
     c.width = j.at("width").get<double>();
-    c.num_classes = j.at("num_classes").get<int>();
+    c.num_classes = io::JsonInteger<int>(j.at("num_classes"), "num_classes");
     c.residual = j.at("residual").get<bool>();
     c.hole_prior = j.value("hole_prior", false);
-    c.work_width = j.at("work_width").get<int>();
-    c.work_height = j.at("work_height").get<int>();
+    c.work_width = io::JsonInteger<int>(j.at("work_width"), "work_width");
+    c.work_height = io::JsonInteger<int>(j.at("work_height"), "work_height");
     c.depth_input = j.at("depth_input").get<std::string>();
     c.stereo_config = j.value("stereo_config", std::string());
-  } catch (const nlohmann::json::exception& e) {
+  } catch (const std::exception& e) {
     throw Error(where + ": bad model config (" + e.what() + ")");
   }
   try {
@@ -158,8 +159,14 @@ ModelFileInfo ReadMeta(torch::serialize::InputArchive& archive, const std::strin
   }
   GEOSEM_CHECK(meta.value("format", "") == "geosem-model", where, ": not a geosem model file (format '",
                meta.value("format", ""), "')");
-  GEOSEM_CHECK(meta.value("version", 0) == kFormatVersion, where, ": model file version ", meta.value("version", 0),
-               ", this geosem reads version ", kFormatVersion);
+  int version = 0;
+  try {
+    if (meta.contains("version")) version = io::JsonInteger<int>(meta["version"], "version");
+  } catch (const std::exception& e) {
+    throw Error(where + ": corrupt geosem_meta record (" + e.what() + ")");
+  }
+  GEOSEM_CHECK(version == kFormatVersion, where, ": model file version ", version, ", this geosem reads version ",
+               kFormatVersion);
   ModelFileInfo info;
   GEOSEM_CHECK(meta.contains("config"), where, ": model file has no config");
   info.config = ModelConfig::FromJson(meta["config"].dump(), where);
