@@ -13,6 +13,7 @@
 #include "geosem/integrate/integrator.h"
 #include "geosem/io/rdms.h"
 #include "geosem/io/run_folder.h"
+#include "geosem/pipeline/run_options.h"
 
 namespace geosem::cli {
 
@@ -120,11 +121,7 @@ inline std::string CamListString(const std::vector<int>& cams) {
 }
 
 // `--weighting constant|inverse-square` (fuse, run); throws geosem::Error naming the flag.
-inline DepthWeighting ParseWeighting(const std::string& s) {
-  GEOSEM_CHECK(s == "constant" || s == "inverse-square", "--weighting expects constant or inverse-square, got '", s,
-               "'");
-  return s == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
-}
+inline DepthWeighting ParseWeighting(const std::string& s) { return pipeline::ParseWeighting(s); }
 
 // Option validators with plain messages ("must be > 0, got -3"; CLI11's own print the range up
 // to the largest double). `bound` is "> 0" or ">= 0".

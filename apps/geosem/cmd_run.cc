@@ -48,7 +48,9 @@
 #include "geosem/io/rdms.h"
 #include "geosem/map/map_io.h"
 #include "geosem/mesh/mesher.h"
+#include "geosem/pipeline/map_file.h"
 #include "geosem/pipeline/mapper.h"
+#include "geosem/pipeline/run_options.h"
 #include "geosem/pipeline/sequence_source.h"
 
 namespace {
@@ -59,24 +61,16 @@ namespace fs = std::filesystem;
 struct RunArgs {
   std::string sequence;
   std::string out;
-  std::string depth = pipeline::DepthSourceName(pipeline::PerceptionOptions().depth);    // --depth
-  std::string labels = pipeline::LabelSourceName(pipeline::PerceptionOptions().labels);  // --labels
-  std::string filter = "gradient";
+  pipeline::RunChoices choices;  // --depth, --labels, --filter, --gradient, --range, ... (run_options.h)
   std::vector<int> pairs = {0, 1, 2, 3, 4};
   std::vector<double> range = {0.5, 5.0};
-  bool hard_labels = false;
   int save_frames = 5;
   bool no_eval = false;
   std::string gt;  // GT cloud (default: <sequence root>/model_10mm_<scene>.ply when it exists)
   bool quiet = false;
-  bool bayes = false;
   bool no_overlap = false;
-  bool stereo_support = false;
-  double stereo_agreement = 0;  // filter step 2c (filter/depth_filter.h); 0 = off
   std::string net_work_size;    // WxH; "" = the model's
   bool overwrite = false;
-  std::string weighting = "constant";  // constant | inverse-square
-  bool gradient_given = false, radius_given = false;  // --gradient / --erosion-radius on the command line
   std::string map_in;  // a saved map to continue ("" = a new map)
   // Fusion settings given on the command line (with --map-in the others come from the map).
   bool voxel_given = false, trunc_given = false, range_given = false, weighting_given = false,
@@ -87,7 +81,7 @@ struct RunArgs {
 // map's metadata; a given one that differs is refused (one map, one set of fusion settings).
 TsdfMap LoadMapToContinue(const RunArgs& a, pipeline::MapperOptions* o, std::string* metadata) {
   TsdfMap map = LoadMap(a.map_in, metadata);
-  const nlohmann::json meta = nlohmann::json::parse(*metadata, nullptr, false);
+  const pipeline::MapFusionSettings m = pipeline::ReadMapFusionSettings(*metadata, a.map_in);
   auto differs = [&](const char* flag, const std::string& given, const std::string& mapv) {
     Fail("--map-in ", a.map_in, ": the map was fused with ", flag, " ", mapv, ", this run gives ", given,
          ": a map continues with its own settings (leave ", flag, " out)");
@@ -97,39 +91,36 @@ TsdfMap LoadMapToContinue(const RunArgs& a, pipeline::MapperOptions* o, std::str
     os << v;
     return os.str();
   };
+  auto weighting = [](DepthWeighting w) { return w == DepthWeighting::kConstant ? "constant" : "inverse-square"; };
   if (a.voxel_given && o->map.voxel_size != map.voxel_size()) differs("--voxel", num(o->map.voxel_size), num(map.voxel_size()));
   o->map.voxel_size = map.voxel_size();
   o->map.semantic_fusion = map.semantic_fusion();
-  if (meta.is_object()) {
-    if (meta.contains("truncation_m")) {
-      const double t = meta["truncation_m"].get<double>();
-      const double mine = o->integrate.TruncationFor(o->map.voxel_size);
-      if (a.trunc_given && std::abs(mine - t) > 1e-12) differs("--trunc", num(mine), num(t));
-      o->integrate.truncation = t;
-    }
-    if (meta.contains("range_m") && meta["range_m"].size() == 2) {
-      const double r0 = meta["range_m"][0].get<double>(), r1 = meta["range_m"][1].get<double>();
-      if (a.range_given && (o->integrate.min_range != r0 || o->integrate.max_range != r1))
-        differs("--range", num(o->integrate.min_range) + "," + num(o->integrate.max_range), num(r0) + "," + num(r1));
-      o->integrate.min_range = r0;
-      o->integrate.max_range = r1;
-    }
-    if (meta.contains("weighting")) {
-      const std::string w = meta["weighting"].get<std::string>();
-      const std::string mine = o->integrate.weighting == DepthWeighting::kConstant ? "constant" : "inverse-square";
-      if (a.weighting_given && w != mine) differs("--weighting", mine, w);
-      o->integrate.weighting = cli::ParseWeighting(w);
-    }
-    if (meta.contains("weight_ref_depth_m")) {
-      const double v = meta["weight_ref_depth_m"].get<double>();
-      if (a.ref_depth_given && v != o->integrate.weight_ref_depth) differs("--weight-ref-depth", num(o->integrate.weight_ref_depth), num(v));
-      o->integrate.weight_ref_depth = v;
-    }
-    if (meta.contains("max_weight")) {
-      const double v = meta["max_weight"].get<double>();
-      if (a.max_weight_given && v != o->integrate.max_weight) differs("--max-weight", num(o->integrate.max_weight), num(v));
-      o->integrate.max_weight = v;
-    }
+  if (m.truncation_m) {
+    const double mine = o->integrate.TruncationFor(o->map.voxel_size);
+    if (a.trunc_given && std::abs(mine - *m.truncation_m) > 1e-12) differs("--trunc", num(mine), num(*m.truncation_m));
+    o->integrate.truncation = *m.truncation_m;
+  }
+  if (m.range_m) {
+    const auto [r0, r1] = *m.range_m;
+    if (a.range_given && (o->integrate.min_range != r0 || o->integrate.max_range != r1))
+      differs("--range", num(o->integrate.min_range) + "," + num(o->integrate.max_range), num(r0) + "," + num(r1));
+    o->integrate.min_range = r0;
+    o->integrate.max_range = r1;
+  }
+  if (m.weighting) {
+    if (a.weighting_given && *m.weighting != o->integrate.weighting)
+      differs("--weighting", weighting(o->integrate.weighting), weighting(*m.weighting));
+    o->integrate.weighting = *m.weighting;
+  }
+  if (m.weight_ref_depth_m) {
+    const double v = *m.weight_ref_depth_m;
+    if (a.ref_depth_given && v != o->integrate.weight_ref_depth) differs("--weight-ref-depth", num(o->integrate.weight_ref_depth), num(v));
+    o->integrate.weight_ref_depth = v;
+  }
+  if (m.max_weight) {
+    const double v = *m.max_weight;
+    if (a.max_weight_given && v != o->integrate.max_weight) differs("--max-weight", num(o->integrate.max_weight), num(v));
+    o->integrate.max_weight = v;
   }
   return map;
 }
@@ -145,8 +136,6 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   GEOSEM_CHECK(!a.out.empty(), "--out is required");
   GEOSEM_CHECK(FileExists(a.sequence), a.sequence, ": sequence folder does not exist (--sequence)");
   GEOSEM_CHECK(a.range.size() == 2, "--range expects min,max");
-  GEOSEM_CHECK(std::isfinite(a.range[0]) && std::isfinite(a.range[1]) && a.range[0] > 0 && a.range[1] > a.range[0],
-               "--range expects 0 < min < max metres, got ", a.range[0], ",", a.range[1]);
   GEOSEM_CHECK(a.save_frames >= 0, "--save-frames must be >= 0, got ", a.save_frames);
   GEOSEM_CHECK(a.gt.empty() || FileExists(a.gt), a.gt, ": GT cloud does not exist (--gt)");
   {
@@ -164,31 +153,19 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                  " lies inside --out ", a.out, ": a continued run writes a new map beside the old one; choose another --out");
     io::VerifyIfGeosemFolder(a.sequence, "--sequence");
   }
-  o.integrate.min_range = a.range[0];
-  o.integrate.max_range = a.range[1];
-  o.integrate.weighting = cli::ParseWeighting(a.weighting);  // weight_ref_depth: checked by the Mapper
+  pipeline::RunChoices choices = a.choices;
+  choices.min_range = a.range[0];
+  choices.max_range = a.range[1];
+  choices.overlap = !a.no_overlap;
+  pipeline::ApplyRunChoices(choices, &o);
   std::string map_in_meta;
   std::optional<TsdfMap> map_in;
-  if (!a.map_in.empty()) map_in.emplace(LoadMapToContinue(a, &o, &map_in_meta));
-  {
-    // The preset's thresholds, or the flags' values when given (checked under their names: a NaN
-    // or negative --gradient is refused, never replaced by the default).
-    const double gradient = a.gradient_given ? o.filter.max_relative_gradient : 0.05;
-    const int radius = a.radius_given ? o.filter.erosion_radius : 2;
-    GEOSEM_CHECK(std::isfinite(gradient) && gradient >= 0, "--gradient must be a relative threshold >= 0 (0 = off), got ",
-                 gradient);
-    o.filter = filter::DepthFilterOptions::Preset(a.filter, gradient, radius);
+  if (!a.map_in.empty()) {
+    map_in.emplace(LoadMapToContinue(a, &o, &map_in_meta));
+    // --bayes over an averaged map is refused by StartFrom, naming both.
+    if (choices.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
   }
-  o.filter.require_stereo_support = a.stereo_support;
-  o.filter.max_stereo_disagreement = a.stereo_agreement;
-  o.depth = pipeline::ParseDepthSource(a.depth);
-  o.labels = pipeline::ParseLabelSource(a.labels);
-  GEOSEM_CHECK(o.depth == pipeline::DepthSource::kNet || (a.stereo_agreement == 0 && o.check_stereo.empty()),
-               "--stereo-agreement and --check-stereo judge network depth: they need --depth net");
   if (!a.net_work_size.empty()) cli::ParseSize(a.net_work_size, "--net-work-size", &o.net_work_width, &o.net_work_height);
-  o.fuse_scores = !a.hard_labels;
-  o.overlap = !a.no_overlap;
-  if (a.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
   cli::RequireDistinct(a.pairs, "--pairs", "pair");
   so.cams.clear();
   for (int p : a.pairs) {
@@ -263,7 +240,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   // The map file: the map as fused, saved before the evidence filter (map_outputs.h).
   const TriangleMesh mesh = mapper.Finish([&](const TsdfMap& fused, double min_weight) {
     SaveMap(io::run_layout::RunFile(a.out, io::run_layout::kMap), fused,
-            cli::MapMetadata(fused, mapper.options().integrate, {a.sequence, source.jobs(), a.depth, a.labels}, map_in_meta,
+            cli::MapMetadata(fused, mapper.options().integrate, {a.sequence, source.jobs(), a.choices.depth, a.choices.labels}, map_in_meta,
                              min_weight));
   });
   const pipeline::MapperSummary& sum = mapper.summary();
@@ -315,8 +292,8 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
     nlohmann::json m = ev2d.Json(have_raw);
     m["depth_fused"] = eval::NetEval::DepthJson(fused_eval.Result());
     m["depth_fused_note"] = "the depth after the filters (what was fused), on its own pixels";
-    m["depth_source"] = a.depth;
-    m["labels_source"] = a.labels;
+    m["depth_source"] = a.choices.depth;
+    m["labels_source"] = a.choices.labels;
     m["sequence"] = a.sequence;
     m["frames"] = sum.frames - sum.skipped;
     io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kMetrics), m);
@@ -344,7 +321,7 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   r["sequence"] = a.sequence;
   r["gt"] = gt.empty() ? nlohmann::json(nullptr) : nlohmann::json(gt);
   r["options"] = o.ToString();
-  r["filter"] = a.filter;
+  r["filter"] = a.choices.filter;
   r["pairs"] = a.pairs;
   r["model"] = mapper.model_path().empty() ? nlohmann::json(nullptr) : nlohmann::json(mapper.model_path());
   r["model_config"] = mapper.model_description().empty() ? nlohmann::json(nullptr)
@@ -387,8 +364,8 @@ geosem::cli::Registrar reg(
        app.add_option("--sequence", a->sequence, "Sequence folder (<env>_<scene> with vcam_<k>/)")->required();
        app.add_option("--out", a->out, "Output folder")->required();
        app.add_option("--model", o->model, "Network model file (default: the shipped models/multitask_sgbm.pt)");
-       app.add_option("--depth", a->depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
-       app.add_option("--labels", a->labels, "Labels fused: net, gt or none")->capture_default_str();
+       app.add_option("--depth", a->choices.depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
+       app.add_option("--labels", a->choices.labels, "Labels fused: net, gt or none")->capture_default_str();
        CLI::Option* f_voxel = app.add_option("--voxel", o->map.voxel_size, "Voxel size in metres")->capture_default_str();
        CLI::Option* f_trunc =
            app.add_option("--trunc", o->integrate.truncation, "Truncation in metres (0 = 3 voxels)")->capture_default_str();
@@ -397,15 +374,15 @@ geosem::cli::Registrar reg(
        app.add_option("--map-in", a->map_in,
                       "Continue this saved map (a run's map.gstsdf): same world frame; voxel size, truncation, range "
                       "and weighting come from it");
-       app.add_option("--filter", a->filter, "Depth filter: none, gradient (Background + |grad d|/d) or erosion")
+       app.add_option("--filter", a->choices.filter, "Depth filter: none, gradient (Background + |grad d|/d) or erosion")
            ->capture_default_str();
        CLI::Option* grad = app.add_option("--gradient", o->filter.max_relative_gradient,
                                           "Relative depth-gradient threshold of the gradient filter (default 0.05)");
        CLI::Option* radius =
            app.add_option("--erosion-radius", o->filter.erosion_radius, "Erosion radius in pixels (default 2)");
-       app.add_flag("--stereo-support", a->stereo_support,
+       app.add_flag("--stereo-support", a->choices.stereo_support,
                     "Filter: fuse network depth only where the raw stereo depth is valid");
-       app.add_option("--stereo-agreement", a->stereo_agreement,
+       app.add_option("--stereo-agreement", a->choices.stereo_agreement,
                       "Filter: drop network depth differing from the raw stereo depth by more than this, relative "
                       "(0 = off)")
            ->capture_default_str();
@@ -427,13 +404,13 @@ geosem::cli::Registrar reg(
        CLI::Option* f_maxw =
            app.add_option("--max-weight", o->integrate.max_weight, "Weight cap in observations")->capture_default_str();
        CLI::Option* f_weighting =
-           app.add_option("--weighting", a->weighting, "Observation weight: constant or inverse-square (min(1, (ref/d)^2))")
+           app.add_option("--weighting", a->choices.weighting, "Observation weight: constant or inverse-square (min(1, (ref/d)^2))")
                ->capture_default_str();
        CLI::Option* f_ref = app.add_option("--weight-ref-depth", o->integrate.weight_ref_depth,
                                            "Reference depth (m) of --weighting inverse-square")
                                 ->capture_default_str();
-       app.add_flag("--hard-labels", a->hard_labels, "Fuse the network's argmax labels, not its probabilities");
-       app.add_flag("--bayes", a->bayes, "Bayesian log-probability label fusion instead of averaging");
+       app.add_flag("--hard-labels", a->choices.hard_labels, "Fuse the network's argmax labels, not its probabilities");
+       app.add_flag("--bayes", a->choices.bayes, "Bayesian log-probability label fusion instead of averaging");
        app.add_flag("--flip-average", o->flip_average, "Network mirror test-time averaging (2x network time)");
        app.add_flag("--full-res-raw", o->full_res_raw,
                     "Network depth: add the upsampled correction to the full-resolution raw depth");
@@ -454,12 +431,9 @@ geosem::cli::Registrar reg(
          a->weighting_given = f_weighting->count() > 0;
          a->max_weight_given = f_maxw->count() > 0;
          a->ref_depth_given = f_ref->count() > 0;
-         // A threshold the chosen filter does not use is a mistake, not something to ignore.
-         GEOSEM_CHECK(grad->count() == 0 || a->filter != "none", "--gradient needs --filter gradient or erosion");
-         GEOSEM_CHECK(radius->count() == 0 || a->filter == "erosion", "--erosion-radius needs --filter erosion");
          o->adapt_min_weight = min_weight_flag->count() == 0;
-         a->gradient_given = grad->count() > 0;
-         a->radius_given = radius->count() > 0;
+         if (grad->count() > 0) a->choices.gradient = o->filter.max_relative_gradient;
+         if (radius->count() > 0) a->choices.erosion_radius = o->filter.erosion_radius;
          return RunRun(*a, *o, *so);
        };
      }});

@@ -1,0 +1,50 @@
+// What a saved map file carries besides its voxels (map/map_io.h format 2 metadata), written by
+// every mapper that saves one (geosem run, geosem fuse, the Python module's Mapper.save) and read
+// by every one that continues one (geosem run --map-in, Mapper.load).
+//
+// The map file holds the map as fused, before the evidence filter, so that it can be continued,
+// merged (geosem map merge) and re-meshed at another threshold (geosem map mesh). Its metadata
+// records what continuing needs (truncation, range, weighting, weight cap, class table) and
+// where it came from: one provenance entry per run that integrated into it (sequence, frames,
+// cameras, sources, command, time).
+#pragma once
+
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "geosem/integrate/integrator.h"
+#include "geosem/map/tsdf_map.h"
+
+namespace geosem::pipeline {
+
+// What one run adds to a map's provenance.
+struct MapInput {
+  std::string sequence;                   // folder as given ("" when frames came from elsewhere)
+  std::vector<std::pair<int, int>> jobs;  // (camera, frame) fused, in order
+  std::string depth, labels;              // sources
+  std::string command;                    // the command line (or "python: geosem.Mapper")
+  std::string version;                    // geosem's version
+  size_t inputs = 0;                      // depth maps fused when `jobs` is empty (a caller's loop)
+};
+
+// The metadata JSON of a map written now: the fusion settings, and `previous`'s provenance (the
+// metadata of a continued map, "" for none) followed by this run's entry. `mesh_min_weight` >= 0:
+// the evidence threshold the run's mesh used.
+std::string MapMetadata(const TsdfMap& map, const IntegratorOptions& integrate, const MapInput& in,
+                        const std::string& previous = "", double mesh_min_weight = -1);
+
+// The fusion settings a map's metadata records (each absent when the metadata does not say:
+// maps of format 1, or metadata written by something else). Throws geosem::Error naming `where`
+// for a field of the wrong type.
+struct MapFusionSettings {
+  std::optional<double> truncation_m;
+  std::optional<std::pair<double, double>> range_m;
+  std::optional<DepthWeighting> weighting;
+  std::optional<double> weight_ref_depth_m;
+  std::optional<double> max_weight;
+};
+MapFusionSettings ReadMapFusionSettings(const std::string& metadata, const std::string& where);
+
+}  // namespace geosem::pipeline

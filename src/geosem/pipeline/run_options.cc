@@ -1,0 +1,42 @@
+#include "geosem/pipeline/run_options.h"
+
+#include <cmath>
+
+#include "geosem/core/error.h"
+
+namespace geosem::pipeline {
+
+DepthWeighting ParseWeighting(const std::string& s) {
+  GEOSEM_CHECK(s == "constant" || s == "inverse-square", "--weighting expects constant or inverse-square, got '", s,
+               "'");
+  return s == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
+}
+
+void ApplyRunChoices(const RunChoices& c, MapperOptions* o) {
+  // A threshold the chosen filter does not use is a mistake, not something to ignore.
+  GEOSEM_CHECK(!c.gradient || c.filter != "none", "--gradient needs --filter gradient or erosion");
+  GEOSEM_CHECK(!c.erosion_radius || c.filter == "erosion", "--erosion-radius needs --filter erosion");
+  GEOSEM_CHECK(std::isfinite(c.min_range) && std::isfinite(c.max_range) && c.min_range > 0 && c.max_range > c.min_range,
+               "--range expects 0 < min < max metres, got ", c.min_range, ",", c.max_range);
+  o->integrate.min_range = c.min_range;
+  o->integrate.max_range = c.max_range;
+  o->integrate.weighting = ParseWeighting(c.weighting);  // weight_ref_depth: checked by the Mapper
+  // The preset's thresholds, or the values given (checked under their names: a NaN or negative
+  // --gradient is refused, never replaced by the default).
+  const double gradient = c.gradient.value_or(0.05);
+  const int radius = c.erosion_radius.value_or(2);
+  GEOSEM_CHECK(std::isfinite(gradient) && gradient >= 0, "--gradient must be a relative threshold >= 0 (0 = off), got ",
+               gradient);
+  o->filter = filter::DepthFilterOptions::Preset(c.filter, gradient, radius);
+  o->filter.require_stereo_support = c.stereo_support;
+  o->filter.max_stereo_disagreement = c.stereo_agreement;
+  o->depth = ParseDepthSource(c.depth);
+  o->labels = ParseLabelSource(c.labels);
+  GEOSEM_CHECK(o->depth == DepthSource::kNet || (c.stereo_agreement == 0 && o->check_stereo.empty()),
+               "--stereo-agreement and --check-stereo judge network depth: they need --depth net");
+  o->fuse_scores = !c.hard_labels;
+  o->overlap = c.overlap;
+  if (c.bayes) o->map.semantic_fusion = SemanticFusion::kBayesian;
+}
+
+}  // namespace geosem::pipeline

@@ -1,0 +1,39 @@
+// The settings of `geosem run` that are not one MapperOptions field each (source names, the
+// filter preset and the thresholds given over it, label and fusion choices, the depth range),
+// resolved into MapperOptions in one place for every front end: the CLI (apps/geosem/cmd_run.cc)
+// and the Python module's Pipeline (python/). The other settings are MapperOptions fields, set
+// directly.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "geosem/integrate/integrator.h"
+#include "geosem/pipeline/mapper.h"
+
+namespace geosem::pipeline {
+
+struct RunChoices {
+  std::string depth = DepthSourceName(PerceptionOptions().depth);     // --depth net|sgbm|elas|gt
+  std::string labels = LabelSourceName(PerceptionOptions().labels);   // --labels net|gt|none
+  std::string filter = "gradient";          // --filter none|gradient|erosion (DepthFilterOptions::Preset)
+  std::optional<double> gradient;           // --gradient (not given: the preset's 0.05)
+  std::optional<int> erosion_radius;        // --erosion-radius (not given: the preset's 2)
+  bool stereo_support = false;              // --stereo-support
+  double stereo_agreement = 0;              // --stereo-agreement (relative; 0 = off)
+  bool hard_labels = false;                 // --hard-labels: fuse argmax labels, not probabilities
+  bool bayes = false;                       // --bayes: Bayesian label fusion
+  bool overlap = true;                      // not --no-overlap
+  std::string weighting = "constant";       // --weighting constant|inverse-square
+  double min_range = 0.5, max_range = 5.0;  // --range min,max (metres)
+};
+
+// "constant" | "inverse-square"; geosem::Error naming --weighting otherwise.
+DepthWeighting ParseWeighting(const std::string& name);
+
+// Writes `c` into `o` (the fields it covers; the others are left as they are) after checking it:
+// geosem::Error naming the flag (a threshold the chosen filter does not use, NaN, a negative
+// gradient, an unknown source or preset, stereo checks without network depth, a bad range).
+void ApplyRunChoices(const RunChoices& c, MapperOptions* o);
+
+}  // namespace geosem::pipeline
