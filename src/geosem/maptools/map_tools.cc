@@ -58,9 +58,10 @@ TriangleMesh MeshMap(const TsdfMap& map, double min_weight, const MeshOptions& o
                      const std::vector<uint8_t>& classes) {
   TsdfMap copy(map);
   FilterLowWeightVoxels(&copy, min_weight);
-  // The pipeline's incremental mesher, so the result is the mesh `geosem run` assembles.
+  // The pipeline's incremental mesher, so the result is the mesh `geosem run` assembles; every
+  // block, whatever its dirty flag (a live map meshed incrementally has them cleared).
   IncrementalMesher mesher(options);
-  mesher.Update(&copy);
+  mesher.UpdateAll(copy);
   TriangleMesh mesh = mesher.Assemble();
   if (classes.empty()) return mesh;
   auto wanted = [&](uint8_t id) { return std::find(classes.begin(), classes.end(), id) != classes.end(); };

@@ -317,6 +317,28 @@ TEST(Esdf, VoxelDistancesMatchBruteForceOverAllSites) {
 
 // The top-down raster: the highest surface's class per cell (the sphere and the hedge above the
 // grass), cells in the documented orientation.
+TEST(MapTools, MeshOfALiveMapDoesNotDependOnItsDirtyFlags) {
+  // A map meshed incrementally has its dirty flags cleared; MeshMap must still mesh every block
+  // (it meshed only the blocks the evidence filter changed, so a live mapper's mesh lost faces).
+  const AnalyticScene scene = Scene();
+  const auto mo = MapOptions(SemanticFusion::kAverage);
+  const auto frames = Frames(scene, 12, mo.class_ids);
+  TsdfMap map = Fuse(frames, 0, 12, TsdfMap(mo));
+  const TriangleMesh fresh = MeshMap(map, 2.0);
+  ASSERT_GT(fresh.num_faces(), 1000u);
+  IncrementalMesher live{MeshOptions{}};
+  live.Update(&map);
+  ASSERT_TRUE(map.DirtyBlocks().empty());
+  for (double w : {2.0, 0.0}) {
+    const TriangleMesh after = MeshMap(map, w);
+    if (w == 2.0) {
+      EXPECT_EQ(after.vertices, fresh.vertices);
+      EXPECT_EQ(after.faces, fresh.faces);
+    }
+    EXPECT_EQ(after.num_faces(), (w == 0.0 ? live.Assemble() : fresh).num_faces()) << "min_weight " << w;
+  }
+}
+
 TEST(MapTools, TopDownRasterShowsTheHighestSurfacesClass) {
   const AnalyticScene scene = Scene();
   const auto mo = MapOptions(SemanticFusion::kAverage);

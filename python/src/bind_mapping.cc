@@ -1,0 +1,405 @@
+// geosem.Mapper (the semantic map fed by its caller), geosem.Pipeline (geosem run's stages, one
+// stereo pair at a time) and geosem.eval_mesh.
+#include <pybind11/stl.h>
+
+#include <memory>
+#include <optional>
+
+#include "bindings.h"
+#include "convert.h"
+#include "geosem/core/class_table.h"
+#include "geosem/core/error.h"
+#include "geosem/eval/mesh_eval.h"
+#include "geosem/map/map_io.h"
+#include "geosem/maptools/map_tools.h"
+#include "geosem/pipeline/map_file.h"
+#include "geosem/pipeline/mapper.h"
+#include "geosem/pipeline/perception.h"
+#include "geosem/pipeline/run_options.h"
+#include "geosem/pipeline/semantic_mapper.h"
+
+namespace geosem::python {
+namespace {
+
+std::vector<uint8_t> ClassIdsFrom(py::handle classes) {
+  if (classes.is_none()) return TsdfMapOptions::DefaultClassIds();
+  std::vector<uint8_t> ids;
+  for (py::handle c : classes) {
+    if (py::isinstance<py::str>(c)) {
+      ids.push_back(ClassTable::IdFromName(c.cast<std::string>()));
+    } else {
+      const int id = c.cast<int>();
+      if (id < 1 || id > 9) ValueError("classes", "class id " + std::to_string(id) + " is not a fused class (1..9)");
+      ids.push_back(static_cast<uint8_t>(id));
+    }
+  }
+  return ids;
+}
+
+py::dict MapInfo(const TsdfMap& map, const IntegratorOptions& io, double min_weight, size_t frames,
+                 const std::string& previous_metadata) {
+  const maptools::MapSummary s = maptools::SummarizeMap(map);
+  py::dict d;
+  d["voxel_size"] = map.voxel_size();
+  py::dict classes;
+  for (uint8_t id : map.class_ids()) classes[py::int_(id)] = ClassTable::Name(id);
+  d["classes"] = classes;
+  d["semantic_fusion"] = SemanticFusionName(map.semantic_fusion());
+  d["truncation"] = io.TruncationFor(map.voxel_size());
+  d["range"] = py::make_tuple(io.min_range, io.max_range);
+  d["weighting"] = io.weighting == DepthWeighting::kConstant ? "constant" : "inverse-square";
+  d["max_weight"] = io.max_weight;
+  d["min_weight"] = min_weight;
+  d["blocks"] = s.blocks;
+  d["voxels_allocated"] = s.voxels_allocated;
+  d["voxels_observed"] = s.voxels_observed;
+  d["memory_bytes"] = s.memory_bytes;
+  d["bytes_per_voxel"] = s.bytes_per_voxel;
+  d["bounds"] = py::make_tuple(py::make_tuple(s.min.x(), s.min.y(), s.min.z()), py::make_tuple(s.max.x(), s.max.y(), s.max.z()));
+  py::dict class_voxels;
+  for (size_t c = 0; c < s.class_ids.size(); ++c) class_voxels[py::str(ClassTable::Name(s.class_ids[c]))] = s.class_voxels[c];
+  d["class_voxels"] = class_voxels;
+  d["voxel_data_crc32"] = s.voxel_data_crc32;
+  d["frames"] = frames;
+  py::object prov = py::list();
+  if (!previous_metadata.empty()) {
+    py::object meta = JsonToPython(previous_metadata);
+    if (py::isinstance<py::dict>(meta) && meta.contains("provenance")) prov = meta["provenance"];
+  }
+  d["provenance"] = prov;
+  return d;
+}
+
+py::tuple MeshOf(const TsdfMap& map, double min_weight, const MeshOptions& mesh_options) {
+  GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "min_weight must be >= 0, got ", min_weight);
+  TriangleMesh mesh;
+  {
+    py::gil_scoped_release nogil;
+    mesh = maptools::MeshMap(map, min_weight, mesh_options);
+  }
+  return MeshTuple(std::move(mesh));
+}
+
+void SaveMapFile(const std::string& path, const TsdfMap& map, const IntegratorOptions& io, const std::string& what,
+                 size_t frames, const std::string& previous) {
+  pipeline::MapInput in;
+  in.depth = in.labels = "python";
+  in.command = "python: geosem." + what;
+  in.version = kVersion;
+  in.inputs = frames;
+  const std::string meta = pipeline::MapMetadata(map, io, in, previous);
+  py::gil_scoped_release nogil;
+  SaveMap(path, map, meta);
+}
+
+// geosem.Mapper.
+class PyMapper {
+ public:
+  explicit PyMapper(const pipeline::SemanticMapperOptions& o) : mapper_(o) {}
+
+  static std::unique_ptr<PyMapper> Create(double voxel, std::pair<double, double> range, py::handle classes, double trunc,
+                                          double max_weight, const std::string& weighting, double weight_ref_depth,
+                                          bool bayes, double min_weight, bool incremental, int threads, int alloc_stride,
+                                          double max_jump) {
+    pipeline::SemanticMapperOptions o;
+    o.map.voxel_size = voxel;
+    o.map.class_ids = ClassIdsFrom(classes);
+    o.map.semantic_fusion = bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
+    GEOSEM_CHECK(std::isfinite(range.first) && std::isfinite(range.second) && range.first > 0 && range.second > range.first,
+                 "range expects 0 < min < max metres, got (", range.first, ", ", range.second, ")");
+    o.integrate.min_range = range.first;
+    o.integrate.max_range = range.second;
+    o.integrate.truncation = trunc;
+    o.integrate.max_weight = max_weight;
+    o.integrate.weighting = pipeline::ParseWeighting(weighting);
+    o.integrate.weight_ref_depth = weight_ref_depth;
+    o.integrate.alloc_stride = alloc_stride;
+    o.mesh.max_crossing_jump = max_jump;
+    o.min_weight = min_weight;
+    o.incremental = incremental;
+    o.threads = threads;
+    return std::make_unique<PyMapper>(o);
+  }
+
+  static std::unique_ptr<PyMapper> Load(const std::string& path, double min_weight, int threads) {
+    std::string meta;
+    TsdfMap map;
+    {
+      py::gil_scoped_release nogil;
+      map = LoadMap(path, &meta);
+    }
+    pipeline::SemanticMapperOptions o;
+    o.map.voxel_size = map.voxel_size();
+    o.map.class_ids = map.class_ids();
+    o.map.semantic_fusion = map.semantic_fusion();
+    const pipeline::MapFusionSettings s = pipeline::ReadMapFusionSettings(meta, path);
+    if (s.truncation_m) o.integrate.truncation = *s.truncation_m;
+    if (s.range_m) std::tie(o.integrate.min_range, o.integrate.max_range) = *s.range_m;
+    if (s.weighting) o.integrate.weighting = *s.weighting;
+    if (s.weight_ref_depth_m) o.integrate.weight_ref_depth = *s.weight_ref_depth_m;
+    if (s.max_weight) o.integrate.max_weight = *s.max_weight;
+    o.min_weight = min_weight;
+    o.threads = threads;
+    auto m = std::make_unique<PyMapper>(o);
+    m->mapper_.StartFrom(std::move(map), path);
+    m->previous_ = meta;
+    return m;
+  }
+
+  py::dict Integrate(py::handle depth, py::handle K, py::handle cam_from_world, py::handle labels, py::handle scores) {
+    pipeline::PerceivedFrame f;
+    f.where = "frame " + std::to_string(frames_);
+    f.depth = DepthFromArray(depth, "depth");
+    f.camera = CameraFromK(K, f.depth.width(), f.depth.height());
+    f.cam_from_world = PoseFromArray(cam_from_world, "cam_from_world");
+    const std::vector<uint8_t>& ids = mapper_.map().class_ids();
+    auto size_check = [&](const char* name, int w, int h) {
+      if (w != f.depth.width() || h != f.depth.height())
+        ValueError(name, "is " + std::to_string(w) + "x" + std::to_string(h) + ", the depth map " +
+                             std::to_string(f.depth.width()) + "x" + std::to_string(f.depth.height()));
+    };
+    if (!labels.is_none()) {
+      f.labels = LabelsFromArray(labels, "labels");
+      size_check("labels", f.labels.width(), f.labels.height());
+    }
+    if (!scores.is_none()) {
+      f.scores = ScoresFromArray(scores, "scores");
+      size_check("scores", f.scores.width, f.scores.height);
+      if (static_cast<size_t>(f.scores.num_classes) != ids.size())
+        ValueError("scores", "has " + std::to_string(f.scores.num_classes) + " channels, the map fuses " +
+                                 std::to_string(ids.size()) + " classes");
+    }
+    if (ids.empty() && (!f.labels.empty() || !f.scores.data.empty()))
+      ValueError(labels.is_none() ? "scores" : "labels", "given to a geometry-only map (classes=[])");
+    pipeline::IntegrationReport r;
+    {
+      py::gil_scoped_release nogil;
+      // What geosem fuse does with each depth map: no depth filter, ids above 9 -> Background.
+      filter::DepthFilterOptions no_filter = filter::DepthFilterOptions::Preset("none");
+      no_filter.remove_background = false;
+      pipeline::FinishFrame(&f, no_filter, nullptr, ids);
+      r = mapper_.Integrate(f);
+    }
+    ++frames_;
+    py::dict d;
+    d["pixels_used"] = r.integrate.pixels_used;
+    d["blocks_touched"] = r.integrate.blocks_touched;
+    d["integrate_ms"] = r.integrate_ms;
+    d["mesh_ms"] = r.mesh_ms;
+    return d;
+  }
+
+  py::tuple Mesh(py::object min_weight) {
+    const double w = min_weight.is_none() ? mapper_.options().min_weight : min_weight.cast<double>();
+    return MeshOf(mapper_.map(), w, mapper_.options().mesh);
+  }
+  void Save(const std::string& path) {
+    SaveMapFile(path, mapper_.map(), mapper_.options().integrate, "Mapper", frames_, previous_);
+  }
+  py::dict Info() const {
+    return MapInfo(mapper_.map(), mapper_.options().integrate, mapper_.options().min_weight, frames_, previous_);
+  }
+
+ private:
+  pipeline::SemanticMapper mapper_;
+  size_t frames_ = 0;
+  std::string previous_;  // metadata of the map it continues
+};
+
+// geosem.Pipeline.
+class PyPipeline {
+ public:
+  explicit PyPipeline(const py::kwargs& kw) {
+    pipeline::MapperOptions o;
+    pipeline::RunChoices c;
+    for (auto [key, value] : kw) {
+      const std::string k = key.cast<std::string>();
+      if (k == "depth") c.depth = value.cast<std::string>();
+      else if (k == "labels") c.labels = value.cast<std::string>();
+      else if (k == "filter") c.filter = value.cast<std::string>();
+      else if (k == "gradient") { if (!value.is_none()) c.gradient = value.cast<double>(); }
+      else if (k == "erosion_radius") { if (!value.is_none()) c.erosion_radius = value.cast<int>(); }
+      else if (k == "stereo_support") c.stereo_support = value.cast<bool>();
+      else if (k == "stereo_agreement") c.stereo_agreement = value.cast<double>();
+      else if (k == "hard_labels") c.hard_labels = value.cast<bool>();
+      else if (k == "bayes") c.bayes = value.cast<bool>();
+      else if (k == "weighting") c.weighting = value.cast<std::string>();
+      else if (k == "range") std::tie(c.min_range, c.max_range) = value.cast<std::pair<double, double>>();
+      else if (k == "voxel") o.map.voxel_size = value.cast<double>();
+      else if (k == "trunc") o.integrate.truncation = value.cast<double>();
+      else if (k == "min_weight") o.min_weight = value.cast<double>();
+      else if (k == "max_weight") o.integrate.max_weight = value.cast<double>();
+      else if (k == "weight_ref_depth") o.integrate.weight_ref_depth = value.cast<double>();
+      else if (k == "model") { if (!value.is_none()) o.model = value.cast<std::string>(); }
+      else if (k == "device") o.device = value.cast<std::string>();
+      else if (k == "check_stereo") o.check_stereo = value.cast<std::string>();
+      else if (k == "flip_average") o.flip_average = value.cast<bool>();
+      else if (k == "full_res_raw") o.full_res_raw = value.cast<bool>();
+      else if (k == "net_work_size") {
+        if (!value.is_none()) std::tie(o.net_work_width, o.net_work_height) = value.cast<std::pair<int, int>>();
+      } else if (k == "threads") o.threads = value.cast<int>();
+      else if (k == "net_threads") o.net_threads = value.cast<int>();
+      else if (k == "incremental") o.incremental = value.cast<bool>();
+      else throw py::type_error("Pipeline() got an unexpected keyword argument '" + k + "' (help(geosem.Pipeline) lists them)");
+    }
+    c.overlap = false;  // one pair per call
+    pipeline::ApplyRunChoices(c, &o);
+    py::gil_scoped_release nogil;
+    mapper_ = std::make_unique<pipeline::Mapper>(o);
+  }
+
+  py::dict Process(py::handle left, py::handle right, py::handle K, double baseline_m, py::handle cam_from_world,
+                   py::handle right_cam_from_world, py::handle gt_depth, py::handle gt_labels) {
+    pipeline::FrameInput in;
+    in.pair = PairFromArrays(left, right, K, baseline_m, cam_from_world, right_cam_from_world);
+    in.pair.left.frame = in.pair.right.frame = static_cast<int>(frames_);
+    in.where = "pair " + std::to_string(frames_);
+    if (!gt_depth.is_none()) {
+      in.pair.left.depth = DepthFromArray(gt_depth, "gt_depth");
+      if (!in.pair.left.depth.SameSize(in.pair.left.rgb)) ValueError("gt_depth", "must have the left image's size");
+    }
+    if (!gt_labels.is_none()) {
+      in.pair.left.labels = LabelsFromArray(gt_labels, "gt_labels");
+      if (!in.pair.left.labels.SameSize(in.pair.left.rgb)) ValueError("gt_labels", "must have the left image's size");
+    }
+    pipeline::FrameReport r;
+    {
+      py::gil_scoped_release nogil;
+      r = mapper_->Process(std::move(in));
+    }
+    ++frames_;
+    py::dict d;
+    auto opt_depth = [](DepthImage&& img) -> py::object {
+      if (img.empty()) return py::none();
+      return DepthArray(std::move(img));
+    };
+    d["depth"] = opt_depth(std::move(r.depth));
+    d["fused_depth"] = opt_depth(std::move(r.fused_depth));
+    d["raw_depth"] = opt_depth(std::move(r.raw_depth));
+    d["labels"] = r.labels.empty() ? py::object(py::none()) : py::object(LabelArray(std::move(r.labels)));
+    py::dict t;
+    t["stereo_ms"] = r.times.stereo_ms;
+    t["net_ms"] = r.times.net_ms;
+    t["filter_ms"] = r.times.filter_ms;
+    t["integrate_ms"] = r.times.integrate_ms;
+    t["mesh_ms"] = r.times.mesh_ms;
+    t["frame_ms"] = r.times.frame_ms;
+    d["times"] = t;
+    d["pixels_fused"] = r.integrate.pixels_used;
+    d["mesh_blocks"] = r.mesh_blocks;
+    return d;
+  }
+
+  py::tuple Mesh(py::object min_weight) {
+    const double w = min_weight.is_none() ? mapper_->options().min_weight : min_weight.cast<double>();
+    return MeshOf(mapper_->map(), w, mapper_->options().mesh);
+  }
+  void Save(const std::string& path) {
+    SaveMapFile(path, mapper_->map(), mapper_->options().integrate, "Pipeline", frames_, "");
+  }
+  py::dict Info() const {
+    py::dict d = MapInfo(mapper_->map(), mapper_->options().integrate, mapper_->options().min_weight, frames_, "");
+    d["options"] = mapper_->options().ToString();
+    d["model"] = mapper_->model_path();
+    return d;
+  }
+
+ private:
+  std::unique_ptr<pipeline::Mapper> mapper_;
+  size_t frames_ = 0;
+};
+
+}  // namespace
+
+void BindMapping(py::module_& m) {
+  const IntegratorOptions io_defaults;
+  py::class_<PyMapper>(m, "Mapper", R"(The semantic map fed by its caller (geosem fuse's loop): depth maps with their camera,
+pose and class labels or probabilities in, a semantic TSDF and its labelled mesh out.
+
+Mapper(voxel=0.03, range=(0.5, 5.0), classes=None, trunc=0.0, max_weight=256.0,
+       weighting="constant", weight_ref_depth=1.0, bayes=False, min_weight=2.0,
+       incremental=False, threads=0, alloc_stride=4, max_jump=0.0)
+
+voxel: voxel edge (m); range: depths fused (m); classes: the class ids or names fused (None:
+1..9; []: geometry only); trunc: truncation (m, 0 = 3 voxels); weighting: "constant" or
+"inverse-square"; bayes: Bayesian label fusion instead of averaging; min_weight: the evidence
+filter mesh() applies (observations); threads: 0 = all cores. The defaults are geosem fuse's.)")
+      .def(py::init(&PyMapper::Create), py::arg("voxel") = 0.03, py::arg("range") = std::make_pair(0.5, 5.0),
+           py::arg("classes") = py::none(), py::arg("trunc") = 0.0, py::arg("max_weight") = 256.0,
+           py::arg("weighting") = "constant", py::arg("weight_ref_depth") = io_defaults.weight_ref_depth,
+           py::arg("bayes") = false, py::arg("min_weight") = 2.0, py::arg("incremental") = false,
+           py::arg("threads") = 0, py::arg("alloc_stride") = 4, py::arg("max_jump") = 0.0)
+      .def("integrate", &PyMapper::Integrate, py::arg("depth"), py::arg("K"), py::arg("cam_from_world"),
+           py::arg("labels") = py::none(), py::arg("scores") = py::none(),
+           R"(Fuses one depth map: depth H x W float32 metres (0, NaN, inf = none; float64 is converted),
+K 3 x 3, cam_from_world 4 x 4 (a rigid transform that maps world points into the camera),
+and labels (H x W class ids; above 9 = Background) or scores (H x W x C probabilities, one
+channel per fused class, in the order of info()["classes"]), or neither. Frames are fused in
+call order; the GIL is released while it runs. Returns counts and times.)")
+      .def("mesh", &PyMapper::Mesh, py::arg("min_weight") = py::none(),
+           R"(The labelled mesh after the evidence filter (min_weight; None: the mapper's), on a copy of
+the map: (vertices N x 3 float32, faces M x 3 int32, labels N uint8), each owning its buffer.)")
+      .def("save", &PyMapper::Save, py::arg("path"),
+           "Saves the map as fused (before the evidence filter) with its settings and provenance, atomically "
+           "(geosem map info / mesh / merge / query read it; geosem run --map-in continues it).")
+      .def_static("load", &PyMapper::Load, py::arg("path"), py::arg("min_weight") = 2.0, py::arg("threads") = 0,
+                  "A saved map (geosem run / fuse / Mapper.save) to continue: voxel size, classes, truncation, range "
+                  "and weighting come from the file.")
+      .def("info", &PyMapper::Info, "The map's size, settings, class voxels and provenance, as a dict.");
+
+  py::class_<PyPipeline>(m, "Pipeline", R"(geosem run's stages on one stereo pair at a time: stereo -> network -> filters -> fusion.
+
+Pipeline(**options) takes geosem run's options by their flag names with _ for -: depth
+("net"|"sgbm"|"elas"|"gt"), labels ("net"|"gt"|"none"), filter ("none"|"gradient"|"erosion"),
+gradient, erosion_radius, stereo_support, stereo_agreement, check_stereo, hard_labels, bayes,
+weighting, range=(min, max), voxel, trunc, min_weight (4), max_weight, weight_ref_depth,
+model (None: the shipped one), device, flip_average, full_res_raw, net_work_size=(w, h),
+threads, net_threads, incremental. Defaults are geosem run's.)")
+      .def(py::init<const py::kwargs&>())
+      .def("process", &PyPipeline::Process, py::arg("left"), py::arg("right"), py::arg("K"), py::arg("baseline_m"),
+           py::arg("cam_from_world"), py::kw_only(), py::arg("right_cam_from_world") = py::none(),
+           py::arg("gt_depth") = py::none(), py::arg("gt_labels") = py::none(),
+           R"(Processes one rectified stereo pair (H x W x 3 uint8 each) seen by the left camera K at
+cam_from_world (4 x 4); the right camera is baseline_m along the left camera's x axis, or at
+right_cam_from_world (4 x 4, world to right camera) when given. gt_depth / gt_labels are
+needed for depth="gt" / labels="gt". Returns depth (the network's or stereo's), fused_depth
+(after the filters), raw_depth (stereo), labels and per-stage times. The GIL is released while
+it runs; Ctrl-C raises KeyboardInterrupt when the pair is done.)")
+      .def("mesh", &PyPipeline::Mesh, py::arg("min_weight") = py::none(),
+           "The labelled mesh after the evidence filter: (vertices, faces, labels), as Mapper.mesh.")
+      .def("save", &PyPipeline::Save, py::arg("path"), "Saves the map as fused, as Mapper.save.")
+      .def("info", &PyPipeline::Info, "The map's size and settings, and the pipeline's options, as a dict.");
+
+  m.def(
+      "eval_mesh",
+      [](py::handle vertices, py::handle faces, py::handle labels, py::handle gt_points, py::handle gt_labels,
+         bool drop_background, bool protocol, int threads) {
+        TriangleMesh mesh;
+        mesh.vertices = PointsFromArray(vertices, "vertices");
+        mesh.faces = FacesFromArray(faces, "faces", mesh.vertices.size());
+        if (!labels.is_none()) mesh.vertex_labels = IdsFromArray(labels, "labels", mesh.vertices.size());
+        PointCloud gt;
+        gt.points = PointsFromArray(gt_points, "gt_points");
+        if (!gt_labels.is_none()) gt.labels = IdsFromArray(gt_labels, "gt_labels", gt.points.size());
+        eval::EvalMeshOptions o;
+        o.drop_background = drop_background;
+        o.run_protocol = protocol;
+        o.threads = threads;
+        o.labels_from_colors = false;
+        std::string text;
+        {
+          py::gil_scoped_release nogil;
+          const eval::MeshEvalReport r = eval::EvaluateMesh(gt, mesh, o);
+          text = eval::ReportToJson(r).dump();
+        }
+        return JsonToPython(text);
+      },
+      py::arg("vertices"), py::arg("faces"), py::arg("labels"), py::arg("gt_points"), py::arg("gt_labels"),
+      py::kw_only(), py::arg("drop_background") = false, py::arg("protocol") = true, py::arg("threads") = 0,
+      R"(Evaluates a labelled mesh against a GT point cloud, as geosem eval mesh does: a dict with
+Table 4 (accuracy and completeness at the paper's thresholds), Table 5 (semantic accuracy of
+the labels transferred to the GT points, when both have labels) and the 3DRMS protocol
+(accuracy and completeness; protocol=False skips it).)");
+}
+
+}  // namespace geosem::python

@@ -1,0 +1,144 @@
+"""The module is the library the CLI runs: the same frames give the same maps and meshes."""
+import json
+
+import numpy as np
+import pytest
+
+import geosem
+from conftest import cli
+
+CAMS = [0, 2, 4, 6, 8]
+
+
+def fuse_in_python(seq, frames=None, **options):
+    m = geosem.Mapper(**options)
+    for i in frames if frames is not None else range(len(seq)):
+        for cam in CAMS:  # geosem fuse's order: rig position, then camera
+            f = seq.frame(cam, i)
+            m.integrate(f.depth, f.K, f.cam_from_world, labels=f.labels)
+    return m
+
+
+def assert_same_mesh(mesh, ply, tol=1e-6):
+    v, f, l = mesh
+    assert v.shape == ply["vertices"].shape and f.shape == ply["faces"].shape
+    assert np.abs(v - ply["vertices"]).max() <= tol
+    assert (f == ply["faces"]).all()
+    assert (l == ply["vertex_labels"]).all()
+
+
+def map_crc(path):
+    out = cli("map", "info", "--map", path).stdout
+    line = next(s for s in out.splitlines() if "CRC-32" in s)
+    return int(line.split()[-1], 16)
+
+
+def test_python_loop_equals_geosem_fuse(sequence, fused):
+    seq = geosem.Sequence(str(sequence))
+    m = fuse_in_python(seq)
+    mesh = m.mesh()
+    assert mesh[1].shape[0] > 1000
+    assert_same_mesh(mesh, geosem.read_ply(str(fused / "mesh.ply")))
+    # The map itself, voxel for voxel.
+    assert m.info()["voxel_data_crc32"] == map_crc(fused / "map.gstsdf")
+
+
+def test_saved_map_is_read_by_the_cli_and_continues_exactly(sequence, fused, tmp_path):
+    seq = geosem.Sequence(str(sequence))
+    part = fuse_in_python(seq, frames=[0, 1])
+    part.save(str(tmp_path / "part.gstsdf"))
+    cont = geosem.Mapper.load(str(tmp_path / "part.gstsdf"))
+    info = cont.info()
+    assert info["voxel_size"] == pytest.approx(0.03) and info["provenance"][0]["inputs"] == 10
+    for cam in CAMS:
+        f = seq.frame(cam, 2)
+        cont.integrate(f.depth, f.K, f.cam_from_world, labels=f.labels)
+    cont.save(str(tmp_path / "all.gstsdf"))
+    assert map_crc(tmp_path / "all.gstsdf") == map_crc(fused / "map.gstsdf")
+    assert_same_mesh(cont.mesh(), geosem.read_ply(str(fused / "mesh.ply")))
+    # The CLI continues a map the module wrote, and re-meshes it as the module does.
+    cli("map", "mesh", "--map", tmp_path / "all.gstsdf", "--min-weight", 2, "--out", tmp_path / "cli.ply")
+    assert_same_mesh(cont.mesh(), geosem.read_ply(str(tmp_path / "cli.ply")))
+
+
+def test_one_hot_scores_fuse_as_labels(sequence):
+    seq = geosem.Sequence(str(sequence))
+    by_labels = fuse_in_python(seq, frames=[0])
+    by_scores = geosem.Mapper()
+    ids = list(by_scores.info()["classes"])  # channel c = class ids[c]
+    for cam in CAMS:
+        f = seq.frame(cam, 0)
+        lab = np.where(f.labels > 9, 9, f.labels)
+        scores = np.zeros(lab.shape + (len(ids),), np.float32)
+        for c, cid in enumerate(ids):
+            scores[..., c] = lab == cid
+        by_scores.integrate(f.depth, f.K, f.cam_from_world, scores=scores)
+    a, b = by_labels.mesh(), by_scores.mesh()
+    assert a[0].shape == b[0].shape and (a[2] == b[2]).all()
+
+
+def test_pipeline_equals_geosem_run(sequence, ran):
+    seq = geosem.Sequence(str(sequence))
+    p = geosem.Pipeline(min_weight=2)
+    for i in range(len(seq)):
+        for pair in range(5):
+            left, right = seq.frame(2 * pair, i), seq.frame(2 * pair + 1, i)
+            baseline = np.linalg.norm((right.cam_from_world @ np.linalg.inv(left.cam_from_world))[:3, 3])
+            r = p.process(left.rgb, right.rgb, left.K, baseline, left.cam_from_world)
+            assert r["fused_depth"].shape == (120, 160) and r["labels"].dtype == np.uint8
+    assert_same_mesh(p.mesh(), geosem.read_ply(str(ran / "mesh.ply")))
+    assert p.info()["frames"] == 15
+
+
+def test_pipeline_gt_sources_with_the_right_pose(sequence, work):
+    out = work / "run_sgbm"
+    cli("run", "--sequence", sequence, "--depth", "sgbm", "--labels", "gt", "--pairs", "0,1", "--min-weight", 2,
+        "--no-eval", "--out", out, "--quiet")
+    seq = geosem.Sequence(str(sequence))
+    p = geosem.Pipeline(depth="sgbm", labels="gt", min_weight=2)
+    for i in range(len(seq)):
+        for pair in (0, 1):
+            left, right = seq.frame(2 * pair, i), seq.frame(2 * pair + 1, i)
+            p.process(left.rgb, right.rgb, left.K, 0.0, left.cam_from_world, right_cam_from_world=right.cam_from_world,
+                      gt_depth=left.depth, gt_labels=left.labels)
+    assert_same_mesh(p.mesh(), geosem.read_ply(str(out / "mesh.ply")))
+
+
+def test_stereo_equals_the_runs_raw_depth(sequence, ran):
+    seq = geosem.Sequence(str(sequence))
+    saved = sorted((ran / "frames").rglob("*_raw_dmap.bin"))
+    assert saved
+    for path in saved:
+        cam, frame = int(path.parent.name.split("_")[1]), int(path.name.split("_f")[1][:5])
+        i = seq.frame_numbers.index(frame)
+        left, right = seq.frame(cam, i), seq.frame(cam + 1, i)
+        b = np.linalg.norm((right.cam_from_world @ np.linalg.inv(left.cam_from_world))[:3, 3])
+        d = geosem.stereo(left.rgb, right.rgb, left.K, b)
+        assert np.array_equal(d, geosem.read_dmap(str(path), 160, 120))
+
+
+@pytest.mark.skipif(not geosem.HAVE_NETWORK, reason="built without LibTorch")
+def test_predictor_equals_geosem_infer(sequence, work):
+    out = work / "infer"
+    cli("infer", "--sequence", sequence, "--cams", 0, "--out", out, "--quiet")
+    seq = geosem.Sequence(str(sequence))
+    net = geosem.Predictor()
+    assert net.classes[0] == "Grass" and len(net.classes) == len(net.class_ids)
+    left, right = seq.frame(0, 0), seq.frame(1, 0)
+    b = np.linalg.norm((right.cam_from_world @ np.linalg.inv(left.cam_from_world))[:3, 3])
+    depth, probs = net.predict(left.rgb, geosem.stereo(left.rgb, right.rgb, left.K, b))
+    assert probs.shape == (120, 160, len(net.classes)) and np.allclose(probs.sum(axis=2), 1, atol=1e-4)
+    name = f"vcam_0_f{seq.frame_numbers[0]:05d}"
+    assert np.array_equal(depth, geosem.read_dmap(str(out / "vcam_0" / f"{name}_dmap.bin"), 160, 120))
+
+
+def test_eval_mesh_equals_geosem_eval_mesh(sequence, fused):
+    gt = geosem.read_ply(str(sequence.parent / "model_10mm_0005.ply"))
+    mesh = geosem.read_ply(str(fused / "mesh.ply"))
+    cli("eval", "mesh", "--mesh", fused / "mesh.ply", "--gt", sequence.parent / "model_10mm_0005.ply", "--json",
+        fused.parent / "eval.json", "--quiet")
+    ref = json.loads((fused.parent / "eval.json").read_text())
+    r = geosem.eval_mesh(mesh["vertices"], mesh["faces"], mesh["vertex_labels"], gt["vertices"], gt["vertex_labels"])
+    assert r["table4"] == ref["table4"]
+    assert r["table5"] == ref["table5"]
+    assert r["rdms"]["accuracy_m"] == ref["rdms"]["accuracy_m"]
