@@ -24,6 +24,7 @@ from ._geosem import (  # noqa: F401
     Pipeline,
     Sequence,
     __version__,
+    class_colors,
     class_names,
     eval_mesh,
     read_dmap,
@@ -34,7 +35,7 @@ from ._geosem import (  # noqa: F401
 )
 
 __all__ = [
-    "Error", "Frame", "Mapper", "Pipeline", "Sequence", "class_names", "eval_mesh", "read_dmap",
+    "Error", "Frame", "Mapper", "Pipeline", "Sequence", "class_colors", "class_names", "eval_mesh", "read_dmap",
     "read_ply", "stereo", "write_dmap", "write_ply", "HAVE_NETWORK", "__version__",
 ]
 

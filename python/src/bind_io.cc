@@ -70,7 +70,14 @@ void BindIo(py::module_& m) {
         for (const auto& c : ClassTable::All()) d[py::int_(c.id)] = c.name;
         return d;
       },
-      "The class table: {id: name} for the 3DRMS ids 0..11 (0 Unknown is ignored; ids above 9 are Background).");
+      "The class table: {id: name} for ids 0..9 (0 Unknown is ignored; 10 and 11 are read as 9 Background).");
+  m.def(
+      "class_colors", [] {
+        py::dict d;
+        for (const auto& c : ClassTable::All()) d[py::int_(c.id)] = py::make_tuple(c.color.r, c.color.g, c.color.b);
+        return d;
+      },
+      "The class colours of meshes and label PNGs: {id: (r, g, b)} with 0..255 channels.");
 
   m.def(
       "read_ply",
@@ -92,7 +99,7 @@ it is missing, truncated or malformed.)");
 
   m.def(
       "write_ply",
-      [](const std::string& path, py::handle vertices, py::handle faces, py::handle labels, py::handle colors, bool ascii) {
+      [](const std::string& path, const ArrayArg& vertices, const ArrayArg& faces, const ArrayArg& labels, const ArrayArg& colors, bool ascii) {
         TriangleMesh mesh;
         mesh.vertices = PointsFromArray(vertices, "vertices");
         if (!faces.is_none()) mesh.faces = FacesFromArray(faces, "faces", mesh.vertices.size());
@@ -131,7 +138,7 @@ missing file, a wrong size or values the policy refuses.)");
 
   m.def(
       "write_dmap",
-      [](const std::string& path, py::handle depth) {
+      [](const std::string& path, const ArrayArg& depth) {
         const DepthImage d = DepthFromArray(depth, "depth");
         py::gil_scoped_release nogil;
         io::WriteDmap(path, d);

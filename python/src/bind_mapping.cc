@@ -21,7 +21,7 @@
 namespace geosem::python {
 namespace {
 
-std::vector<uint8_t> ClassIdsFrom(py::handle classes) {
+std::vector<uint8_t> ClassIdsFrom(py::object classes) {
   if (classes.is_none()) return TsdfMapOptions::DefaultClassIds();
   std::vector<uint8_t> ids;
   for (py::handle c : classes) {
@@ -97,7 +97,7 @@ class PyMapper {
  public:
   explicit PyMapper(const pipeline::SemanticMapperOptions& o) : mapper_(o) {}
 
-  static std::unique_ptr<PyMapper> Create(double voxel, std::pair<double, double> range, py::handle classes, double trunc,
+  static std::unique_ptr<PyMapper> Create(double voxel, std::pair<double, double> range, py::object classes, double trunc,
                                           double max_weight, const std::string& weighting, double weight_ref_depth,
                                           bool bayes, double min_weight, bool incremental, int threads, int alloc_stride,
                                           double max_jump) {
@@ -146,7 +146,7 @@ class PyMapper {
     return m;
   }
 
-  py::dict Integrate(py::handle depth, py::handle K, py::handle cam_from_world, py::handle labels, py::handle scores) {
+  py::dict Integrate(const ArrayArg& depth, const ArrayArg& K, const ArrayArg& cam_from_world, const ArrayArg& labels, const ArrayArg& scores) {
     pipeline::PerceivedFrame f;
     f.where = "frame " + std::to_string(frames_);
     f.depth = DepthFromArray(depth, "depth");
@@ -248,8 +248,8 @@ class PyPipeline {
     mapper_ = std::make_unique<pipeline::Mapper>(o);
   }
 
-  py::dict Process(py::handle left, py::handle right, py::handle K, double baseline_m, py::handle cam_from_world,
-                   py::handle right_cam_from_world, py::handle gt_depth, py::handle gt_labels) {
+  py::dict Process(const ArrayArg& left, const ArrayArg& right, const ArrayArg& K, double baseline_m, const ArrayArg& cam_from_world,
+                   const ArrayArg& right_cam_from_world, const ArrayArg& gt_depth, const ArrayArg& gt_labels) {
     pipeline::FrameInput in;
     in.pair = PairFromArrays(left, right, K, baseline_m, cam_from_world, right_cam_from_world);
     in.pair.left.frame = in.pair.right.frame = static_cast<int>(frames_);
@@ -372,7 +372,7 @@ it runs; Ctrl-C raises KeyboardInterrupt when the pair is done.)")
 
   m.def(
       "eval_mesh",
-      [](py::handle vertices, py::handle faces, py::handle labels, py::handle gt_points, py::handle gt_labels,
+      [](const ArrayArg& vertices, const ArrayArg& faces, const ArrayArg& labels, const ArrayArg& gt_points, const ArrayArg& gt_labels,
          bool drop_background, bool protocol, int threads) {
         TriangleMesh mesh;
         mesh.vertices = PointsFromArray(vertices, "vertices");

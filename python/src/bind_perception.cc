@@ -50,8 +50,8 @@ StereoFrame PairFromArrays(py::handle left, py::handle right, py::handle K, doub
 void BindPerception(py::module_& m) {
   m.def(
       "stereo",
-      [](py::handle left, py::handle right, py::handle K, double baseline_m, const std::string& method,
-         int num_disparities, double min_depth, double max_depth, py::handle right_cam_from_world) {
+      [](const ArrayArg& left, const ArrayArg& right, const ArrayArg& K, double baseline_m, const std::string& method,
+         int num_disparities, double min_depth, double max_depth, const ArrayArg& right_cam_from_world) {
         GEOSEM_CHECK(method == "sgbm" || method == "elas", "method must be sgbm or elas, got '", method, "'");
         const StereoFrame pair = MakePair(left, right, K, baseline_m, py::none(), right_cam_from_world);
         stereo::RawDepthOptions o;
@@ -107,7 +107,7 @@ work_size (width, height) the working resolution (None: the model's).)")
            py::arg("flip_average") = false, py::arg("work_size") = py::none())
       .def(
           "predict",
-          [](const net::DepthSemanticsPredictor& p, py::handle rgb, py::handle raw_depth) {
+          [](const net::DepthSemanticsPredictor& p, const ArrayArg& rgb, const ArrayArg& raw_depth) {
             const ImageRgb img = RgbFromArray(rgb, "rgb");
             DepthImage raw;
             if (!raw_depth.is_none()) {

@@ -26,6 +26,15 @@
 namespace geosem::python {
 namespace py = pybind11;
 
+// An argument that should be an array: any object, converted or refused by the functions
+// below (so a wrong one is a ValueError naming the argument, not a TypeError); shown as
+// numpy.ndarray in signatures. None stays None.
+struct ArrayArg {
+  py::object obj;
+  bool is_none() const { return obj.is_none(); }
+  operator py::handle() const { return obj; }
+};
+
 static_assert(sizeof(Rgb8) == 3, "Rgb8 must be three packed bytes to be viewed as H x W x 3");
 static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float), "Vector3f must be packed to be viewed as N x 3");
 static_assert(sizeof(Eigen::Vector3i) == 3 * sizeof(int32_t), "Vector3i must be packed to be viewed as N x 3");
@@ -86,3 +95,15 @@ py::tuple MeshTuple(TriangleMesh&& mesh);
 py::object JsonToPython(const std::string& text);
 
 }  // namespace geosem::python
+
+namespace pybind11::detail {
+template <>
+struct type_caster<geosem::python::ArrayArg> {
+  PYBIND11_TYPE_CASTER(geosem::python::ArrayArg, const_name("numpy.ndarray"));
+  bool load(handle src, bool) {
+    value.obj = reinterpret_borrow<object>(src);
+    return true;
+  }
+  static handle cast(const geosem::python::ArrayArg& a, return_value_policy, handle) { return a.obj.inc_ref(); }
+};
+}  // namespace pybind11::detail
