@@ -185,6 +185,7 @@ int RunFuse(const FuseArgs& args) {
   j["mesh_ms"] = sum.final_mesh_ms;
   if (args.incremental) j["mesh_update_ms"] = mesh_update_ms;
   j["filter_ms"] = sum.filter_weight_ms;
+  j["load_ms"] = load_ms;
   j["load_ms_median"] = Median(load_ms);
   j["depth_maps"] = source.size();
   j["cameras"] = source.cameras();

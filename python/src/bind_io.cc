@@ -15,12 +15,6 @@
 namespace geosem::python {
 namespace {
 
-// One view of a sequence; the arrays it hands out are views of its own images.
-struct Frame {
-  View view;
-  std::string name;
-};
-
 py::object OptionalView(const py::object& self, const Frame& f, bool depth) {
   if (depth) {
     if (f.view.depth.empty()) return py::none();
@@ -152,8 +146,9 @@ labels (H x W uint8 class ids; None without a _gtr.png) are views of the frame's
 (no copy; they keep the frame alive). K (3 x 3) and cam_from_world (4 x 4, maps world points
 into the camera) are float64 arrays.)")
       .def_property_readonly("rgb",
-                             [](py::object self) {
+                             [](py::object self) -> py::object {
                                const Frame& f = self.cast<const Frame&>();
+                               if (f.view.rgb.empty()) return py::none();
                                return ViewArray<uint8_t>(reinterpret_cast<const uint8_t*>(f.view.rgb.data()),
                                                          {f.view.rgb.height(), f.view.rgb.width(), 3}, self);
                              })
@@ -191,7 +186,7 @@ order. Raises geosem.Error naming the folder when it does not exist or has no vc
       }, "The GT point cloud beside the sequence (model_10mm_<scene>.ply), or None.")
       .def(
           "frame",
-          [](const io::Sequence& s, int cam, py::ssize_t index) {
+          [](const io::Sequence& s, int cam, py::ssize_t index, bool rgb, bool depth, bool labels) {
             const std::vector<int> frames = s.frames();
             const py::ssize_t n = static_cast<py::ssize_t>(frames.size());
             if (index < 0) index += n;
@@ -204,12 +199,19 @@ order. Raises geosem.Error naming the folder when it does not exist or has no vc
             auto f = std::make_shared<Frame>();
             {
               py::gil_scoped_release nogil;
-              f->view = s.LoadView(cam, frames[static_cast<size_t>(index)]);
+              io::ViewParts parts;
+              parts.rgb = rgb;
+              parts.depth = depth;
+              parts.labels = labels;
+              f->view = s.LoadView(cam, frames[static_cast<size_t>(index)], parts);
             }
             f->name = s.name() + "/" + io::FrameStem(cam, f->view.frame);
             return f;
           },
-          py::arg("cam"), py::arg("index"), "Loads camera `cam` at rig position `index` (0-based; negative from the end).")
+          py::arg("cam"), py::arg("index"), py::kw_only(), py::arg("rgb") = true, py::arg("depth") = true,
+          py::arg("labels") = true,
+          "Loads camera `cam` at rig position `index` (0-based; negative from the end). rgb / depth / labels = "
+          "False skip reading that part (it is then None); the camera and pose are always read.")
       .def("__repr__", [](const io::Sequence& s) {
         return "<geosem.Sequence " + s.dir() + ": " + std::to_string(s.frames().size()) + " rig positions, " +
                std::to_string(s.cameras().size()) + " cameras>";

@@ -146,47 +146,49 @@ class PyMapper {
     return m;
   }
 
-  py::dict Integrate(const ArrayArg& depth, const ArrayArg& K, const ArrayArg& cam_from_world, const ArrayArg& labels, const ArrayArg& scores) {
-    pipeline::PerceivedFrame f;
-    f.where = "frame " + std::to_string(frames_);
-    f.depth = DepthFromArray(depth, "depth");
-    f.camera = CameraFromK(K, f.depth.width(), f.depth.height());
-    f.cam_from_world = PoseFromArray(cam_from_world, "cam_from_world");
+  py::dict Integrate(const ArrayArg& depth, const ArrayArg& K, const ArrayArg& cam_from_world, const ArrayArg& labels,
+                     const ArrayArg& scores) {
+    // geosem fuse's step for each depth map (FinishFrame with no filter: ids above 9 become
+    // Background, the depth is fused as given), without copying arrays that view a Frame.
+    DepthImage depth_storage;
+    LabelImage label_storage;
+    ClassScores score_storage;
+    const DepthImage& d = DepthRef(depth, "depth", &depth_storage);
+    const PinholeCamera camera = CameraFromK(K, d.width(), d.height());
+    const Rigid3d pose = PoseFromArray(cam_from_world, "cam_from_world");
     const std::vector<uint8_t>& ids = mapper_.map().class_ids();
     auto size_check = [&](const char* name, int w, int h) {
-      if (w != f.depth.width() || h != f.depth.height())
+      if (w != d.width() || h != d.height())
         ValueError(name, "is " + std::to_string(w) + "x" + std::to_string(h) + ", the depth map " +
-                             std::to_string(f.depth.width()) + "x" + std::to_string(f.depth.height()));
+                             std::to_string(d.width()) + "x" + std::to_string(d.height()));
     };
+    const LabelImage* l = nullptr;
+    const ClassScores* sc = nullptr;
     if (!labels.is_none()) {
-      f.labels = LabelsFromArray(labels, "labels");
-      size_check("labels", f.labels.width(), f.labels.height());
+      l = &LabelsRef(labels, "labels", &label_storage);
+      size_check("labels", l->width(), l->height());
     }
     if (!scores.is_none()) {
-      f.scores = ScoresFromArray(scores, "scores");
-      size_check("scores", f.scores.width, f.scores.height);
-      if (static_cast<size_t>(f.scores.num_classes) != ids.size())
-        ValueError("scores", "has " + std::to_string(f.scores.num_classes) + " channels, the map fuses " +
+      score_storage = ScoresFromArray(scores, "scores");
+      size_check("scores", score_storage.width, score_storage.height);
+      if (static_cast<size_t>(score_storage.num_classes) != ids.size())
+        ValueError("scores", "has " + std::to_string(score_storage.num_classes) + " channels, the map fuses " +
                                  std::to_string(ids.size()) + " classes");
+      sc = &score_storage;
     }
-    if (ids.empty() && (!f.labels.empty() || !f.scores.data.empty()))
-      ValueError(labels.is_none() ? "scores" : "labels", "given to a geometry-only map (classes=[])");
+    if (ids.empty() && (l || sc)) ValueError(l ? "labels" : "scores", "given to a geometry-only map (classes=[])");
     pipeline::IntegrationReport r;
     {
       py::gil_scoped_release nogil;
-      // What geosem fuse does with each depth map: no depth filter, ids above 9 -> Background.
-      filter::DepthFilterOptions no_filter = filter::DepthFilterOptions::Preset("none");
-      no_filter.remove_background = false;
-      pipeline::FinishFrame(&f, no_filter, nullptr, ids);
-      r = mapper_.Integrate(f);
+      r = mapper_.Integrate(d, camera, pose, l, sc);
     }
     ++frames_;
-    py::dict d;
-    d["pixels_used"] = r.integrate.pixels_used;
-    d["blocks_touched"] = r.integrate.blocks_touched;
-    d["integrate_ms"] = r.integrate_ms;
-    d["mesh_ms"] = r.mesh_ms;
-    return d;
+    py::dict out;
+    out["pixels_used"] = r.integrate.pixels_used;
+    out["blocks_touched"] = r.integrate.blocks_touched;
+    out["integrate_ms"] = r.integrate_ms;
+    out["mesh_ms"] = r.mesh_ms;
+    return out;
   }
 
   py::tuple Mesh(py::object min_weight) {

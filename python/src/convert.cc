@@ -2,6 +2,10 @@
 
 #include <cmath>
 
+#include <algorithm>
+
+#include "bindings.h"
+#include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
 
 namespace geosem::python {
@@ -75,10 +79,13 @@ LabelImage LabelsFromArray(py::handle obj, const char* name) {
       l.data()[i] = static_cast<uint8_t>(v);
     }
   }
-  for (size_t i = 0; i < l.size(); ++i)
-    if (l.data()[i] > 11)
-      ValueError(name, "class id " + std::to_string(l.data()[i]) + " at pixel (" + std::to_string(i % l.width()) + ", " +
-                           std::to_string(i / l.width()) + ") is above 11 (3DRMS ids are 0..11)");
+  uint8_t most = 0;
+  for (uint8_t v : l.vec()) most = std::max(most, v);  // vectorised; the pixel is found only on failure
+  if (most > 11)
+    for (size_t i = 0; i < l.size(); ++i)
+      if (l.data()[i] > 11)
+        ValueError(name, "class id " + std::to_string(l.data()[i]) + " at pixel (" + std::to_string(i % l.width()) + ", " +
+                             std::to_string(i / l.width()) + ") is above 11 (3DRMS ids are 0..11)");
   return l;
 }
 
@@ -135,6 +142,45 @@ std::vector<uint8_t> IdsFromArray(py::handle obj, const char* name, size_t expec
     ids[i] = static_cast<uint8_t>(v);
   }
   return ids;
+}
+
+namespace {
+// The Frame whose image `data` is, when obj is an array viewing it (base = the Frame).
+const Frame* ViewedFrame(py::handle obj) {
+  if (!py::isinstance<py::array>(obj)) return nullptr;
+  const py::array a = py::reinterpret_borrow<py::array>(obj);
+  const py::handle base = a.base();
+  if (!base || !py::isinstance<Frame>(base)) return nullptr;
+  return &base.cast<const Frame&>();
+}
+}  // namespace
+
+const DepthImage& DepthRef(py::handle obj, const char* name, DepthImage* storage) {
+  if (const Frame* f = ViewedFrame(obj)) {
+    const py::array a = py::reinterpret_borrow<py::array>(obj);
+    const DepthImage& d = f->view.depth;
+    if (!d.empty() && a.data() == static_cast<const void*>(d.data()) && a.ndim() == 2 && a.shape(0) == d.height() &&
+        a.shape(1) == d.width() && a.strides(1) == sizeof(float) && a.dtype().is(py::dtype::of<float>()))
+      return d;
+  }
+  *storage = DepthFromArray(obj, name);
+  return *storage;
+}
+
+const LabelImage& LabelsRef(py::handle obj, const char* name, LabelImage* storage) {
+  if (const Frame* f = ViewedFrame(obj)) {
+    const py::array a = py::reinterpret_borrow<py::array>(obj);
+    const LabelImage& l = f->view.labels;
+    if (!l.empty() && a.data() == static_cast<const void*>(l.data()) && a.ndim() == 2 && a.shape(0) == l.height() &&
+        a.shape(1) == l.width() && a.strides(1) == 1) {
+      uint8_t most = 0;
+      for (uint8_t v : l.vec()) most = std::max(most, v);
+      if (most <= ClassTable::kBackground) return l;  // nothing to map
+    }
+  }
+  *storage = LabelsFromArray(obj, name);
+  for (uint8_t& v : storage->vec()) v = ClassTable::ToChallengeId(v);
+  return *storage;
 }
 
 PinholeCamera CameraFromK(py::handle K, int width, int height, const char* name) {

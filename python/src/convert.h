@@ -81,6 +81,12 @@ std::vector<Eigen::Vector3f> PointsFromArray(py::handle obj, const char* name); 
 std::vector<Eigen::Vector3i> FacesFromArray(py::handle obj, const char* name, size_t num_vertices);
 std::vector<uint8_t> IdsFromArray(py::handle obj, const char* name, size_t expected);  // N integer ids
 
+// The image an input array stands for, without a copy when it is a view of a geosem.Frame's own
+// image (frame.depth / frame.labels passed back), else converted into *storage as above. Labels
+// come back with ids above 9 mapped to 9 Background (what every mapper fuses).
+const DepthImage& DepthRef(py::handle obj, const char* name, DepthImage* storage);
+const LabelImage& LabelsRef(py::handle obj, const char* name, LabelImage* storage);
+
 // K (3 x 3: fx 0 cx / 0 fy cy / 0 0 1) and an image size -> camera; ValueError otherwise.
 PinholeCamera CameraFromK(py::handle K, int width, int height, const char* name = "K");
 // A 4 x 4 rigid transform (rotation orthonormal, det +1, to 1e-6; last row 0 0 0 1); ValueError otherwise.
