@@ -56,6 +56,10 @@ endif()
 
 # The Python module (python/) links the module libraries into a shared object: they are built
 # position-independent then. Debian's python3 (it has NumPy) unless Python3_EXECUTABLE is given.
+if(GEOSEM_PYTHON AND GEOSEM_SANITIZE)
+  message(STATUS "geosem: no Python module in a sanitizer build (python3 would need the ASan runtime preloaded)")
+  set(GEOSEM_PYTHON OFF)
+endif()
 if(GEOSEM_PYTHON)
   if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
     set(Python3_EXECUTABLE /usr/bin/python3)

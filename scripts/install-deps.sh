@@ -6,6 +6,8 @@
 # build); chromium runs the report's browser test (ctest report/browser). Without them geosem still
 # builds, reports fall back to tables and PNGs, and the browser test is skipped.
 # gnuplot-nox draws the PNG plots of the experiments (Fig. 4, Fig. 5).
+# pybind11-dev + python3-dev build the Python module (python/); python3-numpy, python3-pytest and
+# python3-open3d run its tests and examples (Open3D interop).
 # clang + libclang-rt-14-dev build the libFuzzer targets (fuzz/, scripts/fuzz.sh; ASan + UBSan).
 # Idempotent: packages already installed are skipped without touching apt.
 #   scripts/install-deps.sh            build + tests + demo
@@ -20,12 +22,13 @@ PACKAGES=(
   nodejs chromium
   clang libclang-rt-14-dev
   gnuplot-nox
+  pybind11-dev python3-dev python3-numpy python3-pytest python3-open3d
 )
 # Debian's npm package; a NodeSource nodejs ships npm itself and conflicts with it.
 command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
 for arg in "$@"; do
   case "$arg" in
-    --bench) PACKAGES+=(libopen3d-dev python3-scipy python3-numpy) ;;
+    --bench) PACKAGES+=(libopen3d-dev python3-scipy) ;;
     *) echo "install-deps.sh: unknown option $arg" >&2; exit 2 ;;
   esac
 done

@@ -3,6 +3,7 @@
 #include <pybind11/stl.h>
 
 #include <memory>
+#include <mutex>
 #include <optional>
 
 #include "bindings.h"
@@ -70,26 +71,29 @@ py::dict MapInfo(const TsdfMap& map, const IntegratorOptions& io, double min_wei
   return d;
 }
 
-py::tuple MeshOf(const TsdfMap& map, double min_weight, const MeshOptions& mesh_options) {
+// Calls on one Mapper / Pipeline from several Python threads are serialised by its mutex, taken
+// only with the GIL released (so a thread waiting for it never blocks the interpreter).
+py::tuple MeshOf(const TsdfMap& map, double min_weight, const MeshOptions& mesh_options, std::mutex* mu) {
   GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "min_weight must be >= 0, got ", min_weight);
   TriangleMesh mesh;
   {
     py::gil_scoped_release nogil;
+    std::lock_guard<std::mutex> lock(*mu);
     mesh = maptools::MeshMap(map, min_weight, mesh_options);
   }
   return MeshTuple(std::move(mesh));
 }
 
 void SaveMapFile(const std::string& path, const TsdfMap& map, const IntegratorOptions& io, const std::string& what,
-                 size_t frames, const std::string& previous) {
+                 size_t frames, const std::string& previous, std::mutex* mu) {
   pipeline::MapInput in;
   in.depth = in.labels = "python";
   in.command = "python: geosem." + what;
   in.version = kVersion;
   in.inputs = frames;
-  const std::string meta = pipeline::MapMetadata(map, io, in, previous);
   py::gil_scoped_release nogil;
-  SaveMap(path, map, meta);
+  std::lock_guard<std::mutex> lock(*mu);
+  SaveMap(path, map, pipeline::MapMetadata(map, io, in, previous));
 }
 
 // geosem.Mapper.
@@ -180,6 +184,7 @@ class PyMapper {
     pipeline::IntegrationReport r;
     {
       py::gil_scoped_release nogil;
+      std::lock_guard<std::mutex> lock(mu_);
       r = mapper_.Integrate(d, camera, pose, l, sc);
     }
     ++frames_;
@@ -193,12 +198,13 @@ class PyMapper {
 
   py::tuple Mesh(py::object min_weight) {
     const double w = min_weight.is_none() ? mapper_.options().min_weight : min_weight.cast<double>();
-    return MeshOf(mapper_.map(), w, mapper_.options().mesh);
+    return MeshOf(mapper_.map(), w, mapper_.options().mesh, &mu_);
   }
   void Save(const std::string& path) {
-    SaveMapFile(path, mapper_.map(), mapper_.options().integrate, "Mapper", frames_, previous_);
+    SaveMapFile(path, mapper_.map(), mapper_.options().integrate, "Mapper", frames_, previous_, &mu_);
   }
-  py::dict Info() const {
+  py::dict Info() {
+    std::lock_guard<std::mutex> lock(mu_);
     return MapInfo(mapper_.map(), mapper_.options().integrate, mapper_.options().min_weight, frames_, previous_);
   }
 
@@ -206,6 +212,7 @@ class PyMapper {
   pipeline::SemanticMapper mapper_;
   size_t frames_ = 0;
   std::string previous_;  // metadata of the map it continues
+  std::mutex mu_;
 };
 
 // geosem.Pipeline.
@@ -267,6 +274,7 @@ class PyPipeline {
     pipeline::FrameReport r;
     {
       py::gil_scoped_release nogil;
+      std::lock_guard<std::mutex> lock(mu_);
       r = mapper_->Process(std::move(in));
     }
     ++frames_;
@@ -294,12 +302,13 @@ class PyPipeline {
 
   py::tuple Mesh(py::object min_weight) {
     const double w = min_weight.is_none() ? mapper_->options().min_weight : min_weight.cast<double>();
-    return MeshOf(mapper_->map(), w, mapper_->options().mesh);
+    return MeshOf(mapper_->map(), w, mapper_->options().mesh, &mu_);
   }
   void Save(const std::string& path) {
-    SaveMapFile(path, mapper_->map(), mapper_->options().integrate, "Pipeline", frames_, "");
+    SaveMapFile(path, mapper_->map(), mapper_->options().integrate, "Pipeline", frames_, "", &mu_);
   }
-  py::dict Info() const {
+  py::dict Info() {
+    std::lock_guard<std::mutex> lock(mu_);
     py::dict d = MapInfo(mapper_->map(), mapper_->options().integrate, mapper_->options().min_weight, frames_, "");
     d["options"] = mapper_->options().ToString();
     d["model"] = mapper_->model_path();
@@ -309,6 +318,7 @@ class PyPipeline {
  private:
   std::unique_ptr<pipeline::Mapper> mapper_;
   size_t frames_ = 0;
+  std::mutex mu_;
 };
 
 }  // namespace

@@ -194,3 +194,31 @@ except KeyboardInterrupt:
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 3 and "interrupted" in out, err
+
+
+def test_one_mapper_from_two_threads_is_serialised(seq):
+    """Calls on one Mapper from two threads take turns (a mutex per mapper): every frame is fused
+    whole, and fusing the same frames in one thread gives the same map when the order is kept."""
+    frames = [seq.frame(cam, i) for i in range(len(seq)) for cam in (0, 2, 4, 6, 8)]
+    shared = geosem.Mapper()
+    errors = []
+
+    def work(part):
+        try:
+            for f in part:
+                shared.integrate(f.depth, f.K, f.cam_from_world, labels=f.labels)
+        except Exception as e:  # pragma: no cover - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=work, args=(frames[k::2],)) for k in (0, 1)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and shared.info()["frames"] == len(frames)
+    one = geosem.Mapper()
+    for f in frames:
+        one.integrate(f.depth, f.K, f.cam_from_world, labels=f.labels)
+    a, b = shared.info(), one.info()
+    assert a["blocks"] == b["blocks"]  # the same voxels are touched, whatever the order
+    assert abs(a["voxels_observed"] - b["voxels_observed"]) <= 0.001 * b["voxels_observed"]
