@@ -2,7 +2,8 @@
 #   PYTHONPATH=build/python python3 -c "import geosem"
 # works; `cmake --install build` puts it where Debian's python3 finds it
 # (<prefix>/lib/python3.X/dist-packages/geosem; /usr/local by default). docs/python.md.
-pybind11_add_module(geosem_python MODULE
+# NO_EXTRAS: no link-time optimisation (it doubles the link on 2 cores and the bindings are thin).
+pybind11_add_module(geosem_python MODULE NO_EXTRAS
   src/module.cc src/convert.cc src/bind_io.cc src/bind_perception.cc src/bind_mapping.cc)
 set(GEOSEM_PYTHON_DEPS geosem_pipeline geosem_maptools geosem_eval geosem_stereo geosem_io geosem_map geosem_core)
 if(TARGET geosem_net)

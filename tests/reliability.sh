@@ -167,7 +167,7 @@ expect_refusal "run --weight-ref-depth -1" "--weight-ref-depth must be > 0" -- "
 expect_refusal "run --weighting bogus" "--weighting expects constant or inverse-square" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --weighting bogus --out r3 --quiet
 expect_refusal "run --stereo-agreement 1.5" "--stereo-agreement must be in " -- "$B" run --sequence "$SEQ" --stereo-agreement 1.5 --out r4 --quiet
 expect_refusal "run --stereo-agreement without network depth" "they need --depth net" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --stereo-agreement 0.1 --out r5 --quiet
-expect_refusal "fuse --voxel 0" "--voxel must be > 0" -- "$B" fuse --sequence "$SEQ" --voxel 0 --out f12 --quiet
+expect_refusal "fuse --voxel 0" "--voxel \(TsdfMapOptions.voxel_size\) must be 0.001 to 1 metres, got 0" -- "$B" fuse --sequence "$SEQ" --voxel 0 --out f12 --quiet
 expect_refusal "fuse --min-weight too high" "--min-weight 1000.*removed all" -- "$B" fuse --sequence "$SEQ" --min-weight 1000 --out f13 --quiet
 
 # ---- bounded work, honest messages

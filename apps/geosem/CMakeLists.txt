@@ -31,6 +31,10 @@ if(GEOSEM_BUILD_TESTS)
   set_tests_properties(cli/symlinks PROPERTIES TIMEOUT 900 LABELS cli)
   add_test(NAME cli/maps COMMAND bash ${PROJECT_SOURCE_DIR}/tests/maps.sh $<TARGET_FILE:geosem>)
   set_tests_properties(cli/maps PROPERTIES TIMEOUT 300 LABELS cli)
+  # Settings declared once: run's and fuse's --help and the Python Mapper's docstring agree.
+  add_test(NAME cli/options_once COMMAND bash ${PROJECT_SOURCE_DIR}/tests/options_once.sh $<TARGET_FILE:geosem>
+           ${PROJECT_BINARY_DIR}/python)
+  set_tests_properties(cli/options_once PROPERTIES TIMEOUT 120 LABELS cli)
   if(GEOSEM_WITH_TORCH)
     # Outputs of run / fuse / infer / experiment / report pinned byte for byte (per CPU signature).
     add_test(NAME cli/pinned_outputs COMMAND bash ${PROJECT_SOURCE_DIR}/tests/pinned_outputs.sh $<TARGET_FILE:geosem>)

@@ -3,12 +3,16 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <map>
+#include <type_traits>
+#include <variant>
 #include <cstdio>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "geosem/core/error.h"
+#include "geosem/core/options.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/integrate/integrator.h"
 #include "geosem/io/rdms.h"
@@ -121,6 +125,21 @@ inline std::string CamListString(const std::vector<int>& cams) {
 }
 
 // `--weighting constant|inverse-square` (fuse, run); throws geosem::Error naming the flag.
+// The flags of settings declared in the library (core/options.h): one CLI11 option per setting,
+// its default the field's value now. Returns each flag's option (count() > 0: given).
+inline std::map<std::string, CLI::Option*> AddFlags(CLI::App& app, const OptionList& list) {
+  std::map<std::string, CLI::Option*> out;
+  for (const OptionSpec& s : list.specs())
+    out[s.flag] = std::visit(
+        [&](auto* field) -> CLI::Option* {
+          using T = std::remove_pointer_t<decltype(field)>;
+          if constexpr (std::is_same_v<T, bool>) return app.add_flag(s.flag, *field, s.help);
+          else return app.add_option(s.flag, *field, s.help)->capture_default_str();
+        },
+        s.field);
+  return out;
+}
+
 inline DepthWeighting ParseWeighting(const std::string& s) { return pipeline::ParseWeighting(s); }
 
 // Option validators with plain messages ("must be > 0, got -3"; CLI11's own print the range up

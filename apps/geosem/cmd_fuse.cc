@@ -45,28 +45,23 @@ struct FuseArgs {
   std::string sequence;                 // sequence folder (required)
   std::string depth = "gt";             // "gt" (_dmap.bin of the sequence) or a folder of _dmap.bin
   std::string labels = "gt";            // "gt" (_gtr.png), "none", or a folder of _sem.png
-  double voxel = 0.03;                  // voxel size, metres
-  double trunc = 0.0;                   // truncation, metres (0 = 3 voxels)
   std::vector<double> range = {0.5, 5.0};  // depth range min,max in metres
   std::vector<int> cams = {0, 2, 4, 6, 8};  // cameras to fuse (left eyes by default)
   std::string out;                      // output folder (required)
   int first_frame = -1;                 // first frame number to use (-1 = all)
   int last_frame = -1;                  // last frame number to use (-1 = all)
   int frame_step = 1;                   // use every n-th frame
-  double min_weight = 2.0;              // evidence filter: voxels below this weight are removed
-  double max_weight = 256.0;            // weight cap (observations)
   std::string weighting = "constant";   // constant | inverse-square
   bool bayes = false;                   // Bayesian log-probability fusion instead of averaging
-  bool incremental = false;             // mesh dirty blocks after every frame (times in timings.json)
-  double max_jump = 0.0;                // mesher: max distance jump across a crossing (voxels, 0 = off)
-  int alloc_stride = 4;                 // block allocation pixel stride
-  int threads = 0;                      // 0 = all cores
   bool scores = false;                  // --labels DIR: fuse _scores.bin probabilities, not _sem.png
   bool quiet = false;                   // no progress line
   bool overwrite = false;               // replace a finished run in --out
   bool skip_bad_frames = false;         // a camera without one of the sequence's frames: skipped, named
-  bool min_weight_given = false;        // --min-weight on the command line (else relaxed on short sequences)
+  // The fusion settings (--voxel, --trunc, --min-weight, ...: pipeline::FusionOptions) bind onto
+  // these, with geosem fuse's defaults (FileFusionDefaults: evidence filter 2, one mesh at the end).
+  pipeline::SemanticMapperOptions mapping = pipeline::FileFusionDefaults();
 
+  // The command's own flags; the fusion settings are checked by SemanticMapperOptions::Check.
   void Check() const {
     GEOSEM_CHECK(!sequence.empty(), "--sequence is required");
     GEOSEM_CHECK(!out.empty(), "--out is required");
@@ -74,26 +69,19 @@ struct FuseArgs {
     GEOSEM_CHECK(!cams.empty(), "--cams is empty");
     for (int c : cams) GEOSEM_CHECK(c >= 0, "--cams: camera index ", c, " is negative");
     cli::RequireDistinct(cams, "--cams", "camera");
-    GEOSEM_CHECK(std::isfinite(voxel) && voxel > 0, "--voxel must be > 0 metres, got ", voxel);
-    GEOSEM_CHECK(voxel >= 0.001 && voxel <= 1.0, "--voxel must be 0.001 to 1 metres, got ", voxel);
-    GEOSEM_CHECK(std::isfinite(trunc) && trunc >= 0, "--trunc must be >= 0 metres (0 = 3 voxels), got ", trunc);
     GEOSEM_CHECK(std::isfinite(range[0]) && std::isfinite(range[1]) && range[0] > 0 && range[1] > range[0],
                  "--range expects 0 < min < max metres, got ", range[0], ",", range[1]);
-    GEOSEM_CHECK(std::isfinite(max_weight) && max_weight > 0, "--max-weight must be > 0, got ", max_weight);
-    GEOSEM_CHECK(alloc_stride >= 1, "--alloc-stride must be >= 1, got ", alloc_stride);
-    GEOSEM_CHECK(threads >= 0, "--threads must be >= 0 (0 = all cores), got ", threads);
-    GEOSEM_CHECK(max_jump >= 0, "--max-jump must be >= 0, got ", max_jump);
     GEOSEM_CHECK(frame_step >= 1, "--frame-step must be >= 1, got ", frame_step);
     cli::ParseWeighting(weighting);
     GEOSEM_CHECK(depth == "gt" || FileExists(depth), "--depth: folder '", depth, "' does not exist");
     GEOSEM_CHECK(labels == "gt" || labels == "none" || FileExists(labels), "--labels: folder '", labels,
                  "' does not exist");
-    GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "--min-weight must be >= 0, got ", min_weight);
   }
 };
 
 int RunFuse(const FuseArgs& args) {
   args.Check();
+  args.mapping.Check();
   OutputGuard guard;
   guard.InputFolder(args.sequence, "--sequence");
   if (args.depth != "gt") guard.InputFolder(args.depth, "--depth");
@@ -106,21 +94,12 @@ int RunFuse(const FuseArgs& args) {
   if (args.labels != "gt" && args.labels != "none") io::VerifyRunFolder(args.labels, "--labels");
   // The per-frame loop: the semantic map fed the depth and labels of files (or the GT), no
   // stereo, no network, no depth filter.
-  pipeline::SemanticMapperOptions o;
+  pipeline::SemanticMapperOptions o = args.mapping;
   if (args.labels == "none") o.map.class_ids.clear();
-  o.map.voxel_size = args.voxel;
   o.map.semantic_fusion = args.bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
   o.integrate.min_range = args.range[0];
   o.integrate.max_range = args.range[1];
-  o.integrate.truncation = args.trunc;
   o.integrate.weighting = cli::ParseWeighting(args.weighting);
-  o.integrate.max_weight = args.max_weight;
-  o.integrate.alloc_stride = args.alloc_stride;
-  o.mesh.max_crossing_jump = args.max_jump;
-  o.min_weight = args.min_weight;
-  o.adapt_min_weight = !args.min_weight_given;
-  o.incremental = args.incremental;
-  o.threads = args.threads;
   pipeline::SemanticMapper mapper(o);
   filter::DepthFilterOptions no_filter = filter::DepthFilterOptions::Preset("none");
   no_filter.remove_background = false;
@@ -152,7 +131,7 @@ int RunFuse(const FuseArgs& args) {
     pipeline::FinishFrame(&f, no_filter, nullptr, mapper.map().class_ids());
     const pipeline::IntegrationReport r = mapper.Integrate(f);
     integrate_ms.push_back(r.integrate_ms);
-    if (args.incremental) mesh_update_ms.push_back(r.mesh_ms);
+    if (o.incremental) mesh_update_ms.push_back(r.mesh_ms);
     progress.Advance();
   }
   progress.Finish();
@@ -164,17 +143,17 @@ int RunFuse(const FuseArgs& args) {
   });
   const pipeline::SemanticMapperSummary& sum = mapper.summary();
   const TsdfMap& map = mapper.map();
-  if (sum.min_weight_used != args.min_weight)
+  if (sum.min_weight_used != o.min_weight)
     std::fprintf(stderr,
                  "geosem fuse: warning: only %.2f %% of the observed voxels were seen %g times (a short sequence?): the "
                  "evidence filter was relaxed from --min-weight %g to %g; pass --min-weight to choose\n",
-                 100 * sum.kept_fraction_at_min_weight, args.min_weight, args.min_weight, sum.min_weight_used);
+                 100 * sum.kept_fraction_at_min_weight, o.min_weight, o.min_weight, sum.min_weight_used);
   if (mesh.num_faces() == 0 && sum.blocks_before_filter > 0 && map.num_voxels_observed() == 0)
-    Fail("the evidence filter (--min-weight ", args.min_weight, ") removed all ", sum.voxels_filtered,
+    Fail("the evidence filter (--min-weight ", o.min_weight, ") removed all ", sum.voxels_filtered,
          " observed voxels: no voxel was seen that often; lower --min-weight or fuse more frames");
   GEOSEM_CHECK(mesh.num_faces() > 0, "the fused map has no surface (", map.num_blocks(), " blocks, ",
                sum.pixels_used, " depth pixels used); check --range ", args.range[0], ",", args.range[1],
-               " against the depth maps, --voxel ", args.voxel, ", --cams and --min-weight ", args.min_weight);
+               " against the depth maps, --voxel ", o.map.voxel_size, ", --cams and --min-weight ", o.min_weight);
 
   const std::string json_path = io::run_layout::RunFile(args.out, io::run_layout::kTimings);
   const TriangleMesh sub = cli::WriteMeshOutputs(args.out, mesh);
@@ -183,7 +162,7 @@ int RunFuse(const FuseArgs& args) {
   j["integrate_ms"] = integrate_ms;
   j["integrate_ms_median"] = Median(integrate_ms);
   j["mesh_ms"] = sum.final_mesh_ms;
-  if (args.incremental) j["mesh_update_ms"] = mesh_update_ms;
+  if (o.incremental) j["mesh_update_ms"] = mesh_update_ms;
   j["filter_ms"] = sum.filter_weight_ms;
   j["load_ms"] = load_ms;
   j["load_ms_median"] = Median(load_ms);
@@ -223,39 +202,28 @@ geosem::cli::Registrar reg(
        auto a = std::make_shared<FuseArgs>();
        app.add_option("--sequence", a->sequence, "Sequence folder (<env>_<scene> with vcam_<k>/)")->required();
        app.add_option("--depth", a->depth, "gt (the sequence's _dmap.bin) or a folder DIR/vcam_k/..._dmap.bin")
-           ->default_val("gt");
+           ->capture_default_str();
        app.add_option("--labels", a->labels, "gt (_gtr.png), none, or a folder DIR/vcam_k/..._sem.png")
-           ->default_val("gt");
-       app.add_option("--voxel", a->voxel, "Voxel size in metres")->default_val(0.03);
-       app.add_option("--trunc", a->trunc, "Truncation distance in metres (0 = 3 voxels)")->default_val(0.0);
+           ->capture_default_str();
        app.add_option("--range", a->range, "Depth range min,max in metres")->delimiter(',')->expected(2)
            ->default_str("0.5,5");
        app.add_option("--cams", a->cams, "Cameras to fuse, comma separated")->delimiter(',')->default_str("0,2,4,6,8");
        app.add_option("--out", a->out, "Output folder")->required();
-       app.add_option("--first-frame", a->first_frame, "First frame number (-1 = from the start)")->default_val(-1);
-       app.add_option("--last-frame", a->last_frame, "Last frame number (-1 = to the end)")->default_val(-1);
-       app.add_option("--frame-step", a->frame_step, "Use every n-th frame")->default_val(1);
-       CLI::Option* min_weight_flag =
-           app.add_option("--min-weight", a->min_weight,
-                          "Evidence filter after fusion: remove voxels with weight below this (observations; not "
-                          "given: relaxed on short sequences that see too few voxels this often, with a warning)")
-               ->default_val(2.0);
-       app.add_option("--max-weight", a->max_weight, "Weight cap in observations")->default_val(256.0);
-       app.add_option("--weighting", a->weighting, "constant or inverse-square")->default_val("constant");
+       app.add_option("--first-frame", a->first_frame, "First frame number (-1 = from the start)")->capture_default_str();
+       app.add_option("--last-frame", a->last_frame, "Last frame number (-1 = to the end)")->capture_default_str();
+       app.add_option("--frame-step", a->frame_step, "Use every n-th frame")->capture_default_str();
+       const auto fusion = cli::AddFlags(app, pipeline::FusionOptions(&a->mapping));
+       app.add_option("--weighting", a->weighting, "constant or inverse-square")->capture_default_str();
        app.add_flag("--bayes", a->bayes, "Bayesian log-probability label fusion instead of averaging");
-       app.add_flag("--incremental", a->incremental, "Mesh the dirty blocks after every depth map");
-       app.add_option("--max-jump", a->max_jump, "Mesher: max distance jump across a zero crossing (voxels; 0 = off)")
-           ->default_val(0.0);
-       app.add_option("--alloc-stride", a->alloc_stride, "Block allocation pixel stride")->default_val(4);
-       app.add_option("--threads", a->threads, "Worker threads (0 = all cores)")->default_val(0);
+       app.add_flag("--incremental", a->mapping.incremental, "Mesh the dirty blocks after every depth map");
        app.add_flag("--scores", a->scores,
                     "--labels DIR: fuse the class probabilities of DIR/vcam_k/..._scores.bin (geosem infer --scores)");
        app.add_flag("--quiet", a->quiet, "No progress line");
        app.add_flag("--skip-bad-frames", a->skip_bad_frames,
                     "Go on without a camera's missing frame (each named on stderr) instead of refusing the sequence");
        cli::AddOverwriteFlag(app, &a->overwrite);
-       return [a, min_weight_flag] {
-         a->min_weight_given = min_weight_flag->count() > 0;
+       return [a, fusion] {
+         a->mapping.adapt_min_weight = fusion.at("--min-weight")->count() == 0;
          return RunFuse(*a);
        };
      }});

@@ -28,7 +28,6 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -52,6 +51,7 @@
 #include "geosem/pipeline/mapper.h"
 #include "geosem/pipeline/run_options.h"
 #include "geosem/pipeline/sequence_source.h"
+#include "geosem/pipeline/stream_record.h"
 
 namespace {
 
@@ -72,64 +72,8 @@ struct RunArgs {
   std::string net_work_size;    // WxH; "" = the model's
   bool overwrite = false;
   std::string map_in;  // a saved map to continue ("" = a new map)
-  // Fusion settings given on the command line (with --map-in the others come from the map).
-  bool voxel_given = false, trunc_given = false, range_given = false, weighting_given = false,
-       max_weight_given = false, ref_depth_given = false;
+  pipeline::GivenFusionSettings given;  // fusion flags given (with --map-in the others come from the map)
 };
-
-// --map-in: the saved map and its settings. Settings not given on the command line come from the
-// map's metadata; a given one that differs is refused (one map, one set of fusion settings).
-TsdfMap LoadMapToContinue(const RunArgs& a, pipeline::MapperOptions* o, std::string* metadata) {
-  TsdfMap map = LoadMap(a.map_in, metadata);
-  const pipeline::MapFusionSettings m = pipeline::ReadMapFusionSettings(*metadata, a.map_in);
-  auto differs = [&](const char* flag, const std::string& given, const std::string& mapv) {
-    Fail("--map-in ", a.map_in, ": the map was fused with ", flag, " ", mapv, ", this run gives ", given,
-         ": a map continues with its own settings (leave ", flag, " out)");
-  };
-  auto num = [](double v) {
-    std::ostringstream os;
-    os << v;
-    return os.str();
-  };
-  auto weighting = [](DepthWeighting w) { return w == DepthWeighting::kConstant ? "constant" : "inverse-square"; };
-  if (a.voxel_given && o->map.voxel_size != map.voxel_size()) differs("--voxel", num(o->map.voxel_size), num(map.voxel_size()));
-  o->map.voxel_size = map.voxel_size();
-  o->map.semantic_fusion = map.semantic_fusion();
-  if (m.truncation_m) {
-    const double mine = o->integrate.TruncationFor(o->map.voxel_size);
-    if (a.trunc_given && std::abs(mine - *m.truncation_m) > 1e-12) differs("--trunc", num(mine), num(*m.truncation_m));
-    o->integrate.truncation = *m.truncation_m;
-  }
-  if (m.range_m) {
-    const auto [r0, r1] = *m.range_m;
-    if (a.range_given && (o->integrate.min_range != r0 || o->integrate.max_range != r1))
-      differs("--range", num(o->integrate.min_range) + "," + num(o->integrate.max_range), num(r0) + "," + num(r1));
-    o->integrate.min_range = r0;
-    o->integrate.max_range = r1;
-  }
-  if (m.weighting) {
-    if (a.weighting_given && *m.weighting != o->integrate.weighting)
-      differs("--weighting", weighting(o->integrate.weighting), weighting(*m.weighting));
-    o->integrate.weighting = *m.weighting;
-  }
-  if (m.weight_ref_depth_m) {
-    const double v = *m.weight_ref_depth_m;
-    if (a.ref_depth_given && v != o->integrate.weight_ref_depth) differs("--weight-ref-depth", num(o->integrate.weight_ref_depth), num(v));
-    o->integrate.weight_ref_depth = v;
-  }
-  if (m.max_weight) {
-    const double v = *m.max_weight;
-    if (a.max_weight_given && v != o->integrate.max_weight) differs("--max-weight", num(o->integrate.max_weight), num(v));
-    o->integrate.max_weight = v;
-  }
-  return map;
-}
-
-std::vector<double> StageList(const std::vector<pipeline::StageTimes>& t, double pipeline::StageTimes::*f) {
-  std::vector<double> v;
-  for (const auto& x : t) v.push_back(x.*f);
-  return v;
-}
 
 int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSourceOptions so) {
   GEOSEM_CHECK(!a.sequence.empty(), "--sequence is required");
@@ -161,7 +105,8 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   std::string map_in_meta;
   std::optional<TsdfMap> map_in;
   if (!a.map_in.empty()) {
-    map_in.emplace(LoadMapToContinue(a, &o, &map_in_meta));
+    map_in.emplace(LoadMap(a.map_in, &map_in_meta));
+    pipeline::ApplyMapSettings(*map_in, map_in_meta, "--map-in " + a.map_in, a.given, &o);
     // --bayes over an averaged map is refused by StartFrom, naming both.
     if (choices.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
   }
@@ -200,15 +145,12 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   eval::NetEval ev2d;
   eval::DepthEvaluator fused_eval(eval::DepthMetricsOptions::SurfaceProtocol());
   bool have_2d = false, have_raw = false;
-  std::vector<pipeline::StageTimes> times;  // per pair, in stream order
-  std::vector<size_t> mesh_blocks;            // blocks re-meshed per pair
-  std::vector<size_t> mesh_faces;             // triangles they gave
+  pipeline::StreamRecord record;  // per pair, in stream order
   Stopwatch stream_watch;
-  std::vector<double> done_at;
   Progress progress("run", n, "pairs", !a.quiet);
   mapper.ProcessStream([&](pipeline::FrameInput* in) { return source.Next(in); },
                        [&](pipeline::FrameReport& r) {
-                         done_at.push_back(stream_watch.ElapsedMs());
+                         const double done_ms = stream_watch.ElapsedMs();
                          if (r.skipped) {
                            std::fprintf(stderr, "\ngeosem run: skipped %s: %s\n", r.where.c_str(), r.error.c_str());
                          } else {
@@ -220,19 +162,10 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
                              have_2d = true;
                              have_raw = have_raw || !r.raw_depth.empty();
                            }
-                           if (every > 0 && r.index % every == 0 && r.index / every < static_cast<size_t>(a.save_frames)) {
-                             const std::string dir = io::run_layout::RunFile(a.out, io::run_layout::kFramesDir);
-                             const std::string stem = io::FramePath(dir, r.cam, r.frame, "");
-                             EnsureDirectory(fs::path(stem).parent_path().string());
-                             io::WriteDmap(stem + "_dmap.bin", r.depth);
-                             io::WriteDmap(stem + "_fused_dmap.bin", r.fused_depth);
-                             if (!r.raw_depth.empty()) io::WriteDmap(stem + "_raw_dmap.bin", r.raw_depth);
-                             if (!r.labels.empty()) io::WriteLabelPng(stem + "_sem.png", r.labels);
-                           }
+                           if (every > 0 && r.index % every == 0 && r.index / every < static_cast<size_t>(a.save_frames))
+                             pipeline::WriteSampleFrame(io::run_layout::RunFile(a.out, io::run_layout::kFramesDir), r);
                          }
-                         times.push_back(r.times);
-                         mesh_blocks.push_back(r.mesh_blocks);
-                         mesh_faces.push_back(r.mesh_faces);
+                         record.Add(r, done_ms);
                          progress.Advance();
                        });
   progress.Finish();
@@ -257,36 +190,9 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   const std::string sub_path = io::run_layout::RunFile(a.out, io::run_layout::kSubmission);
   const TriangleMesh sub = cli::WriteMeshOutputs(a.out, mesh);
 
-  // Timings.
-  nlohmann::json t;
-  auto list = [&](double pipeline::StageTimes::*f) { return StageList(times, f); };
-  const std::vector<std::pair<const char*, double pipeline::StageTimes::*>> stages = {
-      {"frame_ms", &pipeline::StageTimes::frame_ms},         {"load_ms", &pipeline::StageTimes::load_ms},
-      {"stereo_ms", &pipeline::StageTimes::stereo_ms},       {"net_ms", &pipeline::StageTimes::net_ms},
-      {"filter_ms", &pipeline::StageTimes::filter_ms},       {"integrate_ms", &pipeline::StageTimes::integrate_ms},
-      {"mesh_ms", &pipeline::StageTimes::mesh_ms}};
-  nlohmann::json med;
-  for (const auto& [name, f] : stages) {
-    const std::vector<double> v = list(f);
-    t[name] = v;
-    med[name] = Median(v);
-  }
-  std::vector<double> interval;
-  for (size_t i = 0; i < done_at.size(); ++i) interval.push_back(done_at[i] - (i ? done_at[i - 1] : 0.0));
-  t["frame_interval_ms"] = interval;
-  t["mesh_blocks"] = mesh_blocks;
-  t["mesh_faces"] = mesh_faces;
-  t["median"] = med;
-  t["pairs"] = sum.frames;
-  t["stream_ms"] = stream_ms;
-  t["per_pair_ms"] = stream_ms / std::max<size_t>(1, sum.frames);
-  t["evidence_filter_ms"] = sum.filter_weight_ms;
-  t["final_mesh_ms"] = sum.final_mesh_ms;
-  t["overlap"] = o.overlap;
-  t["frame_ms_definition"] =
-      "wall time of one stereo pair from the start of its first stage (load) to its mesh update; with overlap "
-      "it includes waiting for the previous pair's stages; per_pair_ms = stream wall time / pairs";
+  const nlohmann::json t = record.TimingsJson(sum, stream_ms, o.overlap);
   io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kTimings), t);
+  const nlohmann::json& med = t["median"];
   // 2D metrics.
   if (have_2d) {
     nlohmann::json m = ev2d.Json(have_raw);
@@ -363,12 +269,12 @@ geosem::cli::Registrar reg(
        auto so = std::make_shared<pipeline::SequenceSourceOptions>();
        app.add_option("--sequence", a->sequence, "Sequence folder (<env>_<scene> with vcam_<k>/)")->required();
        app.add_option("--out", a->out, "Output folder")->required();
-       app.add_option("--model", o->model, "Network model file (default: the shipped models/multitask_sgbm.pt)");
+       // The fusion and network settings are declared once, in the library (FusionOptions,
+       // NetworkOptions: flag, help, and the field whose value is the default).
+       const auto fusion = cli::AddFlags(app, pipeline::FusionOptions(o.get()));
+       cli::AddFlags(app, pipeline::NetworkOptions(o.get()));
        app.add_option("--depth", a->choices.depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
        app.add_option("--labels", a->choices.labels, "Labels fused: net, gt or none")->capture_default_str();
-       CLI::Option* f_voxel = app.add_option("--voxel", o->map.voxel_size, "Voxel size in metres")->capture_default_str();
-       CLI::Option* f_trunc =
-           app.add_option("--trunc", o->integrate.truncation, "Truncation in metres (0 = 3 voxels)")->capture_default_str();
        CLI::Option* f_range = app.add_option("--range", a->range, "Depth range min,max in metres")->delimiter(',')->expected(2)
            ->default_str("0.5,5");
        app.add_option("--map-in", a->map_in,
@@ -386,9 +292,6 @@ geosem::cli::Registrar reg(
                       "Filter: drop network depth differing from the raw stereo depth by more than this, relative "
                       "(0 = off)")
            ->capture_default_str();
-       app.add_option("--check-stereo", o->check_stereo,
-                      "Stereo that --stereo-support / --stereo-agreement judge by: sgbm or elas (default: the "
-                      "network's input; another method runs in addition)");
        app.add_option("--net-work-size", a->net_work_size, "Network working resolution WxH (default: the model's)");
        app.add_option("--pairs", a->pairs, "Stereo pairs of the rig to use (pair i = vcam_2i, vcam_2i+1)")
            ->delimiter(',')->default_str("0,1,2,3,4");
@@ -396,28 +299,13 @@ geosem::cli::Registrar reg(
            ->capture_default_str();
        app.add_option("--last-frame", so->last_frame, "Last frame number (-1 = to the end)")->capture_default_str();
        app.add_option("--frame-step", so->frame_step, "Use every n-th rig position")->capture_default_str();
-       CLI::Option* min_weight_flag =
-           app.add_option("--min-weight", o->min_weight,
-                          "Evidence filter: remove voxels below this weight at the end (not given: relaxed on short "
-                          "sequences that see too few voxels this often, with a warning)")
-               ->capture_default_str();
-       CLI::Option* f_maxw =
-           app.add_option("--max-weight", o->integrate.max_weight, "Weight cap in observations")->capture_default_str();
        CLI::Option* f_weighting =
            app.add_option("--weighting", a->choices.weighting, "Observation weight: constant or inverse-square (min(1, (ref/d)^2))")
                ->capture_default_str();
-       CLI::Option* f_ref = app.add_option("--weight-ref-depth", o->integrate.weight_ref_depth,
-                                           "Reference depth (m) of --weighting inverse-square")
-                                ->capture_default_str();
        app.add_flag("--hard-labels", a->choices.hard_labels, "Fuse the network's argmax labels, not its probabilities");
        app.add_flag("--bayes", a->choices.bayes, "Bayesian log-probability label fusion instead of averaging");
-       app.add_flag("--flip-average", o->flip_average, "Network mirror test-time averaging (2x network time)");
-       app.add_flag("--full-res-raw", o->full_res_raw,
-                    "Network depth: add the upsampled correction to the full-resolution raw depth");
        app.add_flag("--no-overlap", a->no_overlap, "Run the stages one after the other (same map)");
        app.add_flag("--skip-bad-frames", o->skip_bad_frames, "Report and skip a frame that fails, go on");
-       app.add_option("--threads", o->threads, "Integration / meshing threads (0 = all cores)")->capture_default_str();
-       app.add_option("--net-threads", o->net_threads, "LibTorch threads (0 = all cores)")->capture_default_str();
        app.add_option("--save-frames", a->save_frames, "Sample frames written to OUT/frames (0 = none)")
            ->capture_default_str();
        app.add_option("--gt", a->gt, "GT cloud for the 3D evaluation (default: the sequence's model_10mm_*.ply)");
@@ -425,13 +313,10 @@ geosem::cli::Registrar reg(
        app.add_flag("--quiet", a->quiet, "No progress line");
        cli::AddOverwriteFlag(app, &a->overwrite);
        return [=] {
-         a->voxel_given = f_voxel->count() > 0;
-         a->trunc_given = f_trunc->count() > 0;
-         a->range_given = f_range->count() > 0;
-         a->weighting_given = f_weighting->count() > 0;
-         a->max_weight_given = f_maxw->count() > 0;
-         a->ref_depth_given = f_ref->count() > 0;
-         o->adapt_min_weight = min_weight_flag->count() == 0;
+         auto given = [&](const char* flag) { return fusion.at(flag)->count() > 0; };
+         a->given = {given("--voxel"),          given("--trunc"),      f_range->count() > 0,
+                     f_weighting->count() > 0, given("--max-weight"), given("--weight-ref-depth")};
+         o->adapt_min_weight = !given("--min-weight");
          if (grad->count() > 0) a->choices.gradient = o->filter.max_relative_gradient;
          if (radius->count() > 0) a->choices.erosion_radius = o->filter.erosion_radius;
          return RunRun(*a, *o, *so);

@@ -86,10 +86,10 @@ class Predictor:
 
 class Mapper:
     """The semantic map fed by its caller (geosem fuse's loop)."""
-    def __init__(self, voxel: float = ..., range: Tuple[float, float] = ..., classes: Optional[List[Any]] = ...,
-                 trunc: float = ..., max_weight: float = ..., weighting: str = ..., weight_ref_depth: float = ...,
-                 bayes: bool = ..., min_weight: float = ..., incremental: bool = ..., threads: int = ...,
-                 alloc_stride: int = ..., max_jump: float = ...) -> None: ...
+    def __init__(self, range: Tuple[float, float] = ..., classes: Optional[List[Any]] = ..., weighting: str = ...,
+                 bayes: bool = ..., incremental: bool = ..., *, voxel: float = ..., trunc: float = ...,
+                 min_weight: float = ..., max_weight: float = ..., weight_ref_depth: float = ...,
+                 alloc_stride: int = ..., max_jump: float = ..., threads: int = ...) -> None: ...
     def integrate(self, depth: npt.ArrayLike, K: npt.ArrayLike, cam_from_world: npt.ArrayLike,
                   labels: Optional[npt.ArrayLike] = ..., scores: Optional[npt.ArrayLike] = ...) -> Dict[str, Any]: ...
     def mesh(self, min_weight: Optional[float] = ...) -> Mesh: ...

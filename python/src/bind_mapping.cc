@@ -5,6 +5,8 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <type_traits>
+#include <variant>
 
 #include "bindings.h"
 #include "convert.h"
@@ -21,6 +23,15 @@
 
 namespace geosem::python {
 namespace {
+
+// Sets the declared setting `name` (core/options.h) from a Python value; false when `list` has
+// no such setting.
+bool SetOption(const OptionList& list, const std::string& name, py::handle value) {
+  const OptionSpec* spec = list.Find(name);
+  if (!spec) return false;
+  std::visit([&](auto* field) { *field = value.cast<std::remove_pointer_t<decltype(field)>>(); }, spec->field);
+  return true;
+}
 
 std::vector<uint8_t> ClassIdsFrom(py::object classes) {
   if (classes.is_none()) return TsdfMapOptions::DefaultClassIds();
@@ -101,27 +112,22 @@ class PyMapper {
  public:
   explicit PyMapper(const pipeline::SemanticMapperOptions& o) : mapper_(o) {}
 
-  static std::unique_ptr<PyMapper> Create(double voxel, std::pair<double, double> range, py::object classes, double trunc,
-                                          double max_weight, const std::string& weighting, double weight_ref_depth,
-                                          bool bayes, double min_weight, bool incremental, int threads, int alloc_stride,
-                                          double max_jump) {
-    pipeline::SemanticMapperOptions o;
-    o.map.voxel_size = voxel;
+  static std::unique_ptr<PyMapper> Create(std::pair<double, double> range, py::object classes, const std::string& weighting,
+                                          bool bayes, bool incremental, const py::kwargs& kw) {
+    pipeline::SemanticMapperOptions o = pipeline::FileFusionDefaults();
+    const OptionList settings = pipeline::FusionOptions(&o);
+    for (auto [key, value] : kw)
+      if (!SetOption(settings, key.cast<std::string>(), value))
+        throw py::type_error("Mapper() got an unexpected keyword argument '" + key.cast<std::string>() +
+                             "' (help(geosem.Mapper) lists them)");
     o.map.class_ids = ClassIdsFrom(classes);
     o.map.semantic_fusion = bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
     GEOSEM_CHECK(std::isfinite(range.first) && std::isfinite(range.second) && range.first > 0 && range.second > range.first,
                  "range expects 0 < min < max metres, got (", range.first, ", ", range.second, ")");
     o.integrate.min_range = range.first;
     o.integrate.max_range = range.second;
-    o.integrate.truncation = trunc;
-    o.integrate.max_weight = max_weight;
     o.integrate.weighting = pipeline::ParseWeighting(weighting);
-    o.integrate.weight_ref_depth = weight_ref_depth;
-    o.integrate.alloc_stride = alloc_stride;
-    o.mesh.max_crossing_jump = max_jump;
-    o.min_weight = min_weight;
     o.incremental = incremental;
-    o.threads = threads;
     return std::make_unique<PyMapper>(o);
   }
 
@@ -133,15 +139,8 @@ class PyMapper {
       map = LoadMap(path, &meta);
     }
     pipeline::SemanticMapperOptions o;
-    o.map.voxel_size = map.voxel_size();
     o.map.class_ids = map.class_ids();
-    o.map.semantic_fusion = map.semantic_fusion();
-    const pipeline::MapFusionSettings s = pipeline::ReadMapFusionSettings(meta, path);
-    if (s.truncation_m) o.integrate.truncation = *s.truncation_m;
-    if (s.range_m) std::tie(o.integrate.min_range, o.integrate.max_range) = *s.range_m;
-    if (s.weighting) o.integrate.weighting = *s.weighting;
-    if (s.weight_ref_depth_m) o.integrate.weight_ref_depth = *s.weight_ref_depth_m;
-    if (s.max_weight) o.integrate.max_weight = *s.max_weight;
+    pipeline::ApplyMapSettings(map, meta, path, {}, &o);
     o.min_weight = min_weight;
     o.threads = threads;
     auto m = std::make_unique<PyMapper>(o);
@@ -196,8 +195,8 @@ class PyMapper {
     return out;
   }
 
-  py::tuple Mesh(py::object min_weight) {
-    const double w = min_weight.is_none() ? mapper_.options().min_weight : min_weight.cast<double>();
+  py::tuple Mesh(std::optional<double> min_weight) {
+    const double w = min_weight.value_or(mapper_.options().min_weight);
     return MeshOf(mapper_.map(), w, mapper_.options().mesh, &mu_);
   }
   void Save(const std::string& path) {
@@ -221,6 +220,7 @@ class PyPipeline {
   explicit PyPipeline(const py::kwargs& kw) {
     pipeline::MapperOptions o;
     pipeline::RunChoices c;
+    const OptionList fusion = pipeline::FusionOptions(&o), network = pipeline::NetworkOptions(&o);
     for (auto [key, value] : kw) {
       const std::string k = key.cast<std::string>();
       if (k == "depth") c.depth = value.cast<std::string>();
@@ -234,21 +234,10 @@ class PyPipeline {
       else if (k == "bayes") c.bayes = value.cast<bool>();
       else if (k == "weighting") c.weighting = value.cast<std::string>();
       else if (k == "range") std::tie(c.min_range, c.max_range) = value.cast<std::pair<double, double>>();
-      else if (k == "voxel") o.map.voxel_size = value.cast<double>();
-      else if (k == "trunc") o.integrate.truncation = value.cast<double>();
-      else if (k == "min_weight") o.min_weight = value.cast<double>();
-      else if (k == "max_weight") o.integrate.max_weight = value.cast<double>();
-      else if (k == "weight_ref_depth") o.integrate.weight_ref_depth = value.cast<double>();
-      else if (k == "model") { if (!value.is_none()) o.model = value.cast<std::string>(); }
-      else if (k == "device") o.device = value.cast<std::string>();
-      else if (k == "check_stereo") o.check_stereo = value.cast<std::string>();
-      else if (k == "flip_average") o.flip_average = value.cast<bool>();
-      else if (k == "full_res_raw") o.full_res_raw = value.cast<bool>();
+      else if (SetOption(fusion, k, value) || SetOption(network, k, value)) continue;
       else if (k == "net_work_size") {
         if (!value.is_none()) std::tie(o.net_work_width, o.net_work_height) = value.cast<std::pair<int, int>>();
-      } else if (k == "threads") o.threads = value.cast<int>();
-      else if (k == "net_threads") o.net_threads = value.cast<int>();
-      else if (k == "incremental") o.incremental = value.cast<bool>();
+      } else if (k == "incremental") o.incremental = value.cast<bool>();
       else throw py::type_error("Pipeline() got an unexpected keyword argument '" + k + "' (help(geosem.Pipeline) lists them)");
     }
     c.overlap = false;  // one pair per call
@@ -300,8 +289,8 @@ class PyPipeline {
     return d;
   }
 
-  py::tuple Mesh(py::object min_weight) {
-    const double w = min_weight.is_none() ? mapper_->options().min_weight : min_weight.cast<double>();
+  py::tuple Mesh(std::optional<double> min_weight) {
+    const double w = min_weight.value_or(mapper_->options().min_weight);
     return MeshOf(mapper_->map(), w, mapper_->options().mesh, &mu_);
   }
   void Save(const std::string& path) {
@@ -324,23 +313,23 @@ class PyPipeline {
 }  // namespace
 
 void BindMapping(py::module_& m) {
-  const IntegratorOptions io_defaults;
-  py::class_<PyMapper>(m, "Mapper", R"(The semantic map fed by its caller (geosem fuse's loop): depth maps with their camera,
+  static const std::string mapper_doc = [] {
+    pipeline::SemanticMapperOptions o = pipeline::FileFusionDefaults();
+    return std::string(R"(The semantic map fed by its caller (geosem fuse's loop): depth maps with their camera,
 pose and class labels or probabilities in, a semantic TSDF and its labelled mesh out.
 
-Mapper(voxel=0.03, range=(0.5, 5.0), classes=None, trunc=0.0, max_weight=256.0,
-       weighting="constant", weight_ref_depth=1.0, bayes=False, min_weight=2.0,
-       incremental=False, threads=0, alloc_stride=4, max_jump=0.0)
+Mapper(range=(0.5, 5.0), classes=None, weighting="constant", bayes=False, incremental=False, **settings)
 
-voxel: voxel edge (m); range: depths fused (m); classes: the class ids or names fused (None:
-1..9; []: geometry only); trunc: truncation (m, 0 = 3 voxels); weighting: "constant" or
-"inverse-square"; bayes: Bayesian label fusion instead of averaging; min_weight: the evidence
-filter mesh() applies (observations); threads: 0 = all cores. The defaults are geosem fuse's.)")
-      .def(py::init(&PyMapper::Create), py::arg("voxel") = 0.03, py::arg("range") = std::make_pair(0.5, 5.0),
-           py::arg("classes") = py::none(), py::arg("trunc") = 0.0, py::arg("max_weight") = 256.0,
-           py::arg("weighting") = "constant", py::arg("weight_ref_depth") = io_defaults.weight_ref_depth,
-           py::arg("bayes") = false, py::arg("min_weight") = 2.0, py::arg("incremental") = false,
-           py::arg("threads") = 0, py::arg("alloc_stride") = 4, py::arg("max_jump") = 0.0)
+range: depths fused (m); classes: the class ids or names fused (None: 1..9; []: geometry only);
+weighting: "constant" or "inverse-square"; bayes: Bayesian label fusion instead of averaging;
+incremental: re-mesh after every frame. settings (geosem fuse's flags, with their defaults):
+)") + pipeline::FusionOptions(&o).Describe();
+  }();
+  py::class_<PyMapper>(m, "Mapper", mapper_doc.c_str())
+      .def(py::init(&PyMapper::Create),
+           py::arg("range") = std::make_pair(IntegratorOptions().min_range, IntegratorOptions().max_range),
+           py::arg("classes") = py::none(),
+           py::arg("weighting") = "constant", py::arg("bayes") = false, py::arg("incremental") = false)
       .def("integrate", &PyMapper::Integrate, py::arg("depth"), py::arg("K"), py::arg("cam_from_world"),
            py::arg("labels") = py::none(), py::arg("scores") = py::none(),
            R"(Fuses one depth map: depth H x W float32 metres (0, NaN, inf = none; float64 is converted),
@@ -359,14 +348,17 @@ the map: (vertices N x 3 float32, faces M x 3 int32, labels N uint8), each ownin
                   "and weighting come from the file.")
       .def("info", &PyMapper::Info, "The map's size, settings, class voxels and provenance, as a dict.");
 
-  py::class_<PyPipeline>(m, "Pipeline", R"(geosem run's stages on one stereo pair at a time: stereo -> network -> filters -> fusion.
+  static const std::string pipeline_doc = [] {
+    pipeline::MapperOptions o;
+    return std::string(R"(geosem run's stages on one stereo pair at a time: stereo -> network -> filters -> fusion.
 
 Pipeline(**options) takes geosem run's options by their flag names with _ for -: depth
 ("net"|"sgbm"|"elas"|"gt"), labels ("net"|"gt"|"none"), filter ("none"|"gradient"|"erosion"),
-gradient, erosion_radius, stereo_support, stereo_agreement, check_stereo, hard_labels, bayes,
-weighting, range=(min, max), voxel, trunc, min_weight (4), max_weight, weight_ref_depth,
-model (None: the shipped one), device, flip_average, full_res_raw, net_work_size=(w, h),
-threads, net_threads, incremental. Defaults are geosem run's.)")
+gradient, erosion_radius, stereo_support, stereo_agreement, hard_labels, bayes, weighting,
+range=(min, max), net_work_size=(w, h), incremental, and (with their defaults):
+)") + pipeline::FusionOptions(&o).Describe() + pipeline::NetworkOptions(&o).Describe();
+  }();
+  py::class_<PyPipeline>(m, "Pipeline", pipeline_doc.c_str())
       .def(py::init<const py::kwargs&>())
       .def("process", &PyPipeline::Process, py::arg("left"), py::arg("right"), py::arg("K"), py::arg("baseline_m"),
            py::arg("cam_from_world"), py::kw_only(), py::arg("right_cam_from_world") = py::none(),

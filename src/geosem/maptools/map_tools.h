@@ -4,7 +4,7 @@
 // or of one class (a per-class distance field).
 //
 // Maps here are maps as fused, before the evidence filter (what geosem run / fuse save; see
-// apps/geosem/map_outputs.h): every function that needs surfaces applies `min_weight` itself, on
+// pipeline/map_file.h): every function that needs surfaces applies `min_weight` itself, on
 // a copy, exactly as the pipeline's Finish does, so `MeshMap(map, w)` is the mesh `geosem run
 // --min-weight w` wrote.
 #pragma once

@@ -3,6 +3,8 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <sstream>
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
@@ -74,6 +76,50 @@ MapFusionSettings ReadMapFusionSettings(const std::string& metadata, const std::
     Fail(where, ": map metadata: ", e.what());
   }
   return s;
+}
+
+void ApplyMapSettings(const TsdfMap& map, const std::string& metadata, const std::string& where,
+                      const GivenFusionSettings& given, SemanticMapperOptions* o) {
+  const MapFusionSettings m = ReadMapFusionSettings(metadata, where);
+  auto differs = [&](const char* flag, const std::string& mine, const std::string& maps) {
+    Fail(where, ": the map was fused with ", flag, " ", maps, ", this run gives ", mine,
+         ": a map continues with its own settings (leave ", flag, " out)");
+  };
+  auto num = [](double v) {
+    std::ostringstream os;
+    os << v;
+    return os.str();
+  };
+  auto weighting = [](DepthWeighting w) { return w == DepthWeighting::kConstant ? "constant" : "inverse-square"; };
+  IntegratorOptions& io = o->integrate;
+  if (given.voxel && o->map.voxel_size != map.voxel_size()) differs("--voxel", num(o->map.voxel_size), num(map.voxel_size()));
+  o->map.voxel_size = map.voxel_size();
+  o->map.semantic_fusion = map.semantic_fusion();
+  if (m.truncation_m) {
+    const double mine = io.TruncationFor(o->map.voxel_size);
+    if (given.trunc && std::abs(mine - *m.truncation_m) > 1e-12) differs("--trunc", num(mine), num(*m.truncation_m));
+    io.truncation = *m.truncation_m;
+  }
+  if (m.range_m) {
+    const auto [r0, r1] = *m.range_m;
+    if (given.range && (io.min_range != r0 || io.max_range != r1))
+      differs("--range", num(io.min_range) + "," + num(io.max_range), num(r0) + "," + num(r1));
+    io.min_range = r0;
+    io.max_range = r1;
+  }
+  if (m.weighting) {
+    if (given.weighting && *m.weighting != io.weighting) differs("--weighting", weighting(io.weighting), weighting(*m.weighting));
+    io.weighting = *m.weighting;
+  }
+  if (m.weight_ref_depth_m) {
+    if (given.ref_depth && *m.weight_ref_depth_m != io.weight_ref_depth)
+      differs("--weight-ref-depth", num(io.weight_ref_depth), num(*m.weight_ref_depth_m));
+    io.weight_ref_depth = *m.weight_ref_depth_m;
+  }
+  if (m.max_weight) {
+    if (given.max_weight && *m.max_weight != io.max_weight) differs("--max-weight", num(io.max_weight), num(*m.max_weight));
+    io.max_weight = *m.max_weight;
+  }
 }
 
 }  // namespace geosem::pipeline

@@ -16,11 +16,15 @@
 
 #include "geosem/integrate/integrator.h"
 #include "geosem/map/tsdf_map.h"
+#include "geosem/pipeline/semantic_mapper.h"
 
 namespace geosem::pipeline {
 
 // What one run adds to a map's provenance.
 struct MapInput {
+  MapInput() = default;
+  MapInput(std::string sequence_, std::vector<std::pair<int, int>> jobs_, std::string depth_, std::string labels_)
+      : sequence(std::move(sequence_)), jobs(std::move(jobs_)), depth(std::move(depth_)), labels(std::move(labels_)) {}
   std::string sequence;                   // folder as given ("" when frames came from elsewhere)
   std::vector<std::pair<int, int>> jobs;  // (camera, frame) fused, in order
   std::string depth, labels;              // sources
@@ -46,5 +50,15 @@ struct MapFusionSettings {
   std::optional<double> max_weight;
 };
 MapFusionSettings ReadMapFusionSettings(const std::string& metadata, const std::string& where);
+
+// The settings a map continues with (geosem run --map-in, Mapper.load): its voxel size and
+// semantic fusion, and the truncation, range, weighting and weight cap its metadata records,
+// written into `o`. A setting the caller chose itself (`given`) that differs from the map's is
+// a geosem::Error naming `where`, the flag and both values: one map, one set of fusion settings.
+struct GivenFusionSettings {
+  bool voxel = false, trunc = false, range = false, weighting = false, max_weight = false, ref_depth = false;
+};
+void ApplyMapSettings(const TsdfMap& map, const std::string& metadata, const std::string& where,
+                      const GivenFusionSettings& given, SemanticMapperOptions* o);
 
 }  // namespace geosem::pipeline

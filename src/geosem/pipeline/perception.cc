@@ -145,6 +145,21 @@ std::string PerceptionOptions::ToString() const {
   return os.str();
 }
 
+OptionList NetworkOptions(PerceptionOptions* o) {
+  OptionList l;
+  l.Add("--model", "Network model file (default: the shipped models/multitask_sgbm.pt, or $GEOSEM_MODEL)", &o->model)
+      .Add("--device", "The network's device: cpu or cuda (a CUDA LibTorch build)", &o->device)
+      .Add("--net-threads", "LibTorch threads (0 = all cores)", &o->net_threads)
+      .Add("--flip-average", "Network mirror test-time averaging (2x network time)", &o->flip_average)
+      .Add("--full-res-raw", "Network depth: add the upsampled correction to the full-resolution raw depth",
+           &o->full_res_raw)
+      .Add("--check-stereo",
+           "Stereo that --stereo-support / --stereo-agreement judge by: sgbm or elas (default: the network's input; "
+           "another method runs in addition)",
+           &o->check_stereo);
+  return l;
+}
+
 void FinishFrame(PerceivedFrame* f, const filter::DepthFilterOptions& filter, const DepthImage* stereo,
                  const std::vector<uint8_t>& class_ids) {
   const int W = f->camera.width, H = f->camera.height;

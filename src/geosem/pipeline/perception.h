@@ -26,6 +26,7 @@
 #include "geosem/core/frame.h"
 #include "geosem/core/geometry.h"
 #include "geosem/core/image.h"
+#include "geosem/core/options.h"
 #include "geosem/filter/depth_filter.h"
 #include "geosem/stereo/raw_depth.h"
 
@@ -76,6 +77,11 @@ struct PerceptionOptions {
   bool NeedsNetwork() const { return depth == DepthSource::kNet || labels == LabelSource::kNet; }
   bool NeedsStereo() const { return depth == DepthSource::kSgbm || depth == DepthSource::kElas || NeedsNetwork(); }
 };
+
+// The network's settings users choose, declared once (core/options.h) for geosem run and the
+// Python Pipeline: --model, --device, --net-threads, --flip-average, --full-res-raw,
+// --check-stereo, bound to the fields of `o`.
+OptionList NetworkOptions(PerceptionOptions* o);
 
 // What perception made of one frame: the view's camera and pose with the depth and labels to fuse.
 struct PerceivedFrame {

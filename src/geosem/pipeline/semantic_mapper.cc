@@ -10,6 +10,31 @@
 
 namespace geosem::pipeline {
 
+OptionList FusionOptions(SemanticMapperOptions* o) {
+  OptionList l;
+  l.Add("--voxel", "Voxel size in metres", &o->map.voxel_size)
+      .Add("--trunc", "Truncation in metres (0 = 3 voxels)", &o->integrate.truncation)
+      .Add("--min-weight",
+           "Evidence filter: remove voxels observed fewer times than this at the end (CLI, not given: relaxed on short "
+           "sequences that see too few voxels this often, with a warning)",
+           &o->min_weight)
+      .Add("--max-weight", "Weight cap in observations", &o->integrate.max_weight)
+      .Add("--weight-ref-depth", "Reference depth (m) of --weighting inverse-square: weight min(1, (ref/d)^2)",
+           &o->integrate.weight_ref_depth)
+      .Add("--alloc-stride", "Block allocation: every n-th pixel in x and y casts its truncation band",
+           &o->integrate.alloc_stride)
+      .Add("--max-jump", "Mesher: max distance jump across a zero crossing (voxels; 0 = off)", &o->mesh.max_crossing_jump)
+      .Add("--threads", "Integration / meshing threads (0 = all cores)", &o->threads);
+  return l;
+}
+
+SemanticMapperOptions FileFusionDefaults() {
+  SemanticMapperOptions o;
+  o.min_weight = 2.0;
+  o.incremental = false;
+  return o;
+}
+
 void SemanticMapperOptions::Check() const {
   GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "--min-weight must be >= 0, got ", min_weight);
   GEOSEM_CHECK(threads >= 0, "--threads must be >= 0, got ", threads);

@@ -14,6 +14,7 @@
 
 #include "geosem/core/geometry.h"
 #include "geosem/core/image.h"
+#include "geosem/core/options.h"
 #include "geosem/integrate/integrator.h"
 #include "geosem/map/tsdf_map.h"
 #include "geosem/mesh/mesher.h"
@@ -43,6 +44,17 @@ struct SemanticMapperOptions {
   // A copy with `threads` given to the integrator and the mesher (what the SemanticMapper runs).
   SemanticMapperOptions WithThreadsApplied() const;
 };
+
+// The fusion settings users choose, declared once (core/options.h) for geosem run, geosem fuse
+// and the Python Mapper and Pipeline: --voxel, --trunc, --max-weight, --weight-ref-depth,
+// --min-weight, --alloc-stride, --max-jump, --threads, bound to the fields of `o` (whose values
+// are the defaults shown). --range, --weighting and --bayes are run's choices (run_options.h).
+OptionList FusionOptions(SemanticMapperOptions* o);
+
+// The defaults for depth maps that come from files or a caller (geosem fuse, the Python
+// Mapper): evidence filter 2 observations (not the network pipeline's 4: such depth has no
+// dense fill-in to weed out) and one mesh at the end instead of re-meshing after every frame.
+SemanticMapperOptions FileFusionDefaults();
 
 // What integrating one frame did.
 struct IntegrationReport {
