@@ -41,25 +41,24 @@ using namespace geosem;
 namespace fs = std::filesystem;
 
 struct InferArgs {
-  std::string sequence, model, out, cams;
+  // The network's settings (--model, --device, --flip-average, --full-res-raw: declared once,
+  // pipeline::NetworkOptions) and --threads bind onto these.
+  pipeline::PerceptionOptions net;
+  std::string sequence, out, cams;
   std::string depth_input;  // default: the model's
   bool scores = false;
   bool no_vis = false;
   bool quiet = false;
   bool skip_bad_frames = false;  // a camera or frame with missing images is skipped (named), not an error
-  int threads = 0;
-  std::string device = "cpu";
   int ndisp = 64;
-  bool full_res_raw = false;
-  bool flip_average = false;
   std::string work_size;
   bool overwrite = false;
 };
 
 int RunInfer(const InferArgs& a) {
   GEOSEM_CHECK(!a.out.empty(), "--out is required");
-  GEOSEM_CHECK(a.threads >= 0, "--threads must be >= 0 (0 = all cores), got ", a.threads);
-  const std::string model_path = a.model.empty() ? net::DefaultModelPath() : a.model;
+  GEOSEM_CHECK(a.net.net_threads >= 0, "--threads must be >= 0 (0 = all cores), got ", a.net.net_threads);
+  const std::string model_path = a.net.model.empty() ? net::DefaultModelPath() : a.net.model;
   {
     OutputGuard guard;
     guard.InputFolder(a.sequence, "--sequence");
@@ -69,14 +68,10 @@ int RunInfer(const InferArgs& a) {
   }
   // The network through the pipeline's Perception, in its network-only mode: any model, the raw
   // depth input given here (or the model's own), no filters and no map.
-  pipeline::PerceptionOptions po;
+  pipeline::PerceptionOptions po = a.net;
   po.network_only = true;
   po.model = model_path;
-  po.device = a.device;
-  po.net_threads = a.threads;
   po.fuse_scores = a.scores;
-  po.full_res_raw = a.full_res_raw;
-  po.flip_average = a.flip_average;
   po.network_input = a.depth_input;
   po.network_disparities = a.ndisp;
   if (!a.work_size.empty()) cli::ParseSize(a.work_size, "--work-size", &po.net_work_width, &po.net_work_height);
@@ -149,7 +144,7 @@ int RunInfer(const InferArgs& a) {
   t["model_config"] = nlohmann::json::parse(perception.model_description());
   t["parameters"] = perception.num_network_parameters();
   t["raw_depth"] = raw.ToString();
-  t["device"] = a.device;
+  t["device"] = a.net.device;
   t["frames"] = jobs.size();
   t["infer_ms"] = infer_ms;
   t["stereo_ms"] = stereo_ms;
@@ -160,8 +155,8 @@ int RunInfer(const InferArgs& a) {
     m["frames"] = evaluated;
     m["sequence"] = a.sequence;
     m["sequences"] = seq_dirs;
-    m["full_res_raw"] = a.full_res_raw;
-    m["flip_average"] = a.flip_average;
+    m["full_res_raw"] = a.net.full_res_raw;
+    m["flip_average"] = a.net.flip_average;
     m["raw_method"] = no_stereo ? std::string("none") : raw.method;
     io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kMetrics), m);
     std::printf("infer: %s\n", ev.Line(!no_stereo).c_str());
@@ -178,17 +173,14 @@ geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined d
                             [](CLI::App& app) -> geosem::cli::RunFn {
                               auto a = std::make_shared<InferArgs>();
                               app.add_option("--sequence", a->sequence, "3DRMS-layout sequence folder, or a root of several (outputs in OUT/<name>/, metrics pooled)")->required();
-                              app.add_option("--model", a->model, "Model file (default: the shipped models/multitask_sgbm.pt)");
+                              cli::AddFlags(app, pipeline::NetworkOptions(&a->net));
                               app.add_option("--cams", a->cams, "Left cameras of the pairs, e.g. 0,2,4,6,8 (default: all)");
                               app.add_option("--out", a->out, "Output folder")->required();
                               app.add_option("--depth-input", a->depth_input, "Raw depth: sgbm, elas, gt or none (default: the model's)");
                               app.add_flag("--scores", a->scores, "Also write the quantised class probabilities (_scores.bin)");
                               app.add_flag("--no-vis", a->no_vis, "Do not write the colourised depth PNGs");
-                              app.add_option("--threads", a->threads, "LibTorch threads (0 = all cores)")->default_val(0);
-                              app.add_option("--device", a->device, "cpu or cuda")->default_val("cpu");
+                              app.add_option("--threads", a->net.net_threads, "LibTorch threads (0 = all cores)")->capture_default_str();
                               app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64)->check(geosem::cli::Positive());
-                              app.add_flag("--flip-average", a->flip_average, "Average with the mirrored image (test-time augmentation; 2x network time)");
-                              app.add_flag("--full-res-raw", a->full_res_raw, "Ablation: add the upsampled correction to the full-resolution raw depth");
                               app.add_option("--work-size", a->work_size, "Working resolution WxH (default: the model's)");
                               app.add_flag("--quiet", a->quiet, "No progress line");
                               app.add_flag("--skip-bad-frames", a->skip_bad_frames,

@@ -273,6 +273,10 @@ geosem::cli::Registrar reg(
        // NetworkOptions: flag, help, and the field whose value is the default).
        const auto fusion = cli::AddFlags(app, pipeline::FusionOptions(o.get()));
        cli::AddFlags(app, pipeline::NetworkOptions(o.get()));
+       app.add_option("--net-threads", o->net_threads, "LibTorch threads (0 = all cores)")->capture_default_str();
+       app.add_option("--check-stereo", o->check_stereo,
+                      "Stereo that --stereo-support / --stereo-agreement judge by: sgbm or elas (default: the "
+                      "network's input; another method runs in addition)");
        app.add_option("--depth", a->choices.depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
        app.add_option("--labels", a->choices.labels, "Labels fused: net, gt or none")->capture_default_str();
        CLI::Option* f_range = app.add_option("--range", a->range, "Depth range min,max in metres")->delimiter(',')->expected(2)

@@ -238,6 +238,8 @@ class PyPipeline {
       else if (k == "net_work_size") {
         if (!value.is_none()) std::tie(o.net_work_width, o.net_work_height) = value.cast<std::pair<int, int>>();
       } else if (k == "incremental") o.incremental = value.cast<bool>();
+      else if (k == "net_threads") o.net_threads = value.cast<int>();
+      else if (k == "check_stereo") o.check_stereo = value.cast<std::string>();
       else throw py::type_error("Pipeline() got an unexpected keyword argument '" + k + "' (help(geosem.Pipeline) lists them)");
     }
     c.overlap = false;  // one pair per call
@@ -354,8 +356,9 @@ the map: (vertices N x 3 float32, faces M x 3 int32, labels N uint8), each ownin
 
 Pipeline(**options) takes geosem run's options by their flag names with _ for -: depth
 ("net"|"sgbm"|"elas"|"gt"), labels ("net"|"gt"|"none"), filter ("none"|"gradient"|"erosion"),
-gradient, erosion_radius, stereo_support, stereo_agreement, hard_labels, bayes, weighting,
-range=(min, max), net_work_size=(w, h), incremental, and (with their defaults):
+gradient, erosion_radius, stereo_support, stereo_agreement, check_stereo, hard_labels, bayes,
+weighting, range=(min, max), net_work_size=(w, h), net_threads, incremental, and (with their
+defaults):
 )") + pipeline::FusionOptions(&o).Describe() + pipeline::NetworkOptions(&o).Describe();
   }();
   py::class_<PyPipeline>(m, "Pipeline", pipeline_doc.c_str())

@@ -149,14 +149,9 @@ OptionList NetworkOptions(PerceptionOptions* o) {
   OptionList l;
   l.Add("--model", "Network model file (default: the shipped models/multitask_sgbm.pt, or $GEOSEM_MODEL)", &o->model)
       .Add("--device", "The network's device: cpu or cuda (a CUDA LibTorch build)", &o->device)
-      .Add("--net-threads", "LibTorch threads (0 = all cores)", &o->net_threads)
       .Add("--flip-average", "Network mirror test-time averaging (2x network time)", &o->flip_average)
       .Add("--full-res-raw", "Network depth: add the upsampled correction to the full-resolution raw depth",
-           &o->full_res_raw)
-      .Add("--check-stereo",
-           "Stereo that --stereo-support / --stereo-agreement judge by: sgbm or elas (default: the network's input; "
-           "another method runs in addition)",
-           &o->check_stereo);
+           &o->full_res_raw);
   return l;
 }
 

@@ -78,9 +78,9 @@ struct PerceptionOptions {
   bool NeedsStereo() const { return depth == DepthSource::kSgbm || depth == DepthSource::kElas || NeedsNetwork(); }
 };
 
-// The network's settings users choose, declared once (core/options.h) for geosem run and the
-// Python Pipeline: --model, --device, --net-threads, --flip-average, --full-res-raw,
-// --check-stereo, bound to the fields of `o`.
+// The network's settings users choose, declared once (core/options.h) for geosem run, geosem
+// infer and the Python Pipeline: --model, --device, --flip-average, --full-res-raw, bound to
+// the fields of `o`. (The LibTorch thread count is run's --net-threads and infer's --threads.)
 OptionList NetworkOptions(PerceptionOptions* o);
 
 // What perception made of one frame: the view's camera and pose with the depth and labels to fuse.
