@@ -26,7 +26,7 @@ add_custom_command(
   DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/package.json ${CMAKE_CURRENT_SOURCE_DIR}/package-lock.json
   COMMENT "npm ci in web/ (three, esbuild, playwright-core from package-lock.json)")
 
-file(GLOB web_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.js)
+file(GLOB web_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.js ${CMAKE_CURRENT_SOURCE_DIR}/src/*.json)
 set(bundle ${PROJECT_BINARY_DIR}/web/viewer.js)
 add_custom_command(
   OUTPUT ${bundle}

@@ -5,11 +5,13 @@
 // views when two runs are compared). Renders on demand only: nothing is drawn while idle.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
+// Element ids shared with the page (src/geosem/report/page.cc compiles in the same file).
+import ids from './page_ids.json';
 
 const BACKGROUND = 0x20242a;
 
 function status(msg) {
-  const el = document.getElementById('viewer-status');
+  const el = document.getElementById(ids.viewerStatus);
   if (el) el.textContent = msg;
 }
 
@@ -145,7 +147,7 @@ function main() {
   const box = new THREE.Box3();
   runs.forEach((run, k) => {
     if (!run) return;
-    const canvas = document.getElementById(`canvas-${k}`);
+    const canvas = document.getElementById(`${ids.canvas}${k}`);
     if (!canvas) return;
     const v = buildRun(run, classColors);
     const scene = new THREE.Scene();
@@ -177,7 +179,7 @@ function main() {
   const stats = { full: 0, lod: 0, last: 'full' };  // frames drawn per level (window.geosemViewer.draws)
   function showInfo() {
     for (const v of views) {
-      const info = document.getElementById(`frame-info-${v.k}`);
+      const info = document.getElementById(`${ids.frameInfo}${v.k}`);
       if (!info) continue;
       const lv = level === 'lod' && v.lod ? v.lod : v.full;
       info.textContent = lv === v.lod ? `(viewer: ${lv.drawn} triangles drawn while moving; ${v.full.drawn} when still)`
@@ -253,7 +255,7 @@ function main() {
   window.addEventListener('resize', resize);
 
   const visible = new Set((window.GEOSEM_CLASSES || []).map((c) => c.id));
-  document.querySelectorAll('input.class-toggle').forEach((el) =>
+  document.querySelectorAll(`input.${ids.classToggle}`).forEach((el) =>
     el.addEventListener('change', () => {
       const id = Number(el.dataset.class);
       if (el.checked) visible.add(id); else visible.delete(id);
@@ -261,12 +263,12 @@ function main() {
       showInfo();
       requestRender();
     }));
-  document.querySelectorAll('input[name=colour-mode]').forEach((el) =>
+  document.querySelectorAll(`input[name=${ids.colourMode}]`).forEach((el) =>
     el.addEventListener('change', () => {
       for (const v of views) setMode(v, el.value);
       requestRender();
     }));
-  const reset = document.getElementById('reset-view');
+  const reset = document.getElementById(ids.resetView);
   if (reset) reset.addEventListener('click', resetView);
 
   resize();

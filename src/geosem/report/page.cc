@@ -1,4 +1,5 @@
 #include "geosem/report/page.h"
+#include "geosem/report/page_template.h"
 #include "geosem/map/map_io.h"
 #include "geosem/maptools/map_tools.h"
 
@@ -11,7 +12,9 @@
 #include <map>
 #include <optional>
 #include <functional>
+#include <set>
 #include <sstream>
+#include <string>
 
 #include "geosem/core/class_table.h"
 #include "geosem/core/error.h"
@@ -260,25 +263,28 @@ std::vector<double> Numbers(const json& a) {
 
 // ---- page parts ---------------------------------------------------------------------------
 
-const char* kCss = R"CSS(
-body{font-family:system-ui,sans-serif;margin:0;color:#222;background:#fafafa}
-header{background:#234;color:#fff;padding:12px 20px}header h1{margin:0;font-size:20px}
-header a{color:#cde}nav{padding:6px 20px;background:#e8ecf0;font-size:14px}nav a{margin-right:12px}
-main{padding:0 20px 40px}section{margin:18px 0;padding:10px 14px;background:#fff;border:1px solid #ddd;border-radius:6px}
-h2{font-size:17px;margin:4px 0 10px}h3{font-size:14px;margin:10px 0 6px}
-table{border-collapse:collapse;font-size:13px;margin:4px 0}td,th{border:1px solid #ddd;padding:3px 8px;text-align:right}
-th{background:#f0f2f4}td:first-child,th:first-child{text-align:left}
-.better{color:#087b2b}.worse{color:#b3261e}.missing{color:#8a5a00;font-style:italic}
-.views{display:flex;gap:8px;flex-wrap:wrap}.view{flex:1 1 420px;min-width:320px;position:relative}
-.view canvas{width:100%;height:520px;display:block;background:#20242a;border-radius:4px}
-.view .stats{font-size:12px;margin-top:3px}.viewer-controls{font-size:13px;margin:6px 0;display:flex;flex-wrap:wrap;gap:14px;align-items:center}
-.legend span.sw{display:inline-block;width:12px;height:12px;vertical-align:middle;margin-right:3px;border:1px solid #888}
-.legend label{margin-right:10px;white-space:nowrap}.heatbar{display:inline-block;width:160px;height:12px;vertical-align:middle;
-background:linear-gradient(to right,#0000ff,#00ffff,#00ff00,#ffff00,#ff0000)}
-.plots{display:flex;flex-wrap:wrap;gap:10px}.panel{display:inline-block;margin:2px;text-align:center;font-size:11px}
-.panel img{width:240px;display:block;image-rendering:pixelated}.frames{display:flex;flex-wrap:wrap}
-td.cm{min-width:34px}ul.missing-list{margin:4px 0;font-size:13px}
-)CSS";
+// The page's skeleton with its {{name}} slots filled, in one pass over the template (a value
+// that holds "{{" is inserted as it is). A slot without a value, or a value without a slot, is a
+// bug in page.html or here.
+std::string FillTemplate(const std::string& tpl, const std::map<std::string, std::string>& slots) {
+  std::string out;
+  std::set<std::string> used;
+  size_t at = 0;
+  for (size_t open; (open = tpl.find("{{", at)) != std::string::npos;) {
+    const size_t close = tpl.find("}}", open);
+    GEOSEM_CHECK(close != std::string::npos, "report page template (web/src/page.html): unclosed {{ at ", open);
+    const std::string name = tpl.substr(open + 2, close - open - 2);
+    const auto it = slots.find(name);
+    GEOSEM_CHECK(it != slots.end(), "report page template (web/src/page.html): no value for slot {{", name, "}}");
+    out.append(tpl, at, open - at).append(it->second);
+    used.insert(name);
+    at = close + 2;
+  }
+  out.append(tpl, at, std::string::npos);
+  for (const auto& [name, value] : slots)
+    GEOSEM_CHECK(used.count(name), "report page template (web/src/page.html): no slot {{", name, "}}");
+  return out;
+}
 
 struct RunAssets {
   std::optional<ViewerMesh> viewer;
@@ -683,15 +689,8 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
   std::strftime(date, sizeof date, "%Y-%m-%d %H:%M", std::localtime(&now));
   std::string title = "geosem report: ";
   for (size_t k = 0; k < runs.size(); ++k) title += (k ? " vs " : "") + runs[k].name;
-  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" << HtmlEscape(title)
-    << "</title><style>" << kCss << "</style></head><body>\n";
-  h << "<header><h1>" << HtmlEscape(title) << "</h1><div style=\"font-size:12px\">generated " << date
-    << " by geosem report";
-  for (const LoadedRun& r : runs) h << " &middot; " << HtmlEscape(r.name) << ": <code>" << HtmlEscape(r.dir) << "</code>";
-  h << "</div></header>\n<nav><a href=\"#map\">3D map</a><a href=\"#sem2d\">2D semantics</a><a href=\"#depth\">depth</a>"
-       "<a href=\"#geom3d\">3D geometry</a><a href=\"#rdms\">3DRMS</a><a href=\"#sem3d\">3D semantics</a>"
-       "<a href=\"#timings\">timings</a><a href=\"#fig4\">Fig. 4</a><a href=\"#fig5\">Fig. 5</a>"
-       "<a href=\"#frame-timings\">per-frame</a><a href=\"#confusion\">confusion</a><a href=\"#frames\">frames</a></nav>\n<main>\n";
+  std::string run_list;
+  for (const LoadedRun& r : runs) run_list += " &middot; " + HtmlEscape(r.name) + ": <code>" + HtmlEscape(r.dir) + "</code>";
   // What is missing.
   h << "<section id=\"missing\"><h2>What this report has</h2>";
   for (const LoadedRun& r : runs) {
@@ -728,24 +727,24 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
     if (c.id == ClassTable::kUnknown) continue;
     h << "<label>";
     if (!o.viewer_js.empty())  // without the viewer the legend is only the key of the PNG colours
-      h << "<input type=\"checkbox\" class=\"class-toggle\" data-class=\"" << int(c.id) << "\" checked>";
+      h << "<input type=\"checkbox\" class=\"" << page::ids::classToggle << "\" data-class=\"" << int(c.id) << "\" checked>";
     h << "<span class=\"sw\" style=\"background:" << Hex(c.color) << "\"></span>" << HtmlEscape(c.name) << "</label>";
   }
   h << "</div>";
   const float scale = assets[0].viewer ? assets[0].viewer->scale_max_m : o.viewer.scale_max_m;
   h << "<div class=\"viewer-controls\">";
   if (!o.viewer_js.empty()) {
-    h << "<span><b>Colour</b>: <label><input type=\"radio\" name=\"colour-mode\" value=\"classes\" checked> classes</label> "
-         "<label><input type=\"radio\" name=\"colour-mode\" value=\"rec_to_gt\"> error reconstruction&rarr;GT</label> "
-         "<label><input type=\"radio\" name=\"colour-mode\" value=\"gt_to_rec\"> error GT&rarr;reconstruction (GT points)</label></span>"
-         "<button id=\"reset-view\">reset view</button>";
+    h << "<span><b>Colour</b>: <label><input type=\"radio\" name=\"" << page::ids::colourMode << "\" value=\"classes\" checked> classes</label> "
+         "<label><input type=\"radio\" name=\"" << page::ids::colourMode << "\" value=\"rec_to_gt\"> error reconstruction&rarr;GT</label> "
+         "<label><input type=\"radio\" name=\"" << page::ids::colourMode << "\" value=\"gt_to_rec\"> error GT&rarr;reconstruction (GT points)</label></span>"
+         "<button id=\"" << page::ids::resetView << "\">reset view</button>";
   }
   h << "<span>heat map: 0 <span class=\"heatbar\"></span> &ge; " << Fmt("%.3g", scale) << " m (magenta: no distance)</span></div>";
   if (o.viewer_js.empty())
     h << "<p class=\"missing\" id=\"no-viewer-note\">Interactive viewer unavailable: " << HtmlEscape(o.viewer_missing_reason)
       << ". This page has the tables, SVG plots and PNG images only: the top-down renders below show the mesh, and "
          "the standard PLY files open in MeshLab or CloudCompare.</p>";
-  h << "<div id=\"viewer-status\" class=\"missing\"></div><div class=\"views\" id=\"views\">";
+  h << "<div id=\"" << page::ids::viewerStatus << "\" class=\"missing\"></div><div class=\"views\" id=\"views\">";
   for (size_t k = 0; k < runs.size(); ++k) {
     h << "<div class=\"view\" data-run=\"" << k << "\">";
     if (runs.size() > 1) h << "<b>" << HtmlEscape(runs[k].name) << "</b>";
@@ -754,20 +753,20 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
       continue;
     }
     const ViewerMesh& v = *assets[k].viewer;
-    if (!o.viewer_js.empty()) h << "<canvas id=\"canvas-" << k << "\"></canvas>";
-    h << "<div class=\"stats\">mesh <code>" << HtmlEscape(runs[k].mesh_path) << "</code>: <span id=\"vert-count-" << k
-      << "\">" << v.full_vertices << "</span> vertices, <span id=\"tri-count-" << k << "\">" << v.full_faces
+    if (!o.viewer_js.empty()) h << "<canvas id=\"" << page::ids::canvas << k << "\"></canvas>";
+    h << "<div class=\"stats\">mesh <code>" << HtmlEscape(runs[k].mesh_path) << "</code>: <span id=\"" << page::ids::vertCount << k
+      << "\">" << v.full_vertices << "</span> vertices, <span id=\"" << page::ids::triCount << k << "\">" << v.full_faces
       << "</span> triangles";
     if (v.mesh.faces.size() != v.full_faces)
       h << " (viewer shows a decimated copy: " << v.mesh.vertices.size() << " vertices, " << v.mesh.faces.size()
         << " triangles)";
     if (!o.viewer_js.empty() && !v.lod.faces.empty())
-      h << "; while the view moves it draws a <span id=\"lod-count-" << k << "\">" << v.lod.faces.size()
+      h << "; while the view moves it draws a <span id=\"" << page::ids::lodCount << k << "\">" << v.lod.faces.size()
         << "</span>-triangle level of detail";
     if (!v.gt_points.empty())
       h << "; GT heat map " << v.full_gt_points << " points (" << v.gt_points.size()
         << (o.viewer_js.empty() ? " in the PLY copy)" : " shown)");
-    h << " <span class=\"frame-info\" id=\"frame-info-" << k << "\"></span>";
+    h << " <span class=\"frame-info\" id=\"" << page::ids::frameInfo << k << "\"></span>";
     if (!assets[k].ply_files.empty()) {
       h << "<br>standard PLY (MeshLab / CloudCompare):";
       for (const auto& p : assets[k].ply_files) h << " <a href=\"" << p << "\">" << p << "</a>";
@@ -840,18 +839,23 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
   h << PlotsSection(runs) << "\n";
   h << "<section id=\"frames\"><h2>Sample frames</h2>";
   for (size_t k = 0; k < runs.size(); ++k) h << FramePanels(runs[k], static_cast<int>(k), o, &sum);
-  h << "</section>\n</main>\n";
+  h << "</section>\n";
+  std::ostringstream scripts;
   // Classes for the viewer, from the class table.
   json classes = json::array();
   for (const ClassInfo& c : ClassTable::All()) classes.push_back({{"id", c.id}, {"name", c.name}, {"color", {c.color.r, c.color.g, c.color.b}}});
-  h << "<script>window.GEOSEM_CLASSES = " << classes.dump() << ";</script>\n";
+  scripts << "<script>window.GEOSEM_CLASSES = " << classes.dump() << ";</script>\n";
   if (!o.viewer_js.empty()) {
     for (const RunAssets& a : assets)
-      if (!a.data_js.empty()) h << "<script src=\"" << a.data_js << "\"></script>\n";
-    h << "<script src=\"viewer.js\"></script>\n";
+      if (!a.data_js.empty()) scripts << "<script src=\"" << a.data_js << "\"></script>\n";
+    scripts << "<script src=\"viewer.js\"></script>\n";
   }
-  h << "</body></html>\n";
-  const std::string page = h.str();
+  const std::string page = FillTemplate(page::kHtml, {{"title", HtmlEscape(title)},
+                                                      {"css", page::kCss},
+                                                      {"date", date},
+                                                      {"runs", run_list},
+                                                      {"sections", h.str()},
+                                                      {"scripts", scripts.str()}});
   sum.index_html = o.out + "/index.html";
   WriteFileAtomic(sum.index_html, page.data(), page.size());
   sum.written.push_back("index.html");
