@@ -19,6 +19,10 @@ void DepthMetricsOptions::Check() const {
                  "DepthMetricsOptions.error_thresholds_m: expected positive values, got ", error_thresholds_m[i]);
     GEOSEM_CHECK(i == 0 || error_thresholds_m[i] > error_thresholds_m[i - 1], "DepthMetricsOptions.error_thresholds_m: expected increasing values");
   }
+  GEOSEM_CHECK(std::isfinite(error_histogram_bin_m) && error_histogram_bin_m >= 0 && error_histogram_bins >= 0 &&
+                   (error_histogram_bin_m > 0) == (error_histogram_bins > 0),
+               "DepthMetricsOptions.error_histogram_bin_m / error_histogram_bins: both > 0 or both 0, got ",
+               error_histogram_bin_m, " / ", error_histogram_bins);
   GEOSEM_CHECK(distance_bin_edges_m.size() != 1, "DepthMetricsOptions.distance_bin_edges_m: expected none or at least 2 edges");
   for (size_t i = 0; i < distance_bin_edges_m.size(); ++i) {
     GEOSEM_CHECK(distance_bin_edges_m[i] >= 0 && std::isfinite(distance_bin_edges_m[i]),
@@ -34,6 +38,7 @@ DepthEvaluator::DepthEvaluator(const DepthMetricsOptions& options) : options_(op
   bin_count_.assign(nb, 0);
   bin_sq_.assign(nb, 0);
   bin_rel_.assign(nb, 0);
+  if (options_.error_histogram_bins > 0) hist_.assign(static_cast<size_t>(options_.error_histogram_bins) + 1, 0);
 }
 
 namespace {
@@ -81,10 +86,14 @@ void DepthEvaluator::Add(const DepthImage& pred_in, const DepthImage& gt, const 
     sum_rel_ += ae / g;
     sum_sq_ += e * e;
     sum_abs_ += ae;
+    if (std::max(p / g, g / p) < 1.25) ++delta_;
     for (size_t t = 0; t < thr.size(); ++t)
       if (ae < thr[t]) ++under_[t];
-    if (!edges.empty() && g >= edges.front() && g < edges.back()) {
-      const size_t b = std::upper_bound(edges.begin(), edges.end(), g) - edges.begin() - 1;
+    if (!hist_.empty())
+      ++hist_[std::min(hist_.size() - 1, static_cast<size_t>(ae / options_.error_histogram_bin_m))];
+    if (!edges.empty() && g >= edges.front() && g <= edges.back()) {
+      const size_t b = std::min<size_t>(std::upper_bound(edges.begin(), edges.end(), g) - edges.begin() - 1,
+                                        bin_count_.size() - 1);
       ++bin_count_[b];
       bin_sq_[b] += e * e;
       bin_rel_[b] += ae / g;
@@ -95,7 +104,8 @@ void DepthEvaluator::Add(const DepthImage& pred_in, const DepthImage& gt, const 
 void DepthEvaluator::Merge(const DepthEvaluator& o) {
   GEOSEM_CHECK(o.options_.error_thresholds_m == options_.error_thresholds_m &&
                    o.options_.distance_bin_edges_m == options_.distance_bin_edges_m &&
-                   o.options_.fill_holes == options_.fill_holes && o.options_.classes == options_.classes,
+                   o.options_.fill_holes == options_.fill_holes && o.options_.classes == options_.classes &&
+                   o.hist_.size() == hist_.size(),
                "DepthEvaluator::Merge: evaluators have different options");
   frames_ += o.frames_;
   evaluated_ += o.evaluated_;
@@ -104,6 +114,8 @@ void DepthEvaluator::Merge(const DepthEvaluator& o) {
   sum_rel_ += o.sum_rel_;
   sum_sq_ += o.sum_sq_;
   sum_abs_ += o.sum_abs_;
+  delta_ += o.delta_;
+  for (size_t i = 0; i < hist_.size(); ++i) hist_[i] += o.hist_[i];
   for (size_t i = 0; i < under_.size(); ++i) under_[i] += o.under_[i];
   for (size_t i = 0; i < bin_count_.size(); ++i) {
     bin_count_[i] += o.bin_count_[i];
@@ -139,7 +151,57 @@ DepthMetrics DepthEvaluator::Result() const {
     m.bin_rms_m.push_back(std::sqrt(bin_sq_[b] / n));
     m.bin_abs_rel.push_back(bin_rel_[b] / n);
   }
+  m.delta_count = delta_;
+  m.delta_1_25 = delta_ / np;
+  m.error_hist_bin_m = options_.error_histogram_bin_m;
+  m.error_hist = hist_;
   return m;
+}
+
+double DepthMetrics::FractionUnder(double t) const {
+  if (error_hist.empty() || evaluated == 0) return std::numeric_limits<double>::quiet_NaN();
+  const size_t m = std::min(error_hist.size() - 1, static_cast<size_t>(std::lround(t / error_hist_bin_m)));
+  size_t n = 0;
+  for (size_t i = 0; i < m; ++i) n += error_hist[i];
+  return double(n) / evaluated;
+}
+
+nlohmann::json DepthEvaluator::StateJson() const {
+  return {{"frames", frames_},   {"evaluated", evaluated_}, {"predicted", predicted_}, {"predicted_raw", predicted_raw_},
+          {"delta", delta_},     {"sum_rel", sum_rel_},     {"sum_sq", sum_sq_},       {"sum_abs", sum_abs_},
+          {"under", under_},     {"bin_count", bin_count_}, {"bin_sq", bin_sq_},       {"bin_rel", bin_rel_},
+          {"hist", hist_}};
+}
+
+DepthEvaluator DepthEvaluator::FromStateJson(const nlohmann::json& j, const DepthMetricsOptions& options,
+                                             const std::string& where) {
+  DepthEvaluator e(options);
+  try {
+    e.frames_ = j.at("frames").get<size_t>();
+    e.evaluated_ = j.at("evaluated").get<size_t>();
+    e.predicted_ = j.at("predicted").get<size_t>();
+    e.predicted_raw_ = j.at("predicted_raw").get<size_t>();
+    e.delta_ = j.at("delta").get<size_t>();
+    e.sum_rel_ = j.at("sum_rel").get<double>();
+    e.sum_sq_ = j.at("sum_sq").get<double>();
+    e.sum_abs_ = j.at("sum_abs").get<double>();
+    const auto under = j.at("under").get<std::vector<size_t>>();
+    const auto count = j.at("bin_count").get<std::vector<size_t>>();
+    const auto sq = j.at("bin_sq").get<std::vector<double>>();
+    const auto rel = j.at("bin_rel").get<std::vector<double>>();
+    const auto hist = j.at("hist").get<std::vector<size_t>>();
+    GEOSEM_CHECK(under.size() == e.under_.size() && count.size() == e.bin_count_.size() && sq.size() == count.size() &&
+                     rel.size() == count.size() && hist.size() == e.hist_.size(),
+                 where, ": depth evaluation state of another shape (thresholds, bins or histogram differ)");
+    e.under_ = under;
+    e.bin_count_ = count;
+    e.bin_sq_ = sq;
+    e.bin_rel_ = rel;
+    e.hist_ = hist;
+  } catch (const nlohmann::json::exception& ex) {
+    Fail(where, ": damaged depth evaluation state (", ex.what(), ")");
+  }
+  return e;
 }
 
 DepthMetrics EvaluateDepth(const DepthImage& pred, const DepthImage& gt, const DepthMetricsOptions& options) {

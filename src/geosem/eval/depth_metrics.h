@@ -32,8 +32,13 @@ struct DepthMetricsOptions {
   double max_depth_m = 10.0;  // GT depths above are not evaluated (paper: 10 m)
   // Thresholds (metres) of the "fraction of pixels with |error| < t" curve, increasing.
   std::vector<double> error_thresholds_m = {0.05, 0.1, 0.25, 0.5, 1.0, 2.0, 3.0, 4.0, 5.0};
-  // Edges (metres) of the GT-distance bins of the RMS curve, increasing; bin i is [e_i, e_i+1).
+  // Edges (metres) of the GT-distance bins of the RMS curve, increasing; bin i is [e_i, e_i+1),
+  // the last one closed: [e_n-1, e_n] (so every pixel up to max_depth_m = 10 has a bin).
   std::vector<double> distance_bin_edges_m = {0.5, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
+  // A fine |error| histogram for a curve at any multiple of its bin (DepthMetrics::FractionUnder;
+  // Fig. 4): bins of this width (metres) from 0, then one overflow bin. 0 = none. Default none.
+  double error_histogram_bin_m = 0;
+  int error_histogram_bins = 0;
   // Fill the holes of each prediction with FillHolesBackground before evaluating (KITTI
   // protocol: every GT-valid pixel in range is evaluated). Default false (sparse protocol).
   bool fill_holes = false;
@@ -67,6 +72,14 @@ struct DepthMetrics {
   std::vector<size_t> bin_count;  // predicted pixels per GT-distance bin
   std::vector<double> bin_rms_m;  // RMS per bin (NaN / JSON null for an empty bin)
   std::vector<double> bin_abs_rel;  // mean relative error per bin
+  size_t delta_count = 0;  // predicted pixels with max(d / d_gt, d_gt / d) < 1.25
+  double delta_1_25 = 0;   // delta_count / predicted (the delta < 1.25 accuracy)
+  double error_hist_bin_m = 0;       // the fine |error| histogram (options.error_histogram_bin_m), over
+  std::vector<size_t> error_hist;    // predicted pixels; the last bin is the overflow
+
+  // Fraction of evaluated pixels (missing = over) with |error| < t, for t a multiple of the
+  // histogram's bin up to its end (NaN without a histogram or evaluated pixels).
+  double FractionUnder(double t) const;
 
   nlohmann::json ToJson() const;
   std::string ToTable() const;
@@ -84,13 +97,21 @@ class DepthEvaluator {
   void Merge(const DepthEvaluator& other);
   DepthMetrics Result() const;
 
+  // The accumulated state (counts and sums, not the options), for evaluations that resume
+  // (netexp caches one per method): FromJson(ToJson()) continues exactly. FromJson throws
+  // geosem::Error naming `where` for a state of other options' shape.
+  nlohmann::json StateJson() const;
+  static DepthEvaluator FromStateJson(const nlohmann::json& state, const DepthMetricsOptions& options,
+                                      const std::string& where);
+
  private:
   DepthMetricsOptions options_;
-  size_t frames_ = 0, evaluated_ = 0, predicted_ = 0, predicted_raw_ = 0;
+  size_t frames_ = 0, evaluated_ = 0, predicted_ = 0, predicted_raw_ = 0, delta_ = 0;
   double sum_rel_ = 0, sum_sq_ = 0, sum_abs_ = 0;
   std::vector<size_t> under_;
   std::vector<size_t> bin_count_;
   std::vector<double> bin_sq_, bin_rel_;
+  std::vector<size_t> hist_;
 };
 
 // FillHolesBackground (the KITTI background interpolation) lives in core/depth_fill.h.

@@ -219,14 +219,16 @@ ExperimentSummary RunExperiment(const ExperimentOptions& o) {
     const std::string p = eval_dir + "/" + methods[i].name + ".json";
     if (FileExists(p)) {
       const nlohmann::json j = ReadJson(p);
-      if (j.value("stamp", "") == stamps[i] && j.value("val", nlohmann::json()) == nlohmann::json(o.val)) {
+      // depth_state 2: eval::DepthEvaluator's state (earlier caches held netexp's own statistics).
+      if (j.value("stamp", "") == stamps[i] && j.value("val", nlohmann::json()) == nlohmann::json(o.val) &&
+          j.value("depth_state", 0) == 2) {
         MethodResult& r = results[i];
         r.has_depth = j.at("has_depth");
         r.has_semantics = j.at("has_semantics");
         r.frames = j.at("frames");
         if (r.has_depth) {
-          r.own = DepthStats::FromJson(j.at("own"));
-          r.filled = DepthStats::FromJson(j.at("filled"));
+          r.own = eval::DepthEvaluator::FromStateJson(j.at("own"), DepthProtocol(false), p);
+          r.filled = eval::DepthEvaluator::FromStateJson(j.at("filled"), DepthProtocol(true), p);
         }
         if (r.has_semantics) {
           const auto& c = j.at("confusion");
@@ -289,10 +291,10 @@ ExperimentSummary RunExperiment(const ExperimentOptions& o) {
           const DepthImage& raw = di == "none" ? DepthImage() : raws[di][j];
           ++r.frames;
           if (methods[i].arch.empty()) {
-            AddDepthFrame(raw, view.depth, view.labels, &r.own, &r.filled);
+            AddDepthFrame(raw, view.depth, view.labels, &r.own, &r.filled, v.seq.Path(view.cam, view.frame, "_dmap.bin"));
           } else {
             const net::Prediction p = preds[i]->Predict(view.rgb, raw);
-            if (r.has_depth) AddDepthFrame(p.depth, view.depth, view.labels, &r.own, &r.filled);
+            if (r.has_depth) AddDepthFrame(p.depth, view.depth, view.labels, &r.own, &r.filled, v.seq.Path(view.cam, view.frame, "_dmap.bin"));
             if (r.has_semantics) {
               LabelImage g = view.labels;
               for (auto& id : g.vec()) id = ClassTable::ToChallengeId(id);
@@ -309,12 +311,13 @@ ExperimentSummary RunExperiment(const ExperimentOptions& o) {
       nlohmann::json j;
       j["stamp"] = stamps[i];
       j["val"] = o.val;
+      j["depth_state"] = 2;
       j["has_depth"] = r.has_depth;
       j["has_semantics"] = r.has_semantics;
       j["frames"] = r.frames;
       if (r.has_depth) {
-        j["own"] = r.own.ToJson();
-        j["filled"] = r.filled.ToJson();
+        j["own"] = r.own.StateJson();
+        j["filled"] = r.filled.StateJson();
       }
       if (r.has_semantics) {
         nlohmann::json c = nlohmann::json::array();

@@ -115,64 +115,17 @@ std::vector<MethodSpec> Table3Methods() {
 
 // ---------------------------------------------------------------- depth statistics
 
-void DepthStats::AddPixel(float pred, float gt) {
-  ++evaluated;
-  if (!(pred > 0 && std::isfinite(pred))) return;
-  ++predicted;
-  const double e = std::abs(double(pred) - gt);
-  sum_rel += e / gt;
-  sum_sq += e * e;
-  if (std::max(double(pred) / gt, double(gt) / pred) < 1.25) ++delta1;
-  err_hist[std::min<size_t>(kErrBins, size_t(e / kErrBin))]++;
-  const int k = std::min(9, int(gt));
-  bin_n[k]++;
-  bin_sq[k] += e * e;
+eval::DepthMetricsOptions DepthProtocol(bool filled) {
+  eval::DepthMetricsOptions o = eval::DepthMetricsOptions::SurfaceProtocol(filled);
+  o.error_histogram_bin_m = 0.01;  // Fig. 4: |error| < t for t = 0 .. 3 m in 5 cm steps
+  o.error_histogram_bins = 300;
+  return o;
 }
 
-double DepthStats::Rms() const { return predicted ? std::sqrt(sum_sq / predicted) : NAN; }
-
-double DepthStats::FractionUnder(double t) const {
-  if (!evaluated) return NAN;
-  const int m = std::min(kErrBins, int(std::lround(t / kErrBin)));
-  uint64_t n = 0;
-  for (int i = 0; i < m; ++i) n += err_hist[i];
-  return double(n) / evaluated;
-}
-
-double DepthStats::BinRms(int k) const { return bin_n[k] ? std::sqrt(bin_sq[k] / bin_n[k]) : NAN; }
-
-nlohmann::json DepthStats::ToJson() const {
-  return {{"evaluated", evaluated}, {"predicted", predicted}, {"sum_rel", sum_rel}, {"sum_sq", sum_sq},
-          {"delta1", delta1},       {"err_hist", err_hist},   {"bin_n", bin_n},     {"bin_sq", bin_sq}};
-}
-
-DepthStats DepthStats::FromJson(const nlohmann::json& j) {
-  DepthStats s;
-  s.evaluated = j.at("evaluated");
-  s.predicted = j.at("predicted");
-  s.sum_rel = j.at("sum_rel");
-  s.sum_sq = j.at("sum_sq");
-  s.delta1 = j.at("delta1");
-  s.err_hist = j.at("err_hist").get<std::vector<uint64_t>>();
-  s.bin_n = j.at("bin_n").get<std::vector<uint64_t>>();
-  s.bin_sq = j.at("bin_sq").get<std::vector<double>>();
-  GEOSEM_CHECK(s.err_hist.size() == size_t(kErrBins + 1) && s.bin_n.size() == 10 && s.bin_sq.size() == 10,
-               "depth statistics of the wrong size");
-  return s;
-}
-
-void AddDepthFrame(const DepthImage& pred, const DepthImage& gt, const LabelImage& labels, DepthStats* own,
-                   DepthStats* filled) {
-  GEOSEM_CHECK(pred.SameSize(gt) && labels.SameSize(gt), "AddDepthFrame: prediction, GT depth and labels differ in size");
-  const DepthImage fill = FillHolesBackground(pred);
-  for (size_t i = 0; i < gt.size(); ++i) {
-    const float z = gt.data()[i];
-    const uint8_t id = ClassTable::ToChallengeId(labels.data()[i]);
-    if (id == ClassTable::kUnknown || id == ClassTable::kBackground) continue;
-    if (!(z >= 0.5f && z <= 10.f && std::isfinite(z))) continue;
-    own->AddPixel(pred.data()[i], z);
-    filled->AddPixel(fill.data()[i], z);
-  }
+void AddDepthFrame(const DepthImage& pred, const DepthImage& gt, const LabelImage& labels, eval::DepthEvaluator* own,
+                   eval::DepthEvaluator* filled, const std::string& where) {
+  own->Add(pred, gt, where, &labels);
+  filled->Add(pred, gt, where, &labels);
 }
 
 // ---------------------------------------------------------------- writers
@@ -187,8 +140,9 @@ std::string Fmt(const nlohmann::json& v, const char* f) {
   return buf;
 }
 
-nlohmann::json DepthProtocolJson(const DepthStats& s) {
-  return {{"rel", Num(s.Rel())}, {"rms_m", Num(s.Rms())}, {"delta_1_25", Num(s.Delta1())}, {"density", Num(s.Density())},
+nlohmann::json DepthProtocolJson(const eval::DepthEvaluator& e) {
+  const eval::DepthMetrics s = e.Result();
+  return {{"rel", Num(s.abs_rel)}, {"rms_m", Num(s.rms_m)}, {"delta_1_25", Num(s.delta_1_25)}, {"density", Num(s.density)},
           {"evaluated_pixels", s.evaluated}};
 }
 }  // namespace
@@ -328,10 +282,12 @@ std::string WriteFig4(const std::vector<MethodResult>& rows, const std::string& 
           "|depth error| < t\n# t_m";
     for (auto* r : m) os << " " << r->spec.name;
     os << "\n";
+    std::vector<eval::DepthMetrics> filled;
+    for (auto* r : m) filled.push_back(r->filled.Result());
     for (int i = 0; i <= 60; ++i) {
       const double t = i * 0.05;
       os << t;
-      for (auto* r : m) os << " " << r->filled.FractionUnder(t);
+      for (const auto& f : filled) os << " " << f.FractionUnder(t);
       os << "\n";
     }
   });
@@ -342,7 +298,7 @@ std::string WriteFig4(const std::vector<MethodResult>& rows, const std::string& 
     for (int k = 0; k < 10; ++k) {
       os << (k == 0 ? 0.75 : k + 0.5);
       for (auto* r : m) {
-        const double v = r->filled.BinRms(k);
+        const double v = r->filled.Result().bin_rms_m[k];
         os << " " << (std::isfinite(v) ? std::to_string(v) : std::string("NaN"));
       }
       os << "\n";

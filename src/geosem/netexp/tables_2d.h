@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "geosem/core/image.h"
+#include "geosem/eval/depth_metrics.h"
 #include "geosem/eval/semantic_metrics.h"
 
 namespace geosem::netexp {
@@ -54,42 +55,22 @@ struct MethodSpec {
 std::vector<MethodSpec> Table2Methods();  // raw SGBM, raw ELAS, D3-Net, FuseNet-D, MT SGBM, MT ELAS, MT non-residual
 std::vector<MethodSpec> Table3Methods();  // U-Net, FuseNet, MT SGBM, MT ELAS
 
-// Depth statistics of one method under one protocol, pooled over pixels of all frames: GT-valid
-// pixels of classes 1-8 with GT in [0.5, 10] m.
-struct DepthStats {
-  static constexpr double kErrBin = 0.01;  // |error| histogram bin (m)
-  static constexpr int kErrBins = 300;     // 0 .. 3 m, then one overflow bin
-  uint64_t evaluated = 0;  // GT-valid pixels in range
-  uint64_t predicted = 0;  // of those, with a valid prediction
-  double sum_rel = 0, sum_sq = 0;
-  uint64_t delta1 = 0;     // max(d / gt, gt / d) < 1.25
-  std::vector<uint64_t> err_hist = std::vector<uint64_t>(kErrBins + 1, 0);
-  std::vector<uint64_t> bin_n = std::vector<uint64_t>(10, 0);  // per 1 m GT bin [k, k+1), k = 0..9
-  std::vector<double> bin_sq = std::vector<double>(10, 0);
-
-  void AddPixel(float pred, float gt);  // gt already known valid and in range; pred <= 0 / NaN = missing
-  double Rel() const { return predicted ? sum_rel / predicted : NAN; }
-  double Rms() const;
-  double Delta1() const { return predicted ? double(delta1) / predicted : NAN; }
-  double Density() const { return evaluated ? double(predicted) / evaluated : NAN; }
-  // Fraction of evaluated pixels (missing = over) with |error| < t, t a multiple of kErrBin <= 3 m.
-  double FractionUnder(double t) const;
-  double BinRms(int k) const;  // NaN for an empty bin
-  nlohmann::json ToJson() const;
-  static DepthStats FromJson(const nlohmann::json& j);
-};
+// The depth protocol of Tables 2 / 3 and Fig. 4: eval::DepthEvaluator (the one depth metric)
+// over GT-valid pixels of classes 1-8 in 0.5-10 m (DepthMetricsOptions::SurfaceProtocol), on the
+// prediction's own pixels (`filled` = false) or with its holes filled by the KITTI background
+// interpolation (true), with a 1 cm |error| histogram to 3 m for Fig. 4's curve.
+eval::DepthMetricsOptions DepthProtocol(bool filled);
 
 // Adds one frame to both protocols: `own` over the prediction's own pixels, `filled` over all
-// GT-valid pixels with the prediction's holes filled by the KITTI background interpolation
-// (core/depth_fill.h). GT depth counts where its label is a class 1-8 and 0.5 <= z <= 10 m.
-void AddDepthFrame(const DepthImage& pred, const DepthImage& gt, const LabelImage& gt_labels, DepthStats* own,
-                   DepthStats* filled);
+// GT-valid pixels with the prediction's holes filled (DepthProtocol).
+void AddDepthFrame(const DepthImage& pred, const DepthImage& gt, const LabelImage& gt_labels, eval::DepthEvaluator* own,
+                   eval::DepthEvaluator* filled, const std::string& where = "depth evaluation");
 
 // Everything measured of one method on the held-out scene.
 struct MethodResult {
   MethodSpec spec;
   bool has_depth = false, has_semantics = false;
-  DepthStats own, filled;
+  eval::DepthEvaluator own{DepthProtocol(false)}, filled{DepthProtocol(true)};
   eval::ConfusionMatrix confusion;
   int frames = 0;
   nlohmann::json train;  // seconds, steps, parameters (empty for raw stereo)

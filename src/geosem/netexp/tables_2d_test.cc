@@ -48,29 +48,38 @@ TEST(Tables2d, Table2ReproducesHandComputedDepthMetrics) {
   r.has_depth = true;
   r.frames = 1;
   AddDepthFrame(pred, gt, lab, &r.own, &r.filled);
+  const eval::DepthMetrics own = r.own.Result(), filled = r.filled.Result();
   // Own pixels: errors 0.1, 0, 2 over GT 1, 4, 8.
-  EXPECT_EQ(r.own.evaluated, 4u);
-  EXPECT_EQ(r.own.predicted, 3u);
-  EXPECT_NEAR(r.own.Rel(), (0.1 + 0 + 0.25) / 3, 1e-6);
-  EXPECT_NEAR(r.own.Rms(), std::sqrt((0.01 + 0 + 4) / 3), 1e-6);
-  EXPECT_NEAR(r.own.Delta1(), 2.0 / 3, 1e-9);  // 8 / 6 = 1.33 fails
-  EXPECT_NEAR(r.own.Density(), 0.75, 1e-9);
+  EXPECT_EQ(own.evaluated, 4u);
+  EXPECT_EQ(own.predicted, 3u);
+  EXPECT_NEAR(own.abs_rel, (0.1 + 0 + 0.25) / 3, 1e-6);
+  EXPECT_NEAR(own.rms_m, std::sqrt((0.01 + 0 + 4) / 3), 1e-6);
+  EXPECT_NEAR(own.delta_1_25, 2.0 / 3, 1e-9);  // 8 / 6 = 1.33 fails
+  EXPECT_NEAR(own.density, 0.75, 1e-9);
   // Filled: the hole is 4.0 against GT 2 (error 2).
-  EXPECT_NEAR(r.filled.Rel(), (0.1 + 1.0 + 0 + 0.25) / 4, 1e-6);
-  EXPECT_NEAR(r.filled.Rms(), std::sqrt((0.01 + 4 + 0 + 4) / 4), 1e-6);
-  EXPECT_NEAR(r.filled.Delta1(), 0.5, 1e-9);
-  EXPECT_NEAR(r.filled.Density(), 1.0, 1e-9);
+  EXPECT_NEAR(filled.abs_rel, (0.1 + 1.0 + 0 + 0.25) / 4, 1e-6);
+  EXPECT_NEAR(filled.rms_m, std::sqrt((0.01 + 4 + 0 + 4) / 4), 1e-6);
+  EXPECT_NEAR(filled.delta_1_25, 0.5, 1e-9);
+  EXPECT_NEAR(filled.density, 1.0, 1e-9);
   // Fig. 4: fraction under 0.5 m (0.1 and 0 of 4), RMS per GT bin (GT 1 m -> bin [1, 2)).
-  EXPECT_NEAR(r.filled.FractionUnder(0.5), 0.5, 1e-9);
-  EXPECT_NEAR(r.filled.FractionUnder(1.0), 0.5, 1e-9);
-  EXPECT_NEAR(r.filled.FractionUnder(3.0), 1.0, 1e-9);
-  EXPECT_NEAR(r.own.FractionUnder(3.0), 0.75, 1e-9);  // the hole counts as over every threshold
-  EXPECT_NEAR(r.own.BinRms(1), 0.1, 1e-6);
-  EXPECT_NEAR(r.own.BinRms(8), 2.0, 1e-6);
-  EXPECT_TRUE(std::isnan(r.own.BinRms(2)));  // the hole
-  // The JSON round trip and the writers.
-  const DepthStats back = DepthStats::FromJson(r.own.ToJson());
-  EXPECT_DOUBLE_EQ(back.Rms(), r.own.Rms());
+  EXPECT_NEAR(filled.FractionUnder(0.5), 0.5, 1e-9);
+  EXPECT_NEAR(filled.FractionUnder(1.0), 0.5, 1e-9);
+  EXPECT_NEAR(filled.FractionUnder(3.0), 1.0, 1e-9);
+  EXPECT_NEAR(own.FractionUnder(3.0), 0.75, 1e-9);  // the hole counts as over every threshold
+  EXPECT_NEAR(own.bin_rms_m[1], 0.1, 1e-6);
+  EXPECT_NEAR(own.bin_rms_m[8], 2.0, 1e-6);
+  EXPECT_TRUE(std::isnan(own.bin_rms_m[2]));  // the hole
+  // The state's JSON round trip resumes exactly, and the writers.
+  eval::DepthEvaluator back = eval::DepthEvaluator::FromStateJson(r.own.StateJson(), DepthProtocol(false), "test");
+  EXPECT_DOUBLE_EQ(back.Result().rms_m, own.rms_m);
+  back.Add(pred, gt, "again", &lab);
+  eval::DepthEvaluator twice(DepthProtocol(false)), unused(DepthProtocol(true));
+  AddDepthFrame(pred, gt, lab, &twice, &unused);
+  twice.Add(pred, gt, "again", &lab);
+  EXPECT_EQ(back.StateJson(), twice.StateJson());
+  EXPECT_NE(ErrorOf([&] { eval::DepthEvaluator::FromStateJson(r.own.StateJson(), eval::DepthMetricsOptions{}, "c.json"); })
+                .find("c.json: depth evaluation state of another shape"),
+            std::string::npos);
   const nlohmann::json t = Table2Json({r}, {{"budget_text", "epochs=1"}});
   ASSERT_EQ(t["rows"].size(), 1u);
   EXPECT_NEAR(t["rows"][0]["own_pixels"]["rel"].get<double>(), 0.35 / 3, 1e-6);
