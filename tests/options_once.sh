@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Settings declared once (core/options.h): the fusion flags that geosem run and geosem fuse share
-# read the same in both --help texts (the one intended difference: --min-weight's default, 4 for
+# read the same in both --help texts, the network's in run, infer and experiment (the one intended difference: --min-weight's default, 4 for
 # the network pipeline and 2 for files, FileFusionDefaults), and the Python Mapper's docstring
 # lists fuse's defaults from the same declaration.
 #   tests/options_once.sh BUILD/geosem [BUILD/python]
@@ -14,6 +14,14 @@ for f in --voxel --trunc --max-weight --weight-ref-depth --alloc-stride --max-ju
   r=$(flag_line run "$f"); u=$(flag_line fuse "$f")
   [ -n "$r" ] || fail "run --help has no $f"
   [ "$r" = "$u" ] || fail "$f differs: run '$r', fuse '$u'"
+done
+# The network's settings read the same in run, infer and experiment.
+for f in --model --device --flip-average --full-res-raw; do
+  r=$(flag_line run "$f")
+  for c in infer "experiment table4"; do
+    u=$("$B" $c --help | grep -E "^ +$f " | sed 's/  */ /g')
+    [ "$r" = "$u" ] || fail "$f differs: run '$r', $c '$u'"
+  done
 done
 r=$(flag_line run --min-weight); u=$(flag_line fuse --min-weight)
 [ "${r/FLOAT=4/FLOAT=2}" = "$u" ] || fail "--min-weight: run '$r', fuse '$u' (only the default may differ)"

@@ -127,10 +127,13 @@ inline std::string CamListString(const std::vector<int>& cams) {
 // `--weighting constant|inverse-square` (fuse, run); throws geosem::Error naming the flag.
 // The flags of settings declared in the library (core/options.h): one CLI11 option per setting,
 // its default the field's value now. Returns each flag's option (count() > 0: given).
-inline std::map<std::string, CLI::Option*> AddFlags(CLI::App& app, const OptionList& list) {
+// `only`: just these flags of the list (empty: all).
+inline std::map<std::string, CLI::Option*> AddFlags(CLI::App& app, const OptionList& list,
+                                                    const std::vector<std::string>& only = {}) {
   std::map<std::string, CLI::Option*> out;
   for (const OptionSpec& s : list.specs())
-    out[s.flag] = std::visit(
+    if (only.empty() || std::find(only.begin(), only.end(), s.flag) != only.end())
+      out[s.flag] = std::visit(
         [&](auto* field) -> CLI::Option* {
           using T = std::remove_pointer_t<decltype(field)>;
           if constexpr (std::is_same_v<T, bool>) return app.add_flag(s.flag, *field, s.help);
@@ -138,6 +141,12 @@ inline std::map<std::string, CLI::Option*> AddFlags(CLI::App& app, const OptionL
         },
         s.field);
   return out;
+}
+
+// run's and fuse's --min-weight: not given, it is relaxed on short sequences (SemanticMapperOptions::adapt_min_weight).
+inline OptionList WithAdaptiveMinWeight(OptionList list) {
+  return list.AppendHelp("--min-weight",
+                         " (not given: relaxed on short sequences that see too few voxels this often, with a warning)");
 }
 
 inline DepthWeighting ParseWeighting(const std::string& s) { return pipeline::ParseWeighting(s); }

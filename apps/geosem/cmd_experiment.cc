@@ -35,17 +35,14 @@ void AddCommon(CLI::App& app, ExperimentOptions* a) {
   app.add_option("--scene", a->scene, "Garden scene to render (0288 is held out from training)")->capture_default_str();
   app.add_option("--env", a->env, "Lighting of the rendered garden")->capture_default_str();
   app.add_option("--frames", a->frames, "Rig positions to render / use")->capture_default_str();
-  app.add_option("--model", a->model, "Network model (default: the shipped one)");
+  // The network's and the fusion's settings as declared in the library (run has the same flags).
+  cli::AddFlags(app, pipeline::NetworkOptions(&a->net));
+  cli::AddFlags(app, pipeline::FusionOptions(&a->fusion), {"--min-weight"});
   app.add_option("--pairs", a->pairs, "Stereo pairs of the rig")->delimiter(',')->default_str("0,1,2,3,4");
   app.add_option("--gradient", a->gradient, "Gradient filter threshold (|grad d|/d)")->capture_default_str();
   app.add_option("--erosion-radius", a->erosion_radius, "Erosion radius (pixels)")->capture_default_str();
-  app.add_option("--min-weight", a->min_weight, "Evidence filter: voxels below this weight removed")
-      ->capture_default_str();
   app.add_flag("--stereo-support", a->stereo_support,
                "Network depth only where the raw stereo depth is valid (the stereo-support filter)");
-  app.add_flag("--full-res-raw", a->full_res_raw,
-               "Network depth: add the upsampled correction to the full-resolution raw depth");
-  app.add_flag("--flip-average", a->flip_average, "Network mirror test-time averaging (2x network time)");
   app.add_option("--net-work-size", a->net_work_size, "Network working resolution WxH (default: the model's)");
   app.add_flag("--quiet", a->quiet, "No progress lines");
 }

@@ -212,7 +212,7 @@ geosem::cli::Registrar reg(
        app.add_option("--first-frame", a->first_frame, "First frame number (-1 = from the start)")->capture_default_str();
        app.add_option("--last-frame", a->last_frame, "Last frame number (-1 = to the end)")->capture_default_str();
        app.add_option("--frame-step", a->frame_step, "Use every n-th frame")->capture_default_str();
-       const auto fusion = cli::AddFlags(app, pipeline::FusionOptions(&a->mapping));
+       const auto fusion = cli::AddFlags(app, cli::WithAdaptiveMinWeight(pipeline::FusionOptions(&a->mapping)));
        app.add_option("--weighting", a->weighting, "constant or inverse-square")->capture_default_str();
        app.add_flag("--bayes", a->bayes, "Bayesian log-probability label fusion instead of averaging");
        app.add_flag("--incremental", a->mapping.incremental, "Mesh the dirty blocks after every depth map");

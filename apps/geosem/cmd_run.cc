@@ -271,7 +271,7 @@ geosem::cli::Registrar reg(
        app.add_option("--out", a->out, "Output folder")->required();
        // The fusion and network settings are declared once, in the library (FusionOptions,
        // NetworkOptions: flag, help, and the field whose value is the default).
-       const auto fusion = cli::AddFlags(app, pipeline::FusionOptions(o.get()));
+       const auto fusion = cli::AddFlags(app, cli::WithAdaptiveMinWeight(pipeline::FusionOptions(o.get())));
        cli::AddFlags(app, pipeline::NetworkOptions(o.get()));
        app.add_option("--net-threads", o->net_threads, "LibTorch threads (0 = all cores)")->capture_default_str();
        app.add_option("--check-stereo", o->check_stereo,

@@ -24,6 +24,12 @@ std::string OptionSpec::ValueString() const {
   return os.str();
 }
 
+OptionList& OptionList::AppendHelp(const std::string& flag, const std::string& text) {
+  for (auto& s : specs_)
+    if (s.flag == flag) s.help += text;
+  return *this;
+}
+
 const OptionSpec* OptionList::Find(const std::string& name) const {
   for (const auto& s : specs_)
     if (s.flag == name || s.Name() == name) return &s;

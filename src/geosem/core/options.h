@@ -28,6 +28,8 @@ class OptionList {
     specs_.push_back({flag, help, field});
     return *this;
   }
+  // A front end's note after a setting's help (e.g. what the CLI does when it is not given).
+  OptionList& AppendHelp(const std::string& flag, const std::string& text);
   const std::vector<OptionSpec>& specs() const { return specs_; }
   // By flag ("--max-weight") or keyword ("max_weight"); nullptr when not declared.
   const OptionSpec* Find(const std::string& name) const;

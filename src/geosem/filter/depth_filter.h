@@ -46,7 +46,10 @@ struct DepthFilterOptions {
 
   // The named presets of `geosem run --filter`: none | gradient | erosion (gradient + erosion
   // by `radius`). Background removal is on in all three.
-  static DepthFilterOptions Preset(const std::string& name, double gradient = 0.05, int radius = 2);
+  static constexpr double kPaperGradient = 0.05;  // the paper's relative-gradient threshold
+  static constexpr int kDefaultErosionRadius = 2;   // the erosion preset's radius (pixels)
+  static DepthFilterOptions Preset(const std::string& name, double gradient = kPaperGradient,
+                                   int radius = kDefaultErosionRadius);
 
   void Check() const;  // throws geosem::Error naming the bad field
   std::string ToString() const;

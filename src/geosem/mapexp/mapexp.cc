@@ -67,14 +67,14 @@ struct Setting {
   bool Support(const ExperimentOptions& a) const { return support >= 0 ? support == 1 : a.stereo_support; }
   double Gradient(const ExperimentOptions& a) const { return gradient >= 0 ? gradient : a.gradient; }
   int Radius(const ExperimentOptions& a) const { return erosion_radius >= 0 ? erosion_radius : a.erosion_radius; }
-  double MinWeight(const ExperimentOptions& a) const { return min_weight >= 0 ? min_weight : a.min_weight; }
+  double MinWeight(const ExperimentOptions& a) const { return min_weight >= 0 ? min_weight : a.fusion.min_weight; }
   std::string Key(const ExperimentOptions& a) const {
     std::ostringstream os;
     os << "depth=" << depth << " labels=" << labels << " filter=" << filter << " range=0.5," << max_range
        << " voxel=" << voxel << " gradient=" << Gradient(a) << " erosion=" << Radius(a)
        << " min_weight=" << MinWeight(a) << " support=" << Support(a) << " frames=" << a.frames
-       << " pairs=" << a.pairs.size() << " model=" << a.model_id << " full_res_raw=" << a.full_res_raw
-       << " flip_average=" << a.flip_average;
+       << " pairs=" << a.pairs.size() << " model=" << a.model_id << " full_res_raw=" << a.net.full_res_raw
+       << " flip_average=" << a.net.flip_average;
     if (!a.net_work_size.empty()) os << " net_work_size=" << a.net_work_size;
     if (agree > 0) os << " agree=" << agree << " agree_source=" << agree_source;
     return os.str();
@@ -97,7 +97,7 @@ class Experiment {
  public:
   explicit Experiment(const ExperimentOptions& a) : a_(a) {
     GEOSEM_CHECK(!a.out.empty(), "--out is required");
-    a_.model_id = ModelId(a.model);
+    a_.model_id = ModelId(a.net.model);
     GEOSEM_CHECK(a.frames >= 1 && a.frames <= 200, "--frames must be in 1..200, got ", a.frames);
     {
       // The experiment folder holds rendered data, per-setting results and tables: never on an
@@ -105,7 +105,7 @@ class Experiment {
       // of OUT/data/<sequence> into a user's dataset).
       OutputGuard guard;
       if (!a.sequence.empty()) guard.InputFolder(a.sequence, "--sequence");
-      if (!a.model.empty()) guard.InputFile(a.model, "--model");
+      if (!a.net.model.empty()) guard.InputFile(a.net.model, "--model");
       guard.OutputFolder(a.out, "--out");
       guard.Check();
       if (FileExists(a.out)) io::RefuseLinksBelow(a.out, "--out");
@@ -257,9 +257,10 @@ class Experiment {
     std::unique_ptr<pipeline::Perception> net;
     if (first) {
       pipeline::PerceptionOptions o;  // network depth + probabilities, unfiltered
-      o.model = a_.model;
-      o.full_res_raw = a_.full_res_raw;
-      o.flip_average = a_.flip_average;
+      o.model = a_.net.model;
+      o.device = a_.net.device;
+      o.full_res_raw = a_.net.full_res_raw;
+      o.flip_average = a_.net.flip_average;
       o.net_work_width = a_.net_work_width;
       o.net_work_height = a_.net_work_height;
       o.filter = filter::DepthFilterOptions::Preset("none");
@@ -495,7 +496,8 @@ std::string RunTimings(const ExperimentOptions& a, int timing_frames) {
     // Warm-up, not timed: the first network passes of a process allocate (measured: the first
     // setting's median network time was 2.4x the others' without it).
     pipeline::MapperOptions o;
-    o.model = a.model;
+    o.model = a.net.model;
+    o.device = a.net.device;
     pipeline::Mapper m(o);
     pipeline::SequenceSourceOptions so;
     so.last_frame = e.sequence().frames().front();
@@ -505,7 +507,8 @@ std::string RunTimings(const ExperimentOptions& a, int timing_frames) {
   for (double voxel : {0.03, 0.05, 0.10})
     for (double range : {5.0, 10.0}) {
       pipeline::MapperOptions o;
-      o.model = a.model;
+      o.model = a.net.model;
+      o.device = a.net.device;
       o.map.voxel_size = voxel;
       o.integrate.max_range = range;
       o.filter = filter::DepthFilterOptions::Preset("gradient", a.gradient, a.erosion_radius);

@@ -28,14 +28,15 @@ struct ExperimentOptions {
   int scene = 288;
   std::string env = "clear";
   int frames = 10;
-  std::string model;
+  // The network's settings (--model, --device, --flip-average, --full-res-raw) and the fusion's
+  // --min-weight: the pipeline's declared settings (pipeline::NetworkOptions / FusionOptions),
+  // with the pipeline's defaults.
+  pipeline::PerceptionOptions net;
+  pipeline::SemanticMapperOptions fusion;
   std::vector<int> pairs = {0, 1, 2, 3, 4};
-  double gradient = 0.05;
-  int erosion_radius = 2;
-  double min_weight = pipeline::MapperOptions().min_weight;  // the pipeline's default
+  double gradient = filter::DepthFilterOptions::kPaperGradient;
+  int erosion_radius = filter::DepthFilterOptions::kDefaultErosionRadius;
   bool stereo_support = false;
-  bool full_res_raw = false;
-  bool flip_average = false;
   std::string net_work_size;  // WxH as given ("" = the model's); part of each setting's key
   int net_work_width = 0, net_work_height = 0;  // the same, parsed (0 = the model's)
   bool quiet = false;

@@ -23,8 +23,8 @@ void ApplyRunChoices(const RunChoices& c, MapperOptions* o) {
   o->integrate.weighting = ParseWeighting(c.weighting);  // weight_ref_depth: checked by the Mapper
   // The preset's thresholds, or the values given (checked under their names: a NaN or negative
   // --gradient is refused, never replaced by the default).
-  const double gradient = c.gradient.value_or(0.05);
-  const int radius = c.erosion_radius.value_or(2);
+  const double gradient = c.gradient.value_or(filter::DepthFilterOptions::kPaperGradient);
+  const int radius = c.erosion_radius.value_or(filter::DepthFilterOptions::kDefaultErosionRadius);
   GEOSEM_CHECK(std::isfinite(gradient) && gradient >= 0, "--gradient must be a relative threshold >= 0 (0 = off), got ",
                gradient);
   o->filter = filter::DepthFilterOptions::Preset(c.filter, gradient, radius);

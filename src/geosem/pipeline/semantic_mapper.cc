@@ -14,10 +14,7 @@ OptionList FusionOptions(SemanticMapperOptions* o) {
   OptionList l;
   l.Add("--voxel", "Voxel size in metres", &o->map.voxel_size)
       .Add("--trunc", "Truncation in metres (0 = 3 voxels)", &o->integrate.truncation)
-      .Add("--min-weight",
-           "Evidence filter: remove voxels observed fewer times than this at the end (CLI, not given: relaxed on short "
-           "sequences that see too few voxels this often, with a warning)",
-           &o->min_weight)
+      .Add("--min-weight", "Evidence filter: remove voxels observed fewer times than this at the end", &o->min_weight)
       .Add("--max-weight", "Weight cap in observations", &o->integrate.max_weight)
       .Add("--weight-ref-depth", "Reference depth (m) of --weighting inverse-square: weight min(1, (ref/d)^2)",
            &o->integrate.weight_ref_depth)
