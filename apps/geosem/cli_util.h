@@ -149,6 +149,17 @@ inline OptionList WithAdaptiveMinWeight(OptionList list) {
                          " (not given: relaxed on short sequences that see too few voxels this often, with a warning)");
 }
 
+// A list default as the flag takes it ("0.5,5"): the help shows the struct's own value.
+template <typename T>
+std::string ListDefault(const std::vector<T>& v) {
+  std::ostringstream os;
+  for (size_t i = 0; i < v.size(); ++i) os << (i ? "," : "") << v[i];
+  return os.str();
+}
+
+// The depth range default, from the integrator's.
+inline std::vector<double> DefaultRange() { return {IntegratorOptions().min_range, IntegratorOptions().max_range}; }
+
 inline DepthWeighting ParseWeighting(const std::string& s) { return pipeline::ParseWeighting(s); }
 
 // Option validators with plain messages ("must be > 0, got -3"; CLI11's own print the range up

@@ -38,7 +38,7 @@ void AddCommon(CLI::App& app, ExperimentOptions* a) {
   // The network's and the fusion's settings as declared in the library (run has the same flags).
   cli::AddFlags(app, pipeline::NetworkOptions(&a->net));
   cli::AddFlags(app, pipeline::FusionOptions(&a->fusion), {"--min-weight"});
-  app.add_option("--pairs", a->pairs, "Stereo pairs of the rig")->delimiter(',')->default_str("0,1,2,3,4");
+  app.add_option("--pairs", a->pairs, "Stereo pairs of the rig")->delimiter(',')->default_str(cli::ListDefault(a->pairs));
   app.add_option("--gradient", a->gradient, "Gradient filter threshold (|grad d|/d)")->capture_default_str();
   app.add_option("--erosion-radius", a->erosion_radius, "Erosion radius (pixels)")->capture_default_str();
   app.add_flag("--stereo-support", a->stereo_support,

@@ -45,7 +45,7 @@ struct FuseArgs {
   std::string sequence;                 // sequence folder (required)
   std::string depth = "gt";             // "gt" (_dmap.bin of the sequence) or a folder of _dmap.bin
   std::string labels = "gt";            // "gt" (_gtr.png), "none", or a folder of _sem.png
-  std::vector<double> range = {0.5, 5.0};  // depth range min,max in metres
+  std::vector<double> range = cli::DefaultRange();  // depth range min,max in metres
   std::vector<int> cams = {0, 2, 4, 6, 8};  // cameras to fuse (left eyes by default)
   std::string out;                      // output folder (required)
   int first_frame = -1;                 // first frame number to use (-1 = all)
@@ -206,8 +206,8 @@ geosem::cli::Registrar reg(
        app.add_option("--labels", a->labels, "gt (_gtr.png), none, or a folder DIR/vcam_k/..._sem.png")
            ->capture_default_str();
        app.add_option("--range", a->range, "Depth range min,max in metres")->delimiter(',')->expected(2)
-           ->default_str("0.5,5");
-       app.add_option("--cams", a->cams, "Cameras to fuse, comma separated")->delimiter(',')->default_str("0,2,4,6,8");
+           ->default_str(cli::ListDefault(a->range));
+       app.add_option("--cams", a->cams, "Cameras to fuse, comma separated")->delimiter(',')->default_str(cli::ListDefault(a->cams));
        app.add_option("--out", a->out, "Output folder")->required();
        app.add_option("--first-frame", a->first_frame, "First frame number (-1 = from the start)")->capture_default_str();
        app.add_option("--last-frame", a->last_frame, "Last frame number (-1 = to the end)")->capture_default_str();

@@ -63,7 +63,7 @@ struct RunArgs {
   std::string out;
   pipeline::RunChoices choices;  // --depth, --labels, --filter, --gradient, --range, ... (run_options.h)
   std::vector<int> pairs = {0, 1, 2, 3, 4};
-  std::vector<double> range = {0.5, 5.0};
+  std::vector<double> range = cli::DefaultRange();
   int save_frames = 5;
   bool no_eval = false;
   std::string gt;  // GT cloud (default: <sequence root>/model_10mm_<scene>.ply when it exists)
@@ -280,7 +280,7 @@ geosem::cli::Registrar reg(
        app.add_option("--depth", a->choices.depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
        app.add_option("--labels", a->choices.labels, "Labels fused: net, gt or none")->capture_default_str();
        CLI::Option* f_range = app.add_option("--range", a->range, "Depth range min,max in metres")->delimiter(',')->expected(2)
-           ->default_str("0.5,5");
+           ->default_str(cli::ListDefault(a->range));
        app.add_option("--map-in", a->map_in,
                       "Continue this saved map (a run's map.gstsdf): same world frame; voxel size, truncation, range "
                       "and weighting come from it");
@@ -298,7 +298,7 @@ geosem::cli::Registrar reg(
            ->capture_default_str();
        app.add_option("--net-work-size", a->net_work_size, "Network working resolution WxH (default: the model's)");
        app.add_option("--pairs", a->pairs, "Stereo pairs of the rig to use (pair i = vcam_2i, vcam_2i+1)")
-           ->delimiter(',')->default_str("0,1,2,3,4");
+           ->delimiter(',')->default_str(cli::ListDefault(a->pairs));
        app.add_option("--first-frame", so->first_frame, "First frame number (-1 = from the start)")
            ->capture_default_str();
        app.add_option("--last-frame", so->last_frame, "Last frame number (-1 = to the end)")->capture_default_str();

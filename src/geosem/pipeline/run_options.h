@@ -25,7 +25,8 @@ struct RunChoices {
   bool bayes = false;                       // --bayes: Bayesian label fusion
   bool overlap = true;                      // not --no-overlap
   std::string weighting = "constant";       // --weighting constant|inverse-square
-  double min_range = 0.5, max_range = 5.0;  // --range min,max (metres)
+  double min_range = IntegratorOptions().min_range;  // --range min,max (metres)
+  double max_range = IntegratorOptions().max_range;
 };
 
 // "constant" | "inverse-square"; geosem::Error naming --weighting otherwise.
