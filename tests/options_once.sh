@@ -10,7 +10,7 @@ PY=${2:-$(dirname "$B")/python}
 fails=0
 fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
 flag_line() { "$B" "$1" --help | grep -E "^ +$2 " | sed 's/  */ /g'; }
-for f in --voxel --trunc --max-weight --weight-ref-depth --alloc-stride --max-jump --threads; do
+for f in --voxel --trunc --max-weight --weight-ref-depth --alloc-stride --max-jump --threads --weighting --bayes; do
   r=$(flag_line run "$f"); u=$(flag_line fuse "$f")
   [ -n "$r" ] || fail "run --help has no $f"
   [ "$r" = "$u" ] || fail "$f differs: run '$r', fuse '$u'"

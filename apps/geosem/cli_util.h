@@ -160,7 +160,6 @@ std::string ListDefault(const std::vector<T>& v) {
 // The depth range default, from the integrator's.
 inline std::vector<double> DefaultRange() { return {IntegratorOptions().min_range, IntegratorOptions().max_range}; }
 
-inline DepthWeighting ParseWeighting(const std::string& s) { return pipeline::ParseWeighting(s); }
 
 // Option validators with plain messages ("must be > 0, got -3"; CLI11's own print the range up
 // to the largest double). `bound` is "> 0" or ">= 0".

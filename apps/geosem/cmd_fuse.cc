@@ -34,6 +34,7 @@
 #include "geosem/map/map_io.h"
 #include "geosem/mesh/mesher.h"
 #include "geosem/pipeline/perception.h"
+#include "geosem/pipeline/run_options.h"
 #include "geosem/pipeline/semantic_mapper.h"
 #include "geosem/pipeline/sequence_source.h"
 
@@ -51,8 +52,7 @@ struct FuseArgs {
   int first_frame = -1;                 // first frame number to use (-1 = all)
   int last_frame = -1;                  // last frame number to use (-1 = all)
   int frame_step = 1;                   // use every n-th frame
-  std::string weighting = "constant";   // constant | inverse-square
-  bool bayes = false;                   // Bayesian log-probability fusion instead of averaging
+  pipeline::RunChoices choices;         // --weighting, --bayes (declared with run's: RunChoiceOptions)
   bool scores = false;                  // --labels DIR: fuse _scores.bin probabilities, not _sem.png
   bool quiet = false;                   // no progress line
   bool overwrite = false;               // replace a finished run in --out
@@ -69,10 +69,9 @@ struct FuseArgs {
     GEOSEM_CHECK(!cams.empty(), "--cams is empty");
     for (int c : cams) GEOSEM_CHECK(c >= 0, "--cams: camera index ", c, " is negative");
     cli::RequireDistinct(cams, "--cams", "camera");
-    GEOSEM_CHECK(std::isfinite(range[0]) && std::isfinite(range[1]) && range[0] > 0 && range[1] > range[0],
-                 "--range expects 0 < min < max metres, got ", range[0], ",", range[1]);
+    pipeline::CheckRange(range[0], range[1]);
     GEOSEM_CHECK(frame_step >= 1, "--frame-step must be >= 1, got ", frame_step);
-    cli::ParseWeighting(weighting);
+    pipeline::ParseWeighting(choices.weighting);
     GEOSEM_CHECK(depth == "gt" || FileExists(depth), "--depth: folder '", depth, "' does not exist");
     GEOSEM_CHECK(labels == "gt" || labels == "none" || FileExists(labels), "--labels: folder '", labels,
                  "' does not exist");
@@ -96,10 +95,10 @@ int RunFuse(const FuseArgs& args) {
   // stereo, no network, no depth filter.
   pipeline::SemanticMapperOptions o = args.mapping;
   if (args.labels == "none") o.map.class_ids.clear();
-  o.map.semantic_fusion = args.bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
+  o.map.semantic_fusion = args.choices.bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
   o.integrate.min_range = args.range[0];
   o.integrate.max_range = args.range[1];
-  o.integrate.weighting = cli::ParseWeighting(args.weighting);
+  o.integrate.weighting = pipeline::ParseWeighting(args.choices.weighting);
   pipeline::SemanticMapper mapper(o);
   filter::DepthFilterOptions no_filter = filter::DepthFilterOptions::Preset("none");
   no_filter.remove_background = false;
@@ -213,8 +212,7 @@ geosem::cli::Registrar reg(
        app.add_option("--last-frame", a->last_frame, "Last frame number (-1 = to the end)")->capture_default_str();
        app.add_option("--frame-step", a->frame_step, "Use every n-th frame")->capture_default_str();
        const auto fusion = cli::AddFlags(app, cli::WithAdaptiveMinWeight(pipeline::FusionOptions(&a->mapping)));
-       app.add_option("--weighting", a->weighting, "constant or inverse-square")->capture_default_str();
-       app.add_flag("--bayes", a->bayes, "Bayesian log-probability label fusion instead of averaging");
+       cli::AddFlags(app, pipeline::RunChoiceOptions(&a->choices), {"--weighting", "--bayes"});
        app.add_flag("--incremental", a->mapping.incremental, "Mesh the dirty blocks after every depth map");
        app.add_flag("--scores", a->scores,
                     "--labels DIR: fuse the class probabilities of DIR/vcam_k/..._scores.bin (geosem infer --scores)");

@@ -106,9 +106,9 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   std::optional<TsdfMap> map_in;
   if (!a.map_in.empty()) {
     map_in.emplace(LoadMap(a.map_in, &map_in_meta));
-    pipeline::ApplyMapSettings(*map_in, map_in_meta, "--map-in " + a.map_in, a.given, &o);
-    // --bayes over an averaged map is refused by StartFrom, naming both.
-    if (choices.bayes) o.map.semantic_fusion = SemanticFusion::kBayesian;
+    pipeline::GivenFusionSettings given = a.given;
+    given.semantic_fusion = choices.bayes;  // --bayes over an averaged map: StartFrom refuses it, naming both
+    pipeline::ApplyMapSettings(*map_in, map_in_meta, "--map-in " + a.map_in, given, &o);
   }
   if (!a.net_work_size.empty()) cli::ParseSize(a.net_work_size, "--net-work-size", &o.net_work_width, &o.net_work_height);
   cli::RequireDistinct(a.pairs, "--pairs", "pair");
@@ -273,29 +273,20 @@ geosem::cli::Registrar reg(
        // NetworkOptions: flag, help, and the field whose value is the default).
        const auto fusion = cli::AddFlags(app, cli::WithAdaptiveMinWeight(pipeline::FusionOptions(o.get())));
        cli::AddFlags(app, pipeline::NetworkOptions(o.get()));
+       const auto choice = cli::AddFlags(app, pipeline::RunChoiceOptions(&a->choices));
        app.add_option("--net-threads", o->net_threads, "LibTorch threads (0 = all cores)")->capture_default_str();
        app.add_option("--check-stereo", o->check_stereo,
                       "Stereo that --stereo-support / --stereo-agreement judge by: sgbm or elas (default: the "
                       "network's input; another method runs in addition)");
-       app.add_option("--depth", a->choices.depth, "Depth fused: net, sgbm, elas or gt")->capture_default_str();
-       app.add_option("--labels", a->choices.labels, "Labels fused: net, gt or none")->capture_default_str();
        CLI::Option* f_range = app.add_option("--range", a->range, "Depth range min,max in metres")->delimiter(',')->expected(2)
            ->default_str(cli::ListDefault(a->range));
        app.add_option("--map-in", a->map_in,
                       "Continue this saved map (a run's map.gstsdf): same world frame; voxel size, truncation, range "
                       "and weighting come from it");
-       app.add_option("--filter", a->choices.filter, "Depth filter: none, gradient (Background + |grad d|/d) or erosion")
-           ->capture_default_str();
        CLI::Option* grad = app.add_option("--gradient", o->filter.max_relative_gradient,
                                           "Relative depth-gradient threshold of the gradient filter (default 0.05)");
        CLI::Option* radius =
            app.add_option("--erosion-radius", o->filter.erosion_radius, "Erosion radius in pixels (default 2)");
-       app.add_flag("--stereo-support", a->choices.stereo_support,
-                    "Filter: fuse network depth only where the raw stereo depth is valid");
-       app.add_option("--stereo-agreement", a->choices.stereo_agreement,
-                      "Filter: drop network depth differing from the raw stereo depth by more than this, relative "
-                      "(0 = off)")
-           ->capture_default_str();
        app.add_option("--net-work-size", a->net_work_size, "Network working resolution WxH (default: the model's)");
        app.add_option("--pairs", a->pairs, "Stereo pairs of the rig to use (pair i = vcam_2i, vcam_2i+1)")
            ->delimiter(',')->default_str(cli::ListDefault(a->pairs));
@@ -303,11 +294,6 @@ geosem::cli::Registrar reg(
            ->capture_default_str();
        app.add_option("--last-frame", so->last_frame, "Last frame number (-1 = to the end)")->capture_default_str();
        app.add_option("--frame-step", so->frame_step, "Use every n-th rig position")->capture_default_str();
-       CLI::Option* f_weighting =
-           app.add_option("--weighting", a->choices.weighting, "Observation weight: constant or inverse-square (min(1, (ref/d)^2))")
-               ->capture_default_str();
-       app.add_flag("--hard-labels", a->choices.hard_labels, "Fuse the network's argmax labels, not its probabilities");
-       app.add_flag("--bayes", a->choices.bayes, "Bayesian log-probability label fusion instead of averaging");
        app.add_flag("--no-overlap", a->no_overlap, "Run the stages one after the other (same map)");
        app.add_flag("--skip-bad-frames", o->skip_bad_frames, "Report and skip a frame that fails, go on");
        app.add_option("--save-frames", a->save_frames, "Sample frames written to OUT/frames (0 = none)")
@@ -319,7 +305,7 @@ geosem::cli::Registrar reg(
        return [=] {
          auto given = [&](const char* flag) { return fusion.at(flag)->count() > 0; };
          a->given = {given("--voxel"),          given("--trunc"),      f_range->count() > 0,
-                     f_weighting->count() > 0, given("--max-weight"), given("--weight-ref-depth")};
+                     choice.at("--weighting")->count() > 0, given("--max-weight"), given("--weight-ref-depth")};
          o->adapt_min_weight = !given("--min-weight");
          if (grad->count() > 0) a->choices.gradient = o->filter.max_relative_gradient;
          if (radius->count() > 0) a->choices.erosion_radius = o->filter.erosion_radius;

@@ -122,8 +122,7 @@ class PyMapper {
                              "' (help(geosem.Mapper) lists them)");
     o.map.class_ids = ClassIdsFrom(classes);
     o.map.semantic_fusion = bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
-    GEOSEM_CHECK(std::isfinite(range.first) && std::isfinite(range.second) && range.first > 0 && range.second > range.first,
-                 "range expects 0 < min < max metres, got (", range.first, ", ", range.second, ")");
+    pipeline::CheckRange(range.first, range.second);
     o.integrate.min_range = range.first;
     o.integrate.max_range = range.second;
     o.integrate.weighting = pipeline::ParseWeighting(weighting);
@@ -220,21 +219,14 @@ class PyPipeline {
   explicit PyPipeline(const py::kwargs& kw) {
     pipeline::MapperOptions o;
     pipeline::RunChoices c;
-    const OptionList fusion = pipeline::FusionOptions(&o), network = pipeline::NetworkOptions(&o);
+    const OptionList choices = pipeline::RunChoiceOptions(&c), fusion = pipeline::FusionOptions(&o),
+                     network = pipeline::NetworkOptions(&o);
     for (auto [key, value] : kw) {
       const std::string k = key.cast<std::string>();
-      if (k == "depth") c.depth = value.cast<std::string>();
-      else if (k == "labels") c.labels = value.cast<std::string>();
-      else if (k == "filter") c.filter = value.cast<std::string>();
-      else if (k == "gradient") { if (!value.is_none()) c.gradient = value.cast<double>(); }
+      if (SetOption(choices, k, value) || SetOption(fusion, k, value) || SetOption(network, k, value)) continue;
+      if (k == "gradient") { if (!value.is_none()) c.gradient = value.cast<double>(); }
       else if (k == "erosion_radius") { if (!value.is_none()) c.erosion_radius = value.cast<int>(); }
-      else if (k == "stereo_support") c.stereo_support = value.cast<bool>();
-      else if (k == "stereo_agreement") c.stereo_agreement = value.cast<double>();
-      else if (k == "hard_labels") c.hard_labels = value.cast<bool>();
-      else if (k == "bayes") c.bayes = value.cast<bool>();
-      else if (k == "weighting") c.weighting = value.cast<std::string>();
       else if (k == "range") std::tie(c.min_range, c.max_range) = value.cast<std::pair<double, double>>();
-      else if (SetOption(fusion, k, value) || SetOption(network, k, value)) continue;
       else if (k == "net_work_size") {
         if (!value.is_none()) std::tie(o.net_work_width, o.net_work_height) = value.cast<std::pair<int, int>>();
       } else if (k == "incremental") o.incremental = value.cast<bool>();
@@ -352,14 +344,14 @@ the map: (vertices N x 3 float32, faces M x 3 int32, labels N uint8), each ownin
 
   static const std::string pipeline_doc = [] {
     pipeline::MapperOptions o;
+    pipeline::RunChoices c;
     return std::string(R"(geosem run's stages on one stereo pair at a time: stereo -> network -> filters -> fusion.
 
-Pipeline(**options) takes geosem run's options by their flag names with _ for -: depth
-("net"|"sgbm"|"elas"|"gt"), labels ("net"|"gt"|"none"), filter ("none"|"gradient"|"erosion"),
-gradient, erosion_radius, stereo_support, stereo_agreement, check_stereo, hard_labels, bayes,
-weighting, range=(min, max), net_work_size=(w, h), net_threads, incremental, and (with their
-defaults):
-)") + pipeline::FusionOptions(&o).Describe() + pipeline::NetworkOptions(&o).Describe();
+Pipeline(**options) takes geosem run's options by their flag names with _ for -: gradient,
+erosion_radius (the filter preset's thresholds; None: the preset's), range=(min, max),
+net_work_size=(w, h), check_stereo, net_threads, incremental, and (with their defaults):
+)") + pipeline::RunChoiceOptions(&c).Describe() + pipeline::FusionOptions(&o).Describe() +
+           pipeline::NetworkOptions(&o).Describe();
   }();
   py::class_<PyPipeline>(m, "Pipeline", pipeline_doc.c_str())
       .def(py::init<const py::kwargs&>())

@@ -256,11 +256,7 @@ class Experiment {
     pipeline::SequenceSource src(*seq_, so);
     std::unique_ptr<pipeline::Perception> net;
     if (first) {
-      pipeline::PerceptionOptions o;  // network depth + probabilities, unfiltered
-      o.model = a_.net.model;
-      o.device = a_.net.device;
-      o.full_res_raw = a_.net.full_res_raw;
-      o.flip_average = a_.net.flip_average;
+      pipeline::PerceptionOptions o = a_.net;  // network depth + probabilities, unfiltered
       o.net_work_width = a_.net_work_width;
       o.net_work_height = a_.net_work_height;
       o.filter = filter::DepthFilterOptions::Preset("none");

@@ -94,7 +94,7 @@ void ApplyMapSettings(const TsdfMap& map, const std::string& metadata, const std
   IntegratorOptions& io = o->integrate;
   if (given.voxel && o->map.voxel_size != map.voxel_size()) differs("--voxel", num(o->map.voxel_size), num(map.voxel_size()));
   o->map.voxel_size = map.voxel_size();
-  o->map.semantic_fusion = map.semantic_fusion();
+  if (!given.semantic_fusion) o->map.semantic_fusion = map.semantic_fusion();
   if (m.truncation_m) {
     const double mine = io.TruncationFor(o->map.voxel_size);
     if (given.trunc && std::abs(mine - *m.truncation_m) > 1e-12) differs("--trunc", num(mine), num(*m.truncation_m));

@@ -55,8 +55,11 @@ MapFusionSettings ReadMapFusionSettings(const std::string& metadata, const std::
 // semantic fusion, and the truncation, range, weighting and weight cap its metadata records,
 // written into `o`. A setting the caller chose itself (`given`) that differs from the map's is
 // a geosem::Error naming `where`, the flag and both values: one map, one set of fusion settings.
+// semantic_fusion: the caller chose o->map.semantic_fusion (--bayes); it is kept, and
+// SemanticMapper::StartFrom refuses a map fused the other way, naming both.
 struct GivenFusionSettings {
   bool voxel = false, trunc = false, range = false, weighting = false, max_weight = false, ref_depth = false;
+  bool semantic_fusion = false;
 };
 void ApplyMapSettings(const TsdfMap& map, const std::string& metadata, const std::string& where,
                       const GivenFusionSettings& given, SemanticMapperOptions* o);

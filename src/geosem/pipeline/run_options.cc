@@ -12,12 +12,31 @@ DepthWeighting ParseWeighting(const std::string& s) {
   return s == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
 }
 
+OptionList RunChoiceOptions(RunChoices* c) {
+  OptionList l;
+  l.Add("--depth", "Depth fused: net, sgbm, elas or gt", &c->depth)
+      .Add("--labels", "Labels fused: net, gt or none", &c->labels)
+      .Add("--filter", "Depth filter: none, gradient (Background + |grad d|/d) or erosion", &c->filter)
+      .Add("--stereo-support", "Filter: fuse network depth only where the raw stereo depth is valid", &c->stereo_support)
+      .Add("--stereo-agreement",
+           "Filter: drop network depth differing from the raw stereo depth by more than this, relative (0 = off)",
+           &c->stereo_agreement)
+      .Add("--hard-labels", "Fuse the network's argmax labels, not its probabilities", &c->hard_labels)
+      .Add("--bayes", "Bayesian log-probability label fusion instead of averaging", &c->bayes)
+      .Add("--weighting", "Observation weight: constant or inverse-square (min(1, (ref/d)^2))", &c->weighting);
+  return l;
+}
+
+void CheckRange(double min_range, double max_range) {
+  GEOSEM_CHECK(std::isfinite(min_range) && std::isfinite(max_range) && min_range > 0 && max_range > min_range,
+               "--range expects 0 < min < max metres, got ", min_range, ",", max_range);
+}
+
 void ApplyRunChoices(const RunChoices& c, MapperOptions* o) {
   // A threshold the chosen filter does not use is a mistake, not something to ignore.
   GEOSEM_CHECK(!c.gradient || c.filter != "none", "--gradient needs --filter gradient or erosion");
   GEOSEM_CHECK(!c.erosion_radius || c.filter == "erosion", "--erosion-radius needs --filter erosion");
-  GEOSEM_CHECK(std::isfinite(c.min_range) && std::isfinite(c.max_range) && c.min_range > 0 && c.max_range > c.min_range,
-               "--range expects 0 < min < max metres, got ", c.min_range, ",", c.max_range);
+  CheckRange(c.min_range, c.max_range);
   o->integrate.min_range = c.min_range;
   o->integrate.max_range = c.max_range;
   o->integrate.weighting = ParseWeighting(c.weighting);  // weight_ref_depth: checked by the Mapper

@@ -8,6 +8,7 @@
 #include <optional>
 #include <string>
 
+#include "geosem/core/options.h"
 #include "geosem/integrate/integrator.h"
 #include "geosem/pipeline/mapper.h"
 
@@ -28,6 +29,14 @@ struct RunChoices {
   double min_range = IntegratorOptions().min_range;  // --range min,max (metres)
   double max_range = IntegratorOptions().max_range;
 };
+
+// The choices that are one value each, declared once (core/options.h) for geosem run's flags and
+// the Python Pipeline's keywords: --depth, --labels, --filter, --stereo-support,
+// --stereo-agreement, --hard-labels, --bayes, --weighting, bound to the fields of `c`.
+OptionList RunChoiceOptions(RunChoices* c);
+
+// A depth range: geosem::Error "--range expects 0 < min < max metres" otherwise.
+void CheckRange(double min_range, double max_range);
 
 // "constant" | "inverse-square"; geosem::Error naming --weighting otherwise.
 DepthWeighting ParseWeighting(const std::string& name);
