@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package that geosem's build, tests, benchmarks and demo need.
 # LibTorch (libtorch-dev 1.13, CPU) runs on OpenBLAS (libopenblas0-pthread): with Debian's default
-# reference BLAS it is several times slower.
+# reference BLAS it is several times slower. libgloo-dev: the Gloo headers that LibTorch's c10d
+# ProcessGroupGloo needs (data-parallel `geosem train --world-size N`; without them training runs
+# on one process only).
 # nodejs + npm build the report's 3D viewer (web/: `npm ci` from web/package-lock.json runs in the
 # build); chromium runs the report's browser test (ctest report/browser). Without them geosem still
 # builds, reports fall back to tables and PNGs, and the browser test is skipped.
@@ -18,7 +20,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev libtbb-dev libpng-dev libopencv-dev libembree-dev libnanoflann-dev
   libcli11-dev libspdlog-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
-  libtorch-dev libopenblas0-pthread
+  libtorch-dev libopenblas0-pthread libgloo-dev
   nodejs chromium
   clang libclang-rt-14-dev
   gnuplot-nox

@@ -1,6 +1,6 @@
 // geosem model-info --model FILE [--last-val]: what a model file (or training checkpoint) holds:
 // its configuration and training summary as JSON; --last-val prints only the last epoch's
-// validation metrics.
+// validation metrics; --diff B prints one line, how far B's weights are from FILE's.
 #ifdef GEOSEM_HAVE_TORCH
 #include <cstdio>
 #include <memory>
@@ -22,6 +22,7 @@ struct ModelInfoArgs {
   bool last_val = false;
   std::string set_work_size;  // rewrite the working resolution into --out
   std::string out;
+  std::string diff;  // compare the weights with this model file
 };
 
 int RunModelInfo(const ModelInfoArgs& a) {
@@ -36,6 +37,12 @@ int RunModelInfo(const ModelInfoArgs& a) {
     cli::ParseSize(a.set_work_size, "--set-work-size", &w, &h);
     net::RewriteWorkingResolution(path, w, h, a.out);
     std::printf("model-info: %s -> %s with working resolution %dx%d (weights unchanged)\n", path.c_str(), a.out.c_str(), w, h);
+    return 0;
+  }
+  if (!a.diff.empty()) {
+    const net::WeightDiff d = net::DiffModelFiles(path, a.diff);
+    std::printf("max |dw| = %.6g (relative %.6g) over %d tensors\n", d.max_abs, d.max_rel, d.tensors);
+    if (d.max_rel > 0) std::fprintf(stderr, "model-info: largest relative difference in '%s'\n", d.worst.c_str());
     return 0;
   }
   const net::ModelFileInfo info = net::ReadModelFileInfo(path);
@@ -64,6 +71,7 @@ geosem::cli::Registrar reg({"model-info", "Print a model file's configuration an
                               app.add_flag("--last-val", a->last_val, "Only the last epoch with validation metrics");
                               app.add_option("--set-work-size", a->set_work_size, "Write a copy with this inference working resolution WxH (needs --out)");
                               app.add_option("--out", a->out, "Output model file for --set-work-size");
+                              app.add_option("--diff", a->diff, "Print one line: max |dw| (and relative to each tensor's largest |w|) between --model and this file (same architecture)");
                               return [a] { return RunModelInfo(*a); };
                             }});
 

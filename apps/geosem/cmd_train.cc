@@ -1,7 +1,9 @@
 // geosem train --model multitask|unet|fusenet|fusenet-d|d3net --depth-input sgbm|elas|gt
 //              --data DIR... [--val DIR...] --epochs N --out model.pt [--resume]
-//              [--init model.pt --freeze encoder,depth]: trains the multi-task network or a
-//              baseline (docs/net.md, docs/baselines.md).
+//              [--init model.pt --freeze encoder,depth]
+//              [--world-size N --rank R --dist-init tcp://HOST:PORT|file:///path]: trains the
+//              multi-task network or a baseline (docs/net.md, docs/baselines.md), on one process or
+//              data-parallel on several (torchrun / Slurm environment variables work too).
 #ifdef GEOSEM_HAVE_TORCH
 #include <cstdio>
 #include <cstdlib>
@@ -19,6 +21,8 @@
 #include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
 #include "geosem/core/progress.h"
+#include "geosem/core/parallel.h"
+#include "geosem/net/distributed.h"
 #include "geosem/net/model_file.h"
 #include "geosem/net/train.h"
 
@@ -41,6 +45,7 @@ struct TrainArgs {
   // Which model settings the command line gave (with --init the others come from the init model).
   bool given_work_size = false, given_crop = false, given_depth_scale = false, given_depth_input = false,
        given_ndisp = false, given_width = false, given_residual = false, given_hole_prior = false;
+  bool given_world = false, given_rank = false, given_init = false, given_threads = false;
 };
 
 // With --init, every model setting the user did not give comes from the init model (its config and
@@ -113,6 +118,15 @@ int RunTrain(TrainArgs& a) {
   GEOSEM_CHECK(net::ModelConfig::KnownArch(a.arch), "--model '", a.arch,
                "': must be multitask, unet, fusenet, fusenet-d or d3net");
   net::TrainOptions& o = a.o;
+  o.dist = net::ResolveDistOptions(o.dist, a.given_world, a.given_rank, a.given_init);
+  o.dist.Check();
+  if (o.dist.backend == "auto") o.dist.backend = o.device == "cuda" && net::HaveNccl() ? "nccl" : "gloo";
+  // Several ranks on one machine (torchrun sets LOCAL_WORLD_SIZE): share its cores unless --threads.
+  if (o.dist.active() && !a.given_threads)
+    if (const char* l = std::getenv("LOCAL_WORLD_SIZE"); l && std::atoi(l) > 1)
+      o.threads = std::max(1, ResolveThreads(0) / std::atoi(l));
+  const bool lead = o.dist.rank == 0;
+  if (!lead) a.quiet = true;  // rank 0 alone writes the log
   if (!o.init.empty()) InheritFromInit(a);
   o.model.arch = a.arch;
   o.model.depth_input = a.depth_input;
@@ -173,6 +187,11 @@ int RunTrain(TrainArgs& a) {
     for (const auto& d : net::ExpandSequences(o.val)) io::VerifyIfGeosemFolder(d, "--val", /*checksums=*/false);
   }
   const net::TrainResult r = net::Train(o);
+  if (!lead) {
+    std::printf("train: rank %d of %d done: %lld steps, %.0f s, median step %.3f s (%.3f s waiting for the other ranks)\n",
+                o.dist.rank, o.dist.world_size, (long long)r.steps, r.train_seconds, r.step_seconds, r.comm_seconds);
+    return 0;
+  }
   if (o.max_steps > 0 && r.steps >= o.max_steps && r.epochs_done < o.epochs) {
     std::printf("train: stopped at --max-steps %lld (epoch %d of %d); checkpoint %s; resume with --resume\n",
                 (long long)r.steps, r.epochs_done + 1, o.epochs, (o.checkpoint.empty() ? o.out + ".ckpt" : o.checkpoint).c_str());
@@ -181,6 +200,9 @@ int RunTrain(TrainArgs& a) {
   std::printf("train: %d epochs, %lld steps, %d images, %.0f s in this run%s, last loss %.4f -> %s (+ %s.train.json)\n",
               r.epochs_done, (long long)r.steps, r.num_images, r.train_seconds, r.resumed ? " (resumed)" : "", r.last_loss,
               o.out.c_str(), o.out.c_str());
+  if (o.dist.active())
+    std::printf("train: %d ranks x batch %d; median step %.3f s, of which %.3f s waiting for the other ranks (rank 0)\n",
+                o.dist.world_size, o.batch, r.step_seconds, r.comm_seconds);
   return 0;
 }
 
@@ -217,12 +239,18 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               app.add_option("--checkpoint", o.checkpoint, "Checkpoint file (default <out>.ckpt)");
                               app.add_option("--checkpoint-minutes", o.checkpoint_minutes, "Minutes between checkpoints")->default_val(o.checkpoint_minutes);
                               app.add_flag("--resume", o.resume, "Continue from the checkpoint if it exists");
-                              app.add_option("--threads", o.threads, "LibTorch threads (0 = all cores)")->default_val(0);
+                              CLI::Option* f_threads = app.add_option("--threads", o.threads, "LibTorch threads (0 = all cores, shared among $LOCAL_WORLD_SIZE ranks)")->default_val(0);
                               app.add_option("--device", o.device, "cpu or cuda")->default_val("cpu");
                               app.add_option("--max-steps", o.max_steps, "Stop after this many steps in total, with a checkpoint (0 = off)")->default_val(0);
                               app.add_option("--val-every", o.val_every, "Validate every N epochs")->default_val(1);
                               CLI::Option* f_ndisp = app.add_option("--ndisp", o.raw.num_disparities, "Stereo disparities searched")->default_val(o.raw.num_disparities);
                               app.add_flag("--quiet", a->quiet, "No progress lines");
+                              CLI::Option* f_world = app.add_option("--world-size", o.dist.world_size, "Processes training together, data-parallel (default: $WORLD_SIZE or $SLURM_NTASKS, else 1)");
+                              CLI::Option* f_rank = app.add_option("--rank", o.dist.rank, "This process's rank, 0..world-size-1; rank 0 writes every file (default: $RANK or $SLURM_PROCID)");
+                              CLI::Option* f_init = app.add_option("--dist-init", o.dist.init, "Rendezvous: tcp://HOST:PORT (rank 0 listens there) or file:///shared/path (default: tcp://$MASTER_ADDR:$MASTER_PORT)");
+                              app.add_option("--dist-backend", o.dist.backend, "gloo (CPU), nccl (CUDA builds with NCCL) or auto")->default_val(o.dist.backend);
+                              app.add_option("--dist-timeout", o.dist.timeout_s, "Seconds a rank may go quiet before the others stop, naming it")->default_val(o.dist.timeout_s);
+                              app.add_option("--bucket-mb", o.bucket_mb, "Gradient all-reduce bucket size in MB")->default_val(o.bucket_mb);
                               return [=] {
                                 a->given_work_size = f_work_size->count() > 0;
                                 a->given_crop = f_crop->count() > 0;
@@ -232,6 +260,10 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                                 a->given_width = f_width->count() > 0;
                                 a->given_residual = f_residual->count() > 0;
                                 a->given_hole_prior = f_hole->count() > 0;
+                                a->given_world = f_world->count() > 0;
+                                a->given_rank = f_rank->count() > 0;
+                                a->given_init = f_init->count() > 0;
+                                a->given_threads = f_threads->count() > 0;
                                 return RunTrain(*a);
                               };
                             }});

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "geosem/core/error.h"
+#include "geosem/net/distributed_impl.h"
 
 namespace geosem::net {
 
@@ -14,7 +15,7 @@ ConvBnReluImpl::ConvBnReluImpl(int64_t in, int64_t out) {
   bn = register_module("bn", torch::nn::BatchNorm2d(out));
 }
 
-torch::Tensor ConvBnReluImpl::forward(const torch::Tensor& x) { return torch::relu(bn(conv(x))); }
+torch::Tensor ConvBnReluImpl::forward(const torch::Tensor& x) { return torch::relu(ApplyBatchNorm(*bn, conv(x))); }
 
 VggBlockImpl::VggBlockImpl(int64_t in, int64_t out, int n) {
   for (int i = 0; i < n; ++i) layers.push_back(register_module("c" + std::to_string(i), ConvBnRelu(i == 0 ? in : out, out)));
@@ -261,7 +262,7 @@ DenseLayerImpl::DenseLayerImpl(int64_t in, int64_t k) {
 }
 
 torch::Tensor DenseLayerImpl::forward(const torch::Tensor& x) {
-  const torch::Tensor y = conv2(torch::relu(bn2(conv1(torch::relu(bn1(x))))));
+  const torch::Tensor y = conv2(torch::relu(ApplyBatchNorm(*bn2, conv1(torch::relu(ApplyBatchNorm(*bn1, x))))));
   return torch::cat({x, y}, 1);
 }
 
@@ -319,17 +320,20 @@ NetOutput D3NetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& d
   torch::Tensor x = rgb_in, depth;
   const auto [h, w] = PadInputs(&x, &depth, 32, false);
   std::vector<torch::Tensor> skips;
-  x = torch::relu(stem_bn_(stem_conv_(x)));  // 1/2
+  x = torch::relu(ApplyBatchNorm(*stem_bn_, stem_conv_(x)));  // 1/2
   skips.push_back(x);
   x = F::max_pool2d(x, F::MaxPool2dFuncOptions(3).stride(2).padding(1));  // 1/4
   for (int b = 0; b < 4; ++b) {
     for (auto& l : blocks_[b]) x = l(x);
     if (b < 3) {
       skips.push_back(x);
-      x = trans_[b]->forward(x);
+      // trans = BatchNorm, ReLU, 1x1 conv, 2x2 average pool (a Sequential: its parameter names)
+      auto& t = trans_[b];
+      x = ApplyBatchNorm(*t->ptr(0)->as<torch::nn::BatchNorm2dImpl>(), x);
+      for (auto it = t->begin() + 1; it != t->end(); ++it) x = it->forward(x);
     }
   }
-  x = torch::relu(final_bn_(x));  // 1/32
+  x = torch::relu(ApplyBatchNorm(*final_bn_, x));  // 1/32
   for (int i = 3; i >= 0; --i) {
     const auto& s = skips[i];
     x = F::interpolate(x, F::InterpolateFuncOptions()

@@ -241,6 +241,39 @@ void CopyWeights(const Net& src, const Net& dst) {
   for (auto& q : src->named_buffers()) b[q.key()].copy_(q.value());
 }
 
+WeightDiff DiffModelFiles(const std::string& a, const std::string& b) {
+  ModelFileInfo ia, ib;
+  const Net na = LoadModelFile(a, &ia);
+  const Net nb = LoadModelFile(b, &ib);
+  GEOSEM_CHECK(ia.config.SameArchitecture(ib.config), "--diff: ", a, " is a ", ia.config.arch, " of width ", ia.config.width,
+               " with ", ia.config.num_classes, " classes, ", b, " a ", ib.config.arch, " of width ", ib.config.width, " with ",
+               ib.config.num_classes, " classes (residual ", ia.config.residual, "/", ib.config.residual, ", hole prior ",
+               ia.config.hole_prior, "/", ib.config.hole_prior, "): not the same architecture");
+  WeightDiff d;
+  auto compare = [&](const torch::OrderedDict<std::string, torch::Tensor>& ta,
+                     const torch::OrderedDict<std::string, torch::Tensor>& tb) {
+    for (const auto& kv : ta) {
+      const torch::Tensor* other = tb.find(kv.key());
+      GEOSEM_CHECK(other != nullptr && other->sizes() == kv.value().sizes(), "--diff: ", b, " has no tensor '", kv.key(),
+                   "' of the shape ", a, " has");
+      const torch::Tensor x = kv.value().to(torch::kDouble), y = other->to(torch::kDouble);
+      const double diff = x.numel() ? (x - y).abs().max().item<double>() : 0.0;
+      const double scale = x.numel() ? x.abs().max().item<double>() : 0.0;
+      const double rel = diff == 0 ? 0.0 : diff / std::max(scale, 1e-30);
+      d.max_abs = std::max(d.max_abs, diff);
+      if (rel > d.max_rel || d.worst.empty()) {
+        d.max_rel = std::max(d.max_rel, rel);
+        d.worst = kv.key();
+      }
+      ++d.tensors;
+    }
+  };
+  torch::NoGradGuard ng;
+  compare(na->named_parameters(), nb->named_parameters());
+  compare(na->named_buffers(), nb->named_buffers());
+  return d;
+}
+
 void RewriteWorkingResolution(const std::string& in, int width, int height, const std::string& out) {
   ModelFileInfo info;
   Net src = LoadModelFile(in, &info);

@@ -62,6 +62,18 @@ ModelFileInfo ReadModelFileInfo(const std::string& path);
 // info is kept and the change is recorded in it.
 void RewriteWorkingResolution(const std::string& in, int width, int height, const std::string& out);
 
+// How far apart the weights of two model files (or checkpoints) of the same architecture are,
+// over every parameter and BatchNorm buffer: the largest |a - b|, and the largest of that divided
+// by the tensor's own largest |a| (per tensor, so small layers count as much as large ones).
+// Throws geosem::Error (one line naming both files) when the architectures differ.
+struct WeightDiff {
+  double max_abs = 0;
+  double max_rel = 0;
+  int tensors = 0;
+  std::string worst;  // the tensor with the largest relative difference
+};
+WeightDiff DiffModelFiles(const std::string& a, const std::string& b);
+
 // The shipped model: $GEOSEM_MODEL if set, else the first of <exe dir>/../models/multitask_sgbm.pt,
 // <source dir>/models/multitask_sgbm.pt that exists. Throws geosem::Error listing where it looked.
 std::string DefaultModelPath();

@@ -20,6 +20,7 @@
 #include "geosem/core/parallel.h"
 #include "geosem/core/progress.h"
 #include "geosem/core/timing.h"
+#include "geosem/net/distributed_impl.h"
 #include "geosem/net/model.h"
 #include "geosem/net/model_io.h"
 #include "geosem/net/predictor_impl.h"
@@ -60,6 +61,8 @@ void TrainOptions::Check() const {
   GEOSEM_CHECK(threads >= 0, "--threads must be >= 0");
   GEOSEM_CHECK(max_steps >= 0, "max_steps must be >= 0");
   GEOSEM_CHECK(val_every >= 1, "--val-every must be >= 1");
+  GEOSEM_CHECK(bucket_mb > 0, "--bucket-mb must be > 0, got ", bucket_mb);
+  dist.Check();
 }
 
 double LearningRateAt(const TrainOptions& o, int64_t step, int64_t total) {
@@ -206,12 +209,14 @@ void MakeSample(const TrainImage& im, const TrainOptions& o, uint64_t key, Batch
 }
 
 nlohmann::json SettingsJson(const TrainOptions& o, const std::vector<std::string>& image_names) {
+  // "batch" is the global batch (ranks x --batch): a checkpoint resumes with any world size that
+  // keeps it, and one written by a single process (world 1) reads the same.
   nlohmann::json j;
   j["model"] = nlohmann::json::parse(o.model.ToJson());
   j["raw"] = o.raw.ToString();
   j["cams"] = o.cams;
   j["epochs"] = o.epochs;
-  j["batch"] = o.batch;
+  j["batch"] = int64_t(o.batch) * o.dist.world_size;
   j["crop"] = {o.crop_width, o.crop_height};
   j["lr"] = {o.lr, o.lr_min};
   j["alpha"] = o.alpha;
@@ -276,6 +281,14 @@ std::string FormatDuration(double s) {
   return buf;
 }
 
+std::string FirstLine(const std::string& m) { return m.substr(0, m.find('\n')); }
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
 void SetLr(torch::optim::Adam& opt, double lr) {
   for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
 }
@@ -309,11 +322,16 @@ TrainResult Train(const TrainOptions& o) {
   torch::set_num_threads(ResolveThreads(o.threads));
   const torch::Device device = ParseDevice(o.device);
   const std::string ckpt_path = o.checkpoint.empty() ? o.out + ".ckpt" : o.checkpoint;
+  // Distributed: rank 0 (the lead) writes every file and the log.
+  const int rank = o.dist.rank, world = o.dist.world_size;
+  const bool lead = rank == 0;
+  const bool show = o.progress && lead;
   // Output folders must be writable before hours of work.
-  for (const std::string& p : {o.out, ckpt_path}) {
-    const fs::path parent = fs::path(p).parent_path();
-    if (!parent.empty()) EnsureDirectory(parent.string());
-  }
+  if (lead)
+    for (const std::string& p : {o.out, ckpt_path}) {
+      const fs::path parent = fs::path(p).parent_path();
+      if (!parent.empty()) EnsureDirectory(parent.string());
+    }
 
   // ---- Which losses: a task is trained when the arch has it and its part is not frozen.
   auto frozen = [&](const std::string& part) { return std::find(o.freeze.begin(), o.freeze.end(), part) != o.freeze.end(); };
@@ -357,8 +375,35 @@ TrainResult Train(const TrainOptions& o) {
   std::vector<std::string> names;
   for (size_t s = 0; s < seqs.size(); ++s)
     for (const auto& j : seq_jobs[s]) names.push_back(seqs[s].name() + "/" + io::FrameStem(j.first, j.second));
-  if (!o.val.empty()) {  // validation files are checked before training starts too
+  if (!o.val.empty() && lead) {  // validation files are checked before training starts too
     for (const auto& d : ExpandSequences(o.val)) SequenceJobs(io::Sequence::Open(d), o.cams, true, with_raw);
+  }
+  const nlohmann::json settings = SettingsJson(o, names);
+
+  // ---- Distributed: rendezvous (every rank with the same settings), then the raw-depth cache
+  // shared out (rank r computes every world-th missing entry; on a shared file system the others
+  // then read it, elsewhere they compute the rest).
+  std::unique_ptr<DistContext> dist;
+  if (o.dist.active()) {
+    nlohmann::json rv = settings;
+    rv["world_size"] = world;
+    rv["local_batch"] = o.batch;
+    rv["max_steps"] = o.max_steps;
+    rv["resume"] = o.resume;
+    rv["backend"] = o.dist.backend;
+    rv["device"] = o.device;
+    dist = DistContext::Connect(o.dist, rv.dump());
+    if (show)
+      std::fprintf(stderr, "train: rank 0 of %d joined at %s (global batch %d = %d x %d)\n", world, o.dist.init.c_str(),
+                   world * o.batch, world, o.batch);
+    if (with_raw) {
+      for (size_t s = 0; s < seqs.size(); ++s) {
+        Jobs mine;
+        for (size_t i = rank; i < seq_jobs[s].size(); i += world) mine.push_back(seq_jobs[s][i]);
+        if (!mine.empty()) CachedRawDepth(seqs[s], mine, o.raw, show);
+      }
+      dist->WaitAll("raw-depth-cache");
+    }
   }
   const int Ww = o.model.work_width, Hw = o.model.work_height;
   std::vector<TrainImage> ims(names.size());
@@ -366,7 +411,7 @@ TrainResult Train(const TrainOptions& o) {
     size_t base = 0;
     for (size_t s = 0; s < seqs.size(); ++s) {
       const std::vector<DepthImage> raws =
-          with_raw ? CachedRawDepth(seqs[s], seq_jobs[s], o.raw, o.progress) : std::vector<DepthImage>(seq_jobs[s].size());
+          with_raw ? CachedRawDepth(seqs[s], seq_jobs[s], o.raw, show) : std::vector<DepthImage>(seq_jobs[s].size());
       tbb::parallel_for(size_t(0), seq_jobs[s].size(), [&](size_t i) {
         const View v = seqs[s].LoadView(seq_jobs[s][i].first, seq_jobs[s][i].second);
         const std::string where = seqs[s].Path(v.cam, v.frame, io::kImageSuffix);
@@ -391,9 +436,9 @@ TrainResult Train(const TrainOptions& o) {
   GEOSEM_CHECK(N >= 1, "no training image");
   result.num_images = N;
   std::vector<EvalFrame> val_frames;
-  if (!o.val.empty()) val_frames = LoadEvalFrames(o.val, o.cams, o.raw, o.progress, with_raw);
+  if (!o.val.empty() && lead) val_frames = LoadEvalFrames(o.val, o.cams, o.raw, show, with_raw);
   const std::vector<float> class_w = ClassWeights(o, ims);
-  const nlohmann::json settings = SettingsJson(o, names);
+  if (dist) dist->WaitAll("data-loaded");
 
   // ---- Model, optimiser, state (fresh or from the checkpoint).
   torch::manual_seed(o.seed);
@@ -410,7 +455,18 @@ TrainResult Train(const TrainOptions& o) {
     }
     frozen_children.insert(frozen_children.end(), it->second.begin(), it->second.end());
   }
-  const bool has_ckpt = o.resume && FileExists(ckpt_path);
+  // The checkpoint to resume from: rank 0's file, sent to every rank (no shared file system needed).
+  std::string ckpt_bytes;
+  if (o.resume && lead && FileExists(ckpt_path)) {
+    {
+      torch::serialize::InputArchive check;
+      OpenArchive(check, ckpt_path);  // a damaged file is one line naming it
+    }
+    const std::vector<uint8_t> bytes = ReadFileBytes(ckpt_path);
+    ckpt_bytes.assign(bytes.begin(), bytes.end());
+  }
+  if (dist) ckpt_bytes = dist->BroadcastBytes(ckpt_bytes, "sending the checkpoint to every rank");
+  const bool has_ckpt = !ckpt_bytes.empty();
   if (!o.init.empty() && !has_ckpt) {
     ModelFileInfo init_info;
     const ModelFileInfo head = ReadModelFileInfo(o.init);
@@ -441,8 +497,21 @@ TrainResult Train(const TrainOptions& o) {
         child.value()->eval();
   };
   net->to(device);
+  if (dist && !has_ckpt) {  // every rank starts from rank 0's weights (and BatchNorm statistics)
+    torch::NoGradGuard ng;
+    for (auto& p : net->parameters()) {
+      torch::Tensor t = p.detach();
+      dist->Broadcast(t, 0, "sending the initial weights");
+    }
+    for (auto& b : net->buffers()) {
+      torch::Tensor t = b.detach();
+      dist->Broadcast(t, 0, "sending the initial weights");
+    }
+  }
   torch::optim::Adam opt(trainable, torch::optim::AdamOptions(o.lr));
-  const int64_t steps_per_epoch = std::max<int64_t>(1, N / o.batch);
+  // A step trains on the global batch: `batch` crops on each of the `world` ranks.
+  const int64_t global_batch = int64_t(o.batch) * world;
+  const int64_t steps_per_epoch = std::max<int64_t>(1, N / global_batch);
   const int64_t total_steps = steps_per_epoch * o.epochs;
   int epoch = 0;
   int64_t step_in_epoch = 0, global_step = 0;
@@ -451,15 +520,24 @@ TrainResult Train(const TrainOptions& o) {
   int64_t epoch_loss_n = 0;
   if (has_ckpt) {
     torch::serialize::InputArchive ar;
-    OpenArchive(ar, ckpt_path);
+    try {
+      ar.load_from(ckpt_bytes.data(), ckpt_bytes.size());
+    } catch (const std::exception& e) {
+      Fail(ckpt_path, ": not a readable checkpoint (", FirstLine(e.what()), ")");
+    }
     c10::IValue st;
     GEOSEM_CHECK(ar.try_read("train_state", st) && st.isString(), ckpt_path, ": not a geosem training checkpoint");
     const auto state = nlohmann::json::parse(st.toStringRef());
     const auto& saved = state.at("settings");
-    for (auto it = settings.begin(); it != settings.end(); ++it)
+    for (auto it = settings.begin(); it != settings.end(); ++it) {
+      if (it.key() == "batch" && saved.contains("batch") && saved["batch"] != it.value())
+        Fail(ckpt_path, ": checkpoint was written with a global batch of ", saved["batch"].dump(), " crops (ranks x --batch), now ",
+             it.value().dump(), " (", world, " x ", o.batch, "); resume with --batch such that --world-size x --batch = ",
+             saved["batch"].dump());
       GEOSEM_CHECK(saved.contains(it.key()) && saved[it.key()] == it.value(), ckpt_path,
                    ": checkpoint was written for other training settings ('", it.key(), "' was ",
                    saved.contains(it.key()) ? saved[it.key()].dump() : "absent", ", now ", it.value().dump(), ")");
+    }
     torch::serialize::InputArchive mar;
     GEOSEM_CHECK(ar.try_read("model", mar), ckpt_path, ": checkpoint has no model");
     Net loaded = ReadModel(mar, ckpt_path);
@@ -485,7 +563,7 @@ TrainResult Train(const TrainOptions& o) {
     epoch_loss_n = state.value("epoch_loss_n", int64_t(0));
     SetLr(opt, state.at("lr").get<double>());  // LibTorch's load does not restore it
     result.resumed = true;
-    if (o.progress)
+    if (show)
       std::fprintf(stderr, "train: resumed from %s at epoch %d step %lld/%lld (global step %lld, lr %.3g)\n",
                    ckpt_path.c_str(), epoch + 1, (long long)step_in_epoch, (long long)steps_per_epoch,
                    (long long)global_step, state.at("lr").get<double>());
@@ -515,11 +593,17 @@ TrainResult Train(const TrainOptions& o) {
     SaveArchiveAtomic(ar, ckpt_path);
   };
 
-  if (o.progress)
+  if (show)
     std::fprintf(stderr, "train: %s width %.3g, %lld parameters, %d images (%zu sequences), %d validation frames, "
-                 "%lld steps/epoch x %d epochs, batch %d of %dx%d crops, %d threads\n",
+                 "%lld steps/epoch x %d epochs, batch %lld of %dx%d crops%s, %d threads%s\n",
                  o.model.arch.c_str(), o.model.width, (long long)CountParameters(*net), N, seqs.size(), int(val_frames.size()),
-                 (long long)steps_per_epoch, o.epochs, o.batch, o.crop_width, o.crop_height, torch::get_num_threads());
+                 (long long)steps_per_epoch, o.epochs, (long long)global_batch, o.crop_width, o.crop_height,
+                 world > 1 ? (" (" + std::to_string(world) + " ranks x " + std::to_string(o.batch) + ")").c_str() : "",
+                 torch::get_num_threads(), world > 1 ? " per rank" : "");
+  // Gradients summed over the ranks, bucketed, overlapping backward.
+  std::unique_ptr<GradientBuckets> buckets;
+  if (dist) buckets = std::make_unique<GradientBuckets>(*dist, trainable, o.bucket_mb);
+  std::vector<double> step_times, comm_times;
   Stopwatch since_ckpt, since_print;
   int64_t steps_here = 0;
   const int B = o.batch, cw = o.crop_width, chh = o.crop_height;
@@ -545,42 +629,83 @@ TrainResult Train(const TrainOptions& o) {
       if (o.model.hole_prior && with_raw) b.fill_lam = torch::empty({B, 1, chh, cw});
       b.gt_mask = torch::empty({B, 1, chh, cw});
       b.target = torch::empty({B, chh, cw}, torch::kInt64);
+      // This rank's shard of the global batch: slots rank*B .. rank*B+B-1 (the augmentation key is
+      // the global slot, so any world size with the same global batch draws the same crops).
       tbb::parallel_for(0, B, [&](int slot) {
-        const int idx = perm[(step_in_epoch * B + slot) % N];
-        MakeSample(ims[idx], o, Mix(Mix(o.seed, epoch), Mix(step_in_epoch, slot)), &b, slot);
+        const int64_t gslot = int64_t(rank) * B + slot;
+        const int idx = perm[(step_in_epoch * global_batch + gslot) % N];
+        MakeSample(ims[idx], o, Mix(Mix(o.seed, epoch), Mix(step_in_epoch, gslot)), &b, slot);
       });
+      Stopwatch step_watch;
+      double comm_s = 0;
+      SyncBatchNormScope sync_bn(dist.get());
       const NetOutput out = net->forward(b.rgb.to(device), with_raw ? b.depth_in.to(device) : torch::Tensor());
       torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
       torch::Tensor ld = torch::zeros({}), lc = torch::zeros({});
       {
         // Both tasks: alpha / (1 - alpha); one task (single-task arch or the other one frozen): weight 1.
+        // Each mean is a sum over this rank's pixels divided by the count over the global batch, so
+        // the ranks' losses add up to the global batch's loss (and their gradients to its gradient).
         const double wd = train_sem ? o.alpha : 1.0, wc = train_depth ? 1 - o.alpha : 1.0;
+        const torch::Tensor gm = b.gt_mask.to(device);
+        const torch::Tensor tgt = b.target.to(device);
+        double n_depth = 0, n_sem = 0;
+        {
+          torch::NoGradGuard ng;
+          if (train_depth) n_depth = gm.sum().item<double>();
+          if (train_sem) {
+            const torch::Tensor valid = tgt != -100;
+            n_sem = weight_t.defined()
+                        ? weight_t.index_select(0, tgt.clamp_min(0).flatten()).view(tgt.sizes()).masked_fill(~valid, 0).sum().item<double>()
+                        : valid.sum().item<double>();
+          }
+        }
+        torch::Tensor counts = torch::tensor({n_depth, n_sem}, torch::kDouble);
+        if (dist) {
+          Stopwatch cw;
+          dist->AllReduceSum(counts, "all-reducing the loss's pixel counts");
+          comm_s += cw.ElapsedSeconds();
+        }
         if (train_depth) {
           const torch::Tensor lam = ComposeLambda(b.raw_lam.to(device), b.raw_mask.to(device), out.depth_head, o.model.residual,
                                                   b.fill_lam.defined() ? b.fill_lam.to(device) : torch::Tensor());
-          const torch::Tensor gm = b.gt_mask.to(device);
-          ld = ((lam - b.gt_lam.to(device)).abs() * gm).sum() / gm.sum().clamp_min(1.0) * o.depth_scale;
+          ld = ((lam - b.gt_lam.to(device)).abs() * gm).sum() / std::max(1.0, counts[0].item<double>()) * o.depth_scale;
           if (wd > 0) loss = loss + wd * ld;
         }
         if (train_sem) {
-          auto ce = F::CrossEntropyFuncOptions().ignore_index(-100);
+          auto ce = F::CrossEntropyFuncOptions().ignore_index(-100).reduction(torch::kSum);
           if (weight_t.defined()) ce.weight(weight_t);
-          lc = F::cross_entropy(out.logits, b.target.to(device), ce);
+          lc = F::cross_entropy(out.logits, tgt, ce) / std::max(1e-12, counts[1].item<double>());
           if (wc > 0) loss = loss + wc * lc;
         }
       }
       opt.zero_grad();
+      if (buckets) buckets->BeginStep();
       loss.backward();
+      if (buckets) {
+        const double before = buckets->comm_wait_seconds();
+        buckets->Finish();
+        comm_s += buckets->comm_wait_seconds() - before;
+      }
       opt.step();
       ++global_step;
       ++steps_here;
-      const double lv = loss.item<double>();
+      // The logged losses are the global batch's (the ranks' shares summed).
+      torch::Tensor lvals = torch::tensor({loss.item<double>(), ld.item<double>(), lc.item<double>()}, torch::kDouble);
+      if (dist) {
+        Stopwatch cw;
+        dist->AllReduceSum(lvals, "all-reducing the loss");
+        comm_s += cw.ElapsedSeconds();
+      }
+      step_times.push_back(step_watch.ElapsedSeconds());
+      comm_times.push_back(comm_s);
+      const double lv = lvals[0].item<double>();
       GEOSEM_CHECK(std::isfinite(lv), "training diverged: loss is ", lv, " at global step ", global_step);
       epoch_loss_sum += lv;
-      epoch_ld_sum += ld.item<double>();
-      epoch_lc_sum += lc.item<double>();
+      epoch_ld_sum += lvals[1].item<double>();
+      epoch_lc_sum += lvals[2].item<double>();
       ++epoch_loss_n;
-      if (o.progress && (since_print.ElapsedSeconds() > 20 || step_in_epoch + 1 == steps_per_epoch)) {
+      if (show && (since_print.ElapsedSeconds() > 20 || step_in_epoch + 1 == steps_per_epoch)) {
         since_print.Restart();
         const double el = wall.ElapsedSeconds();
         const double rate = steps_here / std::max(1e-9, el);
@@ -589,9 +714,9 @@ TrainResult Train(const TrainOptions& o) {
                      "train: epoch %d/%d step %lld/%lld loss %.4f (depth %.4f, sem %.4f) lr %.2e  %.1f img/s  elapsed %s  eta %s\n",
                      epoch + 1, o.epochs, (long long)step_in_epoch + 1, (long long)steps_per_epoch,
                      epoch_loss_sum / epoch_loss_n, epoch_ld_sum / epoch_loss_n, epoch_lc_sum / epoch_loss_n, current_lr,
-                     rate * B, FormatDuration(el).c_str(), FormatDuration(eta).c_str());
+                     rate * global_batch, FormatDuration(el).c_str(), FormatDuration(eta).c_str());
       }
-      if (since_ckpt.ElapsedSeconds() > o.checkpoint_minutes * 60) {
+      if (lead && since_ckpt.ElapsedSeconds() > o.checkpoint_minutes * 60) {
         ++step_in_epoch;  // the checkpoint resumes after this step
         save_checkpoint();
         --step_in_epoch;
@@ -608,7 +733,7 @@ TrainResult Train(const TrainOptions& o) {
     h["lr"] = current_lr;
     h["elapsed_s"] = wall.ElapsedSeconds();
     result.last_loss = h["loss"];
-    if (o.validate && !val_frames.empty() && ((epoch + 1) % o.val_every == 0 || epoch + 1 == o.epochs)) {
+    if (lead && o.validate && !val_frames.empty() && ((epoch + 1) % o.val_every == 0 || epoch + 1 == o.epochs)) {
       PredictorOptions po;
       po.device = o.device;
       const DepthSemanticsPredictor pred = MakePredictor(net, po);
@@ -616,29 +741,36 @@ TrainResult Train(const TrainOptions& o) {
       train_mode();
       h["val"] = nlohmann::json::parse(v.json);
       h["val_score"] = v.score;
-      if (o.progress) std::fprintf(stderr, "train: epoch %d validation: %s\n", epoch + 1, v.line.c_str());
+      if (show) std::fprintf(stderr, "train: epoch %d validation: %s\n", epoch + 1, v.line.c_str());
     }
     history.push_back(h);
     epoch_loss_sum = epoch_ld_sum = epoch_lc_sum = 0;
     epoch_loss_n = 0;
     step_in_epoch = 0;
     ++epoch;
-    save_checkpoint();
+    if (lead) save_checkpoint();
     --epoch;
     since_ckpt.Restart();
+    // The others wait (for as long as rank 0's heartbeat goes on) while rank 0 validates and saves.
+    if (dist) dist->WaitAll("epoch-" + std::to_string(epoch + 1));
   }
-  if (stopped) save_checkpoint();
+  if (stopped && lead) save_checkpoint();
   result.epochs_done = epoch;
   result.steps = global_step;
   result.lr = current_lr;
   result.train_seconds = wall.ElapsedSeconds();
   result.history_json = history.dump();
-  if (!stopped) {
+  result.step_seconds = Median(step_times);
+  result.comm_seconds = Median(comm_times);
+  if (!stopped && lead) {
     nlohmann::json info;
     info["settings"] = settings;
     info["history"] = history;
     info["train_seconds_last_run"] = result.train_seconds;
     info["steps"] = global_step;
+    if (world > 1)
+      info["distributed"] = {{"world_size", world}, {"local_batch", o.batch}, {"backend", o.dist.backend},
+                             {"step_seconds_median", result.step_seconds}, {"comm_seconds_median", result.comm_seconds}};
     SaveModelFile(o.out, net, info.dump(), true);
     WriteFileAtomic(o.out + ".train.json", [&](std::ostream& os) { os << info.dump(1) << "\n"; });
   }

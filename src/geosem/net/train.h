@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "geosem/core/image.h"
+#include "geosem/net/distributed.h"
 #include "geosem/net/model_file.h"
 #include "geosem/net/predictor.h"
 #include "geosem/net/raw_depth.h"
@@ -82,6 +83,17 @@ struct TrainOptions {
   // GT depth in the data (a labelled-only dataset).
   std::string init;
   std::vector<std::string> freeze;
+  // Data-parallel training (distributed.h, docs/net.md): `batch` is each rank's batch, so a step
+  // trains on world_size * batch crops. Each epoch's shuffled image list is cut into global batches
+  // and rank r computes on the r-th `batch` of each (its shard: disjoint, covering, reshuffled
+  // every epoch from the shared seed). Gradients are summed over the ranks in buckets that overlap
+  // the backward pass; every per-pixel mean of the loss (depth L1, cross-entropy) is taken over the
+  // global batch, and BatchNorm is synchronised (the global batch's statistics), so N ranks of
+  // batch b train as one process of batch N*b does. Rank 0 alone writes the checkpoint, the log,
+  // the model and its .train.json, and validates; a checkpoint resumes with any world size whose
+  // world_size * batch equals the one it was written with.
+  DistOptions dist;
+  double bucket_mb = 4;  // gradient bucket size
 
   void Check() const;  // throws geosem::Error naming the bad field
 };
@@ -95,6 +107,8 @@ struct TrainResult {
   int num_images = 0;
   std::string history_json;   // per-epoch losses and validation metrics
   bool resumed = false;
+  double step_seconds = 0;    // median wall time of a training step in this run
+  double comm_seconds = 0;    // of which waiting for other ranks (gradients, BatchNorm, loss), median
 };
 
 // Runs (or resumes) training; writes `out` and the checkpoint. Throws geosem::Error before any
