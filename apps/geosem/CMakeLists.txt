@@ -36,6 +36,9 @@ if(GEOSEM_BUILD_TESTS)
            ${PROJECT_BINARY_DIR}/python)
   set_tests_properties(cli/options_once PROPERTIES TIMEOUT 120 LABELS cli)
   if(GEOSEM_WITH_TORCH)
+    # Data-parallel training: 2 processes over Gloo train as 1 process of twice the batch.
+    add_test(NAME cli/distributed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/distributed.sh $<TARGET_FILE:geosem>)
+    set_tests_properties(cli/distributed PROPERTIES TIMEOUT 300 LABELS cli)
     # Outputs of run / fuse / infer / experiment / report pinned byte for byte (per CPU signature).
     add_test(NAME cli/pinned_outputs COMMAND bash ${PROJECT_SOURCE_DIR}/tests/pinned_outputs.sh $<TARGET_FILE:geosem>)
     set_tests_properties(cli/pinned_outputs PROPERTIES TIMEOUT 900 LABELS cli)

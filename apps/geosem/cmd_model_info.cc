@@ -42,7 +42,9 @@ int RunModelInfo(const ModelInfoArgs& a) {
   if (!a.diff.empty()) {
     const net::WeightDiff d = net::DiffModelFiles(path, a.diff);
     std::printf("max |dw| = %.6g (relative %.6g) over %d tensors\n", d.max_abs, d.max_rel, d.tensors);
-    if (d.max_rel > 0) std::fprintf(stderr, "model-info: largest relative difference in '%s'\n", d.worst.c_str());
+    if (d.max_rel > 0)
+      std::fprintf(stderr, "model-info: largest relative difference in '%s'; ||a - b|| / ||a|| over all weights = %.3g\n",
+                   d.worst.c_str(), d.rel_rms);
     return 0;
   }
   const net::ModelFileInfo info = net::ReadModelFileInfo(path);

@@ -8,7 +8,7 @@ geosem_auto_module(net DEPS geosem::stereo ${OpenCV_LIBS} TBB::tbb ZLIB::ZLIB TE
 target_link_libraries(geosem_net PRIVATE ${TORCH_LIBRARIES})
 target_compile_definitions(geosem_net PUBLIC GEOSEM_HAVE_TORCH=1)
 # Tests include the internal (LibTorch) headers too.
-foreach(t model train shipped_model baselines)
+foreach(t model train shipped_model baselines distributed)
   if(TARGET test_net_${t})
     target_link_libraries(test_net_${t} PRIVATE ${TORCH_LIBRARIES})
     set_tests_properties(net/${t} PROPERTIES TIMEOUT 900)

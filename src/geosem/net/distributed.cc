@@ -23,9 +23,21 @@
 #include "geosem/core/timing.h"
 #include "geosem/net/distributed_impl.h"
 
+// Debian's LibTorch logs through glog: c10d's socket code would print its own multi-line
+// complaints (and glog's "Logging before InitGoogleLogging" banner) before geosem's one line.
+// A weak reference, so a LibTorch without glog (the PyTorch wheel's) links too.
+namespace fLI {
+extern int FLAGS_minloglevel __attribute__((weak));
+}  // namespace fLI
+
 namespace geosem::net {
 
 namespace {
+
+// Only fatal glog messages from here on (geosem's errors say what happened in one line).
+void QuietTorchLogging() {
+  if (&fLI::FLAGS_minloglevel != nullptr) fLI::FLAGS_minloglevel = 3;
+}
 
 using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
@@ -138,6 +150,7 @@ struct DistContext::Pending {
 
 std::unique_ptr<DistContext> DistContext::Connect(const DistOptions& o, const std::string& settings_json) {
   o.Check();
+  QuietTorchLogging();
   std::unique_ptr<DistContext> d(new DistContext());
   d->o_ = o;
   d->where_ = o.init;
@@ -177,6 +190,19 @@ std::unique_ptr<DistContext> DistContext::Connect(const DistOptions& o, const st
   }
   c10d::Store& st = *d->store_;
   const std::string rank_key = "geosem/rank/" + std::to_string(o.rank);
+  // Something answers at the address: it must be a geosem rank 0's store (rank 0 signs it).
+  const std::string kMagic = "geosem-rendezvous-1";
+  try {
+    if (o.rank == 0) {
+      st.set("geosem/magic", Bytes(kMagic));
+    } else {
+      st.wait({"geosem/magic"}, timeout);
+      GEOSEM_CHECK(Str(st.get("geosem/magic")) == kMagic, "wrong signature");
+    }
+  } catch (const std::exception& e) {
+    Fail("--dist-init ", o.init, ": ", tag, " reached the address, but no geosem rank 0 answered there within ", o.timeout_s,
+         " s (", FirstLine(e), ")");
+  }
   try {
     // ---- Join: each rank once, all of them within the timeout.
     GEOSEM_CHECK(st.add(rank_key, 1) == 1, "--dist-init ", o.init, ": rank ", o.rank,
@@ -267,9 +293,7 @@ std::unique_ptr<DistContext> DistContext::Connect(const DistOptions& o, const st
   return d;
 }
 
-DistContext::~DistContext() {
-  stop_ = true;
-  if (heartbeat_.joinable()) heartbeat_.join();
+void DistContext::Leave() {
   // Rank 0 hosts the TCP store: let the others leave first so none of them loses it mid-call.
   if (pg_ && store_) {
     try {
@@ -283,6 +307,11 @@ DistContext::~DistContext() {
     } catch (...) {
     }
   }
+}
+
+DistContext::~DistContext() {
+  stop_ = true;
+  if (heartbeat_.joinable()) heartbeat_.join();
   pg_.reset();
   hb_store_.reset();
   store_.reset();
@@ -295,19 +324,18 @@ std::string DistContext::QuietRanks() {
     std::this_thread::sleep_for(milliseconds(int(kHeartbeatSeconds * 5000)));
     for (int r = 0; r < o_.world_size; ++r) after[r] = hb_store_->add("geosem/hb/" + std::to_string(r), 0);
   } catch (const std::exception&) {
-    return o_.init.rfind("tcp://", 0) == 0 ? "rank 0 (it hosts the rendezvous, which no longer answers)" : "";
+    return o_.init.rfind("tcp://", 0) == 0 ? "rank 0 stopped (the rendezvous it hosts no longer answers)" : "";
   }
   std::vector<int> quiet;
   for (int r = 0; r < o_.world_size; ++r)
     if (r != o_.rank && after[r] == before[r]) quiet.push_back(r);
-  return quiet.empty() ? "" : ListRanks(quiet);
+  return quiet.empty() ? "" : ListRanks(quiet) + " stopped (no heartbeat for " + std::to_string(int(kHeartbeatSeconds * 5)) + " s)";
 }
 
 void DistContext::FailCollective(const std::string& what, const std::string& detail) {
   const std::string quiet = QuietRanks();
   if (!quiet.empty())
-    Fail("distributed training: ", quiet, " stopped (no heartbeat) while rank ", o_.rank, " was ", what, "; stopping (",
-         detail, ")");
+    Fail("distributed training: ", quiet, " while rank ", o_.rank, " was ", what, "; stopping (", detail, ")");
   Fail("distributed training: rank ", o_.rank, " failed while ", what, ": ", detail);
 }
 

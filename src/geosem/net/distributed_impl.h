@@ -41,6 +41,9 @@ class DistContext {
   // timeout, a duplicate rank or differing settings.
   static std::unique_ptr<DistContext> Connect(const DistOptions& o, const std::string& settings_json);
   ~DistContext();
+  // At the normal end, on every rank: the others tell rank 0 they are done before it (and the TCP
+  // store it hosts) goes away. Not called on errors, so a failing rank stops at once.
+  void Leave();
 
   int rank() const { return o_.rank; }
   int world() const { return o_.world_size; }

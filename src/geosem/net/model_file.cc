@@ -250,6 +250,7 @@ WeightDiff DiffModelFiles(const std::string& a, const std::string& b) {
                ib.config.num_classes, " classes (residual ", ia.config.residual, "/", ib.config.residual, ", hole prior ",
                ia.config.hole_prior, "/", ib.config.hole_prior, "): not the same architecture");
   WeightDiff d;
+  double sq_diff = 0, sq_norm = 0;
   auto compare = [&](const torch::OrderedDict<std::string, torch::Tensor>& ta,
                      const torch::OrderedDict<std::string, torch::Tensor>& tb) {
     for (const auto& kv : ta) {
@@ -261,6 +262,8 @@ WeightDiff DiffModelFiles(const std::string& a, const std::string& b) {
       const double scale = x.numel() ? x.abs().max().item<double>() : 0.0;
       const double rel = diff == 0 ? 0.0 : diff / std::max(scale, 1e-30);
       d.max_abs = std::max(d.max_abs, diff);
+      sq_diff += (x - y).pow(2).sum().item<double>();
+      sq_norm += x.pow(2).sum().item<double>();
       if (rel > d.max_rel || d.worst.empty()) {
         d.max_rel = std::max(d.max_rel, rel);
         d.worst = kv.key();
@@ -271,6 +274,7 @@ WeightDiff DiffModelFiles(const std::string& a, const std::string& b) {
   torch::NoGradGuard ng;
   compare(na->named_parameters(), nb->named_parameters());
   compare(na->named_buffers(), nb->named_buffers());
+  d.rel_rms = sq_norm > 0 ? std::sqrt(sq_diff / sq_norm) : 0.0;
   return d;
 }
 

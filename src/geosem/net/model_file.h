@@ -70,6 +70,7 @@ struct WeightDiff {
   double max_abs = 0;
   double max_rel = 0;
   int tensors = 0;
+  double rel_rms = 0;  // ||a - b|| / ||a|| over every value of every tensor
   std::string worst;  // the tensor with the largest relative difference
 };
 WeightDiff DiffModelFiles(const std::string& a, const std::string& b);

@@ -774,6 +774,7 @@ TrainResult Train(const TrainOptions& o) {
     SaveModelFile(o.out, net, info.dump(), true);
     WriteFileAtomic(o.out + ".train.json", [&](std::ostream& os) { os << info.dump(1) << "\n"; });
   }
+  if (dist) dist->Leave();
   return result;
 }
 
