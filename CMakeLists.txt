@@ -17,6 +17,7 @@ option(GEOSEM_SANITIZE "Build everything with AddressSanitizer + UndefinedBehavi
 option(GEOSEM_WERROR "Treat warnings as errors" OFF)
 option(GEOSEM_WEB "Bundle the report 3D viewer from web/ (npm ci + esbuild) when npm is found" ON)
 option(GEOSEM_PYTHON "Build the Python module (python/, pybind11) into build/python/geosem" ON)
+option(GEOSEM_NCCL "Data-parallel training over c10d's ProcessGroupNCCL (a CUDA LibTorch built with NCCL, nccl.h found)" OFF)
 option(GEOSEM_NATIVE "Compile with -march=native (off: portable x86-64-v2 + runtime-safe SIMD)" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)

@@ -9,7 +9,9 @@
 # builds, reports fall back to tables and PNGs, and the browser test is skipped.
 # gnuplot-nox draws the PNG plots of the experiments (Fig. 4, Fig. 5).
 # pybind11-dev + python3-dev build the Python module (python/); python3-numpy, python3-pytest and
-# python3-open3d run its tests and examples (Open3D interop).
+# python3-open3d run its tests and examples (Open3D interop). python3-torch (the same 1.13 build
+# as libtorch-dev): the PyTorch side of the benchmarks (bench/allreduce.py) and the torchrun-style
+# agent store in tests/distributed.sh.
 # clang + libclang-rt-14-dev build the libFuzzer targets (fuzz/, scripts/fuzz.sh; ASan + UBSan).
 # Idempotent: packages already installed are skipped without touching apt.
 #   scripts/install-deps.sh            build + tests + demo
@@ -25,6 +27,7 @@ PACKAGES=(
   clang libclang-rt-14-dev
   gnuplot-nox
   pybind11-dev python3-dev python3-numpy python3-pytest python3-open3d
+  python3-torch
 )
 # Debian's npm package; a NodeSource nodejs ships npm itself and conflicts with it.
 command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)

@@ -82,6 +82,34 @@ wait
 [ "$("$B" model-info --model two.pt.ckpt --diff env.pt.ckpt 2>/dev/null)" = "max |dw| = 0 (relative 0) over 256 tensors" ] \
   || fail "the environment's run differs from the flags' run (Gloo over TCP vs FileStore rendezvous)"
 
+# ---- torchrun: its agent hosts the store at MASTER_ADDR:MASTER_PORT and sets
+# TORCHELASTIC_USE_AGENT_STORE; every rank joins that store as a client. (Debian's torchrun 1.13
+# itself fails on Python 3.11 inside its own argument handling, so the agent's store is stood up
+# here with python3-torch's TCPStore, when it is installed.)
+if /usr/bin/python3 -c "import torch.distributed" 2>/dev/null; then
+  APORT=$((PORT + 2))
+  /usr/bin/python3 -c "
+import torch.distributed as d, time
+s = d.TCPStore('127.0.0.1', $APORT, 2, True, wait_for_workers=False)
+time.sleep(60)" &
+  AGENT=$!
+  sleep 1
+  RANKS=()
+  for r in 1 0; do
+    # shellcheck disable=SC2086
+    TORCHELASTIC_USE_AGENT_STORE=True TORCHELASTIC_RESTART_COUNT=0 LOCAL_WORLD_SIZE=2 WORLD_SIZE=2 RANK=$r LOCAL_RANK=$r \
+      MASTER_ADDR=127.0.0.1 MASTER_PORT=$APORT "$B" $T1 --batch 2 --out agent.pt > agent$r.txt 2>&1 &
+    RANKS+=($!)
+  done
+  wait "${RANKS[@]}"
+  kill $AGENT 2>/dev/null
+  wait $AGENT 2>/dev/null
+  [ "$("$B" model-info --model two.pt.ckpt --diff agent.pt.ckpt 2>/dev/null)" = "max |dw| = 0 (relative 0) over 256 tensors" ] \
+    || fail "ranks joining torchrun's agent store differ from the flags' run: $(cat agent0.txt agent1.txt)"
+else
+  echo "skipped: torchrun's agent store (python3-torch not installed)"
+fi
+
 # ---- Resume: 2 ranks stop after 2 steps, 1 rank of batch 4 finishes; = the uninterrupted 1-process run.
 two res.pt "file://$T/store_res" --max-steps 2 || fail "2 ranks with --max-steps failed: $(tail -2 res.pt.r0.txt)"
 [ -f res.pt.ckpt ] && [ ! -f res.pt ] || fail "--max-steps: expected a checkpoint and no model"

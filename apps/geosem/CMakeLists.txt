@@ -39,6 +39,10 @@ if(GEOSEM_BUILD_TESTS)
     # Data-parallel training: 2 processes over Gloo train as 1 process of twice the batch.
     add_test(NAME cli/distributed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/distributed.sh $<TARGET_FILE:geosem>)
     set_tests_properties(cli/distributed PROPERTIES TIMEOUT 300 LABELS cli)
+    # The GPU run's script, dry-run on the CPU with tiny sizes against this build.
+    add_test(NAME cli/gpu_train_dry_run COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/gpu_train.sh --dry-run)
+    set_tests_properties(cli/gpu_train_dry_run PROPERTIES TIMEOUT 300 LABELS cli
+                         ENVIRONMENT "GEOSEM_BUILD_DIR=${PROJECT_BINARY_DIR}")
     # Outputs of run / fuse / infer / experiment / report pinned byte for byte (per CPU signature).
     add_test(NAME cli/pinned_outputs COMMAND bash ${PROJECT_SOURCE_DIR}/tests/pinned_outputs.sh $<TARGET_FILE:geosem>)
     set_tests_properties(cli/pinned_outputs PROPERTIES TIMEOUT 900 LABELS cli)

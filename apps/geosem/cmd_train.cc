@@ -193,8 +193,9 @@ int RunTrain(TrainArgs& a) {
     return 0;
   }
   if (o.max_steps > 0 && r.steps >= o.max_steps && r.epochs_done < o.epochs) {
-    std::printf("train: stopped at --max-steps %lld (epoch %d of %d); checkpoint %s; resume with --resume\n",
-                (long long)r.steps, r.epochs_done + 1, o.epochs, (o.checkpoint.empty() ? o.out + ".ckpt" : o.checkpoint).c_str());
+    std::printf("train: stopped at --max-steps %lld (epoch %d of %d), %d images, median step %.3f s; checkpoint %s; resume with --resume\n",
+                (long long)r.steps, r.epochs_done + 1, o.epochs, r.num_images, r.step_seconds,
+                (o.checkpoint.empty() ? o.out + ".ckpt" : o.checkpoint).c_str());
     return 0;
   }
   std::printf("train: %d epochs, %lld steps, %d images, %.0f s in this run%s, last loss %.4f -> %s (+ %s.train.json)\n",
@@ -203,6 +204,8 @@ int RunTrain(TrainArgs& a) {
   if (o.dist.active())
     std::printf("train: %d ranks x batch %d; median step %.3f s, of which %.3f s waiting for the other ranks (rank 0)\n",
                 o.dist.world_size, o.batch, r.step_seconds, r.comm_seconds);
+  else
+    std::printf("train: median step %.3f s (batch %d)\n", r.step_seconds, o.batch);
   return 0;
 }
 
@@ -251,6 +254,7 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               app.add_option("--dist-backend", o.dist.backend, "gloo (CPU), nccl (CUDA builds with NCCL) or auto")->default_val(o.dist.backend);
                               app.add_option("--dist-timeout", o.dist.timeout_s, "Seconds a rank may go quiet before the others stop, naming it")->default_val(o.dist.timeout_s);
                               app.add_option("--bucket-mb", o.bucket_mb, "Gradient all-reduce bucket size in MB")->default_val(o.bucket_mb);
+                              app.add_option("--batchnorm", o.batchnorm, "BatchNorm over ranks: sync (the global batch's statistics) or local (each rank's own)")->default_val(o.batchnorm);
                               return [=] {
                                 a->given_work_size = f_work_size->count() > 0;
                                 a->given_crop = f_crop->count() > 0;

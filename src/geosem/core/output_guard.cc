@@ -162,10 +162,18 @@ void CheckWriteTarget(const std::string& path, bool directory) {
     }
     const bool lex_in_lexical = PathIsInside(abs, in.lexical), lex_in_resolved = PathIsInside(abs, in.resolved);
     if (!lex_in_lexical && !lex_in_resolved && !PathIsInside(resolved, in.resolved)) continue;
-    // A write that concerns this input folder: allowed only into its own cache folder, reached
-    // from the input without any link (a cache folder that is a link leads somewhere else).
-    const std::string cache = in.resolved + "/.geosem-cache";
-    const bool in_cache = PathIsInside(resolved, cache) && resolved != cache;
+    // A write that concerns this input folder: allowed only into a cache folder of it (its own,
+    // or a sequence's inside it when the input is a root of sequences: <input>/<seq>/.geosem-cache),
+    // reached from the input without any link (a cache folder that is a link leads somewhere else).
+    std::string cache;
+    if (PathIsInside(resolved, in.resolved)) {
+      const std::string rel = resolved.substr(in.resolved.size());
+      const std::string name = "/.geosem-cache";
+      const size_t at = rel.find(name);
+      if (at != std::string::npos && (at + name.size() == rel.size() || rel[at + name.size()] == '/'))
+        cache = in.resolved + rel.substr(0, at + name.size());
+    }
+    const bool in_cache = !cache.empty() && PathIsInside(resolved, cache) && resolved != cache;
     const fs::path base(lex_in_lexical ? in.lexical : in.resolved);
     if (in_cache && (lex_in_lexical || lex_in_resolved) && NoLinkBelow(abs_path, base)) continue;
     Fail(path, via, " lies inside the input ", in.what, " ", in.path,

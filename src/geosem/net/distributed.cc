@@ -165,7 +165,10 @@ std::unique_ptr<DistContext> DistContext::Connect(const DistOptions& o, const st
     const auto port = uint16_t(std::atoi(hp.c_str() + colon + 1));
     c10d::TCPStoreOptions so;
     so.port = port;
-    so.isServer = o.rank == 0;
+    // Under torchrun the agent already hosts the store at MASTER_ADDR:MASTER_PORT: every rank joins
+    // it as a client.
+    const char* agent = std::getenv("TORCHELASTIC_USE_AGENT_STORE");
+    so.isServer = o.rank == 0 && !(agent && std::string(agent) == "True");
     so.waitWorkers = false;
     so.timeout = timeout;
     try {
@@ -187,6 +190,15 @@ std::unique_ptr<DistContext> DistContext::Connect(const DistOptions& o, const st
     } catch (const std::exception& e) {
       Fail("--dist-init ", o.init, ": cannot use the rendezvous file: ", FirstLine(e));
     }
+  }
+  // Keys of this attempt only (torchrun's restarts reuse the agent's store).
+  {
+    const char* restart = std::getenv("TORCHELASTIC_RESTART_COUNT");
+    const std::string prefix = std::string("attempt-") + (restart ? restart : "0");
+    const bool shared = d->hb_store_ == d->store_;
+    d->store_ = c10::make_intrusive<c10d::PrefixStore>(prefix, d->store_);
+    if (shared) d->hb_store_ = d->store_;
+    else d->hb_store_ = c10::make_intrusive<c10d::PrefixStore>(prefix, d->hb_store_);
   }
   c10d::Store& st = *d->store_;
   const std::string rank_key = "geosem/rank/" + std::to_string(o.rank);
@@ -353,11 +365,13 @@ std::shared_ptr<DistContext::Pending> DistContext::AllReduceSumAsync(torch::Tens
 }
 
 void DistContext::Wait(const std::shared_ptr<Pending>& p, const char* what) {
+  Stopwatch sw;
   try {
     p->work->wait();
   } catch (const std::exception& e) {
     FailCollective(what, FirstLine(e));
   }
+  wait_s_ += sw.ElapsedSeconds();
 }
 
 void DistContext::Broadcast(torch::Tensor& t, int root, const char* what) {

@@ -67,6 +67,8 @@ class DistContext {
   [[noreturn]] void FailCollective(const std::string& what, const std::string& detail);
 
   c10d::ProcessGroup& group() { return *pg_; }
+  // Seconds spent blocked in collectives so far (BatchNorm statistics, gradients, losses).
+  double wait_seconds() const { return wait_s_; }
 
  private:
   DistContext() = default;
@@ -77,6 +79,7 @@ class DistContext {
   c10::intrusive_ptr<c10d::ProcessGroup> pg_;
   std::thread heartbeat_;
   std::atomic<bool> stop_{false};
+  double wait_s_ = 0;
 };
 
 class GradientBuckets {

@@ -62,6 +62,7 @@ void TrainOptions::Check() const {
   GEOSEM_CHECK(max_steps >= 0, "max_steps must be >= 0");
   GEOSEM_CHECK(val_every >= 1, "--val-every must be >= 1");
   GEOSEM_CHECK(bucket_mb > 0, "--bucket-mb must be > 0, got ", bucket_mb);
+  GEOSEM_CHECK(batchnorm == "sync" || batchnorm == "local", "--batchnorm '", batchnorm, "': must be sync or local");
   dist.Check();
 }
 
@@ -392,6 +393,7 @@ TrainResult Train(const TrainOptions& o) {
     rv["resume"] = o.resume;
     rv["backend"] = o.dist.backend;
     rv["device"] = o.device;
+    rv["batchnorm"] = o.batchnorm;
     dist = DistContext::Connect(o.dist, rv.dump());
     if (show)
       std::fprintf(stderr, "train: rank 0 of %d joined at %s (global batch %d = %d x %d)\n", world, o.dist.init.c_str(),
@@ -637,8 +639,8 @@ TrainResult Train(const TrainOptions& o) {
         MakeSample(ims[idx], o, Mix(Mix(o.seed, epoch), Mix(step_in_epoch, gslot)), &b, slot);
       });
       Stopwatch step_watch;
-      double comm_s = 0;
-      SyncBatchNormScope sync_bn(dist.get());
+      const double wait0 = dist ? dist->wait_seconds() : 0.0;
+      SyncBatchNormScope sync_bn(o.batchnorm == "sync" ? dist.get() : nullptr);
       const NetOutput out = net->forward(b.rgb.to(device), with_raw ? b.depth_in.to(device) : torch::Tensor());
       torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
       torch::Tensor ld = torch::zeros({}), lc = torch::zeros({});
@@ -661,11 +663,7 @@ TrainResult Train(const TrainOptions& o) {
           }
         }
         torch::Tensor counts = torch::tensor({n_depth, n_sem}, torch::kDouble);
-        if (dist) {
-          Stopwatch cw;
-          dist->AllReduceSum(counts, "all-reducing the loss's pixel counts");
-          comm_s += cw.ElapsedSeconds();
-        }
+        if (dist) dist->AllReduceSum(counts, "all-reducing the loss's pixel counts");
         if (train_depth) {
           const torch::Tensor lam = ComposeLambda(b.raw_lam.to(device), b.raw_mask.to(device), out.depth_head, o.model.residual,
                                                   b.fill_lam.defined() ? b.fill_lam.to(device) : torch::Tensor());
@@ -682,23 +680,15 @@ TrainResult Train(const TrainOptions& o) {
       opt.zero_grad();
       if (buckets) buckets->BeginStep();
       loss.backward();
-      if (buckets) {
-        const double before = buckets->comm_wait_seconds();
-        buckets->Finish();
-        comm_s += buckets->comm_wait_seconds() - before;
-      }
+      if (buckets) buckets->Finish();
       opt.step();
       ++global_step;
       ++steps_here;
       // The logged losses are the global batch's (the ranks' shares summed).
       torch::Tensor lvals = torch::tensor({loss.item<double>(), ld.item<double>(), lc.item<double>()}, torch::kDouble);
-      if (dist) {
-        Stopwatch cw;
-        dist->AllReduceSum(lvals, "all-reducing the loss");
-        comm_s += cw.ElapsedSeconds();
-      }
+      if (dist) dist->AllReduceSum(lvals, "all-reducing the loss");
       step_times.push_back(step_watch.ElapsedSeconds());
-      comm_times.push_back(comm_s);
+      comm_times.push_back(dist ? dist->wait_seconds() - wait0 : 0.0);
       const double lv = lvals[0].item<double>();
       GEOSEM_CHECK(std::isfinite(lv), "training diverged: loss is ", lv, " at global step ", global_step);
       epoch_loss_sum += lv;
@@ -768,6 +758,7 @@ TrainResult Train(const TrainOptions& o) {
     info["history"] = history;
     info["train_seconds_last_run"] = result.train_seconds;
     info["steps"] = global_step;
+    info["step_seconds_median"] = result.step_seconds;
     if (world > 1)
       info["distributed"] = {{"world_size", world}, {"local_batch", o.batch}, {"backend", o.dist.backend},
                              {"step_seconds_median", result.step_seconds}, {"comm_seconds_median", result.comm_seconds}};

@@ -94,6 +94,11 @@ struct TrainOptions {
   // world_size * batch equals the one it was written with.
   DistOptions dist;
   double bucket_mb = 4;  // gradient bucket size
+  // BatchNorm across ranks: "sync" (default) normalises with the global batch's statistics (two
+  // small all-reduces per layer and step: the same training at any world size, and per-rank
+  // batches of 1-2 crops still get sound statistics); "local" uses each rank's own batch (no
+  // per-layer round trips: for many machines on a slow network, at the price of equivalence).
+  std::string batchnorm = "sync";
 
   void Check() const;  // throws geosem::Error naming the bad field
 };
