@@ -1,7 +1,8 @@
 // The multi-task network's inference speed on one 640x480 frame (network only: resizing to the
 // working resolution, forward pass, upsampling of logits and depth correction to 640x480, argmax;
 // stereo excluded), with the shipped model (models/multitask_sgbm.pt or $GEOSEM_MODEL), at
-// several working resolutions and thread counts. Real time; report medians:
+// several working resolutions and thread counts, with the forward pass's GFLOP/s and its fraction
+// of this machine's OpenBLAS SGEMM rate on all cores (sgemm_reference.h, 2048^2). Real time; report medians:
 //   bench_net_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
@@ -10,7 +11,9 @@
 
 #include "geosem/io/png.h"
 #include "geosem/io/rdms.h"
+#include "geosem/net/model_file.h"
 #include "geosem/net/predictor.h"
+#include "sgemm_reference.h"
 
 namespace {
 
@@ -42,6 +45,7 @@ void BM_Predict(benchmark::State& state) {
   const int w = int(state.range(0)), h = int(state.range(1)), threads = int(state.range(2));
   const bool scores = state.range(3) != 0;
   net::PredictorOptions po;
+  po.fold_batchnorm = state.range(4) != 0;
   po.threads = threads;
   po.work_width = w;
   po.work_height = h;
@@ -59,17 +63,29 @@ void BM_Predict(benchmark::State& state) {
   state.counters["pre_ms"] = pre / n;
   state.counters["forward_ms"] = fwd / n;
   state.counters["post_ms"] = post / n;
+  // The network near the machine's limit: GFLOP/s of the forward pass (2 x the convolutions'
+  // MACs) against this machine's OpenBLAS SGEMM on all cores (2048^2), measured in this benchmark.
+  static const double sgemm = bench::SgemmGflops(2048, 5);
+  const double gflop = 2.0 * double(net::NetworkMacs(net::DefaultModelPath(), w, h)) / 1e9;
+  state.counters["gflop"] = gflop;
+  state.counters["gflops"] = gflop / (fwd / n / 1000.0);
+  state.counters["sgemm_gflops"] = sgemm;
+  state.counters["of_sgemm"] = gflop / (fwd / n / 1000.0) / sgemm;
   state.SetLabel(std::to_string(w) + "x" + std::to_string(h) + " work, " + std::to_string(threads) + " threads" +
-                 (scores ? ", +scores" : ""));
+                 (scores ? ", +scores" : "") + (po.fold_batchnorm ? "" : ", BatchNorm not folded"));
 }
+// Arguments: work width, height, threads, scores, BatchNorm folded.
 BENCHMARK(BM_Predict)
-    ->Args({320, 240, 2, 0})
-    ->Args({320, 240, 1, 0})
-    ->Args({320, 240, 2, 1})
-    ->Args({256, 192, 2, 0})
-    ->Args({240, 180, 2, 0})
-    ->Args({240, 180, 2, 1})
-    ->Args({160, 120, 2, 0})
+    ->Args({320, 240, 2, 0, 1})
+    ->Args({320, 240, 1, 0, 1})
+    ->Args({320, 240, 2, 1, 1})
+    ->Args({256, 192, 2, 0, 1})
+    ->Args({240, 180, 2, 0, 1})
+    ->Args({240, 180, 2, 0, 0})
+    ->Args({240, 180, 1, 0, 1})
+    ->Args({240, 180, 1, 0, 0})
+    ->Args({240, 180, 2, 1, 1})
+    ->Args({160, 120, 2, 0, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

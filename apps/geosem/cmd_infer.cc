@@ -157,6 +157,7 @@ int RunInfer(const InferArgs& a) {
     m["sequences"] = seq_dirs;
     m["full_res_raw"] = a.net.full_res_raw;
     m["flip_average"] = a.net.flip_average;
+    m["fold_batchnorm"] = !a.net.no_fold_batchnorm;
     m["raw_method"] = no_stereo ? std::string("none") : raw.method;
     io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kMetrics), m);
     std::printf("infer: %s\n", ev.Line(!no_stereo).c_str());

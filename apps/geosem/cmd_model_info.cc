@@ -61,6 +61,13 @@ int RunModelInfo(const ModelInfoArgs& a) {
   nlohmann::json j;
   j["file"] = path;
   j["config"] = nlohmann::json::parse(info.config.ToJson());
+  {
+    // The cost of one frame at the working resolution (convolutions; docs/net.md).
+    const int64_t macs = net::NetworkMacs(path);
+    j["cost"] = {{"work_size", {info.config.work_width, info.config.work_height}},
+                 {"macs", macs},
+                 {"gflop", 2.0 * double(macs) / 1e9}};
+  }
   j["info"] = extra;
   std::printf("%s\n", j.dump(2).c_str());
   return 0;

@@ -75,6 +75,7 @@ struct Setting {
        << " min_weight=" << MinWeight(a) << " support=" << Support(a) << " frames=" << a.frames
        << " pairs=" << a.pairs.size() << " model=" << a.model_id << " full_res_raw=" << a.net.full_res_raw
        << " flip_average=" << a.net.flip_average;
+    if (!a.net.no_fold_batchnorm) os << " bn_folded=1";  // the network's arithmetic (cached results before it differ)
     if (!a.net_work_size.empty()) os << " net_work_size=" << a.net_work_size;
     if (agree > 0) os << " agree=" << agree << " agree_source=" << agree_source;
     return os.str();

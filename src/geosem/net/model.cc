@@ -10,12 +10,70 @@ namespace geosem::net {
 
 namespace F = torch::nn::functional;
 
+namespace {
+// Multiply-accumulates of the convolutions run on this thread while a counter is set (CountMacs).
+thread_local int64_t* tl_macs = nullptr;
+
+// What every network calls instead of conv(x): the convolution, counted when asked.
+torch::Tensor Conv(torch::nn::Conv2dImpl& c, const torch::Tensor& x) {
+  torch::Tensor y = c.forward(x);
+  if (tl_macs) {
+    const auto& w = c.weight;  // [out, in / groups, kh, kw]
+    *tl_macs += y.numel() * w.size(1) * w.size(2) * w.size(3);
+  }
+  return y;
+}
+}  // namespace
+
+int64_t CountMacs(const Net& net, int width, int height) {
+  torch::NoGradGuard ng;
+  const bool was_training = net->is_training();
+  net->eval();
+  int64_t macs = 0;
+  tl_macs = &macs;
+  try {
+    const torch::Tensor rgb = torch::zeros({1, 3, height, width});
+    const torch::Tensor depth = net->config().UsesDepthInput() ? torch::zeros({1, 2, height, width}) : torch::Tensor();
+    net->forward(rgb, depth);
+  } catch (...) {
+    tl_macs = nullptr;
+    throw;
+  }
+  tl_macs = nullptr;
+  if (was_training) net->train();
+  return macs;
+}
+
 ConvBnReluImpl::ConvBnReluImpl(int64_t in, int64_t out) {
   conv = register_module("conv", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, out, 3).padding(1).bias(false)));
   bn = register_module("bn", torch::nn::BatchNorm2d(out));
 }
 
-torch::Tensor ConvBnReluImpl::forward(const torch::Tensor& x) { return torch::relu(ApplyBatchNorm(*bn, conv(x))); }
+torch::Tensor ConvBnReluImpl::forward(const torch::Tensor& x) {
+  if (folded_weight.defined() && !is_training()) {
+    torch::Tensor y = torch::conv2d(x, folded_weight, folded_bias, /*stride=*/1, /*padding=*/1);
+    if (tl_macs) *tl_macs += y.numel() * folded_weight.size(1) * folded_weight.size(2) * folded_weight.size(3);
+    return torch::relu_(y);
+  }
+  return torch::relu(ApplyBatchNorm(*bn, Conv(*conv, x)));
+}
+
+void ConvBnReluImpl::FoldBatchNorm() {
+  torch::NoGradGuard ng;
+  const torch::Tensor scale = bn->weight / (bn->running_var + bn->options.eps()).sqrt();
+  folded_weight = (conv->weight * scale.view({-1, 1, 1, 1})).contiguous();
+  folded_bias = (bn->bias - bn->running_mean * scale).contiguous();
+}
+
+int FoldBatchNorm(const Net& net) {
+  int n = 0;
+  for (const auto& m : net->modules(/*include_self=*/false))
+    if (auto* c = m->as<ConvBnReluImpl>()) {
+      c->FoldBatchNorm();
+      ++n;
+    }
+  return n;
+}
 
 VggBlockImpl::VggBlockImpl(int64_t in, int64_t out, int n) {
   for (int i = 0; i < n; ++i) layers.push_back(register_module("c" + std::to_string(i), ConvBnRelu(i == 0 ? in : out, out)));
@@ -149,8 +207,8 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
     }
   }
   NetOutput out;
-  out.logits = sem_head_(sem_decoder_(skips));
-  out.depth_head = depth_head_(depth_decoder_(skips));
+  out.logits = Conv(*sem_head_, sem_decoder_(skips));
+  out.depth_head = Conv(*depth_head_, depth_decoder_(skips));
   CropOutputs(&out, h, w);
   return out;
 }
@@ -186,7 +244,7 @@ NetOutput UNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& de
     if (i < 4) rgb = F::max_pool2d(rgb, F::MaxPool2dFuncOptions(2));
   }
   NetOutput out;
-  out.logits = head_(dec_(skips));
+  out.logits = Conv(*head_, dec_(skips));
   CropOutputs(&out, h, w);
   return out;
 }
@@ -246,8 +304,8 @@ NetOutput FuseNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor&
     x = dec_[i](x);
   }
   NetOutput out;
-  if (depth_output_) out.depth_head = head_(x);
-  else out.logits = head_(x);
+  if (depth_output_) out.depth_head = Conv(*head_, x);
+  else out.logits = Conv(*head_, x);
   CropOutputs(&out, h, w);
   return out;
 }
@@ -262,7 +320,7 @@ DenseLayerImpl::DenseLayerImpl(int64_t in, int64_t k) {
 }
 
 torch::Tensor DenseLayerImpl::forward(const torch::Tensor& x) {
-  const torch::Tensor y = conv2(torch::relu(ApplyBatchNorm(*bn2, conv1(torch::relu(ApplyBatchNorm(*bn1, x))))));
+  const torch::Tensor y = Conv(*conv2, torch::relu(ApplyBatchNorm(*bn2, Conv(*conv1, torch::relu(ApplyBatchNorm(*bn1, x))))));
   return torch::cat({x, y}, 1);
 }
 
@@ -320,7 +378,7 @@ NetOutput D3NetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& d
   torch::Tensor x = rgb_in, depth;
   const auto [h, w] = PadInputs(&x, &depth, 32, false);
   std::vector<torch::Tensor> skips;
-  x = torch::relu(ApplyBatchNorm(*stem_bn_, stem_conv_(x)));  // 1/2
+  x = torch::relu(ApplyBatchNorm(*stem_bn_, Conv(*stem_conv_, x)));  // 1/2
   skips.push_back(x);
   x = F::max_pool2d(x, F::MaxPool2dFuncOptions(3).stride(2).padding(1));  // 1/4
   for (int b = 0; b < 4; ++b) {
@@ -330,7 +388,10 @@ NetOutput D3NetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& d
       // trans = BatchNorm, ReLU, 1x1 conv, 2x2 average pool (a Sequential: its parameter names)
       auto& t = trans_[b];
       x = ApplyBatchNorm(*t->ptr(0)->as<torch::nn::BatchNorm2dImpl>(), x);
-      for (auto it = t->begin() + 1; it != t->end(); ++it) x = it->forward(x);
+      for (auto it = t->begin() + 1; it != t->end(); ++it) {
+        auto* conv = it->ptr()->as<torch::nn::Conv2dImpl>();
+        x = conv ? Conv(*conv, x) : it->forward(x);
+      }
     }
   }
   x = torch::relu(ApplyBatchNorm(*final_bn_, x));  // 1/32
@@ -347,7 +408,7 @@ NetOutput D3NetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& d
                             .mode(torch::kBilinear)
                             .align_corners(false));
   NetOutput out;
-  out.depth_head = head_(full_(x));
+  out.depth_head = Conv(*head_, full_(x));
   CropOutputs(&out, h, w);
   return out;
 }

@@ -35,8 +35,13 @@ inline constexpr double kLambdaCenter = -1.0986122886681098;  // ln(1/3)
 struct ConvBnReluImpl : torch::nn::Module {
   ConvBnReluImpl(int64_t in, int64_t out);
   torch::Tensor forward(const torch::Tensor& x);
+  // Inference only: BatchNorm's running statistics folded into a copy of the convolution
+  // (w' = w * gamma / sqrt(var + eps), b' = beta - mean * gamma / sqrt(var + eps)), used while the
+  // layer is in eval mode. The registered weights stay as they are, so a saved model is unchanged.
+  void FoldBatchNorm();
   torch::nn::Conv2d conv{nullptr};
   torch::nn::BatchNorm2d bn{nullptr};
+  torch::Tensor folded_weight, folded_bias;  // undefined until FoldBatchNorm
 };
 TORCH_MODULE(ConvBnRelu);
 
@@ -98,6 +103,16 @@ using Net = std::shared_ptr<NetImpl>;
 
 // The network of `config.arch` (config is checked; throws geosem::Error).
 Net MakeNet(const ModelConfig& config);
+// Multiply-accumulates of the network's convolutions on one width x height input (one forward
+// pass of zeros; padding to the network's multiple included). The standard count: every output
+// value of a convolution costs in/groups x kh x kw MACs; BatchNorm, ReLU, pooling, upsampling and
+// additions are not counted (they are a few per value, against hundreds for a 3x3 convolution).
+int64_t CountMacs(const Net& net, int width, int height);
+// Folds every Conv-BatchNorm-ReLU layer of an inference network (ConvBnReluImpl::FoldBatchNorm;
+// multitask, unet, fusenet; D3-Net's BatchNorm comes before its convolutions and stays). Returns
+// the number of layers folded. Call after moving the network to its device; never on a network
+// that is still being trained.
+int FoldBatchNorm(const Net& net);
 
 class MultiTaskNetImpl : public NetImpl {
  public:

@@ -278,6 +278,16 @@ WeightDiff DiffModelFiles(const std::string& a, const std::string& b) {
   return d;
 }
 
+int64_t NetworkMacs(const std::string& path, int width, int height) {
+  ModelFileInfo info;
+  const Net net = LoadModelFile(path, &info);
+  if (width <= 0 || height <= 0) {
+    width = info.config.work_width;
+    height = info.config.work_height;
+  }
+  return CountMacs(net, width, height);
+}
+
 void RewriteWorkingResolution(const std::string& in, int width, int height, const std::string& out) {
   ModelFileInfo info;
   Net src = LoadModelFile(in, &info);

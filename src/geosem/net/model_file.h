@@ -11,6 +11,7 @@
 // one-line error naming the file and the mismatch, never a crash.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 namespace geosem::net {
@@ -74,6 +75,10 @@ struct WeightDiff {
   std::string worst;  // the tensor with the largest relative difference
 };
 WeightDiff DiffModelFiles(const std::string& a, const std::string& b);
+
+// Multiply-accumulates of one forward pass of the model file's network at width x height
+// (0 x 0: its working resolution). net/model.h CountMacs says what is counted.
+int64_t NetworkMacs(const std::string& path, int width = 0, int height = 0);
 
 // The shipped model: $GEOSEM_MODEL if set, else the first of <exe dir>/../models/multitask_sgbm.pt,
 // <source dir>/models/multitask_sgbm.pt that exists. Throws geosem::Error listing where it looked.

@@ -31,13 +31,14 @@ torch::Device ParseDevice(const std::string& name) {
   return torch::Device(name);
 }
 
-DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options) {
+DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options, bool fold) {
   options.Check();
   auto impl = std::make_shared<DepthSemanticsPredictor::Impl>();
   impl->options = options;
   impl->device = ParseDevice(options.device);
   impl->net = net;
   impl->net->to(impl->device);
+  if (fold && options.fold_batchnorm) FoldBatchNorm(impl->net);
   impl->work_width = options.work_width ? options.work_width : net->config().work_width;
   impl->work_height = options.work_height ? options.work_height : net->config().work_height;
   // LibTorch's own default thread count is not the core count here (measured 2.4x slower on 2
@@ -50,7 +51,7 @@ DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options) 
 
 DepthSemanticsPredictor DepthSemanticsPredictor::Load(const std::string& model_path, const PredictorOptions& options) {
   options.Check();
-  return MakePredictor(LoadModelFile(model_path), options);
+  return MakePredictor(LoadModelFile(model_path), options, /*fold=*/true);
 }
 
 DepthSemanticsPredictor::DepthSemanticsPredictor(std::shared_ptr<Impl> impl) : impl_(std::move(impl)) {}

@@ -30,6 +30,9 @@ struct PredictorOptions {
   bool flip_average = false;   // also run the mirrored image and average (2x the forward time)
   int work_width = 0;          // working resolution (0 = the model's)
   int work_height = 0;
+  bool fold_batchnorm = true;  // fold BatchNorm into the convolutions when loading a model file
+                               // (the file is never changed; docs/net.md has the speed and the
+                               // differences it makes)
 
   void Check() const;  // throws geosem::Error naming the bad field
 };

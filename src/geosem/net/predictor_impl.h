@@ -17,7 +17,9 @@ struct DepthSemanticsPredictor::Impl {
 
 // A predictor over an in-memory network (training's validation). The network is switched to
 // eval mode by each Predict call and left there.
-DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options);
+// `fold`: fold BatchNorm into the convolutions (only for a network the predictor owns: never a
+// network still being trained, whose validation goes through here too).
+DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options, bool fold = false);
 template <class T>
 DepthSemanticsPredictor MakePredictor(torch::nn::ModuleHolder<T> net, const PredictorOptions& options) {
   return MakePredictor(Net(net.ptr()), options);

@@ -139,6 +139,7 @@ std::string PerceptionOptions::ToString() const {
   os << "depth=" << DepthSourceName(depth) << " labels=" << LabelSourceName(labels) << " fuse_scores=" << fuse_scores
      << " model=" << model << " net_threads=" << net_threads << " flip_average=" << flip_average
      << " full_res_raw=" << full_res_raw;
+  if (no_fold_batchnorm) os << " no_fold_batchnorm=1";
   if (net_work_width > 0) os << " net_work_size=" << net_work_width << "x" << net_work_height;
   if (!check_stereo.empty()) os << " check_stereo=" << check_stereo;
   os << " stereo={" << stereo.ToString() << "} filter={" << filter.ToString() << "}";
@@ -151,7 +152,9 @@ OptionList NetworkOptions(PerceptionOptions* o) {
       .Add("--device", "The network's device: cpu or cuda (a CUDA LibTorch build)", &o->device)
       .Add("--flip-average", "Network mirror test-time averaging (2x network time)", &o->flip_average)
       .Add("--full-res-raw", "Network depth: add the upsampled correction to the full-resolution raw depth",
-           &o->full_res_raw);
+           &o->full_res_raw)
+      .Add("--no-fold-batchnorm", "Network: keep BatchNorm as separate layers (default: folded into the convolutions at load)",
+           &o->no_fold_batchnorm);
   return l;
 }
 
@@ -211,6 +214,7 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
     po.threads = o.net_threads;
     po.scores = o.labels == LabelSource::kNet && o.fuse_scores;
     po.flip_average = o.flip_average;
+    po.fold_batchnorm = !o.no_fold_batchnorm;
     po.full_res_raw = o.full_res_raw;
     po.work_width = o.net_work_width;
     po.work_height = o.net_work_height;

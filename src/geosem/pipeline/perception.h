@@ -49,6 +49,8 @@ struct PerceptionOptions {
   std::string model;           // model file; "" = the shipped model (net::DefaultModelPath())
   int net_threads = 0;         // LibTorch threads (0 = all cores)
   bool flip_average = false;   // network test-time mirror averaging (2x the network time)
+  bool no_fold_batchnorm = false;  // keep BatchNorm as separate layers (default: folded into the
+                                   // convolutions at load, 4-6 % faster; docs/net.md)
   int net_work_width = 0;      // network working resolution (0 = the model's; net::PredictorOptions)
   int net_work_height = 0;
   bool full_res_raw = false;   // network depth: the upsampled correction added to the full-
