@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "geosem/core/depth_fill.h"
 #include "geosem/core/error.h"
@@ -50,6 +51,69 @@ TEST(Model, ChannelsFollowThePaperTimesWidth) {
   // Quarter width is the 3.1 M-parameter network the issue measured.
   MultiTaskNet net(Tiny(0.25));
   EXPECT_NEAR(double(CountParameters(*net)), 3.1e6, 0.1e6);
+}
+
+// The forward pass's MAC count against the architecture written out by hand: two VGG branches
+// (2, 2, 3, 3, 3 convolutions 3x3 per level, resolution halved per level), two decoders (2
+// convolutions per level on the upsampled level above + the skip), two 1x1 heads.
+TEST(Model, MacsOfTheMultiTaskNetworkAreItsConvolutionsCountedByHand) {
+  const ModelConfig c = Tiny(0.25);
+  Net net = MakeNet(c);
+  const int W = 64, H = 48;  // multiples of 16: no padding
+  const auto ch = MultiTaskNetImpl::LevelChannels(c.width);
+  const int reps[5] = {2, 2, 3, 3, 3};
+  int64_t want = 0;
+  for (int i = 0; i < 5; ++i) {
+    const int64_t px = int64_t(W >> i) * (H >> i);
+    for (const int64_t in0 : {int64_t(3), int64_t(2)})  // RGB branch, depth branch
+      for (int r = 0; r < reps[i]; ++r) want += px * ch[i] * (r == 0 ? (i == 0 ? in0 : ch[i - 1]) : ch[i]) * 9;
+  }
+  for (int dec = 0; dec < 2; ++dec)
+    for (int i = 3; i >= 0; --i) {
+      const int64_t px = int64_t(W >> i) * (H >> i);
+      want += px * ch[i] * (ch[i + 1] + ch[i]) * 9 + px * ch[i] * ch[i] * 9;
+    }
+  want += int64_t(W) * H * ch[0] * (c.num_classes + 2);
+  EXPECT_EQ(CountMacs(net, W, H), want);
+  // Proportional to the area, and the shipped size's count is what model-info prints (~5 GMAC).
+  EXPECT_EQ(CountMacs(net, 2 * W, 2 * H), 4 * want);
+  EXPECT_NEAR(double(CountMacs(net, 240, 180)), 4.98e9, 0.01e9);
+}
+
+// BatchNorm folded into the convolutions: the same outputs in eval mode, the registered weights
+// (what a model file saves) untouched, and training mode still uses BatchNorm.
+TEST(Model, FoldedBatchNormGivesTheSameOutputsAndLeavesTheWeights) {
+  torch::manual_seed(3);
+  Net net = MakeNet(Tiny(0.125));
+  {
+    // Non-trivial running statistics and affine parameters.
+    torch::NoGradGuard ng;
+    for (auto& kv : net->named_buffers())
+      if (kv.key().find("running_mean") != std::string::npos) kv.value().normal_(0, 0.3);
+      else if (kv.key().find("running_var") != std::string::npos) kv.value().uniform_(0.5, 2.0);
+    for (auto& kv : net->named_parameters())
+      if (kv.key().find(".bn.") != std::string::npos) kv.value().uniform_(0.5, 1.5);
+  }
+  net->eval();
+  torch::NoGradGuard ng;
+  const torch::Tensor rgb = torch::randn({1, 3, 48, 64}), depth = torch::randn({1, 2, 48, 64});
+  const NetOutput before = net->forward(rgb, depth);
+  std::map<std::string, torch::Tensor> weights;
+  for (auto& kv : net->named_parameters()) weights[kv.key()] = kv.value().clone();
+  EXPECT_EQ(FoldBatchNorm(net), 26 + 16);  // 2 x 13 encoder layers, 2 x 8 decoder layers
+  const NetOutput after = net->forward(rgb, depth);
+  const double rel = ((after.logits - before.logits).abs().max() / before.logits.abs().max()).item<double>();
+  EXPECT_LT(rel, 1e-5);
+  EXPECT_LT(((after.depth_head - before.depth_head).abs().max() / before.depth_head.abs().max()).item<double>(), 1e-5);
+  for (auto& kv : net->named_parameters()) EXPECT_TRUE(torch::equal(weights[kv.key()], kv.value())) << kv.key();
+  // Folded layers are used in eval mode only: in training mode the output is BatchNorm's again.
+  net->train();
+  const NetOutput train_folded = net->forward(rgb, depth);
+  Net fresh = MakeNet(Tiny(0.125));
+  CopyWeights(net, fresh);
+  fresh->train();
+  const NetOutput train_plain = fresh->forward(rgb, depth);
+  EXPECT_TRUE(torch::allclose(train_folded.logits, train_plain.logits));
 }
 
 TEST(Model, ResidualHeadReturnsRawDepthWhenCorrectionIsZero) {
