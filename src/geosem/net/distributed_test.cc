@@ -105,6 +105,16 @@ double MaxRelative(const std::map<std::string, torch::Tensor>& a, const std::map
   return worst;
 }
 
+// One rank of a world that meets at a FileStore.
+DistOptions FileRank(int world, int rank, const std::string& store_file, double timeout_s) {
+  DistOptions o;
+  o.world_size = world;
+  o.rank = rank;
+  o.init = "file://" + store_file;
+  o.timeout_s = timeout_s;
+  return o;
+}
+
 // Two ranks on half the batch each (float64); returns rank 0's gradients (after the bucketed sum) and buffers.
 Grads TwoRanks(const Net& reference_init, const Inputs& in, bool sync_bn, const std::string& store_file, Grads* rank1) {
   const int64_t half = in.rgb.size(0) / 2;
@@ -112,12 +122,7 @@ Grads TwoRanks(const Net& reference_init, const Inputs& in, bool sync_bn, const 
   std::string errors[2];
   auto run = [&](int rank) {
     try {
-      DistOptions o;
-      o.world_size = 2;
-      o.rank = rank;
-      o.init = "file://" + store_file;
-      o.timeout_s = 30;
-      auto dist = DistContext::Connect(o, R"({"same": true})");
+      auto dist = DistContext::Connect(FileRank(2, rank, store_file, 30), R"({"same": true})");
       Net net = MakeNet(TinyConfig());
       net->to(torch::kDouble);
       CopyWeights(reference_init, net);
@@ -202,12 +207,7 @@ TEST_F(Distributed, RanksWithOtherSettingsAreRefusedNamingTheSetting) {
   std::string errors[2];
   auto run = [&](int rank) {
     try {
-      DistOptions o;
-      o.world_size = 2;
-      o.rank = rank;
-      o.init = "file://" + dir_ + "/store_settings";
-      o.timeout_s = 20;
-      auto d = DistContext::Connect(o, rank == 0 ? R"({"epochs": 2, "seed": 1})" : R"({"epochs": 3, "seed": 1})");
+      auto d = DistContext::Connect(FileRank(2, rank, dir_ + "/store_settings", 20), rank == 0 ? R"({"epochs": 2, "seed": 1})" : R"({"epochs": 3, "seed": 1})");
     } catch (const Error& e) {
       errors[rank] = e.what();
     }
@@ -224,13 +224,8 @@ TEST_F(Distributed, RanksWithOtherSettingsAreRefusedNamingTheSetting) {
 }
 
 TEST_F(Distributed, AMissingRankIsNamedAfterTheTimeout) {
-  DistOptions o;
-  o.world_size = 3;
-  o.rank = 0;
-  o.init = "file://" + dir_ + "/store_missing";
-  o.timeout_s = 1;
   try {
-    DistContext::Connect(o, "{}");
+    DistContext::Connect(FileRank(3, 0, dir_ + "/store_missing", 1), "{}");
     FAIL() << "connected alone";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("only 1 of 3 ranks joined within 1 s (missing: ranks 1, 2"), std::string::npos)
