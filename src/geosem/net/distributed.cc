@@ -218,7 +218,8 @@ std::unique_ptr<DistContext> DistContext::Connect(const DistOptions& o, const st
   try {
     // ---- Join: each rank once, all of them within the timeout.
     GEOSEM_CHECK(st.add(rank_key, 1) == 1, "--dist-init ", o.init, ": rank ", o.rank,
-                 " joined twice (two processes were started with --rank ", o.rank, ")");
+                 " joined twice (two processes were started with --rank ", o.rank,
+                 o.init.rfind("file://", 0) == 0 ? ", or the file is left from an earlier run: give a fresh one)" : ")");
     st.add("geosem/joined", 1);
     d->heartbeat_ = std::thread([dp = d.get()] {
       const std::string key = "geosem/hb/" + std::to_string(dp->o_.rank);
