@@ -7,7 +7,8 @@
 #    (docs/net.md: max |dw| <= 2 x steps x lr; measured ~1e-3 after 4 steps at lr 1e-3, with
 #    ||dw|| / ||w|| ~ 4e-4), the same through torchrun-style environment variables;
 #  - a checkpoint of 2 ranks resumes on 1 rank with the same global batch, to the uninterrupted
-#    run's weights; another global batch is refused, the checkpoint untouched;
+#    run's weights, and on 2 ranks bit-identically; another global batch is refused, the
+#    checkpoint untouched;
 #  - a killed rank stops the other with one line naming it, within seconds;
 #  - bad input (rank out of range, a missing rank, differing settings, nothing at the address,
 #    another architecture for model-info --diff): one line, exit 2, nothing written.
@@ -126,6 +127,13 @@ one_line bad_batch_err.txt "resume with another global batch"
 D=$("$B" model-info --model one.pt.ckpt --diff res.pt.ckpt 2>/dev/null)
 within_bound "$D" 0.008 || fail "2 ranks then 1 rank differs from the uninterrupted run: $D"
 echo "2 ranks resumed on 1: $D"
+
+# Resume on the same world size: bit-identical to the uninterrupted 2-rank run.
+two res2.pt "file://$T/store_res2a" --max-steps 2 || fail "2 ranks with --max-steps failed: $(tail -2 res2.pt.r0.txt)"
+two res2.pt "file://$T/store_res2b" --resume || fail "2 ranks resuming failed: $(tail -2 res2.pt.r0.txt)"
+grep -q "(resumed)" res2.pt.r0.txt || fail "2 ranks did not resume: $(cat res2.pt.r0.txt)"
+[ "$("$B" model-info --model two.pt.ckpt --diff res2.pt.ckpt 2>/dev/null)" = "max |dw| = 0 (relative 0) over 256 tensors" ] \
+  || fail "2 ranks stopped and resumed differ from the uninterrupted 2-rank run"
 
 # ---- A killed rank: the other stops with one line naming it.
 TL="train --data data --epochs 500 --work-size 80x60 --crop 48x32 --width 0.0625 --depth-input gt --cams 0,2 --quiet --threads 1 --batch 2"
