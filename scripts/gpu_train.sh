@@ -40,7 +40,11 @@ say() { echo "gpu_train [$(elapsed) s]: $*" | tee -a "$OUT/log.txt"; }
 export OMP_WAIT_POLICY=PASSIVE
 
 if [ $DRY -eq 1 ]; then
-  OUT=${OUT:-$(mktemp -d)/gpu-dry}
+  if [ -z "$OUT" ]; then  # a temporary folder, removed at the end
+    TMP_ROOT=$(mktemp -d)
+    trap 'rm -rf "$TMP_ROOT"' EXIT
+    OUT=$TMP_ROOT/gpu-dry
+  fi
   MINUTES=1
   DEVICE=cpu
   BUILD=${GEOSEM_BUILD_DIR:-$REPO/build}
