@@ -122,20 +122,21 @@ TEST(OutputGuard, WritesThroughALinkIntoAnInputAreRefusedAtTheMomentOfWriting) {
   EXPECT_EQ(Slurp(out + "/mesh.ply"), "ply");
 }
 
-TEST(OutputGuard, AnInputsOwnCacheIsWritableButNotThroughALink) {
-  testing::TempDir dir("guard_cache");
-  Armed armed;
-  const std::string seq = dir.path() + "/seq";
+// With `input` guarded (the sequence `seq` itself or a root holding it), `seq`'s own cache is
+// writable; anything else inside the input, and a cache folder that is a link into the data, is
+// refused, and the data stays as it was.
+void ExpectOnlyTheSequencesCacheIsWritable(const std::string& input, const std::string& seq) {
   std::filesystem::create_directories(seq + "/vcam_0");
   std::ofstream(seq + "/vcam_0/f_dmap.bin") << "GT depth";
   OutputGuard g;
-  g.InputFolder(seq, "--data");
+  g.InputFolder(input, "--data");
   g.Check();
   EnsureDirectory(seq + "/.geosem-cache/raw-sgbm-1");
   WriteFileAtomic(seq + "/.geosem-cache/raw-sgbm-1/f_dmap.bin", "raw", 3);
   EXPECT_EQ(Slurp(seq + "/.geosem-cache/raw-sgbm-1/f_dmap.bin"), "raw");
-  // Anything else inside the input, and a cache folder that is a link into the data, is refused.
   EXPECT_NE(testing::ErrorOf([&] { WriteFileAtomic(seq + "/vcam_0/f_dmap.bin", "x", 1); }).find("inside the input --data"),
+            std::string::npos);
+  EXPECT_NE(testing::ErrorOf([&] { WriteFileAtomic(input + "/.geosem-cachex", "x", 1); }).find("inside the input --data"),
             std::string::npos);
   std::filesystem::create_symlink(seq + "/vcam_0", seq + "/.geosem-cache/raw-sgbm-2");
   EXPECT_NE(testing::ErrorOf([&] { WriteFileAtomic(seq + "/.geosem-cache/raw-sgbm-2/f_dmap.bin", "x", 1); })
@@ -144,30 +145,19 @@ TEST(OutputGuard, AnInputsOwnCacheIsWritableButNotThroughALink) {
   EXPECT_EQ(Slurp(seq + "/vcam_0/f_dmap.bin"), "GT depth");
 }
 
+TEST(OutputGuard, AnInputsOwnCacheIsWritableButNotThroughALink) {
+  testing::TempDir dir("guard_cache");
+  Armed armed;
+  ExpectOnlyTheSequencesCacheIsWritable(dir.path() + "/seq", dir.path() + "/seq");
+}
+
 // `geosem train --data ROOT` (a root of sequences, as scripts/train_shipped_model.sh gives it):
 // each sequence's own cache is writable, nothing else in the root is, and a cache that is a link
 // still is refused.
 TEST(OutputGuard, TheCachesOfTheSequencesOfAnInputRootAreWritable) {
   testing::TempDir dir("guard_root_cache");
   Armed armed;
-  const std::string root = dir.path() + "/train", seq = root + "/clear_0003";
-  std::filesystem::create_directories(seq + "/vcam_0");
-  std::ofstream(seq + "/vcam_0/f_dmap.bin") << "GT depth";
-  OutputGuard g;
-  g.InputFolder(root, "--data");
-  g.Check();
-  EnsureDirectory(seq + "/.geosem-cache/raw-sgbm-1");
-  WriteFileAtomic(seq + "/.geosem-cache/raw-sgbm-1/f_dmap.bin", "raw", 3);
-  EXPECT_EQ(Slurp(seq + "/.geosem-cache/raw-sgbm-1/f_dmap.bin"), "raw");
-  EXPECT_NE(testing::ErrorOf([&] { WriteFileAtomic(seq + "/vcam_0/f_dmap.bin", "x", 1); }).find("inside the input --data"),
-            std::string::npos);
-  EXPECT_NE(testing::ErrorOf([&] { WriteFileAtomic(root + "/.geosem-cachex", "x", 1); }).find("inside the input --data"),
-            std::string::npos);
-  std::filesystem::create_symlink(seq + "/vcam_0", seq + "/.geosem-cache/raw-sgbm-2");
-  EXPECT_NE(testing::ErrorOf([&] { WriteFileAtomic(seq + "/.geosem-cache/raw-sgbm-2/f_dmap.bin", "x", 1); })
-                .find("inside the input --data"),
-            std::string::npos);
-  EXPECT_EQ(Slurp(seq + "/vcam_0/f_dmap.bin"), "GT depth");
+  ExpectOnlyTheSequencesCacheIsWritable(dir.path() + "/train", dir.path() + "/train/clear_0003");
 }
 
 TEST(OutputGuard, NothingIsCheckedBeforeAGuardIsArmed) {

@@ -22,6 +22,7 @@
 #include "geosem/core/error.h"
 #include "geosem/core/timing.h"
 #include "geosem/net/distributed_impl.h"
+#include "geosem/net/model_io.h"
 
 // Debian's LibTorch logs through glog: c10d's socket code would print its own multi-line
 // complaints (and glog's "Logging before InitGoogleLogging" banner) before geosem's one line.
@@ -45,13 +46,7 @@ using std::chrono::milliseconds;
 std::string Str(const std::vector<uint8_t>& v) { return std::string(v.begin(), v.end()); }
 std::vector<uint8_t> Bytes(const std::string& s) { return std::vector<uint8_t>(s.begin(), s.end()); }
 
-// The first line of an exception's message (c10 errors carry a C++ stack trace after it).
-std::string FirstLine(const std::exception& e) {
-  std::string m = e.what();
-  const size_t nl = m.find('\n');
-  if (nl != std::string::npos) m.resize(nl);
-  return m;
-}
+std::string FirstLine(const std::exception& e) { return net::FirstLine(e.what()); }
 
 std::string ListRanks(const std::vector<int>& r) {
   std::string s = r.size() == 1 ? "rank " : "ranks ";
@@ -488,9 +483,7 @@ void GradientBuckets::Finish() {
     b.ready = b.params.size();
   }
   LaunchReady();
-  Stopwatch sw;
   for (auto& b : buckets_) dist_.Wait(b.pending, "all-reducing the gradients");
-  wait_s_ += sw.ElapsedSeconds();
   active_ = false;
   torch::NoGradGuard no_grad;
   for (size_t k = 0; k < params_.size(); ++k) {
@@ -518,20 +511,20 @@ struct SyncBnFunction : public torch::autograd::Function<SyncBnFunction> {
     torch::Tensor stats = torch::cat({x.sum({0, 2, 3}, false, torch::kDouble), (x * x).sum({0, 2, 3}, false, torch::kDouble),
                                       torch::full({1}, double(n_local), dopt)});
     d->AllReduceSum(stats, "all-reducing BatchNorm statistics");
-    const double n = stats[2 * C].item<double>();
-    const torch::Tensor mean = stats.slice(0, 0, C) / n;
-    const torch::Tensor var = (stats.slice(0, C, 2 * C) / n - mean * mean).clamp_min(0.0);
+    const double count = stats[2 * C].item<double>();  // values per channel over every rank
+    const torch::Tensor mean = stats.slice(0, 0, C) / count;
+    const torch::Tensor var = (stats.slice(0, C, 2 * C) / count - mean * mean).clamp_min(0.0);
     const torch::Tensor invstd = (var + eps).rsqrt().to(x.scalar_type());
     {
       torch::NoGradGuard ng;
       if (running_mean.defined()) {
         running_mean.mul_(1 - momentum).add_(mean.to(running_mean.scalar_type()) * momentum);
-        running_var.mul_(1 - momentum).add_((var * (n / std::max(1.0, n - 1))).to(running_var.scalar_type()) * momentum);
+        running_var.mul_(1 - momentum).add_((var * (count / std::max(1.0, count - 1))).to(running_var.scalar_type()) * momentum);
       }
     }
     const torch::Tensor xhat = (x - mean.to(x.scalar_type()).view({1, C, 1, 1})) * invstd.view({1, C, 1, 1});
     ctx->save_for_backward({xhat, weight, invstd});
-    ctx->saved_data["n"] = n;
+    ctx->saved_data["count"] = count;
     ctx->saved_data["dist"] = int64_t(reinterpret_cast<intptr_t>(d));
     return xhat * weight.view({1, C, 1, 1}) + bias.view({1, C, 1, 1});
   }
@@ -543,14 +536,14 @@ struct SyncBnFunction : public torch::autograd::Function<SyncBnFunction> {
     const torch::Tensor& weight = saved[1];
     const torch::Tensor& invstd = saved[2];
     auto* d = reinterpret_cast<DistContext*>(intptr_t(ctx->saved_data["dist"].toInt()));
-    const double n = ctx->saved_data["n"].toDouble();
+    const double count = ctx->saved_data["count"].toDouble();
     const torch::Tensor g = grads[0].contiguous();
     const int64_t C = g.size(1);
     const torch::Tensor local = torch::cat({g.sum({0, 2, 3}, false, torch::kDouble), (g * xhat).sum({0, 2, 3}, false, torch::kDouble)});
     torch::Tensor global = local.clone();
     d->AllReduceSum(global, "all-reducing BatchNorm gradients");
-    const torch::Tensor mean_g = (global.slice(0, 0, C) / n).to(g.scalar_type()).view({1, C, 1, 1});
-    const torch::Tensor mean_gx = (global.slice(0, C, 2 * C) / n).to(g.scalar_type()).view({1, C, 1, 1});
+    const torch::Tensor mean_g = (global.slice(0, 0, C) / count).to(g.scalar_type()).view({1, C, 1, 1});
+    const torch::Tensor mean_gx = (global.slice(0, C, 2 * C) / count).to(g.scalar_type()).view({1, C, 1, 1});
     const torch::Tensor dx = (g - mean_g - xhat * mean_gx) * (weight * invstd).view({1, C, 1, 1});
     // The parameters' gradients are this rank's share; GradientBuckets sums them over the ranks.
     const torch::Tensor dw = local.slice(0, C, 2 * C).to(weight.scalar_type());

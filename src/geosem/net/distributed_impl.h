@@ -91,7 +91,6 @@ class GradientBuckets {
   void BeginStep();  // before backward
   void Finish();     // after backward: launch what is left, wait, write the summed gradients back
   size_t num_buckets() const { return buckets_.size(); }
-  double comm_wait_seconds() const { return wait_s_; }  // time Finish spent waiting (communication not hidden)
 
  private:
   struct Slot {
@@ -114,7 +113,6 @@ class GradientBuckets {
   std::vector<unsigned> hooks_;
   bool active_ = false;
   size_t next_launch_ = 0;
-  double wait_s_ = 0;
 };
 
 // BatchNorm over the global batch while alive on this thread (nests; nullptr: local BatchNorm).

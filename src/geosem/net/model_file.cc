@@ -20,16 +20,6 @@ namespace geosem::net {
 namespace {
 constexpr int kFormatVersion = 1;
 
-// The first non-blank line of a LibTorch message (some start with a newline).
-std::string FirstLine(const std::string& s) {
-  size_t b = 0;
-  while (b < s.size()) {
-    const size_t e = std::min(s.find('\n', b), s.size());
-    if (s.find_first_not_of(" \t\r", b) < e) return s.substr(b, e - b);
-    b = e + 1;
-  }
-  return "LibTorch gives no reason";
-}
 
 std::string Key(std::string name) {
   for (char& c : name)
@@ -239,6 +229,16 @@ void CopyWeights(const Net& src, const Net& dst) {
   for (auto& q : src->named_parameters()) p[q.key()].copy_(q.value());
   auto b = dst->named_buffers();
   for (auto& q : src->named_buffers()) b[q.key()].copy_(q.value());
+}
+
+std::string FirstLine(const std::string& s) {
+  size_t b = 0;
+  while (b < s.size()) {
+    const size_t e = std::min(s.find('\n', b), s.size());
+    if (s.find_first_not_of(" \t\r", b) < e) return s.substr(b, e - b);
+    b = e + 1;
+  }
+  return "LibTorch gives no reason";
 }
 
 WeightDiff DiffModelFiles(const std::string& a, const std::string& b) {

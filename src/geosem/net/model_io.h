@@ -28,6 +28,10 @@ void SaveModelFile(const std::string& path, torch::nn::ModuleHolder<T>& net, con
   SaveModelFile(path, Net(net.ptr()), info_json, half);
 }
 
+// The first non-blank line of a LibTorch (c10) message: they carry a C++ backtrace after it, and
+// some start with a newline.
+std::string FirstLine(const std::string& message);
+
 // Opens a LibTorch archive; throws geosem::Error naming the file when it is missing, truncated
 // or not an archive.
 void OpenArchive(torch::serialize::InputArchive& archive, const std::string& path);

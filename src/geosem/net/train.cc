@@ -282,14 +282,6 @@ std::string FormatDuration(double s) {
   return buf;
 }
 
-std::string FirstLine(const std::string& m) { return m.substr(0, m.find('\n')); }
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 void SetLr(torch::optim::Adam& opt, double lr) {
   for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
 }
