@@ -4,6 +4,9 @@
 //   OUT/vcam_k/vcam_k_fNNNNN_sem.png     class ids (8-bit single channel, palette = class colours)
 //   OUT/vcam_k/vcam_k_fNNNNN_scores.bin  class probabilities, quantised (--scores; io/class_scores.h)
 //   OUT/vcam_k/vcam_k_fNNNNN_dmap.png    colourised refined depth (unless --no-vis)
+//   OUT/vcam_k/vcam_k_fNNNNN_dsigma.bin  expected |depth error| (m; --uncertainty, a model with the head)
+//   OUT/vcam_k/vcam_k_fNNNNN_sconf.bin   confidence of the predicted class (--uncertainty)
+//   OUT/vcam_k/vcam_k_fNNNNN_dsigma_stereo.bin, _dsigma_flip.bin   the baselines (--uncertainty-baselines)
 //   OUT/timings.json                     infer_ms (network per frame, stereo excluded), stereo_ms
 //   OUT/metrics.json                     2D metrics when the sequence has GT labels and depth
 // A semantics-only model (unet, fusenet) writes no depth files; a depth-only model (fusenet-d,
@@ -21,6 +24,7 @@
 #include "command.h"
 #include "run_context.h"
 #include "geosem/eval/net_eval.h"
+#include "geosem/eval/uncertainty_metrics.h"
 #include "geosem/io/run_layout.h"
 #include "geosem/core/output_guard.h"
 #include "geosem/core/error.h"
@@ -40,6 +44,14 @@ namespace {
 using namespace geosem;
 namespace fs = std::filesystem;
 
+template <typename T>
+Image<T> FlipX(const Image<T>& im) {
+  Image<T> out(im.width(), im.height());
+  for (int y = 0; y < im.height(); ++y)
+    for (int x = 0; x < im.width(); ++x) out(x, y) = im(im.width() - 1 - x, y);
+  return out;
+}
+
 struct InferArgs {
   // The network's settings (--model, --device, --flip-average, --full-res-raw: declared once,
   // pipeline::NetworkOptions) and --threads bind onto these.
@@ -47,6 +59,8 @@ struct InferArgs {
   std::string sequence, out, cams;
   std::string depth_input;  // default: the model's
   bool scores = false;
+  bool uncertainty = false;
+  bool uncertainty_baselines = false;
   bool no_vis = false;
   bool quiet = false;
   bool skip_bad_frames = false;  // a camera or frame with missing images is skipped (named), not an error
@@ -72,6 +86,7 @@ int RunInfer(const InferArgs& a) {
   po.network_only = true;
   po.model = model_path;
   po.fuse_scores = a.scores;
+  po.uncertainty = a.uncertainty;
   po.network_input = a.depth_input;
   po.network_disparities = a.ndisp;
   if (!a.work_size.empty()) cli::ParseSize(a.work_size, "--work-size", &po.net_work_width, &po.net_work_height);
@@ -112,6 +127,9 @@ int RunInfer(const InferArgs& a) {
   std::vector<double> infer_ms, stereo_ms;
   eval::NetEval ev;
   size_t evaluated = 0;
+  // Uncertainty against GT: sparsification of the learned sigma and of the baselines, reliability.
+  eval::SparsificationAccumulator sp_net, sp_stereo, sp_flip;
+  eval::ReliabilityAccumulator rel_acc(15);
   for (const Job& j : jobs) {
     const io::Sequence& seq = seqs[j.seq];
     const int cam = j.cam, frame = j.frame;
@@ -125,6 +143,25 @@ int RunInfer(const InferArgs& a) {
     infer_ms.push_back(job.out.net_ms);
     const DepthImage& rawd = job.out.raw_depth;
     const View& left = job.pair.left;
+    ImageF dist_stereo, flip_diff;
+    if (a.uncertainty_baselines && !job.net_depth.empty()) {
+      dist_stereo = eval::DistanceToValidDepth(rawd);
+      // The mirrored pass: the same network on the flipped image and raw depth, flipped back.
+      pipeline::Perception::Job mirror;
+      mirror.pair.left.rgb = FlipX(left.rgb);
+      mirror.out.raw_depth = FlipX(rawd);
+      mirror.out.where = job.out.where;
+      perception.RunNetwork(&mirror);
+      const DepthImage back = FlipX(mirror.net_depth);
+      flip_diff = ImageF(back.width(), back.height());
+      for (size_t i = 0; i < back.size(); ++i) flip_diff.data()[i] = std::abs(job.net_depth.data()[i] - back.data()[i]);
+    }
+    if (a.uncertainty && !job.net_sigma.empty())
+      io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kDepthSigmaSuffix), job.net_sigma);
+    if (a.uncertainty && !job.net_confidence.empty())
+      io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kClassConfidenceSuffix), job.net_confidence);
+    if (!dist_stereo.empty()) io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kDepthSigmaStereoSuffix), dist_stereo);
+    if (!flip_diff.empty()) io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kDepthSigmaFlipSuffix), flip_diff);
     if (!job.net_depth.empty()) io::WriteDmap(io::FramePath(out_dir, cam, frame, io::kDepthSuffix), job.net_depth);
     if (!job.net_labels.empty()) io::WriteLabelPng(io::FramePath(out_dir, cam, frame, io::kPredLabelSuffix), job.net_labels);
     if (a.scores && !job.net_labels.empty())
@@ -135,6 +172,12 @@ int RunInfer(const InferArgs& a) {
       ev.Add(left.labels, left.depth, job.net_labels, job.net_depth, no_stereo ? nullptr : &rawd,
              seq.Path(cam, frame, io::kLabelSuffix));
       ++evaluated;
+      const std::string where = seq.Path(cam, frame, io::kDepthSuffix);
+      const DepthImage* support = no_stereo ? nullptr : &rawd;
+      if (!job.net_sigma.empty()) sp_net.Add(job.net_depth, job.net_sigma, left.depth, left.labels, where, support);
+      if (!dist_stereo.empty()) sp_stereo.Add(job.net_depth, dist_stereo, left.depth, left.labels, where, support);
+      if (!flip_diff.empty()) sp_flip.Add(job.net_depth, flip_diff, left.depth, left.labels, where, support);
+      if (!job.net_confidence.empty()) rel_acc.Add(job.net_labels, job.net_confidence, left.labels, where);
     }
     progress.Advance();
   }
@@ -159,6 +202,27 @@ int RunInfer(const InferArgs& a) {
     m["flip_average"] = a.net.flip_average;
     m["fold_batchnorm"] = !a.net.no_fold_batchnorm;
     m["raw_method"] = no_stereo ? std::string("none") : raw.method;
+    if (a.uncertainty || a.uncertainty_baselines) {
+      nlohmann::json u;
+      auto put = [&](const char* name, const eval::SparsificationAccumulator& acc) {
+        const eval::SparsificationCurve c = acc.Curve();
+        if (c.pixels == 0) return;
+        u["depth"][name] = c.Json();
+        std::printf("infer: depth uncertainty %-7s AUSE rel %.5f RMS %.4f m (rel %.4f -> %.4f, RMS %.3f -> %.3f m at 20 %% removed; oracle %.4f / %.3f)\n",
+                    name, c.ause_rel, c.ause_rms, c.rel[0], c.rel[10], c.rms[0], c.rms[10], c.oracle_rel[10],
+                    c.oracle_rms[10]);
+      };
+      put("learned", sp_net);
+      put("stereo_distance", sp_stereo);
+      put("flip", sp_flip);
+      const eval::Reliability r = rel_acc.Result();
+      if (r.pixels > 0) {
+        u["semantics"] = r.Json();
+        std::printf("infer: class confidence ECE %.4f (15 bins), MCE %.4f, accuracy %.4f, mean confidence %.4f\n", r.ece,
+                    r.mce, r.accuracy, r.mean_confidence);
+      }
+      m["uncertainty"] = u;
+    }
     io::run_layout::WriteJson(io::run_layout::RunFile(a.out, io::run_layout::kMetrics), m);
     std::printf("infer: %s\n", ev.Line(!no_stereo).c_str());
   }
@@ -179,6 +243,8 @@ geosem::cli::Registrar reg({"infer", "Stereo + the multi-task network: refined d
                               app.add_option("--out", a->out, "Output folder")->required();
                               app.add_option("--depth-input", a->depth_input, "Raw depth: sgbm, elas, gt or none (default: the model's)");
                               app.add_flag("--scores", a->scores, "Also write the quantised class probabilities (_scores.bin)");
+                              app.add_flag("--uncertainty", a->uncertainty, "Also write the expected |depth error| (_dsigma.bin; a model with the uncertainty head) and the class confidence (_sconf.bin); metrics.json gets their calibration");
+                              app.add_flag("--uncertainty-baselines", a->uncertainty_baselines, "Also write the baseline uncertainties: distance to the nearest stereo pixel (_dsigma_stereo.bin) and the mirrored pass's disagreement (_dsigma_flip.bin; 2x network time)");
                               app.add_flag("--no-vis", a->no_vis, "Do not write the colourised depth PNGs");
                               app.add_option("--threads", a->net.net_threads, "LibTorch threads (0 = all cores)")->capture_default_str();
                               app.add_option("--ndisp", a->ndisp, "Stereo disparities searched")->default_val(64)->check(geosem::cli::Positive());

@@ -108,6 +108,10 @@ void InheritFromInit(TrainArgs& a) {
        [&] { a.no_residual = !c.residual; });
   note(a.given_hole_prior, "--no-hole-prior", a.no_hole_prior ? "on" : "off", c.hole_prior ? "off" : "on",
        [&] { a.no_hole_prior = !c.hole_prior; });
+  if (c.uncertainty && !o.model.uncertainty) {  // a head trained before keeps training (or stays frozen)
+    o.model.uncertainty = true;
+    inherited.push_back("the uncertainty head");
+  }
   std::string line;
   for (const auto& s : inherited) line += (line.empty() ? "" : ", ") + s;
   if (!line.empty()) std::printf("train: from the --init model %s: %s\n", o.init.c_str(), line.c_str());
@@ -215,7 +219,7 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               net::TrainOptions& o = a->o;
                               app.add_option("--model", a->arch, "Architecture: multitask, unet (RGB -> S), fusenet (RGB+D -> S), fusenet-d (RGB+D -> D), d3net (RGB -> D)")->default_val("multitask");
                               app.add_option("--init", o.init, "Start from this model's weights (same arch, width, classes; transfer)");
-                              app.add_option("--freeze", a->freeze, "Parts kept fixed, comma-separated: encoder, semantics, depth (weights and BatchNorm statistics)");
+                              app.add_option("--freeze", a->freeze, "Parts kept fixed, comma-separated: encoder, semantics, depth, uncertainty (weights and BatchNorm statistics)");
                               app.add_option("--max-images", o.max_images, "Use at most N training images, evenly spaced (0 = all)")->default_val(0);
                               CLI::Option* f_depth_input = app.add_option("--depth-input", a->depth_input, "Raw depth input: sgbm, elas or gt")->default_val("sgbm");
                               app.add_option("--data", o.data, "Training sequences or dataset roots (several allowed)")->required();
@@ -237,6 +241,8 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               app.add_flag("--no-flip", a->no_flip, "No horizontal flips");
                               CLI::Option* f_hole = app.add_flag("--no-hole-prior", a->no_hole_prior, "Holes of the raw depth start from 3 m, not from its background fill");
                               CLI::Option* f_residual = app.add_flag("--no-residual", a->no_residual, "Depth head predicts depth outright (ablation)");
+                              app.add_flag("--uncertainty", o.model.uncertainty, "Add the depth-uncertainty head (multitask; docs/net.md); with --init and --freeze encoder,semantics,depth only the head trains");
+                              app.add_option("--uncertainty-weight", o.uncertainty_weight, "Weight of the uncertainty head's Laplace NLL in the loss")->default_val(o.uncertainty_weight);
                               app.add_option("--cams", a->cams, "Left cameras used")->default_val(a->cams);
                               app.add_option("--seed", o.seed, "Seed of initialisation, data order and augmentation")->default_val(o.seed);
                               app.add_option("--checkpoint", o.checkpoint, "Checkpoint file (default <out>.ckpt)");

@@ -195,6 +195,37 @@ DepthImage ReadDmap(const std::string& path, int width, int height, DepthRole ro
   return depth;
 }
 
+void ValidateUncertaintyMap(const ImageF& map, const std::string& where, UncertaintyKind kind) {
+  const bool conf = kind == UncertaintyKind::kConfidence;
+  for (size_t i = 0; i < map.size(); ++i) {
+    const float v = map.data()[i];
+    if (std::isfinite(v) && v >= 0 && (!conf || v <= 1)) continue;
+    Fail(where, ": ", conf ? "class confidence" : "depth uncertainty", " at pixel (", i % map.width(), ", ",
+         i / map.width(), ") is ", v, conf ? " (must be a probability in [0, 1])" : " (must be finite and >= 0 m)");
+  }
+}
+
+ImageF ReadUncertaintyMap(const std::string& path, int width, int height, UncertaintyKind kind) {
+  GEOSEM_CHECK(width > 0 && height > 0, path, ": needs a positive image size, got ", width, "x", height);
+  const std::vector<uint8_t> bytes = ReadFileBytes(path);
+  const size_t expect = static_cast<size_t>(width) * height * 4;
+  GEOSEM_CHECK(bytes.size() == expect, path, ": has ", bytes.size(), " bytes, expected ", expect, " (", width, "x",
+               height, " float32 of the matching image, the _dmap.bin format)");
+  ImageF map(width, height);
+  size_t i = 0;
+  for (int x = 0; x < width; ++x) {
+    for (int y = 0; y < height; ++y, i += 4) {
+      const uint32_t u = (uint32_t(bytes[i]) << 24) | (uint32_t(bytes[i + 1]) << 16) | (uint32_t(bytes[i + 2]) << 8) |
+                         uint32_t(bytes[i + 3]);
+      float f;
+      std::memcpy(&f, &u, 4);
+      map(x, y) = f;
+    }
+  }
+  ValidateUncertaintyMap(map, path, kind);
+  return map;
+}
+
 void WriteDmap(const std::string& path, const DepthImage& depth) {
   GEOSEM_CHECK(depth.width() > 0 && depth.height() > 0, path, ": cannot write an empty dmap");
   std::vector<uint8_t> out(depth.size() * 4);

@@ -70,6 +70,22 @@ DepthImage ReadDmap(const std::string& path, int width, int height, DepthRole ro
 void ValidateDepth(const DepthImage& depth, const std::string& path, DepthRole role);
 void WriteDmap(const std::string& path, const DepthImage& depth);
 
+// Per-pixel uncertainty maps, in the _dmap.bin format (docs/net.md, "How sure the network is"):
+//   _dsigma.bin        the network's expected absolute depth error (m); 0 where there is no depth
+//   _sconf.bin         the confidence of the predicted class (its softmax probability, 0..1)
+//   _dsigma_stereo.bin / _dsigma_flip.bin   the baselines (eval/uncertainty_metrics.h): pixels to
+//                      the nearest stereo pixel; |depth - depth of the mirrored pass| (m)
+// Every value must be finite and >= 0 (a confidence also <= 1); a file of another size, with NaN,
+// inf or a negative value is one geosem::Error naming the file, the pixel and the value.
+inline constexpr const char* kDepthSigmaSuffix = "_dsigma.bin";
+inline constexpr const char* kClassConfidenceSuffix = "_sconf.bin";
+inline constexpr const char* kDepthSigmaStereoSuffix = "_dsigma_stereo.bin";
+inline constexpr const char* kDepthSigmaFlipSuffix = "_dsigma_flip.bin";
+enum class UncertaintyKind { kDepthSigma, kConfidence };
+ImageF ReadUncertaintyMap(const std::string& path, int width, int height, UncertaintyKind kind);
+// The same policy on a map in memory (fuse checks what it is given); throws naming `where`.
+void ValidateUncertaintyMap(const ImageF& map, const std::string& where, UncertaintyKind kind);
+
 // _gtr.png / _sem.png: palette PNG whose indices are class ids (raw: real 2017 data has id 11;
 // map with ClassTable::ToChallengeId where the challenge does).
 // The one policy for label images (every reader, check included): a palette PNG (indices are

@@ -141,6 +141,8 @@ void NetImpl::CropOutputs(NetOutput* out, int64_t h, int64_t w) {
     out->logits = out->logits.slice(2, 0, h).slice(3, 0, w);
   if (out->depth_head.defined() && (out->depth_head.size(2) != h || out->depth_head.size(3) != w))
     out->depth_head = out->depth_head.slice(2, 0, h).slice(3, 0, w);
+  if (out->log_b.defined() && (out->log_b.size(2) != h || out->log_b.size(3) != w))
+    out->log_b = out->log_b.slice(2, 0, h).slice(3, 0, w);
 }
 
 Net MakeNet(const ModelConfig& config) {
@@ -184,17 +186,29 @@ MultiTaskNetImpl::MultiTaskNetImpl(const ModelConfig& config) : NetImpl(config) 
   sem_head_ = register_module("sem_head", torch::nn::Conv2d(torch::nn::Conv2dOptions(ch[0], config_.num_classes, 1)));
   depth_head_ = register_module("depth_head", torch::nn::Conv2d(torch::nn::Conv2dOptions(ch[0], 2, 1)));
   InitDepthHead(depth_head_);
+  if (config_.uncertainty) {
+    unc_conv_ = register_module("unc_conv", torch::nn::Conv2d(torch::nn::Conv2dOptions(2 * ch[0] + 4, ch[0], 3).padding(1)));
+    unc_out_ = register_module("unc_out", torch::nn::Conv2d(torch::nn::Conv2dOptions(ch[0], 1, 1)));
+    // Start near a 2 % depth error everywhere (log 0.02), so the first steps fit the scale.
+    torch::NoGradGuard ng;
+    unc_out_->weight.mul_(0.01);
+    unc_out_->bias.fill_(std::log(0.02));
+  }
 }
 
 std::vector<std::pair<std::string, std::vector<std::string>>> MultiTaskNetImpl::Parts() const {
-  return {{"encoder", Cat(Names("rgb", 5), Names("dep", 5))},
-          {"semantics", {"sem_dec", "sem_head"}},
-          {"depth", {"depth_dec", "depth_head"}}};
+  std::vector<std::pair<std::string, std::vector<std::string>>> parts = {
+      {"encoder", Cat(Names("rgb", 5), Names("dep", 5))},
+      {"semantics", {"sem_dec", "sem_head"}},
+      {"depth", {"depth_dec", "depth_head"}}};
+  if (config_.uncertainty) parts.push_back({"uncertainty", {"unc_conv", "unc_out"}});
+  return parts;
 }
 
 NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& depth_in) {
   torch::Tensor rgb = rgb_in, depth = depth_in;
   const auto [h, w] = PadInputs(&rgb, &depth, 16, true);  // four poolings
+  const torch::Tensor depth_padded = depth;                // the uncertainty head sees the input too
   std::vector<torch::Tensor> skips;
   for (int i = 0; i < 5; ++i) {
     rgb = rgb_blocks_[i](rgb);
@@ -207,8 +221,14 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
     }
   }
   NetOutput out;
-  out.logits = Conv(*sem_head_, sem_decoder_(skips));
-  out.depth_head = Conv(*depth_head_, depth_decoder_(skips));
+  const torch::Tensor sem_features = sem_decoder_(skips);
+  const torch::Tensor depth_features = depth_decoder_(skips);
+  out.logits = Conv(*sem_head_, sem_features);
+  out.depth_head = Conv(*depth_head_, depth_features);
+  if (config_.uncertainty) {
+    const torch::Tensor x = torch::cat({depth_features, sem_features, depth_padded, out.depth_head}, 1);
+    out.log_b = Conv(*unc_out_, torch::relu(Conv(*unc_conv_, x))).clamp(kLogBMin, kLogBMax);
+  }
   CropOutputs(&out, h, w);
   return out;
 }

@@ -65,7 +65,13 @@ TORCH_MODULE(Decoder);
 struct NetOutput {
   torch::Tensor logits;      // [B, num_classes, H, W]; channel c = class id c + 1 (undefined: no semantics)
   torch::Tensor depth_head;  // [B, 2, H, W]: correction c, outright p (see the header comment; undefined: no depth)
+  torch::Tensor log_b;       // [B, 1, H, W]: log of the Laplace scale of lambda, i.e. of the expected
+                             // |lambda error| (ModelConfig::uncertainty; undefined without the head)
 };
+
+// Bounds of log_b (a 0.0001 .. 2.7 expected |lambda error|): the head's output is clamped there so
+// that the likelihood cannot run away on a pixel it fits exactly.
+inline constexpr double kLogBMin = -9.2, kLogBMax = 1.0;
 
 // Every architecture behind ModelConfig::arch (docs/baselines.md). One interface, so training,
 // model files and the predictor handle all of them the same way:
@@ -126,6 +132,9 @@ class MultiTaskNetImpl : public NetImpl {
   std::vector<VggBlock> rgb_blocks_, depth_blocks_;
   Decoder sem_decoder_{nullptr}, depth_decoder_{nullptr};
   torch::nn::Conv2d sem_head_{nullptr}, depth_head_{nullptr};
+  // The uncertainty head (config.uncertainty): conv3x3 over [depth decoder features, semantic
+  // decoder features, depth input, depth head] -> ReLU -> conv1x1 -> log_b.
+  torch::nn::Conv2d unc_conv_{nullptr}, unc_out_{nullptr};
 };
 TORCH_MODULE(MultiTaskNet);
 

@@ -41,6 +41,7 @@ void ModelConfig::Check() const {
     GEOSEM_CHECK(depth_input == "none", "the ", arch, " model takes no depth input: depth_input must be none, got '",
                  depth_input, "'");
   GEOSEM_CHECK(arch != "d3net" || !residual, "the d3net model is monocular: it predicts depth outright (residual must be false)");
+  GEOSEM_CHECK(!uncertainty || arch == "multitask", "the uncertainty head is built for the multitask model only, not ", arch);
 }
 
 std::string ModelConfig::ToJson() const {
@@ -54,6 +55,7 @@ std::string ModelConfig::ToJson() const {
   j["work_height"] = work_height;
   j["depth_input"] = depth_input;
   j["stereo_config"] = stereo_config;
+  if (uncertainty) j["uncertainty"] = true;  // absent in files without the head (older geosem reads them)
   return j.dump();
 }
 
@@ -70,6 +72,7 @@ ModelConfig ModelConfig::FromJson(const std::string& text, const std::string& wh
     c.work_height = io::JsonInteger<int>(j.at("work_height"), "work_height");
     c.depth_input = j.at("depth_input").get<std::string>();
     c.stereo_config = j.value("stereo_config", std::string());
+    c.uncertainty = j.value("uncertainty", false);
   } catch (const std::exception& e) {
     throw Error(where + ": bad model config (" + e.what() + ")");
   }

@@ -31,11 +31,16 @@ struct ModelConfig {
   std::string depth_input = "sgbm";  // what the raw depth input is: sgbm | elas | gt; none for the
                                      // archs without a depth input (unet, d3net)
   std::string stereo_config;         // the stereo settings the raw depth was computed with
+  // multitask only: a depth-uncertainty head (docs/net.md, "How sure the network is"): per pixel,
+  // the log of the Laplace scale b of the refined lambda (the expected |lambda error|), trained by
+  // its negative log-likelihood. Files without the field have no head.
+  bool uncertainty = false;
 
   // What the architecture takes and gives.
   bool UsesDepthInput() const { return arch == "multitask" || arch == "fusenet" || arch == "fusenet-d"; }
   bool HasSemantics() const { return arch == "multitask" || arch == "unet" || arch == "fusenet"; }
   bool HasDepth() const { return arch == "multitask" || arch == "fusenet-d" || arch == "d3net"; }
+  bool HasUncertainty() const { return uncertainty; }
   static bool KnownArch(const std::string& a) {
     return a == "multitask" || a == "unet" || a == "fusenet" || a == "fusenet-d" || a == "d3net";
   }

@@ -31,8 +31,25 @@ torch::Device ParseDevice(const std::string& name) {
   return torch::Device(name);
 }
 
+namespace {
+// The expected |depth error| (m) of each pixel from log b [1,1,H,W] of lambda: z * exp(log b).
+DepthImage DepthSigma(const torch::Tensor& log_b, const DepthImage& depth) {
+  const torch::Tensor lb = log_b.squeeze(0).squeeze(0).contiguous();
+  GEOSEM_CHECK(lb.size(0) == depth.height() && lb.size(1) == depth.width(), "uncertainty output size differs from the depth's");
+  const float* l = lb.data_ptr<float>();
+  DepthImage s(depth.width(), depth.height());
+  for (size_t i = 0; i < s.size(); ++i) {
+    const float z = depth.data()[i];
+    s.data()[i] = z > 0 && std::isfinite(z) ? z * std::exp(std::min(float(kLogBMax), std::max(float(kLogBMin), l[i]))) : 0.f;
+  }
+  return s;
+}
+}  // namespace
+
 DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options, bool fold) {
   options.Check();
+  GEOSEM_CHECK(!options.uncertainty || net->config().HasUncertainty(),
+               "this model has no uncertainty head (train one with geosem train --uncertainty; docs/net.md)");
   auto impl = std::make_shared<DepthSemanticsPredictor::Impl>();
   impl->options = options;
   impl->device = ParseDevice(options.device);
@@ -51,7 +68,11 @@ DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options, 
 
 DepthSemanticsPredictor DepthSemanticsPredictor::Load(const std::string& model_path, const PredictorOptions& options) {
   options.Check();
-  return MakePredictor(LoadModelFile(model_path), options, /*fold=*/true);
+  Net net = LoadModelFile(model_path);
+  GEOSEM_CHECK(!options.uncertainty || net->config().HasUncertainty(), model_path,
+               ": this model has no uncertainty head (uncertainty outputs and --weighting uncertainty need one: "
+               "geosem train --uncertainty, docs/net.md)");
+  return MakePredictor(net, options, /*fold=*/true);
 }
 
 DepthSemanticsPredictor::DepthSemanticsPredictor(std::shared_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -104,6 +125,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     const NetOutput f = net->forward(dev(rgb_t.flip({3})), depth_t.defined() ? dev(depth_t.flip({3})) : depth_t);
     if (out.logits.defined()) out.logits = (out.logits + f.logits.flip({3})) * 0.5f;
     if (out.depth_head.defined()) out.depth_head = (out.depth_head + f.depth_head.flip({3})) * 0.5f;
+    if (out.log_b.defined()) out.log_b = (out.log_b + f.log_b.flip({3})) * 0.5f;
   }
   if (!impl_->device.is_cpu()) (out.logits.defined() ? out.logits : out.depth_head).to(torch::kCPU);  // wait for the device
   const double forward_ms = watch.ElapsedMs() - pre_ms;
@@ -135,6 +157,15 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
           if (Lc[i] > best[i]) best[i] = Lc[i], arg[i] = uint8_t(c);
       }
       for (size_t i = 0; i < plane; ++i) pred.labels.data()[i] = uint8_t(arg[i] + 1);
+      if (impl_->options.uncertainty) {  // max softmax probability = 1 / sum_c exp(L_c - max)
+        pred.class_confidence = ImageF(W, H);
+        std::vector<float> sum(plane, 0.f);
+        for (int c = 0; c < C; ++c) {
+          const float* Lc = L + c * plane;
+          for (size_t i = 0; i < plane; ++i) sum[i] += std::exp(Lc[i] - best[i]);
+        }
+        for (size_t i = 0; i < plane; ++i) pred.class_confidence.data()[i] = 1.f / sum[i];
+      }
     }
     if (impl_->options.scores) {
       const torch::Tensor prob = torch::softmax(logits, 0).permute({1, 2, 0}).contiguous();
@@ -155,6 +186,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     const float* l = lf.data_ptr<float>();
     for (size_t i = 0; i < pred.depth.size(); ++i)
       pred.depth.data()[i] = std::exp(-std::min(-std::log(0.05f), std::max(-std::log(200.f), l[i])));
+    if (impl_->options.uncertainty) pred.depth_sigma = DepthSigma(up(out.log_b.to(torch::kCPU)), pred.depth);
     pred.net_ms = watch.ElapsedMs();
     pred.post_ms = pred.net_ms - pre_ms - forward_ms;
     return pred;
@@ -176,6 +208,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     lam = std::min(hi, std::max(lo, lam));
     pred.depth.data()[i] = std::exp(-lam);
   }
+  if (impl_->options.uncertainty) pred.depth_sigma = DepthSigma(up(out.log_b.to(torch::kCPU)), pred.depth);
   pred.net_ms = watch.ElapsedMs();
   pred.post_ms = pred.net_ms - pre_ms - forward_ms;
   return pred;

@@ -28,6 +28,8 @@ struct PredictorOptions {
                                // add the upsampled correction to the full-resolution raw depth
                                // (measured worse: docs/net.md)
   bool flip_average = false;   // also run the mirrored image and average (2x the forward time)
+  bool uncertainty = false;    // also return depth_sigma (needs a model with the uncertainty head)
+                               // and class_confidence (any model with semantics)
   int work_width = 0;          // working resolution (0 = the model's)
   int work_height = 0;
   bool fold_batchnorm = true;  // fold BatchNorm into the convolutions when loading a model file
@@ -41,6 +43,13 @@ struct Prediction {
   DepthImage depth;    // refined z-depth (m), dense, at the input resolution
   LabelImage labels;   // class ids 1..num_classes (ClassTable ids)
   ClassScores scores;  // softmax probabilities, channel c = class id c + 1 (only if options.scores)
+  // options.uncertainty: the expected absolute error of `depth` (m) per pixel: z * b, b the
+  // predicted Laplace scale of lambda = ln(1 m / z) (to first order |dz| = z |dlambda|); > 0 and
+  // finite wherever depth is. Empty without the option.
+  DepthImage depth_sigma;
+  // options.uncertainty: the semantic head's confidence, the largest softmax probability (in
+  // [1 / num_classes, 1]) of each pixel. Empty without the option or for a depth-only model.
+  ImageF class_confidence;
   double net_ms = 0;   // network forward + input/output resampling, excluding stereo
   double pre_ms = 0, forward_ms = 0, post_ms = 0;  // its parts: resizing inputs, forward pass, outputs
 };

@@ -28,6 +28,14 @@
 
 namespace geosem::net {
 
+namespace {
+std::string FormatFixed(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4f", v);
+  return b;
+}
+}  // namespace
+
 namespace F = torch::nn::functional;
 namespace fs = std::filesystem;
 
@@ -40,8 +48,10 @@ void TrainOptions::Check() const {
   }
   GEOSEM_CHECK(max_images >= 0, "max_images must be >= 0, got ", max_images);
   for (const auto& f : freeze)
-    GEOSEM_CHECK(f == "encoder" || f == "semantics" || f == "depth", "--freeze: unknown part '", f,
-                 "' (parts: encoder, semantics, depth)");
+    GEOSEM_CHECK(f == "encoder" || f == "semantics" || f == "depth" || f == "uncertainty", "--freeze: unknown part '", f,
+                 "' (parts: encoder, semantics, depth, uncertainty)");
+  GEOSEM_CHECK(uncertainty_weight > 0 && std::isfinite(uncertainty_weight), "--uncertainty-weight must be > 0, got ",
+               uncertainty_weight);
   GEOSEM_CHECK(!data.empty(), "training needs --data DIR");
   GEOSEM_CHECK(!cams.empty(), "training needs at least one camera");
   for (int c : cams) GEOSEM_CHECK(c >= 0 && c % 2 == 0, "--cams lists left cameras (even indices), got ", c);
@@ -235,6 +245,7 @@ nlohmann::json SettingsJson(const TrainOptions& o, const std::vector<std::string
   // Only when used, so checkpoints written before these options still resume.
   if (!o.init.empty()) j["init"] = o.init;
   if (!o.freeze.empty()) j["freeze"] = o.freeze;
+  if (o.model.uncertainty) j["uncertainty_weight"] = o.uncertainty_weight;
   return j;
 }
 
@@ -330,7 +341,8 @@ TrainResult Train(const TrainOptions& o) {
   auto frozen = [&](const std::string& part) { return std::find(o.freeze.begin(), o.freeze.end(), part) != o.freeze.end(); };
   const bool train_sem = o.model.HasSemantics() && !frozen("semantics");
   const bool train_depth = o.model.HasDepth() && !frozen("depth");
-  GEOSEM_CHECK(train_sem || train_depth, "--freeze ", [&] {
+  const bool train_unc = o.model.HasUncertainty() && !frozen("uncertainty");
+  GEOSEM_CHECK(train_sem || train_depth || train_unc, "--freeze ", [&] {
     std::string l;
     for (const auto& f : o.freeze) l += (l.empty() ? "" : ",") + f;
     return l;
@@ -343,7 +355,7 @@ TrainResult Train(const TrainOptions& o) {
   std::vector<Jobs> seq_jobs;
   for (const auto& d : seq_dirs) {
     seqs.push_back(io::Sequence::Open(d));
-    seq_jobs.push_back(SequenceJobs(seqs.back(), o.cams, train_depth, with_raw));
+    seq_jobs.push_back(SequenceJobs(seqs.back(), o.cams, train_depth || train_unc, with_raw));
   }
   if (o.max_images > 0) {  // an evenly spaced subset of the sorted image list
     size_t total = 0;
@@ -510,7 +522,7 @@ TrainResult Train(const TrainOptions& o) {
   int epoch = 0;
   int64_t step_in_epoch = 0, global_step = 0;
   nlohmann::json history = nlohmann::json::array();
-  double epoch_loss_sum = 0, epoch_ld_sum = 0, epoch_lc_sum = 0;
+  double epoch_loss_sum = 0, epoch_ld_sum = 0, epoch_lc_sum = 0, epoch_lu_sum = 0;
   int64_t epoch_loss_n = 0;
   if (has_ckpt) {
     torch::serialize::InputArchive ar;
@@ -554,6 +566,7 @@ TrainResult Train(const TrainOptions& o) {
     epoch_loss_sum = state.value("epoch_loss_sum", 0.0);
     epoch_ld_sum = state.value("epoch_ld_sum", 0.0);
     epoch_lc_sum = state.value("epoch_lc_sum", 0.0);
+    epoch_lu_sum = state.value("epoch_lu_sum", 0.0);
     epoch_loss_n = state.value("epoch_loss_n", int64_t(0));
     SetLr(opt, state.at("lr").get<double>());  // LibTorch's load does not restore it
     result.resumed = true;
@@ -582,6 +595,7 @@ TrainResult Train(const TrainOptions& o) {
     state["epoch_loss_sum"] = epoch_loss_sum;
     state["epoch_ld_sum"] = epoch_ld_sum;
     state["epoch_lc_sum"] = epoch_lc_sum;
+    state["epoch_lu_sum"] = epoch_lu_sum;
     state["epoch_loss_n"] = epoch_loss_n;
     ar.write("train_state", c10::IValue(state.dump()));
     SaveArchiveAtomic(ar, ckpt_path);
@@ -635,7 +649,7 @@ TrainResult Train(const TrainOptions& o) {
       SyncBatchNormScope sync_bn(o.batchnorm == "sync" ? dist.get() : nullptr);
       const NetOutput out = net->forward(b.rgb.to(device), with_raw ? b.depth_in.to(device) : torch::Tensor());
       torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
-      torch::Tensor ld = torch::zeros({}), lc = torch::zeros({});
+      torch::Tensor ld = torch::zeros({}), lc = torch::zeros({}), lu = torch::zeros({});
       {
         // Both tasks: alpha / (1 - alpha); one task (single-task arch or the other one frozen): weight 1.
         // Each mean is a sum over this rank's pixels divided by the count over the global batch, so
@@ -646,7 +660,7 @@ TrainResult Train(const TrainOptions& o) {
         double n_depth = 0, n_sem = 0;
         {
           torch::NoGradGuard ng;
-          if (train_depth) n_depth = gm.sum().item<double>();
+          if (train_depth || train_unc) n_depth = gm.sum().item<double>();
           if (train_sem) {
             const torch::Tensor valid = tgt != -100;
             n_sem = weight_t.defined()
@@ -656,11 +670,25 @@ TrainResult Train(const TrainOptions& o) {
         }
         torch::Tensor counts = torch::tensor({n_depth, n_sem}, torch::kDouble);
         if (dist) dist->AllReduceSum(counts, "all-reducing the loss's pixel counts");
-        if (train_depth) {
+        if (train_depth || train_unc) {
           const torch::Tensor lam = ComposeLambda(b.raw_lam.to(device), b.raw_mask.to(device), out.depth_head, o.model.residual,
                                                   b.fill_lam.defined() ? b.fill_lam.to(device) : torch::Tensor());
-          ld = ((lam - b.gt_lam.to(device)).abs() * gm).sum() / std::max(1.0, counts[0].item<double>()) * o.depth_scale;
-          if (wd > 0) loss = loss + wd * ld;
+          const torch::Tensor err = (lam - b.gt_lam.to(device)).abs();
+          const double nd = std::max(1.0, counts[0].item<double>());
+          if (train_depth) {
+            ld = (err * gm).sum() / nd * o.depth_scale;
+            if (wd > 0) loss = loss + wd * ld;
+          }
+          if (train_unc) {
+            // Laplace negative log-likelihood |e| / b + log b of the lambda error (in lambda: the
+            // depth loss's working quantity up to the constant factor depth_scale, which only
+            // shifts the NLL by a constant). The error is detached: the uncertainty head learns
+            // the scale of the errors the depth head makes (b = E|e| at the optimum), and the
+            // depth head keeps its L1 loss, so its accuracy cannot be traded for lower confidence.
+            const torch::Tensor lb = out.log_b;
+            lu = ((err.detach() * torch::exp(-lb) + lb) * gm).sum() / nd;
+            loss = loss + o.uncertainty_weight * lu;
+          }
         }
         if (train_sem) {
           auto ce = F::CrossEntropyFuncOptions().ignore_index(-100).reduction(torch::kSum);
@@ -677,7 +705,8 @@ TrainResult Train(const TrainOptions& o) {
       ++global_step;
       ++steps_here;
       // The logged losses are the global batch's (the ranks' shares summed).
-      torch::Tensor lvals = torch::tensor({loss.item<double>(), ld.item<double>(), lc.item<double>()}, torch::kDouble);
+      torch::Tensor lvals =
+          torch::tensor({loss.item<double>(), ld.item<double>(), lc.item<double>(), lu.item<double>()}, torch::kDouble);
       if (dist) dist->AllReduceSum(lvals, "all-reducing the loss");
       step_times.push_back(step_watch.ElapsedSeconds());
       comm_times.push_back(dist ? dist->wait_seconds() - wait0 : 0.0);
@@ -686,6 +715,7 @@ TrainResult Train(const TrainOptions& o) {
       epoch_loss_sum += lv;
       epoch_ld_sum += lvals[1].item<double>();
       epoch_lc_sum += lvals[2].item<double>();
+      epoch_lu_sum += lvals[3].item<double>();
       ++epoch_loss_n;
       if (show && (since_print.ElapsedSeconds() > 20 || step_in_epoch + 1 == steps_per_epoch)) {
         since_print.Restart();
@@ -693,9 +723,11 @@ TrainResult Train(const TrainOptions& o) {
         const double rate = steps_here / std::max(1e-9, el);
         const double eta = (total_steps - global_step) / std::max(1e-9, rate);
         std::fprintf(stderr,
-                     "train: epoch %d/%d step %lld/%lld loss %.4f (depth %.4f, sem %.4f) lr %.2e  %.1f img/s  elapsed %s  eta %s\n",
+                     "train: epoch %d/%d step %lld/%lld loss %.4f (depth %.4f, sem %.4f%s) lr %.2e  %.1f img/s  elapsed %s  eta %s\n",
                      epoch + 1, o.epochs, (long long)step_in_epoch + 1, (long long)steps_per_epoch,
-                     epoch_loss_sum / epoch_loss_n, epoch_ld_sum / epoch_loss_n, epoch_lc_sum / epoch_loss_n, current_lr,
+                     epoch_loss_sum / epoch_loss_n, epoch_ld_sum / epoch_loss_n, epoch_lc_sum / epoch_loss_n,
+                     o.model.uncertainty ? (", uncertainty NLL " + FormatFixed(epoch_lu_sum / epoch_loss_n)).c_str() : "",
+                     current_lr,
                      rate * global_batch, FormatDuration(el).c_str(), FormatDuration(eta).c_str());
       }
       if (lead && since_ckpt.ElapsedSeconds() > o.checkpoint_minutes * 60) {
@@ -712,6 +744,7 @@ TrainResult Train(const TrainOptions& o) {
     h["loss"] = epoch_loss_sum / std::max<int64_t>(1, epoch_loss_n);
     h["depth_loss"] = epoch_ld_sum / std::max<int64_t>(1, epoch_loss_n);
     h["sem_loss"] = epoch_lc_sum / std::max<int64_t>(1, epoch_loss_n);
+    if (o.model.uncertainty) h["uncertainty_nll"] = epoch_lu_sum / std::max<int64_t>(1, epoch_loss_n);
     h["lr"] = current_lr;
     h["elapsed_s"] = wall.ElapsedSeconds();
     result.last_loss = h["loss"];
@@ -726,7 +759,7 @@ TrainResult Train(const TrainOptions& o) {
       if (show) std::fprintf(stderr, "train: epoch %d validation: %s\n", epoch + 1, v.line.c_str());
     }
     history.push_back(h);
-    epoch_loss_sum = epoch_ld_sum = epoch_lc_sum = 0;
+    epoch_loss_sum = epoch_ld_sum = epoch_lc_sum = epoch_lu_sum = 0;
     epoch_loss_n = 0;
     step_in_epoch = 0;
     ++epoch;

@@ -83,6 +83,8 @@ struct TrainOptions {
   // GT depth in the data (a labelled-only dataset).
   std::string init;
   std::vector<std::string> freeze;
+  // Weight of the uncertainty head's Laplace NLL in the loss (models with ModelConfig::uncertainty).
+  double uncertainty_weight = 0.1;
   // Data-parallel training (distributed.h, docs/net.md): `batch` is each rank's batch, so a step
   // trains on world_size * batch crops. Each epoch's shuffled image list is cut into global batches
   // and rank r computes on the r-th `batch` of each (its shard: disjoint, covering, reshuffled

@@ -140,6 +140,7 @@ std::string PerceptionOptions::ToString() const {
      << " model=" << model << " net_threads=" << net_threads << " flip_average=" << flip_average
      << " full_res_raw=" << full_res_raw;
   if (no_fold_batchnorm) os << " no_fold_batchnorm=1";
+  if (uncertainty) os << " uncertainty=1";
   if (net_work_width > 0) os << " net_work_size=" << net_work_width << "x" << net_work_height;
   if (!check_stereo.empty()) os << " check_stereo=" << check_stereo;
   os << " stereo={" << stereo.ToString() << "} filter={" << filter.ToString() << "}";
@@ -216,6 +217,7 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
     po.flip_average = o.flip_average;
     po.fold_batchnorm = !o.no_fold_batchnorm;
     po.full_res_raw = o.full_res_raw;
+    po.uncertainty = o.uncertainty;
     po.work_width = o.net_work_width;
     po.work_height = o.net_work_height;
     impl_->net_thread = std::make_unique<DedicatedThread>();
@@ -322,6 +324,8 @@ void Perception::RunNetwork(Job* job) {
   job->net_depth = std::move(p.depth);
   job->net_labels = std::move(p.labels);
   job->net_scores = std::move(p.scores);
+  job->net_sigma = std::move(p.depth_sigma);
+  job->net_confidence = std::move(p.class_confidence);
   job->out.net_ms = sw.ElapsedMs();
 #endif
 }
@@ -335,6 +339,7 @@ void Perception::Finish(Job* job) const {
   switch (options_.depth) {
     case DepthSource::kNet:
       f.depth = std::move(job->net_depth);
+      f.depth_sigma = std::move(job->net_sigma);
       break;
     case DepthSource::kSgbm:
     case DepthSource::kElas:
@@ -349,6 +354,7 @@ void Perception::Finish(Job* job) const {
   if (options_.labels == LabelSource::kNet) {
     f.labels = std::move(job->net_labels);
     if (options_.fuse_scores) f.scores = std::move(job->net_scores);
+    f.class_confidence = std::move(job->net_confidence);
   } else if (options_.labels == LabelSource::kGt) {
     GEOSEM_CHECK(!left.labels.empty(), f.where, ": no GT labels (_gtr.png) for --labels gt");
     f.labels = left.labels;

@@ -55,6 +55,10 @@ struct PerceptionOptions {
   int net_work_height = 0;
   bool full_res_raw = false;   // network depth: the upsampled correction added to the full-
                                // resolution raw depth (net::PredictorOptions::full_res_raw)
+  // The network also returns how sure it is: the expected |depth error| per pixel (needs a model
+  // with the uncertainty head) and the class confidence (net::Prediction::depth_sigma,
+  // class_confidence). PerceivedFrame carries them when its depth / labels are the network's.
+  bool uncertainty = false;
   // Stereo for depth = sgbm | elas (method is set from `depth`) and for the network's input (the
   // model's own settings, stored in the model file, win; a mismatch is an error).
   stereo::RawDepthOptions stereo;
@@ -97,6 +101,11 @@ struct PerceivedFrame {
   DepthImage fused_depth;    // after the filters: what is fused
   LabelImage labels;         // the labels (argmax of the probabilities); empty for none
   ClassScores scores;        // the class probabilities to fuse (empty: fuse `labels` as one-hot)
+  // With PerceptionOptions::uncertainty (or read from files): the expected |error| (m) of `depth`
+  // per pixel and the confidence of `labels` (largest class probability), each empty when its
+  // source is not the network. The semantic map weights observations by them (semantic_mapper.h).
+  DepthImage depth_sigma;
+  ImageF class_confidence;
   filter::FilterStats filter;
   double stereo_ms = 0, net_ms = 0, filter_ms = 0;
   LabelImage gt_labels;      // from the input, when present (for evaluation)
@@ -144,6 +153,8 @@ class Perception {
     DepthImage net_depth;
     LabelImage net_labels;
     ClassScores net_scores;
+    DepthImage net_sigma;
+    ImageF net_confidence;
   };
   // Fills job->out's frame identity and camera from job->pair; call first.
   static void Start(Job* job, const std::string& where);
