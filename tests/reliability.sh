@@ -164,7 +164,7 @@ expect_refusal "run --pairs 1,1" "--pairs lists pair 1 twice" -- "$B" run --sequ
 expect_refusal "stereo --speckle-range -3" "--speckle-range" -- "$B" stereo --sequence "$SEQ" --speckle-range -3 --out st8 --quiet
 expect_refusal "stereo --ndisp 0 (sequence mode)" "--ndisp" -- "$B" stereo --sequence "$SEQ" --ndisp 0 --out st9 --quiet
 expect_refusal "run --weight-ref-depth -1" "--weight-ref-depth must be > 0" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --weighting inverse-square --weight-ref-depth -1 --out r2 --quiet
-expect_refusal "run --weighting bogus" "--weighting expects constant or inverse-square" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --weighting bogus --out r3 --quiet
+expect_refusal "run --weighting bogus" "--weighting 'bogus': unknown part 'bogus'" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --weighting bogus --out r3 --quiet
 expect_refusal "run --stereo-agreement 1.5" "--stereo-agreement must be in " -- "$B" run --sequence "$SEQ" --stereo-agreement 1.5 --out r4 --quiet
 expect_refusal "run --stereo-agreement without network depth" "they need --depth net" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --stereo-agreement 0.1 --out r5 --quiet
 expect_refusal "fuse --voxel 0" "--voxel \(TsdfMapOptions.voxel_size\) must be 0.001 to 1 metres, got 0" -- "$B" fuse --sequence "$SEQ" --voxel 0 --out f12 --quiet

@@ -84,6 +84,20 @@ geosem::cli::Registrar rs({"experiment sweep", "Ablation sweep: gradient thresho
                                  ->check(CLI::IsMember({"sgbm", "elas"}));
                              return [a, sw] { return Print(mapexp::RunSweep(Parsed(*a), *sw)); };
                            }});
+geosem::cli::Registrar ru({"experiment uncertainty",
+                           "Uncertainty-weighted fusion: accuracy against completeness over the evidence threshold, per weighting, beside raw ELAS + GT labels",
+                           [](CLI::App& app) -> geosem::cli::RunFn {
+                             auto a = std::make_shared<ExperimentOptions>();
+                             auto sw = std::make_shared<mapexp::UncertaintySweepOptions>();
+                             AddCommon(app, a.get());
+                             app.add_option("--weightings", sw->weightings,
+                                            "Weightings: none, uncertainty-depth, uncertainty-classes, uncertainty, stereo-distance")
+                                 ->delimiter(',')->default_str(cli::ListDefault(sw->weightings));
+                             app.add_option("--min-weights", sw->min_weights, "Evidence thresholds (accumulated weight)")
+                                 ->delimiter(',')->default_str(cli::ListDefault(sw->min_weights));
+                             app.add_option("--sigma-ref", sw->sigma_ref, "Expected error (m) that weighs 1")->capture_default_str();
+                             return [a, sw] { return Print(mapexp::RunUncertainty(Parsed(*a), *sw)); };
+                           }});
 geosem::cli::Registrar rt({"experiment timings", "Per-stage timings at 3/5/10 cm and 5/10 m",
                            [](CLI::App& app) -> geosem::cli::RunFn {
                              auto a = std::make_shared<ExperimentOptions>();

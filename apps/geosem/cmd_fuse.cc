@@ -98,7 +98,14 @@ int RunFuse(const FuseArgs& args) {
   o.map.semantic_fusion = args.choices.bayes ? SemanticFusion::kBayesian : SemanticFusion::kAverage;
   o.integrate.min_range = args.range[0];
   o.integrate.max_range = args.range[1];
-  o.integrate.weighting = pipeline::ParseWeighting(args.choices.weighting);
+  pipeline::ParseWeighting(args.choices.weighting, &o.integrate.weighting, &o.uncertainty_weighting.mode);
+  const pipeline::UncertaintyWeightOptions& uw = o.uncertainty_weighting;
+  GEOSEM_CHECK(!uw.NeedsStereo(), "--weighting stereo-distance needs the raw stereo depth, which fuse does not have (use geosem run)");
+  GEOSEM_CHECK(!uw.NeedsDepthSigma() || args.depth != "gt", "--weighting ", pipeline::UncertaintyWeightingName(uw.mode),
+               " needs --depth DIR with the network's _dsigma.bin files (geosem infer --uncertainty), not GT depth");
+  GEOSEM_CHECK(!uw.NeedsConfidence() || (args.labels != "gt" && args.labels != "none"), "--weighting ",
+               pipeline::UncertaintyWeightingName(uw.mode),
+               " needs --labels DIR with the network's _sconf.bin files (geosem infer --uncertainty)");
   pipeline::SemanticMapper mapper(o);
   filter::DepthFilterOptions no_filter = filter::DepthFilterOptions::Preset("none");
   no_filter.remove_background = false;
@@ -113,6 +120,8 @@ int RunFuse(const FuseArgs& args) {
   if (args.depth != "gt") so.depth_dir = args.depth;
   if (args.labels != "gt" && args.labels != "none") so.labels_dir = args.labels;
   so.scores = args.scores;
+  so.depth_sigma = uw.NeedsDepthSigma();
+  so.class_confidence = uw.NeedsConfidence();
   so.first_frame = args.first_frame;
   so.last_frame = args.last_frame;
   so.frame_step = args.frame_step;

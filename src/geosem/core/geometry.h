@@ -29,6 +29,10 @@ struct TriangleMesh {
   std::vector<uint8_t> vertex_labels;          // optional, ClassTable ids
   std::vector<Rgb8> face_colors;               // optional
   std::vector<uint8_t> face_labels;            // optional, ClassTable ids
+  // optional: how much evidence a vertex rests on, the fused TSDF weight (observations, each
+  // weighted by its uncertainty when fusion was; mesher.h) interpolated at the vertex. Written
+  // to PLY as the float vertex property `confidence`.
+  std::vector<float> vertex_confidence;
 
   size_t num_vertices() const { return vertices.size(); }
   size_t num_faces() const { return faces.size(); }

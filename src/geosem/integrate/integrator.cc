@@ -93,6 +93,16 @@ void CheckIntegrationInput(const TsdfMap& map, const DepthImage& depth, const Pi
                  "integrate: class scores hold ", sem.scores->data.size(),
                  " values, expected width*height*channels");
   }
+  for (const auto& [im, name] : {std::pair{sem.depth_weight, "depth"}, std::pair{sem.class_weight, "class"}}) {
+    if (!im) continue;
+    GEOSEM_CHECK(im->SameSize(depth), "integrate: ", name, " weight image is ", im->width(), "x", im->height(),
+                 " but the depth map is ", depth.width(), "x", depth.height());
+    for (size_t i = 0; i < im->size(); ++i) {
+      const float v = im->data()[i];
+      GEOSEM_CHECK(std::isfinite(v) && v >= 0 && v <= 1, "integrate: ", name, " weight at pixel (", i % depth.width(),
+                   ", ", i / depth.width(), ") is ", v, " (must be in [0, 1])");
+    }
+  }
 }
 
 uint16_t ObservationWeightUnits(const IntegratorOptions& o, double depth) {
@@ -187,7 +197,8 @@ struct UpdateParams {
   int W;
   float dmin, dmax, trunc, dist_scale, maxw, const_w;
   const float* depth;
-  const uint16_t* pixel_w;  // per-pixel weight units (inverse-square weighting), else null
+  const uint16_t* pixel_w;  // per-pixel weight units (inverse-square / per-pixel weights), else null
+  const uint16_t* pixel_sw; // per-pixel class-evidence weight units (class_weight), else null
   // Semantics.
   int C;
   bool use_labels, use_scores, bayes;
@@ -202,7 +213,9 @@ struct UpdateParams {
 // semantic weight *semw. Shared by the scalar and the vector update, so both give identical bits.
 template <int kC>
 inline void FuseVoxelSemantics(const UpdateParams& P, size_t p, float w, uint16_t* s, uint16_t* semw) {
+  // w: the observation's TSDF weight; the class evidence's own when class weights were given.
   const int CC = kC > 0 ? kC : P.C;
+  if (P.pixel_sw) w = static_cast<float>(P.pixel_sw[p]);
   int label_c = -1;
   if (P.use_labels) {
     label_c = P.label_lut[P.labels[p]];
@@ -425,7 +438,8 @@ struct TsdfIntegrator::Impl {
   std::vector<int32_t> touched;
   std::vector<uint64_t> new_keys;
   std::vector<float> log_probs;   // per pixel x C, Bayesian fusion
-  std::vector<uint16_t> pixel_w;  // per pixel weight units (inverse-square weighting)
+  std::vector<uint16_t> pixel_w;  // per pixel weight units (inverse-square weighting, per-pixel weights)
+  std::vector<uint16_t> pixel_sw; // per pixel class-evidence weight units (class_weight)
 };
 
 TsdfIntegrator::TsdfIntegrator(const IntegratorOptions& options) : options_(options), impl_(new Impl) {
@@ -444,6 +458,8 @@ struct TsdfIntegrator::Frame {
   int W = 0, H = 0, C = 0;
   float dmin = 0, dmax = 0, trunc = 0;
   bool use_scores = false, use_labels = false, bayes = false, inv_sq = false, vector_path = false;
+  bool per_pixel_w = false;  // pixel_w holds every used pixel's units (inverse-square or weights given)
+  bool per_pixel_sw = false; // pixel_sw too (class weights given)
   int8_t label_lut[256] = {};
   const uint8_t* lab = nullptr;
 };
@@ -467,6 +483,8 @@ IntegrateStats TsdfIntegrator::Integrate(TsdfMap* map, const DepthImage& depth, 
   f.use_labels = sem.labels != nullptr && f.C > 0;
   f.bayes = map->semantic_fusion() == SemanticFusion::kBayesian;
   f.inv_sq = options_.weighting == DepthWeighting::kInverseSquare;
+  f.per_pixel_w = f.inv_sq || sem.depth_weight || sem.class_weight;
+  f.per_pixel_sw = sem.class_weight != nullptr && (f.use_scores || f.use_labels);
   std::fill(f.label_lut, f.label_lut + 256, static_cast<int8_t>(-1));
   for (int c = 0; c < f.C; ++c) f.label_lut[map->class_ids()[c]] = static_cast<int8_t>(c);
   f.lab = f.use_labels ? sem.labels->data() : nullptr;
@@ -646,14 +664,17 @@ void TsdfIntegrator::PrePass(const Frame& f) {
   const SemanticFrame& sem = f.sem;
   const int W = f.W, H = f.H, C = f.C;
   const float dmin = f.dmin, dmax = f.dmax;
-  const bool use_scores = f.use_scores, bayes = f.bayes, inv_sq = f.inv_sq;
+  const bool use_scores = f.use_scores, bayes = f.bayes, per_w = f.per_pixel_w, per_sw = f.per_pixel_sw;
+  const float* wd_img = sem.depth_weight ? sem.depth_weight->data() : nullptr;
+  const float* wc_img = sem.class_weight ? sem.class_weight->data() : nullptr;
   const size_t pixels = static_cast<size_t>(W) * H;
   Impl& im = *impl_;
   // ---- Pre-pass (options only): log-probabilities for Bayesian fusion, per-pixel weights for
   // inverse-square weighting. The probabilities were validated by the pixel pass above.
-  if ((use_scores && bayes) || inv_sq) {
+  if ((use_scores && bayes) || per_w) {
     if (use_scores && bayes) im.log_probs.resize(pixels * C);
-    if (inv_sq) im.pixel_w.assign(pixels + 1, 0);  // +1: the vector path's 32-bit gathers
+    if (per_w) im.pixel_w.assign(pixels + 1, 0);  // +1: the vector path's 32-bit gathers
+    if (per_sw) im.pixel_sw.assign(pixels, 0);
     const float logmin = static_cast<float>(std::log(options_.min_probability));
     ParallelFor(static_cast<size_t>(H), 0, 8, [&](size_t y0, size_t y1) {
       for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
@@ -662,7 +683,12 @@ void TsdfIntegrator::PrePass(const Frame& f) {
           const float d = drow[x];
           if (!(d >= dmin && d <= dmax)) continue;
           const size_t p = static_cast<size_t>(y) * W + x;
-          if (inv_sq) im.pixel_w[p] = ObservationWeightUnits(options_, d);
+          if (per_w) {
+            uint16_t wt, ws;
+            PixelWeightUnits(options_, d, wd_img ? wd_img[p] : 1.0, wc_img ? wc_img[p] : 1.0, &wt, &ws);
+            im.pixel_w[p] = wt;
+            if (per_sw) im.pixel_sw[p] = ws;
+          }
           if (!(use_scores && bayes)) continue;
           const float* q = sem.scores->data.data() + p * C;
           const float inv = 1.0f / ClassSum(q, C);
@@ -682,8 +708,8 @@ void TsdfIntegrator::UpdateBlocks(const Frame& f, int32_t first_new_slot, TsdfMa
   const double vs = f.vs;
   const int W = f.W, H = f.H, C = f.C;
   const float dmin = f.dmin, dmax = f.dmax, trunc = f.trunc;
-  const bool use_scores = f.use_scores, use_labels = f.use_labels, bayes = f.bayes, inv_sq = f.inv_sq,
-             vector_path = f.vector_path;
+  const bool use_scores = f.use_scores, use_labels = f.use_labels, bayes = f.bayes, per_w = f.per_pixel_w,
+             per_sw = f.per_pixel_sw, vector_path = f.vector_path;
   const int8_t* label_lut = f.label_lut;
   const uint8_t* lab = f.lab;
   const Rigid3d& pose = f.pose;
@@ -723,7 +749,8 @@ void TsdfIntegrator::UpdateBlocks(const Frame& f, int32_t first_new_slot, TsdfMa
   P.maxw = maxw;
   P.const_w = static_cast<float>(const_w);
   P.depth = dep;
-  P.pixel_w = inv_sq ? im.pixel_w.data() : nullptr;
+  P.pixel_w = per_w ? im.pixel_w.data() : nullptr;
+  P.pixel_sw = per_sw ? im.pixel_sw.data() : nullptr;
   P.C = C;
   P.use_labels = use_labels;
   P.use_scores = use_scores;

@@ -23,6 +23,8 @@
 // The evidence filter (FilterLowWeightVoxels, map/tsdf_map.h) runs after integration.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
@@ -89,10 +91,18 @@ struct IntegrateStats {
   double alloc_ms = 0, update_ms = 0, total_ms = 0;
 };
 
-// Semantic input for one frame: at most one of the two.
+// Semantic input for one frame: at most one of scores and labels; optional per-pixel weights.
 struct SemanticFrame {
   const ClassScores* scores = nullptr;  // HxWxC probabilities, C = map.num_classes()
   const LabelImage* labels = nullptr;   // ClassTable ids; ids not in the map's classes add no evidence
+  // Per-pixel observation weights in [0, 1] (images of the depth map's size; docs/fusion.md,
+  // "Weighting by uncertainty"): `depth_weight` multiplies the weight of the pixel's observation
+  // (its TSDF update and its class evidence), `class_weight` the class evidence's alone. The
+  // products are stored in units of 1/64 observation, at least one unit:
+  //   w_tsdf = max(1, round(units(d) * depth_weight)),  w_class = max(1, round(w_tsdf * class_weight))
+  // (PixelWeightUnits), units(d) the range weighting's (ObservationWeightUnits).
+  const ImageF* depth_weight = nullptr;
+  const ImageF* class_weight = nullptr;
 };
 
 class TsdfIntegrator {
@@ -135,5 +145,14 @@ bool IntegratorVectorPathAvailable();
 
 // Stored weight units of one observation at depth d (>= 1 unit).
 uint16_t ObservationWeightUnits(const IntegratorOptions& options, double depth);
+// The TSDF and class weight units of a pixel at depth d with per-pixel weights wd, wc in [0, 1]
+// (SemanticFrame::depth_weight / class_weight; 1 when not given).
+inline void PixelWeightUnits(const IntegratorOptions& options, double depth, double wd, double wc, uint16_t* w_tsdf,
+                             uint16_t* w_class) {
+  const double base = ObservationWeightUnits(options, depth);
+  const double t = std::max(1.0, std::floor(base * wd + 0.5));
+  *w_tsdf = static_cast<uint16_t>(t);
+  *w_class = static_cast<uint16_t>(std::max(1.0, std::floor(t * wc + 0.5)));
+}
 
 }  // namespace geosem

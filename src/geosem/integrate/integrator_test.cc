@@ -95,7 +95,19 @@ struct RefCase {
   int semantics;  // 0 none, 1 labels, 2 scores
   DepthWeighting weighting;
   double voxel;
+  int pixel_weights = 0;  // 0 none, 1 depth weights, 2 depth and class weights
 };
+
+// Random per-pixel weights in [0, 1] (some exactly 0 and 1).
+ImageF RandomWeights(int w, int h, std::mt19937* rng) {
+  std::uniform_real_distribution<float> U(0, 1);
+  ImageF im(w, h);
+  for (float& v : im.vec()) {
+    const float r = U(*rng);
+    v = r < 0.05f ? 0.f : r < 0.1f ? 1.f : U(*rng);
+  }
+  return im;
+}
 
 class FastVsReference : public ::testing::TestWithParam<RefCase> {};
 
@@ -122,6 +134,9 @@ TEST_P(FastVsReference, RandomFramesMatch) {
     SemanticFrame sem;
     if (rc.semantics == 1) sem.labels = &f.labels;
     if (rc.semantics == 2) sem.scores = &f.scores;
+    const ImageF wd = RandomWeights(80, 60, &rng), wc = RandomWeights(80, 60, &rng);
+    if (rc.pixel_weights >= 1) sem.depth_weight = &wd;
+    if (rc.pixel_weights >= 2) sem.class_weight = &wc;
     const IntegrateStats a = integ.Integrate(&fast, f.depth, f.camera, f.cam_from_world, sem);
     const IntegrateStats b =
         ReferenceIntegrate(&ref, io, f.depth, f.camera, f.cam_from_world, sem, &ambiguous);
@@ -139,7 +154,58 @@ INSTANTIATE_TEST_SUITE_P(
                       RefCase{SemanticFusion::kAverage, 1, DepthWeighting::kInverseSquare, 0.04},
                       RefCase{SemanticFusion::kAverage, 0, DepthWeighting::kConstant, 0.1},
                       RefCase{SemanticFusion::kBayesian, 2, DepthWeighting::kConstant, 0.05},
-                      RefCase{SemanticFusion::kBayesian, 1, DepthWeighting::kInverseSquare, 0.05}));
+                      RefCase{SemanticFusion::kBayesian, 1, DepthWeighting::kInverseSquare, 0.05},
+                      RefCase{SemanticFusion::kAverage, 2, DepthWeighting::kConstant, 0.05, 1},
+                      RefCase{SemanticFusion::kAverage, 1, DepthWeighting::kInverseSquare, 0.05, 2},
+                      RefCase{SemanticFusion::kBayesian, 2, DepthWeighting::kInverseSquare, 0.05, 2},
+                      RefCase{SemanticFusion::kAverage, 0, DepthWeighting::kConstant, 0.1, 1}));
+
+// Per-pixel weights scale what a voxel accumulates: half weight everywhere stores half the
+// units, a zero class weight leaves the class evidence at its one-unit floor, and the TSDF of a
+// voxel seen once is the same whatever its weight.
+TEST(Integrator, PixelWeightsScaleTheAccumulatedWeight) {
+  TsdfMapOptions mo;
+  mo.voxel_size = 0.05;
+  const AnalyticScene scene = SpherePlane();
+  std::mt19937 rng(5);
+  const Frame f = RenderFrame(scene, 80, 60, 0.3, 2.0, 1.0, mo.class_ids, &rng, false);
+  IntegratorOptions io;
+  io.max_weight = 1000;
+  const ImageF half(80, 60, 0.5f), zero(80, 60, 0.f);
+  TsdfMap plain(mo), weighted(mo);
+  TsdfIntegrator integ(io);
+  for (int i = 0; i < 3; ++i) {
+    SemanticFrame a, b;
+    a.scores = b.scores = &f.scores;
+    b.depth_weight = &half;
+    b.class_weight = &zero;
+    integ.Integrate(&plain, f.depth, f.camera, f.cam_from_world, a);
+    integ.Integrate(&weighted, f.depth, f.camera, f.cam_from_world, b);
+  }
+  ASSERT_EQ(plain.num_blocks(), weighted.num_blocks());
+  size_t seen = 0;
+  for (int32_t s = 0; s < plain.num_blocks(); ++s) {
+    const int32_t t = weighted.FindBlock(plain.block_key(s));
+    ASSERT_GE(t, 0);
+    for (int vi = 0; vi < 512; ++vi) {
+      if (plain.weight(s)[vi] == 0) continue;
+      ++seen;
+      EXPECT_EQ(plain.weight(s)[vi], 2 * weighted.weight(t)[vi]);
+      EXPECT_EQ(plain.distance(s)[vi], weighted.distance(t)[vi]);
+      if (plain.sem_weight(s)[vi] > 0) EXPECT_EQ(weighted.sem_weight(t)[vi], 3) << "one unit per observation";
+    }
+  }
+  EXPECT_GT(seen, 1000u);
+  // Weights outside [0, 1] or of another size are refused.
+  ImageF bad(80, 60, 0.5f);
+  bad(3, 4) = 1.5f;
+  SemanticFrame c;
+  c.depth_weight = &bad;
+  EXPECT_THROW(integ.Integrate(&plain, f.depth, f.camera, f.cam_from_world, c), Error);
+  const ImageF small(40, 30, 0.5f);
+  c.depth_weight = &small;
+  EXPECT_THROW(integ.Integrate(&plain, f.depth, f.camera, f.cam_from_world, c), Error);
+}
 
 TEST(Integrator, ThreadCountDoesNotChangeResults) {
   std::vector<uint8_t> first;
@@ -173,13 +239,17 @@ TEST(Integrator, VectorUpdateMatchesScalarBitForBit) {
     SemanticFusion fusion;
     DepthWeighting weighting;
     int classes;  // 9 (default ids) or 4
+    int weights = 0;  // per-pixel weights: 0 none, 1 depth, 2 depth and class
   };
   const Case cases[] = {{2, SemanticFusion::kAverage, DepthWeighting::kConstant, 9},
                         {1, SemanticFusion::kAverage, DepthWeighting::kConstant, 9},
                         {0, SemanticFusion::kAverage, DepthWeighting::kInverseSquare, 9},
                         {2, SemanticFusion::kBayesian, DepthWeighting::kInverseSquare, 9},
                         {1, SemanticFusion::kBayesian, DepthWeighting::kConstant, 4},
-                        {2, SemanticFusion::kAverage, DepthWeighting::kInverseSquare, 4}};
+                        {2, SemanticFusion::kAverage, DepthWeighting::kInverseSquare, 4},
+                        {2, SemanticFusion::kAverage, DepthWeighting::kConstant, 9, 2},
+                        {1, SemanticFusion::kBayesian, DepthWeighting::kInverseSquare, 9, 1},
+                        {0, SemanticFusion::kAverage, DepthWeighting::kConstant, 9, 1}};
   const AnalyticScene scene = AnalyticScene::Garden(3);
   for (const Case& c : cases) {
     TsdfMapOptions mo;
@@ -202,6 +272,9 @@ TEST(Integrator, VectorUpdateMatchesScalarBitForBit) {
         SemanticFrame sem;
         if (c.semantics == 1) sem.labels = &f.labels;
         if (c.semantics == 2) sem.scores = &f.scores;
+        const ImageF wd = RandomWeights(160, 120, &rng), wc = RandomWeights(160, 120, &rng);
+        if (c.weights >= 1) sem.depth_weight = &wd;
+        if (c.weights >= 2) sem.class_weight = &wc;
         updated[vec] += integ.Integrate(&map, f.depth, f.camera, f.cam_from_world, sem).voxels_updated;
       }
       bytes[vec] = SerializeMap(map);

@@ -136,7 +136,11 @@ IntegrateStats ReferenceIntegrate(TsdfMap* map, const IntegratorOptions& o, cons
         continue;
       }
       const double tsdf = std::min(sdf, trunc);
-      const double w = ObservationWeightUnits(o, d);
+      uint16_t wt, wcls;
+      PixelWeightUnits(o, d, sem.depth_weight ? (*sem.depth_weight)(u, v) : 1.0,
+                       sem.class_weight ? (*sem.class_weight)(u, v) : 1.0, &wt, &wcls);
+      const double w = wt;
+      const double ws = sem.class_weight ? wcls : wt;  // the class evidence's weight
       const double W0 = map->weight(slot)[vi];
       const double T = tsdf * TsdfMap::kDistanceUnitsPerVoxel / vs;
       const double D = W0 == 0 ? T : (W0 * map->distance(slot)[vi] + w * T) / (W0 + w);
@@ -169,13 +173,13 @@ IntegrateStats ReferenceIntegrate(TsdfMap* map, const IntegratorOptions& o, cons
           const double Ws = map->sem_weight(slot)[vi];
           std::vector<double> nv(C);
           if (!bayes) {
-            for (int c = 0; c < C; ++c) nv[c] = Ws == 0 ? q[c] * 65535.0 : (Ws * s[c] + w * 65535.0 * q[c]) / (Ws + w);
+            for (int c = 0; c < C; ++c) nv[c] = Ws == 0 ? q[c] * 65535.0 : (Ws * s[c] + ws * 65535.0 * q[c]) / (Ws + ws);
           } else {
             double m = -std::numeric_limits<double>::infinity();
             for (int c = 0; c < C; ++c) {
               const double prior = Ws == 0 ? 0.0 : (s[c] - 65535.0) / TsdfMap::kLogScoreUnits;
               const double obs = q[c] > o.min_probability ? std::log(q[c]) : std::log(o.min_probability);
-              nv[c] = prior + w / TsdfMap::kWeightUnits * obs;
+              nv[c] = prior + ws / TsdfMap::kWeightUnits * obs;
               m = std::max(m, nv[c]);
             }
             for (int c = 0; c < C; ++c) nv[c] = std::max(0.0, 65535.0 + TsdfMap::kLogScoreUnits * (nv[c] - m));
@@ -183,7 +187,7 @@ IntegrateStats ReferenceIntegrate(TsdfMap* map, const IntegratorOptions& o, cons
           // Rounding of stored values may differ from the float path by one unit (the tests
           // compare with a tolerance); it is not a decision boundary.
           for (int c = 0; c < C; ++c) s[c] = static_cast<uint16_t>(std::min(65535.0, std::floor(nv[c] + 0.5)));
-          map->sem_weight(slot)[vi] = static_cast<uint16_t>(std::min(Ws + w, maxw));
+          map->sem_weight(slot)[vi] = static_cast<uint16_t>(std::min(Ws + ws, maxw));
         }
       }
       if (amb && ambiguous) ambiguous->insert(PackVoxelKey(g));

@@ -552,15 +552,19 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
   m.faces = std::move(d.faces);
   m.face_colors = std::move(d.face_colors);
   m.face_labels = std::move(d.face_labels);
+  m.vertex_confidence = std::move(d.cloud.scalars);  // geosem meshes' one scalar: `confidence`
   return m;
 }
 
 PointCloud ReadPlyPointCloud(const std::string& path) { return ParsePly(path, false).cloud; }
 
 void WritePlyMesh(const std::string& path, const TriangleMesh& mesh, const PlyWriteOptions& options) {
-  WriteData d{&mesh.vertices, &mesh.vertex_colors, &mesh.vertex_labels, nullptr, nullptr,
+  WriteData d{&mesh.vertices, &mesh.vertex_colors, &mesh.vertex_labels, nullptr,
+              mesh.vertex_confidence.empty() ? nullptr : &mesh.vertex_confidence,
               &mesh.faces,    &mesh.face_colors,   &mesh.face_labels};
-  WritePly(path, d, options);
+  PlyWriteOptions o = options;
+  if (!mesh.vertex_confidence.empty()) o.scalar_property = "confidence";
+  WritePly(path, d, o);
 }
 
 void WritePlyPointCloud(const std::string& path, const PointCloud& cloud, const PlyWriteOptions& options) {

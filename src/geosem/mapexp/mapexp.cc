@@ -31,6 +31,7 @@
 #include "geosem/mesh/mesher.h"
 #ifdef GEOSEM_HAVE_TORCH
 #include "geosem/net/model_file.h"
+#include "geosem/pipeline/run_options.h"
 #endif
 #include "geosem/pipeline/mapper.h"
 #include "geosem/pipeline/sequence_source.h"
@@ -64,6 +65,8 @@ struct Setting {
   int support = -1;        // -1: the experiment's --stereo-support; 0 / 1
   double agree = 0;        // stereo-agreement filter: max relative disagreement (0 = off)
   std::string agree_source = "sgbm";  // sgbm | elas: the stereo the network depth is checked against
+  std::string weighting = "none";     // the uncertainty weighting (run_options.h's names)
+  double sigma_ref = 0.03;
   bool Support(const ExperimentOptions& a) const { return support >= 0 ? support == 1 : a.stereo_support; }
   double Gradient(const ExperimentOptions& a) const { return gradient >= 0 ? gradient : a.gradient; }
   int Radius(const ExperimentOptions& a) const { return erosion_radius >= 0 ? erosion_radius : a.erosion_radius; }
@@ -78,6 +81,7 @@ struct Setting {
     if (!a.net.no_fold_batchnorm) os << " bn_folded=1";  // the network's arithmetic (cached results before it differ)
     if (!a.net_work_size.empty()) os << " net_work_size=" << a.net_work_size;
     if (agree > 0) os << " agree=" << agree << " agree_source=" << agree_source;
+    if (weighting != "none") os << " weighting=" << weighting << " sigma_ref=" << sigma_ref;
     return os.str();
   }
 };
@@ -137,6 +141,14 @@ class Experiment {
     o.integrate.max_range = s.max_range;
     o.map.voxel_size = s.voxel;
     o.min_weight = s.MinWeight(a_);
+    {
+      DepthWeighting range;
+      pipeline::ParseWeighting(s.weighting, &range, &o.uncertainty_weighting.mode);
+      o.uncertainty_weighting.sigma_ref = s.sigma_ref;
+    }
+    const pipeline::UncertaintyWeightOptions& uw = o.uncertainty_weighting;
+    GEOSEM_CHECK(!uw.NeedsDepthSigma() || have_sigma_, s.name, ": --weighting ", s.weighting,
+                 " needs a model with the uncertainty head (--model)");
     pipeline::SemanticMapper m(o);
     Stopwatch fuse_watch;
     const DepthImage no_stereo;
@@ -147,9 +159,14 @@ class Experiment {
       f.camera = n.camera;
       f.cam_from_world = n.cam_from_world;
       f.depth = s.depth == "net" ? n.depth : s.depth == "sgbm" ? n.raw_depth : s.depth == "elas" ? c.elas : n.gt_depth;
+      if (s.depth == "net") {
+        if (uw.NeedsDepthSigma()) f.depth_sigma = n.depth_sigma;
+        if (uw.NeedsStereo()) f.raw_depth = n.raw_depth;
+      }
       if (s.labels == "net") {
         f.scores = n.scores;
         f.labels = n.labels;
+        if (uw.NeedsConfidence()) f.class_confidence = n.class_confidence;
       } else {
         f.labels = n.gt_labels;
       }
@@ -174,7 +191,8 @@ class Experiment {
                     {"voxel_m", s.voxel},        {"gradient", s.Gradient(a_)},
                     {"erosion_radius", s.Radius(a_)}, {"min_weight", s.MinWeight(a_)},
                     {"stereo_support", s.Support(a_)}, {"stereo_agreement", s.agree},
-                    {"agreement_source", s.agree_source}};
+                    {"agreement_source", s.agree_source}, {"weighting", s.weighting},
+                    {"sigma_ref_m", s.sigma_ref}};
     const json e = eval::ReportToJson(rep);
     j["table4"] = e["table4"];
     j["rdms"] = e["rdms"];
@@ -261,6 +279,12 @@ class Experiment {
       o.net_work_width = a_.net_work_width;
       o.net_work_height = a_.net_work_height;
       o.filter = filter::DepthFilterOptions::Preset("none");
+      // What the network knows about its error, for the uncertainty-weighted settings.
+      o.class_confidence = true;
+#ifdef GEOSEM_HAVE_TORCH
+      o.uncertainty = net::ReadModelFileInfo(o.model.empty() ? net::DefaultModelPath() : o.model).config.HasUncertainty();
+#endif
+      have_sigma_ = o.uncertainty;
       net = std::make_unique<pipeline::Perception>(o, TsdfMapOptions().class_ids);
     }
     stereo::RawDepthOptions elas;
@@ -292,6 +316,7 @@ class Experiment {
   std::unique_ptr<eval::PointIndex> gt_index_;
   std::vector<CachedFrame> frames_;
   bool have_elas_ = false;
+  bool have_sigma_ = false;
 };
 
 void WriteText(const std::string& path, const std::string& text) { WriteFileAtomic(path, text.data(), text.size()); }
@@ -591,6 +616,54 @@ std::string RunSweep(const ExperimentOptions& a, const SweepOptions& sw) {
   json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"rows", rows}};
   io::run_layout::WriteJson(a.out + "/sweep.json", out);
   WriteText(a.out + "/sweep.md", md.str());
+  return md.str();
+}
+
+std::string RunUncertainty(const ExperimentOptions& a, const UncertaintySweepOptions& sw) {
+  Experiment e(a);
+  std::vector<Setting> settings;
+  for (const std::string& w : sw.weightings)
+    for (double mw : sw.min_weights) {
+      Setting x;
+      x.weighting = w;
+      x.sigma_ref = sw.sigma_ref;
+      x.min_weight = mw;
+      x.name = "unc_" + w + "_w" + Fmt(mw, "%.2f") + (w == "none" ? "" : "_s" + Fmt(sw.sigma_ref, "%.3f"));
+      settings.push_back(x);
+    }
+  // The references of issue 20's curve: raw ELAS fused with GT labels, and GT depth (completeness scale).
+  for (const char* d : {"elas", "gt"})
+    for (double mw : sw.min_weights) {
+      if (std::string(d) == "gt" && mw != sw.min_weights.front()) continue;
+      Setting x;
+      x.depth = d;
+      x.labels = "gt";
+      x.filter = "none";
+      x.min_weight = mw;
+      x.name = std::string(d) + "_depth_gt_labels_w" + Fmt(mw, "%.2f");
+      settings.push_back(x);
+    }
+  const json rows = RunAll(e, settings, "uncertainty");
+  double gt_comp = NAN;
+  for (const auto& r : rows)
+    if (r["setting"]["depth"] == "gt") gt_comp = Get(r, {"rdms", "completeness"});
+  std::ostringstream md;
+  md << "# Uncertainty-weighted fusion (" << e.sequence().name() << ", " << a.frames
+     << " rig positions): 3DRMS accuracy against completeness over the evidence threshold\n\n"
+     << "| depth | weighting | min weight | 3DRMS accuracy (m) | completeness | of GT depth's | mesh points < 5 cm | "
+        "label agreement |\n|---|---|---|---|---|---|---|---|\n";
+  for (const auto& r : rows) {
+    const double comp = Get(r, {"rdms", "completeness"});
+    md << "| " << r["setting"]["depth"].get<std::string>() << (r["setting"]["labels"] == "gt" ? " + GT labels" : "")
+       << " | " << r["setting"].value("weighting", std::string("none")) << " | " << Fmt(r["setting"]["min_weight"], "%.2f")
+       << " | " << Fmt(Get(r, {"rdms", "accuracy_m"}), "%.4f") << " | " << Fmt(100 * comp, "%.2f %%") << " | "
+       << Fmt(100 * comp / gt_comp, "%.0f %%") << " | "
+       << Fmt(100 * Get(r, {"table4", "full", "rec_to_gt", "frac_below"}), "%.1f %%") << " | "
+       << Fmt(100 * Get(r, {"vertex_label_agreement"}), "%.1f %%") << " |\n";
+  }
+  json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"gt_completeness", gt_comp}, {"rows", rows}};
+  io::run_layout::WriteJson(a.out + "/uncertainty.json", out);
+  WriteText(a.out + "/uncertainty.md", md.str());
   return md.str();
 }
 

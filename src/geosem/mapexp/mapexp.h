@@ -60,5 +60,15 @@ std::string RunTable5(const ExperimentOptions& options);
 std::string RunFig5(const ExperimentOptions& options);
 std::string RunSweep(const ExperimentOptions& options, const SweepOptions& sweep);
 std::string RunTimings(const ExperimentOptions& options, int timing_frames);
+// Issue 20's curve: network depth and labels fused with each uncertainty weighting (run_options.h
+// names: none, uncertainty-depth, uncertainty-classes, uncertainty, stereo-distance) at every
+// evidence threshold, beside raw ELAS + GT labels at the same thresholds and GT depth (the
+// completeness scale). Writes OUT/uncertainty.json and .md.
+struct UncertaintySweepOptions {
+  std::vector<std::string> weightings = {"none", "uncertainty-depth", "uncertainty-classes", "uncertainty", "stereo-distance"};
+  std::vector<double> min_weights = {1, 2, 3, 4, 6};
+  double sigma_ref = 0.03;
+};
+std::string RunUncertainty(const ExperimentOptions& options, const UncertaintySweepOptions& sweep);
 
 }  // namespace geosem::mapexp

@@ -80,6 +80,7 @@ TriangleMesh MeshMap(const TsdfMap& map, double min_weight, const MeshOptions& o
         out.vertices.push_back(mesh.vertices[t[k]]);
         out.vertex_labels.push_back(mesh.vertex_labels[t[k]]);
         if (vcol) out.vertex_colors.push_back(mesh.vertex_colors[t[k]]);
+        if (mesh.vertex_confidence.size() == mesh.num_vertices()) out.vertex_confidence.push_back(mesh.vertex_confidence[t[k]]);
       }
       nt[k] = r;
     }

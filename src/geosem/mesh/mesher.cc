@@ -110,6 +110,11 @@ BlockMesh MeshBlock(const TsdfMap& map, int32_t slot, const MeshOptions& options
     out.edge_keys.push_back(PackEdgeKey(gv, axis));
     out.labels.push_back(label);
     out.confidence.push_back(conf);
+    {
+      const float wa = TsdfMap::WeightObservations(map.weight(g.slot[ea])[g.index[ea]]);
+      const float wb = TsdfMap::WeightObservations(map.weight(g.slot[eb])[g.index[eb]]);
+      out.weight.push_back((1 - t) * wa + t * wb);
+    }
     return slot_v;
   };
 
@@ -218,6 +223,7 @@ TriangleMesh IncrementalMesher::Assemble() const {
   TriangleMesh out;
   out.vertices.reserve(nv);
   out.vertex_labels.reserve(nv);
+  out.vertex_confidence.reserve(nv);
   out.faces.reserve(nf);
   std::vector<float> conf;
   conf.reserve(nv);
@@ -232,6 +238,7 @@ TriangleMesh IncrementalMesher::Assemble() const {
         out.vertices.push_back(m.vertices[i]);
         out.vertex_labels.push_back(m.labels[i]);
         conf.push_back(m.confidence[i]);
+        out.vertex_confidence.push_back(m.weight[i]);
       }
       local[i] = id;
     }

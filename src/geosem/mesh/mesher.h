@@ -50,6 +50,7 @@ struct BlockMesh {
   std::vector<uint64_t> edge_keys;
   std::vector<uint8_t> labels;   // class id per vertex (0 = Unknown)
   std::vector<float> confidence;  // interpolated stored score of the label (for face ties)
+  std::vector<float> weight;      // interpolated TSDF weight (observations): TriangleMesh::vertex_confidence
   std::vector<Eigen::Vector3i> faces;
 };
 

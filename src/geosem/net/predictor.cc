@@ -157,7 +157,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
           if (Lc[i] > best[i]) best[i] = Lc[i], arg[i] = uint8_t(c);
       }
       for (size_t i = 0; i < plane; ++i) pred.labels.data()[i] = uint8_t(arg[i] + 1);
-      if (impl_->options.uncertainty) {  // max softmax probability = 1 / sum_c exp(L_c - max)
+      if (impl_->options.uncertainty || impl_->options.class_confidence) {  // max softmax probability = 1 / sum_c exp(L_c - max)
         pred.class_confidence = ImageF(W, H);
         std::vector<float> sum(plane, 0.f);
         for (int c = 0; c < C; ++c) {

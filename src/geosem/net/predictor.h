@@ -30,6 +30,7 @@ struct PredictorOptions {
   bool flip_average = false;   // also run the mirrored image and average (2x the forward time)
   bool uncertainty = false;    // also return depth_sigma (needs a model with the uncertainty head)
                                // and class_confidence (any model with semantics)
+  bool class_confidence = false;  // return class_confidence alone (no head needed)
   int work_width = 0;          // working resolution (0 = the model's)
   int work_height = 0;
   bool fold_batchnorm = true;  // fold BatchNorm into the convolutions when loading a model file

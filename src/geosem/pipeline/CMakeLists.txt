@@ -1,6 +1,6 @@
 # pipeline/: the online mapper (stereo -> network -> filters -> fusion -> mesh, frame by frame)
 # and its sequence source. The network stage is linked when net/ is built (GEOSEM_WITH_TORCH).
-set(pipeline_deps geosem::filter geosem::stereo geosem::integrate geosem::mesh geosem::io TBB::tbb)
+set(pipeline_deps geosem::filter geosem::stereo geosem::integrate geosem::mesh geosem::io geosem::eval TBB::tbb)
 if(TARGET geosem_net)
   list(APPEND pipeline_deps geosem::net)
 endif()

@@ -14,6 +14,7 @@
 #include "geosem/core/testing.h"
 #include "geosem/integrate/integrator.h"
 #include "geosem/io/class_scores.h"
+#include "geosem/io/ply.h"
 #include "geosem/io/png.h"
 #include "geosem/io/rdms.h"
 #include "geosem/map/map_io.h"
@@ -371,6 +372,120 @@ TEST_F(MapperTest, PerceptionThenSemanticMapperEqualsTheMapper) {
   EXPECT_GT(mapper.map().num_voxels_observed(), 10000u);
   EXPECT_TRUE(MapBytes(whole.map(), tmp_->path(), "whole") == MapBytes(mapper.map(), tmp_->path(), "halves"));
   EXPECT_EQ(whole.Finish().num_faces(), mapper.Finish().num_faces());
+}
+
+}  // namespace
+}  // namespace geosem::pipeline
+
+namespace geosem::pipeline {
+namespace {
+
+TEST(UncertaintyWeights, WeightsFollowSigmaConfidenceAndStereoDistance) {
+  UncertaintyWeightOptions o;
+  o.mode = UncertaintyWeighting::kBoth;
+  o.sigma_ref = 0.03;
+  DepthImage sigma(4, 1);
+  sigma.data()[0] = 0.015f, sigma.data()[1] = 0.03f, sigma.data()[2] = 0.06f, sigma.data()[3] = 0.3f;
+  ImageF conf(4, 1);
+  conf.data()[0] = 0.2f, conf.data()[1] = 0.5f, conf.data()[2] = 0.9f, conf.data()[3] = 1.0f;
+  ImageF wd, wc;
+  UncertaintyWeights(o, 4, 1, &sigma, &conf, nullptr, "f", &wd, &wc);
+  ASSERT_EQ(wd.size(), 4u);
+  EXPECT_FLOAT_EQ(wd.data()[0], 1.f);
+  EXPECT_FLOAT_EQ(wd.data()[1], 1.f);
+  EXPECT_FLOAT_EQ(wd.data()[2], 0.25f);
+  EXPECT_FLOAT_EQ(wd.data()[3], 0.01f);
+  EXPECT_EQ(wc.vec(), conf.vec());
+  // One part only: the other weight stays empty.
+  o.mode = UncertaintyWeighting::kDepth;
+  UncertaintyWeights(o, 4, 1, &sigma, nullptr, nullptr, "f", &wd, &wc);
+  EXPECT_TRUE(wc.empty());
+  o.mode = UncertaintyWeighting::kClasses;
+  UncertaintyWeights(o, 4, 1, nullptr, &conf, nullptr, "f", &wd, &wc);
+  EXPECT_TRUE(wd.empty());
+  // The baseline: 1 / (1 + d / 8)^2 of the distance to the nearest stereo pixel.
+  o.mode = UncertaintyWeighting::kStereoDistance;
+  DepthImage raw(17, 1, 0.f);
+  raw.data()[0] = 2.f;
+  UncertaintyWeights(o, 17, 1, nullptr, nullptr, &raw, "f", &wd, &wc);
+  EXPECT_FLOAT_EQ(wd.data()[0], 1.f);
+  EXPECT_NEAR(wd.data()[8], 0.25, 1e-6);
+  EXPECT_NEAR(wd.data()[16], 1.0 / 9, 1e-6);
+}
+
+TEST(UncertaintyWeights, MissingOrBadInputsNameTheFrame) {
+  UncertaintyWeightOptions o;
+  o.mode = UncertaintyWeighting::kBoth;
+  ImageF wd, wc;
+  DepthImage sigma(3, 2, 0.01f);
+  ImageF conf(3, 2, 0.5f);
+  ExpectErrorNaming([&] { UncertaintyWeights(o, 3, 2, nullptr, &conf, nullptr, "garden/vcam_0_f00003", &wd, &wc); },
+                    "garden/vcam_0_f00003: --weighting uncertainty needs the network's depth uncertainty");
+  ExpectErrorNaming([&] { UncertaintyWeights(o, 3, 2, &sigma, nullptr, nullptr, "g/f", &wd, &wc); },
+                    "needs the network's class confidence");
+  sigma(2, 1) = std::nanf("");
+  ExpectErrorNaming([&] { UncertaintyWeights(o, 3, 2, &sigma, &conf, nullptr, "g/f", &wd, &wc); }, "pixel (2, 1)");
+  sigma(2, 1) = -0.1f;
+  ExpectErrorNaming([&] { UncertaintyWeights(o, 3, 2, &sigma, &conf, nullptr, "g/f", &wd, &wc); }, "must be finite and >= 0");
+  sigma(2, 1) = 0.01f;
+  conf(0, 0) = 1.2f;
+  ExpectErrorNaming([&] { UncertaintyWeights(o, 3, 2, &sigma, &conf, nullptr, "g/f", &wd, &wc); }, "probability in [0, 1]");
+  ExpectErrorNaming([&] { UncertaintyWeights(o, 4, 2, &sigma, &conf, nullptr, "g/f", &wd, &wc); }, "depth uncertainty is 3x2");
+  o.sigma_ref = 0;
+  ExpectErrorNaming([&] { o.Check(); }, "--sigma-ref");
+}
+
+TEST_F(MapperTest, UncertaintyWeightingScalesTheMapWeightsAndTheMeshConfidence) {
+  const io::Sequence seq = io::Sequence::Open(seq_dir_);
+  SemanticMapperOptions plain_o = FileFusionDefaults();
+  plain_o.min_weight = 0;
+  SemanticMapperOptions unc_o = plain_o;
+  unc_o.uncertainty_weighting.mode = UncertaintyWeighting::kDepth;
+  unc_o.uncertainty_weighting.sigma_ref = 0.03;
+  SemanticMapper plain(plain_o), weighted(unc_o);
+  SequenceSourceOptions so;
+  so.stereo = false;
+  so.rgb = false;
+  SequenceSource src(seq, so);
+  PerceivedFrame f;
+  filter::DepthFilterOptions none = filter::DepthFilterOptions::Preset("none");
+  none.remove_background = false;
+  while (src.NextPerceived(&f)) {
+    FinishFrame(&f, none, nullptr, plain.map().class_ids());
+    plain.Integrate(f);
+    // Twice the reference error everywhere: every observation weighs (1/2)^2 = 16 of 64 units.
+    f.depth_sigma = DepthImage(f.camera.width, f.camera.height, 0.06f);
+    weighted.Integrate(f);
+  }
+  const TsdfMap& a = plain.map();
+  const TsdfMap& b = weighted.map();
+  ASSERT_EQ(a.num_blocks(), b.num_blocks());
+  size_t observed = 0;
+  for (int32_t s = 0; s < a.num_blocks(); ++s) {
+    const int32_t t = b.FindBlock(a.block_key(s));
+    ASSERT_GE(t, 0);
+    for (int vi = 0; vi < 512; ++vi) {
+      if (a.weight(s)[vi] == 0) continue;
+      ++observed;
+      ASSERT_EQ(a.weight(s)[vi], 4 * b.weight(t)[vi]);
+      ASSERT_EQ(a.distance(s)[vi], b.distance(t)[vi]);
+    }
+  }
+  EXPECT_GT(observed, 10000u);
+  const TriangleMesh ma = plain.Finish(), mb = weighted.Finish();
+  ASSERT_EQ(ma.vertices, mb.vertices);
+  ASSERT_EQ(ma.vertex_confidence.size(), ma.vertices.size());
+  double sum = 0;
+  for (size_t i = 0; i < ma.vertices.size(); ++i) {
+    EXPECT_NEAR(mb.vertex_confidence[i], 0.25f * ma.vertex_confidence[i], 1e-4f);
+    sum += ma.vertex_confidence[i];
+  }
+  EXPECT_GT(sum / ma.vertices.size(), 1.0) << "vertices rest on more than one observation on average";
+  // The property survives a PLY round trip under its name.
+  const std::string p = tmp_->path() + "/confidence.ply";
+  WriteLabelledMeshPly(p, mb);
+  EXPECT_NE(ReadFileText(p).find("property float confidence"), std::string::npos);
+  EXPECT_EQ(io::ReadPlyMesh(p).vertex_confidence, mb.vertex_confidence);
 }
 
 }  // namespace

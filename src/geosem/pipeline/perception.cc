@@ -141,6 +141,7 @@ std::string PerceptionOptions::ToString() const {
      << " full_res_raw=" << full_res_raw;
   if (no_fold_batchnorm) os << " no_fold_batchnorm=1";
   if (uncertainty) os << " uncertainty=1";
+  if (class_confidence) os << " class_confidence=1";
   if (net_work_width > 0) os << " net_work_size=" << net_work_width << "x" << net_work_height;
   if (!check_stereo.empty()) os << " check_stereo=" << check_stereo;
   os << " stereo={" << stereo.ToString() << "} filter={" << filter.ToString() << "}";
@@ -218,6 +219,7 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
     po.fold_batchnorm = !o.no_fold_batchnorm;
     po.full_res_raw = o.full_res_raw;
     po.uncertainty = o.uncertainty;
+    po.class_confidence = o.class_confidence;
     po.work_width = o.net_work_width;
     po.work_height = o.net_work_height;
     impl_->net_thread = std::make_unique<DedicatedThread>();

@@ -59,6 +59,7 @@ struct PerceptionOptions {
   // with the uncertainty head) and the class confidence (net::Prediction::depth_sigma,
   // class_confidence). PerceivedFrame carries them when its depth / labels are the network's.
   bool uncertainty = false;
+  bool class_confidence = false;  // the class confidence alone (any model)
   // Stereo for depth = sgbm | elas (method is set from `depth`) and for the network's input (the
   // model's own settings, stored in the model file, win; a mismatch is an error).
   stereo::RawDepthOptions stereo;

@@ -6,10 +6,42 @@
 
 namespace geosem::pipeline {
 
+void ParseWeighting(const std::string& s, DepthWeighting* range, UncertaintyWeighting* unc) {
+  *range = DepthWeighting::kConstant;
+  *unc = UncertaintyWeighting::kNone;
+  bool have_range = false, have_unc = false;
+  size_t b = 0;
+  while (true) {
+    const size_t e = std::min(s.find(',', b), s.size());
+    const std::string t = s.substr(b, e - b);
+    const bool is_range = t == "constant" || t == "inverse-square";
+    const bool is_unc = t == "none" || t == "uncertainty" || t == "uncertainty-depth" || t == "uncertainty-classes" ||
+                        t == "stereo-distance";
+    GEOSEM_CHECK(is_range || is_unc, "--weighting '", s, "': unknown part '", t,
+                 "' (range: constant or inverse-square; uncertainty: uncertainty, uncertainty-depth, "
+                 "uncertainty-classes, stereo-distance or none; e.g. inverse-square,uncertainty)");
+    GEOSEM_CHECK(!(is_range && have_range) && !(is_unc && have_unc), "--weighting '", s, "': give each part once");
+    if (is_range) {
+      have_range = true;
+      *range = t == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
+    } else {
+      have_unc = true;
+      *unc = t == "uncertainty"           ? UncertaintyWeighting::kBoth
+             : t == "uncertainty-depth"   ? UncertaintyWeighting::kDepth
+             : t == "uncertainty-classes" ? UncertaintyWeighting::kClasses
+             : t == "stereo-distance"     ? UncertaintyWeighting::kStereoDistance
+                                          : UncertaintyWeighting::kNone;
+    }
+    if (e == s.size()) break;
+    b = e + 1;
+  }
+}
+
 DepthWeighting ParseWeighting(const std::string& s) {
-  GEOSEM_CHECK(s == "constant" || s == "inverse-square", "--weighting expects constant or inverse-square, got '", s,
-               "'");
-  return s == "constant" ? DepthWeighting::kConstant : DepthWeighting::kInverseSquare;
+  DepthWeighting r;
+  UncertaintyWeighting u;
+  ParseWeighting(s, &r, &u);
+  return r;
 }
 
 OptionList RunChoiceOptions(RunChoices* c) {
@@ -23,7 +55,11 @@ OptionList RunChoiceOptions(RunChoices* c) {
            &c->stereo_agreement)
       .Add("--hard-labels", "Fuse the network's argmax labels, not its probabilities", &c->hard_labels)
       .Add("--bayes", "Bayesian log-probability label fusion instead of averaging", &c->bayes)
-      .Add("--weighting", "Observation weight: constant or inverse-square (min(1, (ref/d)^2))", &c->weighting);
+      .Add("--weighting",
+           "Observation weight: constant or inverse-square (min(1, (ref/d)^2)), and / or by the network's uncertainty: "
+           "uncertainty (depth and classes), uncertainty-depth, uncertainty-classes, stereo-distance (baseline); "
+           "comma-separated, e.g. inverse-square,uncertainty",
+           &c->weighting);
   return l;
 }
 
@@ -39,7 +75,10 @@ void ApplyRunChoices(const RunChoices& c, MapperOptions* o) {
   CheckRange(c.min_range, c.max_range);
   o->integrate.min_range = c.min_range;
   o->integrate.max_range = c.max_range;
-  o->integrate.weighting = ParseWeighting(c.weighting);  // weight_ref_depth: checked by the Mapper
+  ParseWeighting(c.weighting, &o->integrate.weighting, &o->uncertainty_weighting.mode);  // weight_ref_depth: checked by the Mapper
+  const UncertaintyWeightOptions& uw = o->uncertainty_weighting;
+  o->uncertainty = uw.NeedsDepthSigma();
+  o->class_confidence = uw.NeedsConfidence();
   // The preset's thresholds, or the values given (checked under their names: a NaN or negative
   // --gradient is refused, never replaced by the default).
   const double gradient = c.gradient.value_or(filter::DepthFilterOptions::kPaperGradient);
@@ -56,6 +95,11 @@ void ApplyRunChoices(const RunChoices& c, MapperOptions* o) {
   o->fuse_scores = !c.hard_labels;
   o->overlap = c.overlap;
   if (c.bayes) o->map.semantic_fusion = SemanticFusion::kBayesian;
+  GEOSEM_CHECK(!uw.NeedsDepthSigma() || o->depth == DepthSource::kNet, "--weighting ", UncertaintyWeightingName(uw.mode),
+               " weights the network's depth by its uncertainty: it needs --depth net");
+  GEOSEM_CHECK(!uw.NeedsConfidence() || o->labels == LabelSource::kNet, "--weighting ", UncertaintyWeightingName(uw.mode),
+               " weights the network's labels by their confidence: it needs --labels net");
+  GEOSEM_CHECK(!uw.NeedsStereo() || o->depth == DepthSource::kNet, "--weighting stereo-distance weights the network's depth: it needs --depth net");
 }
 
 }  // namespace geosem::pipeline

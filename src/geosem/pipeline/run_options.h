@@ -25,7 +25,10 @@ struct RunChoices {
   bool hard_labels = false;                 // --hard-labels: fuse argmax labels, not probabilities
   bool bayes = false;                       // --bayes: Bayesian label fusion
   bool overlap = true;                      // not --no-overlap
-  std::string weighting = "constant";       // --weighting constant|inverse-square
+  // --weighting: the range weighting (constant | inverse-square) and / or the uncertainty
+  // weighting (uncertainty | uncertainty-depth | uncertainty-classes | stereo-distance | none;
+  // semantic_mapper.h), comma-separated, e.g. "inverse-square,uncertainty".
+  std::string weighting = "constant";
   double min_range = IntegratorOptions().min_range;  // --range min,max (metres)
   double max_range = IntegratorOptions().max_range;
 };
@@ -38,8 +41,11 @@ OptionList RunChoiceOptions(RunChoices* c);
 // A depth range: geosem::Error "--range expects 0 < min < max metres" otherwise.
 void CheckRange(double min_range, double max_range);
 
-// "constant" | "inverse-square"; geosem::Error naming --weighting otherwise.
+// The range part of --weighting (constant unless inverse-square is named); geosem::Error naming
+// --weighting for an unknown or repeated part.
 DepthWeighting ParseWeighting(const std::string& name);
+// Both parts of --weighting.
+void ParseWeighting(const std::string& name, DepthWeighting* range, UncertaintyWeighting* uncertainty);
 
 // Writes `c` into `o` (the fields it covers; the others are left as they are) after checking it:
 // geosem::Error naming the flag (a threshold the chosen filter does not use, NaN, a negative

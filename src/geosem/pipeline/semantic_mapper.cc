@@ -6,6 +6,8 @@
 
 #include "geosem/core/error.h"
 #include "geosem/core/timing.h"
+#include "geosem/eval/uncertainty_metrics.h"
+#include "geosem/io/rdms.h"
 #include "geosem/pipeline/perception.h"
 
 namespace geosem::pipeline {
@@ -21,6 +23,8 @@ OptionList FusionOptions(SemanticMapperOptions* o) {
       .Add("--alloc-stride", "Block allocation: every n-th pixel in x and y casts its truncation band",
            &o->integrate.alloc_stride)
       .Add("--max-jump", "Mesher: max distance jump across a zero crossing (voxels; 0 = off)", &o->mesh.max_crossing_jump)
+      .Add("--sigma-ref", "--weighting uncertainty: an expected depth error (m) at or below this weighs 1, above it (ref/sigma)^2",
+           &o->uncertainty_weighting.sigma_ref)
       .Add("--threads", "Integration / meshing threads (0 = all cores)", &o->threads);
   return l;
 }
@@ -35,6 +39,7 @@ SemanticMapperOptions FileFusionDefaults() {
 void SemanticMapperOptions::Check() const {
   GEOSEM_CHECK(std::isfinite(min_weight) && min_weight >= 0, "--min-weight must be >= 0, got ", min_weight);
   GEOSEM_CHECK(threads >= 0, "--threads must be >= 0, got ", threads);
+  uncertainty_weighting.Check();
   map.Check();
   integrate.Check(map.voxel_size);
   mesh.Check();
@@ -45,6 +50,9 @@ std::string SemanticMapperOptions::ToString() const {
   os << "map={" << map.ToString() << "} integrate={" << integrate.ToString() << "} mesh={min_weight=" << mesh.min_weight
      << " max_crossing_jump=" << mesh.max_crossing_jump << "} min_weight=" << min_weight
      << " adapt_min_weight=" << adapt_min_weight << " incremental=" << incremental;
+  if (uncertainty_weighting.mode != UncertaintyWeighting::kNone)
+    os << " uncertainty_weighting=" << UncertaintyWeightingName(uncertainty_weighting.mode)
+       << " sigma_ref=" << uncertainty_weighting.sigma_ref;
   return os.str();
 }
 
@@ -68,7 +76,8 @@ SemanticMapper::SemanticMapper(const SemanticMapperOptions& options)
 
 IntegrationReport SemanticMapper::Integrate(const DepthImage& depth, const PinholeCamera& camera,
                                             const Rigid3d& cam_from_world, const LabelImage* labels,
-                                            const ClassScores* scores) {
+                                            const ClassScores* scores, const ImageF* depth_weight,
+                                            const ImageF* class_weight) {
   GEOSEM_CHECK(!finished_, "SemanticMapper: frames given after Finish()");
   IntegrationReport r;
   SemanticFrame sem;
@@ -76,6 +85,8 @@ IntegrationReport SemanticMapper::Integrate(const DepthImage& depth, const Pinho
     sem.scores = scores;
   else if (labels && !labels->empty())
     sem.labels = labels;
+  sem.depth_weight = depth_weight && !depth_weight->empty() ? depth_weight : nullptr;
+  sem.class_weight = class_weight && !class_weight->empty() ? class_weight : nullptr;
   Stopwatch iw;
   r.integrate = integrator_.Integrate(&map_, depth, camera, cam_from_world, sem);
   r.integrate_ms = iw.ElapsedMs();
@@ -92,7 +103,71 @@ IntegrationReport SemanticMapper::Integrate(const DepthImage& depth, const Pinho
 }
 
 IntegrationReport SemanticMapper::Integrate(const PerceivedFrame& f) {
-  return Integrate(f.fused_depth, f.camera, f.cam_from_world, &f.labels, &f.scores);
+  const UncertaintyWeightOptions& u = options_.uncertainty_weighting;
+  if (u.mode == UncertaintyWeighting::kNone)
+    return Integrate(f.fused_depth, f.camera, f.cam_from_world, &f.labels, &f.scores);
+  ImageF wd, wc;
+  UncertaintyWeights(u, f.camera.width, f.camera.height, f.depth_sigma.empty() ? nullptr : &f.depth_sigma,
+                     f.class_confidence.empty() ? nullptr : &f.class_confidence,
+                     f.raw_depth.empty() ? nullptr : &f.raw_depth, f.where, &wd, &wc);
+  return Integrate(f.fused_depth, f.camera, f.cam_from_world, &f.labels, &f.scores, &wd, &wc);
+}
+
+const char* UncertaintyWeightingName(UncertaintyWeighting m) {
+  switch (m) {
+    case UncertaintyWeighting::kNone: return "none";
+    case UncertaintyWeighting::kDepth: return "uncertainty-depth";
+    case UncertaintyWeighting::kClasses: return "uncertainty-classes";
+    case UncertaintyWeighting::kBoth: return "uncertainty";
+    case UncertaintyWeighting::kStereoDistance: return "stereo-distance";
+  }
+  return "?";
+}
+
+void UncertaintyWeightOptions::Check() const {
+  GEOSEM_CHECK(std::isfinite(sigma_ref) && sigma_ref > 0, "--sigma-ref must be > 0 metres, got ", sigma_ref);
+  GEOSEM_CHECK(std::isfinite(stereo_distance_ref) && stereo_distance_ref > 0, "stereo_distance_ref must be > 0 pixels, got ",
+               stereo_distance_ref);
+}
+
+void UncertaintyWeights(const UncertaintyWeightOptions& o, int width, int height, const DepthImage* depth_sigma,
+                        const ImageF* confidence, const DepthImage* stereo, const std::string& where, ImageF* depth_w,
+                        ImageF* class_w) {
+  o.Check();
+  *depth_w = ImageF();
+  *class_w = ImageF();
+  const char* flag = UncertaintyWeightingName(o.mode);
+  if (o.NeedsDepthSigma()) {
+    GEOSEM_CHECK(depth_sigma != nullptr, where, ": --weighting ", flag,
+                 " needs the network's depth uncertainty (a model with the uncertainty head and network depth, or "
+                 "_dsigma.bin files)");
+    GEOSEM_CHECK(depth_sigma->SameSize(width, height), where, ": depth uncertainty is ", depth_sigma->width(), "x",
+                 depth_sigma->height(), ", the camera's image is ", width, "x", height);
+    io::ValidateUncertaintyMap(*depth_sigma, where + " (depth uncertainty)", io::UncertaintyKind::kDepthSigma);
+    *depth_w = ImageF(width, height, 1.f);
+    const double r2 = o.sigma_ref * o.sigma_ref;
+    for (size_t i = 0; i < depth_w->size(); ++i) {
+      const double sg = depth_sigma->data()[i];
+      depth_w->data()[i] = sg * sg > r2 ? static_cast<float>(r2 / (sg * sg)) : 1.f;
+    }
+  }
+  if (o.NeedsStereo()) {
+    GEOSEM_CHECK(stereo != nullptr && stereo->SameSize(width, height), where, ": --weighting stereo-distance needs the raw stereo depth of the frame");
+    const ImageF dist = eval::DistanceToValidDepth(*stereo);
+    *depth_w = ImageF(width, height);
+    for (size_t i = 0; i < dist.size(); ++i) {
+      const double q = 1.0 + dist.data()[i] / o.stereo_distance_ref;
+      depth_w->data()[i] = static_cast<float>(1.0 / (q * q));
+    }
+  }
+  if (o.NeedsConfidence()) {
+    GEOSEM_CHECK(confidence != nullptr, where, ": --weighting ", flag,
+                 " needs the network's class confidence (network labels with --uncertainty, or _sconf.bin files)");
+    GEOSEM_CHECK(confidence->SameSize(width, height), where, ": class confidence is ", confidence->width(), "x",
+                 confidence->height(), ", the camera's image is ", width, "x", height);
+    io::ValidateUncertaintyMap(*confidence, where + " (class confidence)", io::UncertaintyKind::kConfidence);
+    *class_w = *confidence;
+  }
 }
 
 void SemanticMapper::StartFrom(TsdfMap map, const std::string& where) {

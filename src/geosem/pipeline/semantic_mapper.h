@@ -23,6 +23,34 @@ namespace geosem::pipeline {
 
 struct PerceivedFrame;
 
+// Observation weights from what the network knows about its own error (docs/fusion.md,
+// "Weighting by uncertainty"; geosem run / fuse --weighting):
+//   none        every observation weighs 1 (times the range weighting)
+//   depth       the TSDF (and class) weight of a pixel is min(1, (sigma_ref / sigma)^2), sigma the
+//               network's expected |depth error| (PerceivedFrame::depth_sigma, _dsigma.bin)
+//   classes     the class evidence's weight is the class confidence (PerceivedFrame::class_confidence)
+//   both        the two together ("uncertainty")
+//   stereo-distance  the baseline: the depth weight 1 / (1 + dist / stereo_distance_ref)^2, dist
+//               the pixels to the nearest raw stereo depth (eval::DistanceToValidDepth)
+enum class UncertaintyWeighting { kNone, kDepth, kClasses, kBoth, kStereoDistance };
+struct UncertaintyWeightOptions {
+  UncertaintyWeighting mode = UncertaintyWeighting::kNone;
+  double sigma_ref = 0.03;          // m: an expected error at or below this weighs 1 (a voxel)
+  double stereo_distance_ref = 8;   // pixels, the baseline's scale
+  bool NeedsDepthSigma() const { return mode == UncertaintyWeighting::kDepth || mode == UncertaintyWeighting::kBoth; }
+  bool NeedsConfidence() const { return mode == UncertaintyWeighting::kClasses || mode == UncertaintyWeighting::kBoth; }
+  bool NeedsStereo() const { return mode == UncertaintyWeighting::kStereoDistance; }
+  void Check() const;  // throws geosem::Error naming --sigma-ref
+};
+// "uncertainty" (= both), "uncertainty-depth", "uncertainty-classes", "stereo-distance", "none".
+const char* UncertaintyWeightingName(UncertaintyWeighting m);
+// The per-pixel depth and class weights of one frame (each left empty when the mode has none).
+// depth_sigma / confidence / stereo: the frame's (needed by the mode: else geosem::Error naming
+// `where`); values are checked (finite, >= 0; confidence <= 1), sizes against `width` x `height`.
+void UncertaintyWeights(const UncertaintyWeightOptions& o, int width, int height, const DepthImage* depth_sigma,
+                        const ImageF* confidence, const DepthImage* stereo, const std::string& where, ImageF* depth_w,
+                        ImageF* class_w);
+
 struct SemanticMapperOptions {
   TsdfMapOptions map;          // voxel 3 cm, classes 1..9, running-average label fusion
   IntegratorOptions integrate; // range 0.5-5 m, truncation 3 voxels
@@ -37,6 +65,8 @@ struct SemanticMapperOptions {
   // is halved, down to 1 observation, and the summary says what was used (docs/pipeline.md).
   bool adapt_min_weight = false;
   bool incremental = true;     // re-mesh touched blocks after every frame (false: mesh at Finish)
+  // Observation weights from the network's uncertainty (Integrate(PerceivedFrame) applies them).
+  UncertaintyWeightOptions uncertainty_weighting;
   int threads = 0;             // integration / meshing threads (0 = all cores)
 
   void Check() const;  // throws geosem::Error naming the flag
@@ -84,9 +114,12 @@ class SemanticMapper {
   // with class probabilities (`scores`, channels = the map's class ids) or else hard labels, or
   // neither (geometry only); then re-meshes what changed when incremental. Frames must come in
   // order: the map is the same whichever thread calls.
+  // depth_weight / class_weight: per-pixel weights in [0, 1] (SemanticFrame; null = 1).
   IntegrationReport Integrate(const DepthImage& depth, const PinholeCamera& camera, const Rigid3d& cam_from_world,
-                              const LabelImage* labels = nullptr, const ClassScores* scores = nullptr);
-  // A perceived frame's fused depth with its scores, or else its labels.
+                              const LabelImage* labels = nullptr, const ClassScores* scores = nullptr,
+                              const ImageF* depth_weight = nullptr, const ImageF* class_weight = nullptr);
+  // A perceived frame's fused depth with its scores, or else its labels, weighted by its
+  // uncertainty as options.uncertainty_weighting says.
   IntegrationReport Integrate(const PerceivedFrame& frame);
 
   // Continues a saved map (geosem run --map-in): it must have options.map's voxel size, class ids

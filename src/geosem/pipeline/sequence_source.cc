@@ -100,6 +100,9 @@ bool SequenceSource::NextPerceived(PerceivedFrame* f) {
   const int w = v.camera.width, h = v.camera.height;
   if (!options_.depth_dir.empty()) {
     f->depth = io::ReadDmap(io::FramePath(options_.depth_dir, cam, frame, io::kDepthSuffix), w, h, io::DepthRole::kPrediction);
+    if (options_.depth_sigma)
+      f->depth_sigma = io::ReadUncertaintyMap(io::FramePath(options_.depth_dir, cam, frame, io::kDepthSigmaSuffix), w, h,
+                                              io::UncertaintyKind::kDepthSigma);
   } else {
     GEOSEM_CHECK(!v.depth.empty(), f->where, ": no GT depth (_dmap.bin) for --depth gt");
     f->depth = v.depth;
@@ -118,6 +121,9 @@ bool SequenceSource::NextPerceived(PerceivedFrame* f) {
       GEOSEM_CHECK(f->labels.SameSize(w, h), p, ": label image is ", f->labels.width(), "x", f->labels.height(),
                    ", expected ", w, "x", h);
     }
+    if (options_.class_confidence)
+      f->class_confidence = io::ReadUncertaintyMap(io::FramePath(options_.labels_dir, cam, frame, io::kClassConfidenceSuffix),
+                                                   w, h, io::UncertaintyKind::kConfidence);
   } else if (options_.gt_labels) {
     GEOSEM_CHECK(!v.labels.empty(), f->where, ": no GT labels (_gtr.png) for --labels gt");
     f->labels = v.labels;

@@ -22,6 +22,8 @@ struct SequenceSourceOptions {
   std::string depth_dir;   // NextPerceived: depth from DIR/vcam_k/vcam_k_fNNNNN_dmap.bin (else GT)
   std::string labels_dir;  // NextPerceived: labels from DIR/vcam_k/vcam_k_fNNNNN_sem.png (or _scores.bin)
   bool scores = false;     // read _scores.bin (probabilities) from labels_dir instead of _sem.png
+  bool depth_sigma = false;       // also read _dsigma.bin from depth_dir (PerceivedFrame::depth_sigma)
+  bool class_confidence = false;  // also read _sconf.bin from labels_dir (PerceivedFrame::class_confidence)
   int first_frame = -1;    // frame numbers in [first, last] (-1 = open), every frame_step-th
   int last_frame = -1;
   int frame_step = 1;
