@@ -317,5 +317,39 @@ EOF
   echo "| train --init ... --freeze encoder,depth, no other flag | \`geosem train --init models/multitask_sgbm.pt --freeze encoder,depth ...\` | (exit 0) $(head -1 out.txt | sed "s|$REPO/||") |" >> "$TABLE"
 fi
 
+# ---- uncertainty maps fed to fuse (issue 20): bad files are one line naming the file, never fused
+mkdir -p unc/vcam_0 unc/vcam_2 unc/vcam_4 unc/vcam_6 unc/vcam_8
+for k in 0 2 4 6 8; do
+  for f in 1 2; do
+    cp "$SEQ/vcam_$k/vcam_${k}_f0000${f}_dmap.bin" unc/vcam_$k/
+    python3 -c "import struct; open('unc/vcam_$k/vcam_${k}_f0000${f}_dsigma.bin','wb').write(struct.pack('>f', 0.02) * (160*120))"
+  done
+done
+"$B" manifest --dir unc >/dev/null || fail "manifest of a handmade uncertainty folder"
+"$B" fuse --sequence "$SEQ" --depth unc --labels gt --weighting uncertainty-depth --min-weight 0.1 --out fu0 --quiet >/dev/null 2>fu0.err \
+  || fail "fuse --weighting uncertainty-depth of valid files: $(cat fu0.err)"
+grep -q "property float confidence" fu0/mesh.ply || fail "mesh.ply has no confidence property"
+unc_case() {  # unc_case NAME PATTERN PYTHON-WRITER
+  rm -rf ub && cp -r unc ub && rm ub/geosem-manifest.json
+  python3 -c "$3"
+  "$B" manifest --dir ub >/dev/null || fail "manifest of $1"
+  expect_refusal "$1" "$2" -- "$B" fuse --sequence "$SEQ" --depth ub --labels gt --weighting uncertainty-depth --out fu1 --quiet
+}
+unc_case "fuse: an uncertainty map of the wrong size" "vcam_2_f00001_dsigma.bin: has 400 bytes, expected 76800" \
+  "import struct; open('ub/vcam_2/vcam_2_f00001_dsigma.bin','wb').write(struct.pack('>f', 0.02) * 100)"
+unc_case "fuse: NaN in an uncertainty map" "vcam_4_f00002_dsigma.bin: depth uncertainty at pixel \(0, 3\) is nan" \
+  "import struct; d=[0.02]*(160*120); d[3]=float('nan'); open('ub/vcam_4/vcam_4_f00002_dsigma.bin','wb').write(struct.pack('>%df' % len(d), *d))"
+unc_case "fuse: inf in an uncertainty map" "vcam_0_f00001_dsigma.bin: depth uncertainty at pixel \(0, 0\) is inf" \
+  "import struct; d=[0.02]*(160*120); d[0]=float('inf'); open('ub/vcam_0/vcam_0_f00001_dsigma.bin','wb').write(struct.pack('>%df' % len(d), *d))"
+unc_case "fuse: a negative uncertainty" "vcam_8_f00001_dsigma.bin: depth uncertainty at pixel \(0, 1\) is -0.5 \(must be finite and >= 0 m\)" \
+  "import struct; d=[0.02]*(160*120); d[1]=-0.5; open('ub/vcam_8/vcam_8_f00001_dsigma.bin','wb').write(struct.pack('>%df' % len(d), *d))"
+unc_case "fuse: an uncertainty map missing" "vcam_6_f00002_dsigma.bin" "import os; os.remove('ub/vcam_6/vcam_6_f00002_dsigma.bin')"
+expect_refusal "fuse --weighting uncertainty with GT depth" "needs --depth DIR with the network's _dsigma.bin files" -- "$B" fuse --sequence "$SEQ" --depth gt --labels gt --weighting uncertainty-depth --out fu2 --quiet
+expect_refusal "run --weighting uncertainty with GT depth" "needs --depth net" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --weighting uncertainty --out fu3 --quiet
+if "$B" model-info --help >/dev/null 2>&1; then
+  expect_refusal "run --weighting uncertainty with a model without the head" "multitask_sgbm.pt: this model has no uncertainty head" -- "$B" run --sequence "$SEQ" --model "$REPO/models/multitask_sgbm.pt" --weighting uncertainty --out fu4 --quiet
+  expect_refusal "infer --uncertainty with a model without the head" "multitask_sgbm.pt: this model has no uncertainty head" -- "$B" infer --sequence "$SEQ" --model "$REPO/models/multitask_sgbm.pt" --uncertainty --out fu5 --quiet
+fi
+
 echo "reliability: $(grep -c . "$TABLE") cases, $FAILS failures"
 [ "$FAILS" -eq 0 ]

@@ -4,6 +4,10 @@
 // --fill-holes fills each prediction by the KITTI devkit's background interpolation first
 // (eval::FillHolesBackground), so every GT pixel in range is evaluated; the JSON's "protocol"
 // says which protocol ran ("sparse" or "kitti_background_fill").
+// When the prediction folder has uncertainty maps beside the depth (geosem infer --uncertainty:
+// _dsigma.bin; --uncertainty-baselines: _dsigma_stereo.bin, _dsigma_flip.bin), each also gets its
+// sparsification curve and AUSE (eval/uncertainty_metrics.h), printed and in the JSON's
+// "uncertainty".
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -20,6 +24,7 @@
 #include "geosem/core/fs.h"
 #include "geosem/core/progress.h"
 #include "geosem/eval/depth_metrics.h"
+#include "geosem/eval/uncertainty_metrics.h"
 #include "geosem/io/png.h"
 #include "geosem/io/rdms.h"
 
@@ -84,6 +89,16 @@ int RunEvalDepth(const EvalDepthArgs& a) {
   o.Check();
   eval::DepthEvaluator total(o);
   nlohmann::json per_cam = nlohmann::json::object();
+  // The uncertainty maps present (judged by the first frame; then every frame must have them).
+  struct Unc {
+    const char* suffix;
+    const char* name;
+  };
+  std::vector<Unc> uncs;
+  for (const Unc& u : {Unc{io::kDepthSigmaSuffix, "learned"}, Unc{io::kDepthSigmaStereoSuffix, "stereo_distance"},
+                       Unc{io::kDepthSigmaFlipSuffix, "flip"}})
+    if (pred_seq.Has(jobs.front().cam, jobs.front().frame, u.suffix)) uncs.push_back(u);
+  std::vector<eval::SparsificationAccumulator> sparse(uncs.size(), eval::SparsificationAccumulator(o));
   Progress progress("eval depth", jobs.size(), "frames", !a.quiet);
   for (int k : cams) {
     eval::DepthEvaluator cam_eval(o);
@@ -95,6 +110,12 @@ int RunEvalDepth(const EvalDepthArgs& a) {
       const DepthImage gt = io::ReadDmap(gt_seq.Path(j.cam, j.frame, io::kDepthSuffix), w, h);
       const DepthImage pred = io::ReadDmap(pp, w, h, io::DepthRole::kPrediction);
       cam_eval.Add(pred, gt, pp);
+      for (size_t u = 0; u < uncs.size(); ++u) {
+        const std::string up = pred_seq.Path(j.cam, j.frame, uncs[u].suffix);
+        GEOSEM_CHECK(FileExists(up), up, ": missing (the first frame has ", uncs[u].suffix, " files, this one not)");
+        const ImageF score = io::ReadUncertaintyMap(up, w, h, io::UncertaintyKind::kDepthSigma);
+        sparse[u].Add(pred, score, gt, LabelImage(), up);
+      }
       progress.Advance();
     }
     total.Merge(cam_eval);
@@ -116,6 +137,17 @@ int RunEvalDepth(const EvalDepthArgs& a) {
   // "kitti_background_fill": predictions filled first (FillHolesBackground), density 1.
   j["protocol"] = a.fill_holes ? "kitti_background_fill" : "sparse";
   j["per_camera"] = per_cam;
+  std::string unc_lines;
+  for (size_t u = 0; u < uncs.size(); ++u) {
+    const eval::SparsificationCurve c = sparse[u].Curve();
+    j["uncertainty"][uncs[u].name] = c.Json();
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "uncertainty %-15s AUSE rel %.5f, RMS %.4f m; 20 %% most uncertain removed: rel %.4f -> %.4f (oracle %.4f), RMS %.3f -> %.3f m (oracle %.3f)\n",
+                  uncs[u].name, c.ause_rel, c.ause_rms, c.rel[0], c.rel[10], c.oracle_rel[10], c.rms[0], c.rms[10],
+                  c.oracle_rms[10]);
+    unc_lines += line;
+  }
   const std::string json = a.json.empty() ? io::run_layout::RunFile(a.pred, io::run_layout::kEvalDepth) : a.json;
   if (a.json.empty())
     io::WriteRunFolderAnnex(a.pred, io::run_layout::kEvalDepth, j.dump(2) + "\n");
@@ -125,7 +157,8 @@ int RunEvalDepth(const EvalDepthArgs& a) {
   }
   if (!a.quiet)
     std::printf("%s vs %s (GT %.2f-%.2f m, protocol %s)\n%s-> %s\n", a.pred.c_str(), a.sequence.c_str(), a.min_depth,
-                a.max_depth, a.fill_holes ? "kitti_background_fill" : "sparse", m.ToTable().c_str(), json.c_str());
+                a.max_depth, a.fill_holes ? "kitti_background_fill" : "sparse", (m.ToTable() + unc_lines).c_str(),
+                json.c_str());
   return 0;
 }
 

@@ -1,7 +1,9 @@
 // geosem eval semantics --pred DIR --sequence DIR [--cams 0,2,4,6,8] [--json OUT.json]: 2D semantic
 // scores (overall accuracy, mean accuracy, mIoU over classes 1-8 and 1-9, per-class IoU, confusion
 // matrix) of predicted _sem.png label images against the sequence's GT _gtr.png
-// (eval::EvaluateSemanticsFolder, docs/eval.md).
+// (eval::EvaluateSemanticsFolder, docs/eval.md). When the predictions have class confidences beside
+// them (_sconf.bin, geosem infer --uncertainty), their reliability over every GT-labelled pixel is
+// added: expected calibration error over 15 bins, printed and in the JSON's "reliability".
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -17,6 +19,9 @@
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
 #include "geosem/eval/semantic_eval.h"
+#include "geosem/eval/uncertainty_metrics.h"
+#include "geosem/io/png.h"
+#include "geosem/io/rdms.h"
 
 namespace {
 
@@ -54,6 +59,33 @@ int RunEvalSemantics(const EvalSemanticsArgs& a) {
   nlohmann::json j = eval::SemanticFolderToJson(r, o);
   j["pred"] = a.pred;
   j["sequence"] = a.sequence;
+  std::string rel_line;
+  {
+    const io::Sequence ps = io::Sequence::Open(a.pred), gs = io::Sequence::Open(a.sequence);
+    eval::ReliabilityAccumulator acc(15);
+    size_t frames = 0, with_conf = 0;
+    for (int k : o.cams.empty() ? ps.cameras() : o.cams)
+      for (int f : ps.frames(k)) {
+        if (!ps.Has(k, f, io::kPredLabelSuffix) || !gs.Has(k, f, io::kLabelSuffix)) continue;
+        ++frames;
+        const std::string cp = ps.Path(k, f, io::kClassConfidenceSuffix);
+        if (!FileExists(cp)) continue;
+        ++with_conf;
+        const LabelImage pred = io::ReadLabelPng(ps.Path(k, f, io::kPredLabelSuffix));
+        const LabelImage gt = io::ReadLabelPng(gs.Path(k, f, io::kLabelSuffix));
+        acc.Add(pred, io::ReadUncertaintyMap(cp, pred.width(), pred.height(), io::UncertaintyKind::kConfidence), gt, cp);
+      }
+    GEOSEM_CHECK(with_conf == 0 || with_conf == frames, a.pred, ": ", with_conf, " of ", frames,
+                 " predictions have a _sconf.bin class confidence: give all or none");
+    if (with_conf > 0) {
+      const eval::Reliability r = acc.Result();
+      j["reliability"] = r.Json();
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "class confidence: ECE %.4f (15 bins), MCE %.4f, accuracy %.4f, mean confidence %.4f\n",
+                    r.ece, r.mce, r.accuracy, r.mean_confidence);
+      rel_line = buf;
+    }
+  }
   const std::string json = a.json.empty() ? io::run_layout::RunFile(a.pred, io::run_layout::kEvalSemantics) : a.json;
   if (a.json.empty())
     io::WriteRunFolderAnnex(a.pred, io::run_layout::kEvalSemantics, j.dump(2) + "\n");
@@ -69,7 +101,8 @@ int RunEvalSemantics(const EvalSemanticsArgs& a) {
       range = buf;
     }
     std::printf("%s vs %s (%s, classes %s)\n%s-> %s\n", a.pred.c_str(), a.sequence.c_str(), range.c_str(),
-                a.classes.empty() ? "1-9" : a.classes.c_str(), eval::FormatSemanticFolder(r).c_str(), json.c_str());
+                a.classes.empty() ? "1-9" : a.classes.c_str(), (eval::FormatSemanticFolder(r) + rel_line).c_str(),
+                json.c_str());
   }
   return 0;
 }
