@@ -89,6 +89,37 @@ BENCHMARK(BM_Predict)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+// The uncertainty head's cost (issue 20: at most 10 % more network time per frame): the shipped
+// model against models/multitask_sgbm_unc.pt (the same weights plus the head) returning
+// depth_sigma and class_confidence, both with the class probabilities as the pipeline fuses them.
+// Arguments: 0 = shipped model, 1 = with the uncertainty head and its outputs.
+void BM_PredictUncertainty(benchmark::State& state) {
+  const bool unc = state.range(0) != 0;
+  std::string path = net::DefaultModelPath();
+  path = path.substr(0, path.find_last_of('/') + 1) + (unc ? net::kShippedModelName : net::kShippedBaseModelName);
+  net::PredictorOptions po;
+  po.threads = 2;
+  po.scores = true;
+  po.uncertainty = unc;
+  const auto pred = net::DepthSemanticsPredictor::Load(path, po);
+  const Frame& f = TestFrame();
+  pred.Predict(f.rgb, f.raw);
+  double fwd = 0, total = 0;
+  for (auto _ : state) {
+    net::Prediction r = pred.Predict(f.rgb, f.raw);
+    benchmark::DoNotOptimize(r.depth.data());
+    fwd += r.forward_ms, total += r.net_ms;
+  }
+  const double n = double(state.iterations());
+  state.counters["forward_ms"] = fwd / n;
+  state.counters["net_ms"] = total / n;
+  state.counters["macs_g"] = double(net::NetworkMacs(path)) / 1e9;
+  static const double sgemm = bench::SgemmGflops(2048, 5);
+  state.counters["sgemm_gflops"] = sgemm;
+  state.SetLabel(unc ? "uncertainty head + outputs" : "shipped model");
+}
+BENCHMARK(BM_PredictUncertainty)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 }  // namespace
 
 BENCHMARK_MAIN();

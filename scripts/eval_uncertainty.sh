@@ -20,5 +20,5 @@ for d in "$DATA"/val/*/; do
       --out "$OUT/$s" --no-vis --quiet --threads 2 --overwrite > "$OUT/$s.log"
   echo "eval_uncertainty: $s done"
 done
-python3 scripts/summarise_uncertainty.py "$OUT" > docs/results/uncertainty/calibration.json
+python3 scripts/summarise_uncertainty.py "$OUT" docs/results/uncertainty clear_0288 twilight_0288 twilight_0301 > docs/results/uncertainty/calibration.json
 echo "eval_uncertainty: docs/results/uncertainty/calibration.json"

@@ -15,7 +15,7 @@ for g in "288 clear" "301 clear" "302 clear" "303 clear" "288 twilight"; do
   set -- $g
   name=$(printf '%04d' "$1")_$2
   nice -n 5 $B experiment uncertainty --scene "$1" --env "$2" --frames 10 --model "$MODEL" --quiet \
-    --min-weights ${GEOSEM_MIN_WEIGHTS:-1,2,3,4,6} --out "$OUT/$name" > "$OUT/$name.log"
+    --min-weights ${GEOSEM_MIN_WEIGHTS:-0.25,0.5,0.75,1,2,3,4,6} --out "$OUT/$name" > "$OUT/$name.log"
   cp "$OUT/$name/uncertainty.json" "docs/results/uncertainty/3d_$name.json"
   cp "$OUT/$name/uncertainty.md" "docs/results/uncertainty/3d_$name.md"
   echo "eval_uncertainty_3d: $name done"

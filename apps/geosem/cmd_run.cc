@@ -307,6 +307,7 @@ geosem::cli::Registrar reg(
          a->given = {given("--voxel"),          given("--trunc"),      f_range->count() > 0,
                      choice.at("--weighting")->count() > 0, given("--max-weight"), given("--weight-ref-depth")};
          o->adapt_min_weight = !given("--min-weight");
+         a->choices.min_weight_given = given("--min-weight");
          if (grad->count() > 0) a->choices.gradient = o->filter.max_relative_gradient;
          if (radius->count() > 0) a->choices.erosion_radius = o->filter.erosion_radius;
          return RunRun(*a, *o, *so);

@@ -223,6 +223,7 @@ class PyPipeline {
                      network = pipeline::NetworkOptions(&o);
     for (auto [key, value] : kw) {
       const std::string k = key.cast<std::string>();
+      if (k == "min_weight") c.min_weight_given = true;  // else the uncertainty default's threshold (run_options.h)
       if (SetOption(choices, k, value) || SetOption(fusion, k, value) || SetOption(network, k, value)) continue;
       if (k == "gradient") { if (!value.is_none()) c.gradient = value.cast<double>(); }
       else if (k == "erosion_radius") { if (!value.is_none()) c.erosion_radius = value.cast<int>(); }

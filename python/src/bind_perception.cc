@@ -83,16 +83,20 @@ The GIL is released while it runs.)");
   py::class_<net::DepthSemanticsPredictor, std::shared_ptr<net::DepthSemanticsPredictor>>(
       m, "Predictor", R"(The multi-task network: RGB + raw stereo depth -> refined depth + class probabilities.
 
-Predictor(model=None, device="cpu", threads=0, flip_average=False, work_size=None): model is a
-geosem model file (None: the shipped models/multitask_sgbm.pt, or $GEOSEM_MODEL); device "cpu"
+Predictor(model=None, device="cpu", threads=0, flip_average=False, work_size=None, uncertainty=False): model is a
+geosem model file (None: the shipped models/multitask_sgbm_unc.pt, or $GEOSEM_MODEL); device "cpu"
 or "cuda" (a CUDA LibTorch build); threads LibTorch's intra-op threads (0 = all cores);
-work_size (width, height) the working resolution (None: the model's).)")
-      .def(py::init([](py::object model, const std::string& device, int threads, bool flip_average, py::object work_size) {
+work_size (width, height) the working resolution (None: the model's); uncertainty: predict also
+returns the expected |depth error| and the class confidence (a model with the uncertainty head,
+e.g. the shipped one; docs/net.md).)")
+      .def(py::init([](py::object model, const std::string& device, int threads, bool flip_average, py::object work_size,
+                       bool uncertainty) {
              net::PredictorOptions o;
              o.device = device;
              o.threads = threads;
              o.scores = true;
              o.flip_average = flip_average;
+             o.uncertainty = uncertainty;
              if (!work_size.is_none()) {
                const auto wh = work_size.cast<std::pair<int, int>>();
                o.work_width = wh.first;
@@ -104,7 +108,7 @@ work_size (width, height) the working resolution (None: the model's).)")
              return std::make_shared<net::DepthSemanticsPredictor>(net::DepthSemanticsPredictor::Load(path, o));
            }),
            py::arg("model") = py::none(), py::arg("device") = "cpu", py::arg("threads") = 0,
-           py::arg("flip_average") = false, py::arg("work_size") = py::none())
+           py::arg("flip_average") = false, py::arg("work_size") = py::none(), py::arg("uncertainty") = false)
       .def(
           "predict",
           [](const net::DepthSemanticsPredictor& p, const ArrayArg& rgb, const ArrayArg& raw_depth) {
@@ -121,13 +125,18 @@ work_size (width, height) the working resolution (None: the model's).)")
               py::gil_scoped_release nogil;
               r = p.Predict(img, raw);
             }
+            if (!r.depth_sigma.empty())
+              return py::make_tuple(DepthArray(std::move(r.depth)), ScoresArray(std::move(r.scores)),
+                                    DepthArray(std::move(r.depth_sigma)), DepthArray(std::move(r.class_confidence)));
             return py::make_tuple(DepthArray(std::move(r.depth)), ScoresArray(std::move(r.scores)));
           },
           py::arg("rgb"), py::arg("raw_depth") = py::none(),
           R"(Returns (depth, class_probabilities): H x W float32 refined z-depth in metres (dense) and
 H x W x C float32 softmax probabilities, channel c = class id c + 1 (see .class_ids). raw_depth
 is the stereo depth the model was trained on (geosem.stereo with the defaults; NaN, inf and
-<= 0 count as none). The GIL is released while it runs.)")
+<= 0 count as none). The GIL is released while it runs. With uncertainty=True: (depth,
+class_probabilities, depth_sigma, class_confidence), the expected |depth error| in metres and
+the largest class probability, both H x W float32.)")
       .def_property_readonly("classes",
                              [](const net::DepthSemanticsPredictor& p) {
                                std::vector<std::string> names;

@@ -142,3 +142,24 @@ def test_eval_mesh_equals_geosem_eval_mesh(sequence, fused):
     assert r["table4"] == ref["table4"]
     assert r["table5"] == ref["table5"]
     assert r["rdms"]["accuracy_m"] == ref["rdms"]["accuracy_m"]
+
+
+@pytest.mark.skipif(not geosem.HAVE_NETWORK, reason="built without LibTorch")
+def test_predictor_uncertainty_equals_geosem_infer_and_flags_stereo_holes(sequence, work):
+    out = work / "infer_unc"
+    cli("infer", "--sequence", sequence, "--cams", 0, "--uncertainty", "--out", out, "--quiet")
+    seq = geosem.Sequence(str(sequence))
+    net = geosem.Predictor(uncertainty=True)
+    left, right = seq.frame(0, 0), seq.frame(1, 0)
+    b = np.linalg.norm((right.cam_from_world @ np.linalg.inv(left.cam_from_world))[:3, 3])
+    raw = geosem.stereo(left.rgb, right.rgb, left.K, b)
+    depth, probs, sigma, conf = net.predict(left.rgb, raw)
+    name = f"vcam_0_f{seq.frame_numbers[0]:05d}"
+    assert np.array_equal(sigma, geosem.read_dmap(str(out / "vcam_0" / f"{name}_dsigma.bin"), 160, 120))
+    assert np.array_equal(conf, geosem.read_dmap(str(out / "vcam_0" / f"{name}_sconf.bin"), 160, 120))
+    assert np.all(sigma > 0) and np.all(np.isfinite(sigma))
+    assert np.allclose(conf, probs.max(axis=2), atol=1e-5)
+    # Where stereo gave no depth the network fills in, and says it is less sure there.
+    holes = ~(raw > 0)
+    assert holes.any() and (~holes).any()
+    assert np.median(sigma[holes] / depth[holes]) > np.median(sigma[~holes] / depth[~holes])

@@ -634,7 +634,6 @@ std::string RunUncertainty(const ExperimentOptions& a, const UncertaintySweepOpt
   // The references of issue 20's curve: raw ELAS fused with GT labels, and GT depth (completeness scale).
   for (const char* d : {"elas", "gt"})
     for (double mw : sw.min_weights) {
-      if (std::string(d) == "gt" && mw != sw.min_weights.front()) continue;
       Setting x;
       x.depth = d;
       x.labels = "gt";
@@ -644,9 +643,12 @@ std::string RunUncertainty(const ExperimentOptions& a, const UncertaintySweepOpt
       settings.push_back(x);
     }
   const json rows = RunAll(e, settings, "uncertainty");
+  // "Of GT depth's": GT depth fused with today's evidence threshold (4 observations), the scale
+  // of docs/pipeline.md's tables; the first GT row when 4 is not in the sweep.
   double gt_comp = NAN;
   for (const auto& r : rows)
-    if (r["setting"]["depth"] == "gt") gt_comp = Get(r, {"rdms", "completeness"});
+    if (r["setting"]["depth"] == "gt" && (std::isnan(gt_comp) || Get(r, {"setting", "min_weight"}) == 4.0))
+      gt_comp = Get(r, {"rdms", "completeness"});
   std::ostringstream md;
   md << "# Uncertainty-weighted fusion (" << e.sequence().name() << ", " << a.frames
      << " rig positions): 3DRMS accuracy against completeness over the evidence threshold\n\n"
@@ -661,7 +663,8 @@ std::string RunUncertainty(const ExperimentOptions& a, const UncertaintySweepOpt
        << Fmt(100 * Get(r, {"table4", "full", "rec_to_gt", "frac_below"}), "%.1f %%") << " | "
        << Fmt(100 * Get(r, {"vertex_label_agreement"}), "%.1f %%") << " |\n";
   }
-  json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"gt_completeness", gt_comp}, {"rows", rows}};
+  json out = {{"sequence", e.sequence_dir()}, {"frames", a.frames}, {"gt_completeness", gt_comp},
+              {"gt_completeness_note", "GT depth + GT labels at min weight 4 (today's default threshold)"}, {"rows", rows}};
   io::run_layout::WriteJson(a.out + "/uncertainty.json", out);
   WriteText(a.out + "/uncertainty.md", md.str());
   return md.str();

@@ -66,7 +66,7 @@ std::string RunTimings(const ExperimentOptions& options, int timing_frames);
 // completeness scale). Writes OUT/uncertainty.json and .md.
 struct UncertaintySweepOptions {
   std::vector<std::string> weightings = {"none", "uncertainty-depth", "uncertainty-classes", "uncertainty", "stereo-distance"};
-  std::vector<double> min_weights = {1, 2, 3, 4, 6};
+  std::vector<double> min_weights = {0.25, 0.5, 0.75, 1, 2, 3, 4, 6};
   double sigma_ref = 0.03;
 };
 std::string RunUncertainty(const ExperimentOptions& options, const UncertaintySweepOptions& sweep);

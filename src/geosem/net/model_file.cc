@@ -315,15 +315,16 @@ std::string DefaultModelPath() {
   std::error_code ec;
   const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
   if (!ec) {
-    for (auto dir = exe.parent_path(); !dir.empty() && dir != dir.root_path(); dir = dir.parent_path()) {
-      const auto p = dir / "models" / "multitask_sgbm.pt";
-      tried.push_back(p.string());
-      if (std::filesystem::is_regular_file(p)) return p.string();
-    }
+    for (auto dir = exe.parent_path(); !dir.empty() && dir != dir.root_path(); dir = dir.parent_path())
+      for (const char* name : {kShippedModelName, kShippedBaseModelName}) {
+        const auto p = dir / "models" / name;
+        tried.push_back(p.string());
+        if (std::filesystem::is_regular_file(p)) return p.string();
+      }
   }
 #ifdef GEOSEM_SOURCE_DIR
-  {
-    const std::string p = std::string(GEOSEM_SOURCE_DIR) + "/models/multitask_sgbm.pt";
+  for (const char* name : {kShippedModelName, kShippedBaseModelName}) {
+    const std::string p = std::string(GEOSEM_SOURCE_DIR) + "/models/" + name;
     tried.push_back(p);
     if (std::filesystem::is_regular_file(p)) return p;
   }

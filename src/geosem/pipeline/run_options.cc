@@ -3,6 +3,9 @@
 #include <cmath>
 
 #include "geosem/core/error.h"
+#ifdef GEOSEM_HAVE_TORCH
+#include "geosem/net/model_file.h"
+#endif
 
 namespace geosem::pipeline {
 
@@ -14,6 +17,7 @@ void ParseWeighting(const std::string& s, DepthWeighting* range, UncertaintyWeig
   while (true) {
     const size_t e = std::min(s.find(',', b), s.size());
     const std::string t = s.substr(b, e - b);
+    if (t == "auto" && s == "auto") break;  // constant, no uncertainty weighting (ApplyRunChoices decides)
     const bool is_range = t == "constant" || t == "inverse-square";
     const bool is_unc = t == "none" || t == "uncertainty" || t == "uncertainty-depth" || t == "uncertainty-classes" ||
                         t == "stereo-distance";
@@ -76,6 +80,15 @@ void ApplyRunChoices(const RunChoices& c, MapperOptions* o) {
   o->integrate.min_range = c.min_range;
   o->integrate.max_range = c.max_range;
   ParseWeighting(c.weighting, &o->integrate.weighting, &o->uncertainty_weighting.mode);  // weight_ref_depth: checked by the Mapper
+  if (c.weighting == "auto" && c.depth == "net" && c.labels == "net") {
+#ifdef GEOSEM_HAVE_TORCH
+    const std::string model = o->model.empty() ? net::DefaultModelPath() : o->model;
+    if (net::ReadModelFileInfo(model).config.HasUncertainty()) {
+      o->uncertainty_weighting.mode = UncertaintyWeighting::kBoth;
+      if (!c.min_weight_given) o->min_weight = kUncertaintyMinWeight;
+    }
+#endif
+  }
   const UncertaintyWeightOptions& uw = o->uncertainty_weighting;
   o->uncertainty = uw.NeedsDepthSigma();
   o->class_confidence = uw.NeedsConfidence();

@@ -27,8 +27,13 @@ struct RunChoices {
   bool overlap = true;                      // not --no-overlap
   // --weighting: the range weighting (constant | inverse-square) and / or the uncertainty
   // weighting (uncertainty | uncertainty-depth | uncertainty-classes | stereo-distance | none;
-  // semantic_mapper.h), comma-separated, e.g. "inverse-square,uncertainty".
-  std::string weighting = "constant";
+  // semantic_mapper.h), comma-separated, e.g. "inverse-square,uncertainty". The default "auto" is
+  // constant range weighting, and uncertainty weighting when the depth and labels are the
+  // network's and its model has the uncertainty head (the shipped default model does; an older
+  // model runs as before), with the evidence threshold kUncertaintyMinWeight unless --min-weight
+  // is given (min_weight_given).
+  std::string weighting = "auto";
+  bool min_weight_given = false;
   double min_range = IntegratorOptions().min_range;  // --range min,max (metres)
   double max_range = IntegratorOptions().max_range;
 };

@@ -33,6 +33,9 @@ struct PerceivedFrame;
 //   stereo-distance  the baseline: the depth weight 1 / (1 + dist / stereo_distance_ref)^2, dist
 //               the pixels to the nearest raw stereo depth (eval::DistanceToValidDepth)
 enum class UncertaintyWeighting { kNone, kDepth, kClasses, kBoth, kStereoDistance };
+// The evidence threshold (accumulated weight) of the uncertainty-weighted default pipeline
+// (docs/pipeline.md, "Uncertainty-weighted fusion": chosen on the held-out gardens).
+inline constexpr double kUncertaintyMinWeight = 0.75;
 struct UncertaintyWeightOptions {
   UncertaintyWeighting mode = UncertaintyWeighting::kNone;
   double sigma_ref = 0.03;          // m: an expected error at or below this weighs 1 (a voxel)

@@ -290,6 +290,8 @@ struct RunAssets {
   std::optional<ViewerMesh> viewer;
   std::string data_js;  // relative path
   std::string top_down_png;
+  std::string confidence_png;  // top-down fused confidence (mesh.ply's `confidence`), when present
+  float confidence_max = 0;    // the weight shown red (the 95th percentile)
   std::vector<std::string> ply_files;
   // The whole-garden view from the run's saved map (map.gstsdf): the top-down class raster, the
   // GT cloud's on the same grid, and what `geosem map info` says.
@@ -639,6 +641,26 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
     if (r.mesh_path.empty()) continue;
     Stopwatch sw;
     TriangleMesh mesh = io::ReadPlyMesh(r.mesh_path);
+    const std::string tag0 = "run" + std::to_string(k);
+    if (mesh.vertex_confidence.size() == mesh.vertices.size() && !mesh.vertices.empty()) {
+      // The fused confidence (accumulated, uncertainty-weighted TSDF weight) on the heat ramp, 0 ..
+      // its 95th percentile, top-down and as a PLY beside the error heat map.
+      std::vector<float> sorted = mesh.vertex_confidence;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() * 95 / 100, sorted.end());
+      const float hi = std::max(1e-6f, sorted[sorted.size() * 95 / 100]);
+      TriangleMesh cm;
+      cm.vertices = mesh.vertices;
+      cm.faces = mesh.faces;
+      cm.vertex_confidence = mesh.vertex_confidence;
+      cm.vertex_colors.resize(mesh.vertices.size());
+      for (size_t i = 0; i < cm.vertex_colors.size(); ++i) cm.vertex_colors[i] = eval::ErrorColor(mesh.vertex_confidence[i], hi);
+      assets[k].confidence_png = "img/" + tag0 + "_top_confidence.png";
+      assets[k].confidence_max = hi;
+      WritePng(o.out, assets[k].confidence_png, RenderTopDown(cm, cm.vertex_colors, o.top_down_width), &sum);
+      const std::string ply = "data/" + tag0 + "_mesh_confidence.ply";
+      io::WritePlyMesh(o.out + "/" + ply, cm);
+      assets[k].ply_files.push_back(ply);
+    }
     std::optional<PointCloud> m2g, g2m;
     if (!r.heat_mesh_to_gt.empty()) m2g = io::ReadPlyPointCloud(r.heat_mesh_to_gt);
     if (!r.heat_gt_to_mesh.empty()) g2m = io::ReadPlyPointCloud(r.heat_gt_to_mesh);
@@ -783,6 +805,11 @@ ReportSummary WriteReport(const std::vector<LoadedRun>& runs, const ReportOption
     if (assets[k].viewer && !assets[k].viewer->vertex_error.empty())
       h << "<div class=\"panel\"><img style=\"width:440px\" src=\"" << heat << "\" alt=\"top-down error\">"
         << HtmlEscape(runs[k].name) << ": error reconstruction&rarr;GT</div>";
+    if (!assets[k].confidence_png.empty())
+      h << "<div class=\"panel\"><img style=\"width:440px\" src=\"" << assets[k].confidence_png
+        << "\" alt=\"top-down confidence\">" << HtmlEscape(runs[k].name)
+        << ": fused confidence (blue 0 &rarr; red &ge; " << Fmt("%.3g", assets[k].confidence_max)
+        << " observations; mesh.ply's <code>confidence</code>)</div>";
   }
   h << "</div>";
   bool any_garden = false;
