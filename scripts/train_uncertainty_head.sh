@@ -10,6 +10,6 @@ DATA=${1:-../geosem-unc-data}
 RUN=${2:-../geosem-unc-train}
 mkdir -p "$RUN"
 nice -n 10 build/geosem train --model multitask --depth-input sgbm --init models/multitask_sgbm.pt \
-  --uncertainty --freeze encoder,semantics,depth \
+  --uncertainty --uncertainty-kernel ${GEOSEM_UNC_KERNEL:-3} --freeze encoder,semantics,depth \
   --data "$DATA/calib" --epochs 10 --batch 8 --work-size 240x180 --crop 192x144 \
   --lr 2e-3 --lr-min 2e-5 --seed 3 --checkpoint-minutes 4 --resume --out "$RUN/multitask_sgbm_unc.pt"

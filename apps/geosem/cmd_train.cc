@@ -242,6 +242,7 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               CLI::Option* f_hole = app.add_flag("--no-hole-prior", a->no_hole_prior, "Holes of the raw depth start from 3 m, not from its background fill");
                               CLI::Option* f_residual = app.add_flag("--no-residual", a->no_residual, "Depth head predicts depth outright (ablation)");
                               app.add_flag("--uncertainty", o.model.uncertainty, "Add the depth-uncertainty head (multitask; docs/net.md); with --init and --freeze encoder,semantics,depth only the head trains");
+                              app.add_option("--uncertainty-kernel", o.model.uncertainty_kernel, "The uncertainty head's first convolution: 3 (3x3) or 1 (1x1)")->default_val(o.model.uncertainty_kernel);
                               app.add_option("--uncertainty-weight", o.uncertainty_weight, "Weight of the uncertainty head's Laplace NLL in the loss")->default_val(o.uncertainty_weight);
                               app.add_option("--cams", a->cams, "Left cameras used")->default_val(a->cams);
                               app.add_option("--seed", o.seed, "Seed of initialisation, data order and augmentation")->default_val(o.seed);

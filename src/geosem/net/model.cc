@@ -187,7 +187,8 @@ MultiTaskNetImpl::MultiTaskNetImpl(const ModelConfig& config) : NetImpl(config) 
   depth_head_ = register_module("depth_head", torch::nn::Conv2d(torch::nn::Conv2dOptions(ch[0], 2, 1)));
   InitDepthHead(depth_head_);
   if (config_.uncertainty) {
-    unc_conv_ = register_module("unc_conv", torch::nn::Conv2d(torch::nn::Conv2dOptions(2 * ch[0] + 4, ch[0], 3).padding(1)));
+    const int k = config_.uncertainty_kernel;
+    unc_conv_ = register_module("unc_conv", torch::nn::Conv2d(torch::nn::Conv2dOptions(2 * ch[0] + 4, ch[0], k).padding(k / 2)));
     unc_out_ = register_module("unc_out", torch::nn::Conv2d(torch::nn::Conv2dOptions(ch[0], 1, 1)));
     // Start near a 2 % depth error everywhere (log 0.02), so the first steps fit the scale.
     torch::NoGradGuard ng;

@@ -42,6 +42,8 @@ void ModelConfig::Check() const {
                  depth_input, "'");
   GEOSEM_CHECK(arch != "d3net" || !residual, "the d3net model is monocular: it predicts depth outright (residual must be false)");
   GEOSEM_CHECK(!uncertainty || arch == "multitask", "the uncertainty head is built for the multitask model only, not ", arch);
+  GEOSEM_CHECK(uncertainty_kernel == 1 || uncertainty_kernel == 3, "the uncertainty head's kernel must be 1 or 3, got ",
+               uncertainty_kernel);
 }
 
 std::string ModelConfig::ToJson() const {
@@ -55,7 +57,10 @@ std::string ModelConfig::ToJson() const {
   j["work_height"] = work_height;
   j["depth_input"] = depth_input;
   j["stereo_config"] = stereo_config;
-  if (uncertainty) j["uncertainty"] = true;  // absent in files without the head (older geosem reads them)
+  if (uncertainty) {  // absent in files without the head (older geosem reads them)
+    j["uncertainty"] = true;
+    j["uncertainty_kernel"] = uncertainty_kernel;
+  }
   return j.dump();
 }
 
@@ -73,6 +78,7 @@ ModelConfig ModelConfig::FromJson(const std::string& text, const std::string& wh
     c.depth_input = j.at("depth_input").get<std::string>();
     c.stereo_config = j.value("stereo_config", std::string());
     c.uncertainty = j.value("uncertainty", false);
+    c.uncertainty_kernel = j.value("uncertainty_kernel", 3);
   } catch (const std::exception& e) {
     throw Error(where + ": bad model config (" + e.what() + ")");
   }

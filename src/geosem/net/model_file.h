@@ -35,6 +35,7 @@ struct ModelConfig {
   // the log of the Laplace scale b of the refined lambda (the expected |lambda error|), trained by
   // its negative log-likelihood. Files without the field have no head.
   bool uncertainty = false;
+  int uncertainty_kernel = 3;  // the head's first convolution: 3 (3x3) or 1 (1x1, a tenth of the cost)
 
   // What the architecture takes and gives.
   bool UsesDepthInput() const { return arch == "multitask" || arch == "fusenet" || arch == "fusenet-d"; }

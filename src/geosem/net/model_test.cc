@@ -80,6 +80,60 @@ TEST(Model, MacsOfTheMultiTaskNetworkAreItsConvolutionsCountedByHand) {
   EXPECT_NEAR(double(CountMacs(net, 240, 180)), 4.98e9, 0.01e9);
 }
 
+// The uncertainty head: its MACs are its two convolutions counted by hand (both kernels), its
+// output is clamped log b at the input's size, the rest of the network's outputs do not depend on
+// whether it is there (same weights: the head only reads them), and a model file keeps it.
+TEST(Model, UncertaintyHeadCostsItsConvolutionsAndLeavesTheOtherOutputs) {
+  geosem::testing::TempDir dir("net_unc");
+  const int W = 64, H = 48;
+  for (int k : {3, 1}) {
+    ModelConfig c = Tiny(0.25);
+    Net plain = MakeNet(c);
+    c.uncertainty = true;
+    c.uncertainty_kernel = k;
+    Net unc = MakeNet(c);
+    const int64_t c0 = MultiTaskNetImpl::LevelChannels(c.width)[0];
+    EXPECT_EQ(CountMacs(unc, W, H) - CountMacs(plain, W, H), int64_t(W) * H * (c0 * (2 * c0 + 4) * k * k + c0))
+        << "kernel " << k;
+    // The same weights in both (the head's are extra): the same logits and depth head.
+    {
+      torch::NoGradGuard ng;
+      auto dst = unc->named_parameters();
+      for (auto& q : plain->named_parameters()) dst[q.key()].copy_(q.value());
+      auto db = unc->named_buffers();
+      for (auto& q : plain->named_buffers()) db[q.key()].copy_(q.value());
+    }
+    plain->eval();
+    unc->eval();
+    torch::NoGradGuard ng;
+    const auto rgb = torch::randn({2, 3, 37, 50}), dep = torch::randn({2, 2, 37, 50});
+    const NetOutput a = plain->forward(rgb, dep), b = unc->forward(rgb, dep);
+    EXPECT_FALSE(a.log_b.defined());
+    ASSERT_TRUE(b.log_b.defined());
+    EXPECT_EQ(b.log_b.sizes(), (std::vector<int64_t>{2, 1, 37, 50}));
+    EXPECT_TRUE(torch::equal(a.logits, b.logits));
+    EXPECT_TRUE(torch::equal(a.depth_head, b.depth_head));
+    EXPECT_GE(b.log_b.min().item<float>(), float(kLogBMin));
+    EXPECT_LE(b.log_b.max().item<float>(), float(kLogBMax));
+    // Saved and loaded, with its kernel.
+    const std::string path = dir.path() + "/unc" + std::to_string(k) + ".pt";
+    SaveModelFile(path, unc, "{}", false);
+    const ModelFileInfo info = ReadModelFileInfo(path);
+    EXPECT_TRUE(info.config.uncertainty);
+    EXPECT_EQ(info.config.uncertainty_kernel, k);
+    Net back = LoadModelFile(path);
+    back->eval();
+    EXPECT_TRUE(torch::equal(back->forward(rgb, dep).log_b, b.log_b));
+  }
+  // Only the multitask model has the head.
+  ModelConfig u = Tiny(0.25);
+  u.arch = "unet";
+  u.depth_input = "none";
+  u.hole_prior = false;
+  u.uncertainty = true;
+  EXPECT_NE(ErrorOf([&] { u.Check(); }).find("multitask model only"), std::string::npos);
+}
+
 // BatchNorm folded into the convolutions: the same outputs in eval mode, the registered weights
 // (what a model file saves) untouched, and training mode still uses BatchNorm.
 TEST(Model, FoldedBatchNormGivesTheSameOutputsAndLeavesTheWeights) {

@@ -32,16 +32,26 @@ torch::Device ParseDevice(const std::string& name) {
 }
 
 namespace {
-// The expected |depth error| (m) of each pixel from log b [1,1,H,W] of lambda: z * exp(log b).
+// The expected |depth error| (m) of each pixel: z * b, b = exp(log b) of lambda [1,1,h,w] at the
+// working resolution, upsampled bilinearly (b, not log b: the exponentials stay at the working
+// resolution) to the depth's.
 DepthImage DepthSigma(const torch::Tensor& log_b, const DepthImage& depth) {
-  const torch::Tensor lb = log_b.squeeze(0).squeeze(0).contiguous();
-  GEOSEM_CHECK(lb.size(0) == depth.height() && lb.size(1) == depth.width(), "uncertainty output size differs from the depth's");
-  const float* l = lb.data_ptr<float>();
+  torch::Tensor b = log_b.clamp(kLogBMin, kLogBMax).exp();
+  if (b.size(2) != depth.height() || b.size(3) != depth.width())
+    b = F::interpolate(b, F::InterpolateFuncOptions()
+                              .size(std::vector<int64_t>{depth.height(), depth.width()})
+                              .mode(torch::kBilinear)
+                              .align_corners(false));
+  b = b.squeeze(0).squeeze(0).contiguous();
+  const float* l = b.data_ptr<float>();
   DepthImage s(depth.width(), depth.height());
-  for (size_t i = 0; i < s.size(); ++i) {
-    const float z = depth.data()[i];
-    s.data()[i] = z > 0 && std::isfinite(z) ? z * std::exp(std::min(float(kLogBMax), std::max(float(kLogBMin), l[i]))) : 0.f;
-  }
+  const int W = depth.width();
+  ParallelFor(size_t(depth.height()), 0, 16, [&](size_t y0, size_t y1) {
+    for (size_t i = y0 * W; i < y1 * W; ++i) {
+      const float z = depth.data()[i];
+      s.data()[i] = z > 0 && std::isfinite(z) ? z * l[i] : 0.f;
+    }
+  });
   return s;
 }
 }  // namespace
@@ -157,7 +167,9 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
           if (Lc[i] > best[i]) best[i] = Lc[i], arg[i] = uint8_t(c);
       }
       for (size_t i = 0; i < plane; ++i) pred.labels.data()[i] = uint8_t(arg[i] + 1);
-      if (impl_->options.uncertainty || impl_->options.class_confidence) {  // max softmax probability = 1 / sum_c exp(L_c - max)
+      // The class probabilities, when asked for, give the confidence as their maximum (below).
+      if ((impl_->options.uncertainty || impl_->options.class_confidence) && !impl_->options.scores) {
+        // max softmax probability = 1 / sum_c exp(L_c - max)
         pred.class_confidence = ImageF(W, H);
         std::vector<float> sum(plane, 0.f);
         for (int c = 0; c < C; ++c) {
@@ -171,6 +183,15 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
       const torch::Tensor prob = torch::softmax(logits, 0).permute({1, 2, 0}).contiguous();
       pred.scores = ClassScores(W, H, cfg.num_classes);
       std::memcpy(pred.scores.data.data(), prob.data_ptr<float>(), pred.scores.data.size() * sizeof(float));
+      if (impl_->options.uncertainty || impl_->options.class_confidence) {
+        pred.class_confidence = ImageF(W, H);
+        const int C = cfg.num_classes;
+        const float* q = pred.scores.data.data();
+        float* cf = pred.class_confidence.data();
+        ParallelFor(pred.class_confidence.size(), 0, 4096, [&](size_t a, size_t b) {
+          for (size_t i = a; i < b; ++i) cf[i] = *std::max_element(q + i * C, q + (i + 1) * C);
+        });
+      }
     }
   }
   if (!out.depth_head.defined()) {  // a semantics-only model returns no depth
@@ -186,7 +207,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     const float* l = lf.data_ptr<float>();
     for (size_t i = 0; i < pred.depth.size(); ++i)
       pred.depth.data()[i] = std::exp(-std::min(-std::log(0.05f), std::max(-std::log(200.f), l[i])));
-    if (impl_->options.uncertainty) pred.depth_sigma = DepthSigma(up(out.log_b.to(torch::kCPU)), pred.depth);
+    if (impl_->options.uncertainty) pred.depth_sigma = DepthSigma(out.log_b.to(torch::kCPU), pred.depth);
     pred.net_ms = watch.ElapsedMs();
     pred.post_ms = pred.net_ms - pre_ms - forward_ms;
     return pred;
@@ -208,7 +229,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     lam = std::min(hi, std::max(lo, lam));
     pred.depth.data()[i] = std::exp(-lam);
   }
-  if (impl_->options.uncertainty) pred.depth_sigma = DepthSigma(up(out.log_b.to(torch::kCPU)), pred.depth);
+  if (impl_->options.uncertainty) pred.depth_sigma = DepthSigma(out.log_b.to(torch::kCPU), pred.depth);
   pred.net_ms = watch.ElapsedMs();
   pred.post_ms = pred.net_ms - pre_ms - forward_ms;
   return pred;

@@ -79,6 +79,35 @@ TEST(Train, LossFallsOnATinySet) {
   EXPECT_EQ(ReadModelFileInfo(o.out).config.work_width, 80);
 }
 
+// The uncertainty head trained alone on a frozen network (as the shipped head was): every weight
+// the two files share stays bit-identical, and the head's likelihood improves.
+TEST(Train, UncertaintyHeadTrainsAloneOnAFrozenNetwork) {
+  geosem::testing::TempDir dir("net_train_unc");
+  const std::string seq = MakeSet(dir.path());
+  TrainOptions base = TinyOptions(seq, dir.path() + "/base.pt");
+  base.epochs = 2;
+  Train(base);
+  TrainOptions o = TinyOptions(seq, dir.path() + "/unc.pt");
+  o.init = base.out;
+  o.model.uncertainty = true;
+  o.freeze = {"encoder", "semantics", "depth"};
+  o.epochs = 12;
+  o.batch = 1;
+  o.lr = 1e-2;
+  o.scale_min = o.scale_max = 1.0;
+  o.jitter = 0;
+  o.flip = false;
+  const TrainResult r = Train(o);
+  const auto h = nlohmann::json::parse(r.history_json);
+  ASSERT_EQ(h.size(), 12u);
+  EXPECT_LT(h[11]["uncertainty_nll"].get<double>(), h[0]["uncertainty_nll"].get<double>() - 0.1);
+  EXPECT_EQ(h[11]["depth_loss"].get<double>(), 0.0);  // the depth head is frozen: no depth loss
+  const WeightDiff d = DiffModelFiles(base.out, o.out);
+  EXPECT_EQ(d.max_abs, 0.0) << d.worst;
+  EXPECT_GT(d.tensors, 50);
+  EXPECT_TRUE(ReadModelFileInfo(o.out).config.uncertainty);
+}
+
 TEST(Train, KilledRunResumesToTheSameWeightsAndLearningRate) {
   geosem::testing::TempDir dir("net_train_resume");
   const std::string seq = MakeSet(dir.path());

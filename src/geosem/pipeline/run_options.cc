@@ -84,7 +84,9 @@ void ApplyRunChoices(const RunChoices& c, MapperOptions* o) {
 #ifdef GEOSEM_HAVE_TORCH
     const std::string model = o->model.empty() ? net::DefaultModelPath() : o->model;
     if (net::ReadModelFileInfo(model).config.HasUncertainty()) {
-      o->uncertainty_weighting.mode = UncertaintyWeighting::kBoth;
+      // Depth only: on the held-out gardens the class weight changed no geometry and moved the
+      // labels by at most 0.015 point, for the worse on four of five (docs/pipeline.md).
+      o->uncertainty_weighting.mode = UncertaintyWeighting::kDepth;
       if (!c.min_weight_given) o->min_weight = kUncertaintyMinWeight;
     }
 #endif

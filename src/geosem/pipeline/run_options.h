@@ -28,7 +28,7 @@ struct RunChoices {
   // --weighting: the range weighting (constant | inverse-square) and / or the uncertainty
   // weighting (uncertainty | uncertainty-depth | uncertainty-classes | stereo-distance | none;
   // semantic_mapper.h), comma-separated, e.g. "inverse-square,uncertainty". The default "auto" is
-  // constant range weighting, and uncertainty weighting when the depth and labels are the
+  // constant range weighting, and uncertainty-depth weighting when the depth and labels are the
   // network's and its model has the uncertainty head (the shipped default model does; an older
   // model runs as before), with the evidence threshold kUncertaintyMinWeight unless --min-weight
   // is given (min_weight_given).
