@@ -174,13 +174,10 @@ void ValidateDepth(const DepthImage& depth, const std::string& path, DepthRole r
                  " depth values are not finite; ground-truth depth uses 0 for \"no depth\"");
 }
 
-DepthImage ReadDmap(const std::string& path, int width, int height, DepthRole role) {
-  GEOSEM_CHECK(width > 0 && height > 0, path, ": dmap needs a positive image size, got ", width, "x", height);
-  const std::vector<uint8_t> bytes = ReadFileBytes(path);
-  const size_t expect = static_cast<size_t>(width) * height * 4;
-  GEOSEM_CHECK(bytes.size() == expect, path, ": dmap has ", bytes.size(), " bytes, expected ", expect, " (", width,
-               "x", height, " float32 of the matching image)");
-  DepthImage depth(width, height);
+namespace {
+// width * height big-endian float32 in column-major order (the _dmap.bin layout); the size is checked.
+ImageF DecodeDmapFloats(const std::vector<uint8_t>& bytes, int width, int height) {
+  ImageF out(width, height);
   size_t i = 0;
   for (int x = 0; x < width; ++x) {
     for (int y = 0; y < height; ++y, i += 4) {  // column-major: (x, y) at x * height + y
@@ -188,9 +185,20 @@ DepthImage ReadDmap(const std::string& path, int width, int height, DepthRole ro
                          uint32_t(bytes[i + 3]);
       float f;
       std::memcpy(&f, &u, 4);
-      depth(x, y) = f;
+      out(x, y) = f;
     }
   }
+  return out;
+}
+}  // namespace
+
+DepthImage ReadDmap(const std::string& path, int width, int height, DepthRole role) {
+  GEOSEM_CHECK(width > 0 && height > 0, path, ": dmap needs a positive image size, got ", width, "x", height);
+  const std::vector<uint8_t> bytes = ReadFileBytes(path);
+  const size_t expect = static_cast<size_t>(width) * height * 4;
+  GEOSEM_CHECK(bytes.size() == expect, path, ": dmap has ", bytes.size(), " bytes, expected ", expect, " (", width,
+               "x", height, " float32 of the matching image)");
+  DepthImage depth = DecodeDmapFloats(bytes, width, height);
   ValidateDepth(depth, path, role);
   return depth;
 }
@@ -211,17 +219,7 @@ ImageF ReadUncertaintyMap(const std::string& path, int width, int height, Uncert
   const size_t expect = static_cast<size_t>(width) * height * 4;
   GEOSEM_CHECK(bytes.size() == expect, path, ": has ", bytes.size(), " bytes, expected ", expect, " (", width, "x",
                height, " float32 of the matching image, the _dmap.bin format)");
-  ImageF map(width, height);
-  size_t i = 0;
-  for (int x = 0; x < width; ++x) {
-    for (int y = 0; y < height; ++y, i += 4) {
-      const uint32_t u = (uint32_t(bytes[i]) << 24) | (uint32_t(bytes[i + 1]) << 16) | (uint32_t(bytes[i + 2]) << 8) |
-                         uint32_t(bytes[i + 3]);
-      float f;
-      std::memcpy(&f, &u, 4);
-      map(x, y) = f;
-    }
-  }
+  ImageF map = DecodeDmapFloats(bytes, width, height);
   ValidateUncertaintyMap(map, path, kind);
   return map;
 }
