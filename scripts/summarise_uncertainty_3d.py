@@ -22,7 +22,7 @@ def curve(rows, depth, weighting):
            for r in rows if r["setting"]["depth"] == depth and r["setting"].get("weighting", "none") == weighting]
     # Only the thresholds that filter something: an unweighted map's thresholds <= 1 keep everything.
     seen, out = set(), []
-    for p in sorted(pts, key=lambda p: p[2]):
+    for p in sorted(pts, key=lambda p: -p[2]):  # of equal results, the highest threshold is kept
         if (round(p[0], 6), round(p[1], 6)) in seen:
             continue
         seen.add((round(p[0], 6), round(p[1], 6)))
