@@ -147,7 +147,9 @@ def test_eval_mesh_equals_geosem_eval_mesh(sequence, fused):
 @pytest.mark.skipif(not geosem.HAVE_NETWORK, reason="built without LibTorch")
 def test_predictor_uncertainty_equals_geosem_infer_and_flags_stereo_holes(sequence, work):
     out = work / "infer_unc"
-    cli("infer", "--sequence", sequence, "--cams", 0, "--uncertainty", "--out", out, "--quiet")
+    # --scores: the Predictor computes the class probabilities too, and takes the confidence as their
+    # maximum (without them infer takes it from the logits: equal to rounding, not bit for bit).
+    cli("infer", "--sequence", sequence, "--cams", 0, "--uncertainty", "--scores", "--out", out, "--quiet")
     seq = geosem.Sequence(str(sequence))
     net = geosem.Predictor(uncertainty=True)
     left, right = seq.frame(0, 0), seq.frame(1, 0)
