@@ -143,11 +143,13 @@ void UncertaintyWeights(const UncertaintyWeightOptions& o, int width, int height
                  "_dsigma.bin files)");
     GEOSEM_CHECK(depth_sigma->SameSize(width, height), where, ": depth uncertainty is ", depth_sigma->width(), "x",
                  depth_sigma->height(), ", the camera's image is ", width, "x", height);
-    io::ValidateUncertaintyMap(*depth_sigma, where + " (depth uncertainty)", io::UncertaintyKind::kDepthSigma);
+    // One pass: the weight, and the check (a bad value is reported by the readers' one policy).
     *depth_w = ImageF(width, height, 1.f);
     const double r2 = o.sigma_ref * o.sigma_ref;
     for (size_t i = 0; i < depth_w->size(); ++i) {
       const double sg = depth_sigma->data()[i];
+      if (!(std::isfinite(sg) && sg >= 0))
+        io::ValidateUncertaintyMap(*depth_sigma, where + " (depth uncertainty)", io::UncertaintyKind::kDepthSigma);
       depth_w->data()[i] = sg * sg > r2 ? static_cast<float>(r2 / (sg * sg)) : 1.f;
     }
   }
@@ -165,8 +167,12 @@ void UncertaintyWeights(const UncertaintyWeightOptions& o, int width, int height
                  " needs the network's class confidence (network labels with --uncertainty, or _sconf.bin files)");
     GEOSEM_CHECK(confidence->SameSize(width, height), where, ": class confidence is ", confidence->width(), "x",
                  confidence->height(), ", the camera's image is ", width, "x", height);
-    io::ValidateUncertaintyMap(*confidence, where + " (class confidence)", io::UncertaintyKind::kConfidence);
     *class_w = *confidence;
+    for (const float c : class_w->vec())
+      if (!(std::isfinite(c) && c >= 0 && c <= 1)) {
+        io::ValidateUncertaintyMap(*confidence, where + " (class confidence)", io::UncertaintyKind::kConfidence);
+        break;
+      }
   }
 }
 
