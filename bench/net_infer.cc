@@ -6,9 +6,13 @@
 //   bench_net_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
+#include <thread>
+#include <vector>
 
+#include "geosem/core/allocator.h"
 #include "geosem/io/png.h"
 #include "geosem/io/rdms.h"
 #include "geosem/net/model_file.h"
@@ -120,6 +124,91 @@ void BM_PredictUncertainty(benchmark::State& state) {
 }
 BENCHMARK(BM_PredictUncertainty)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The channels-last layout (PredictorOptions::channels_last) against NCHW, the shipped model with
+// probabilities on, on the calling thread or on a thread of its own as geosem run's pipeline
+// calls it. Arguments: channels-last, own thread.
+void BM_Layout(benchmark::State& state) {
+  const bool cl = state.range(0) != 0, own = state.range(1) != 0;
+  net::PredictorOptions po;
+  po.threads = 2;
+  po.scores = true;
+  po.channels_last = cl;
+  const Frame& f = TestFrame();
+  double fwd = 0, total = 0;
+  auto body = [&] {
+    const auto pred = net::DepthSemanticsPredictor::Load(net::DefaultModelPath(), po);
+    pred.Predict(f.rgb, f.raw);
+    for (auto _ : state) {
+      net::Prediction r = pred.Predict(f.rgb, f.raw);
+      benchmark::DoNotOptimize(r.depth.data());
+      fwd += r.forward_ms, total += r.net_ms;
+    }
+  };
+  if (own) std::thread(body).join();
+  else body();
+  const double n = double(state.iterations());
+  state.counters["forward_ms"] = fwd / n;
+  state.counters["net_ms"] = total / n;
+  state.SetLabel(std::string(cl ? "channels-last" : "NCHW") + (own ? ", own thread" : ""));
+}
+BENCHMARK(BM_Layout)->Args({0, 0})->Args({1, 0})->Args({0, 1})->Args({1, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The same comparison with the two predictors alternating frame by frame in one loop, so that the
+// machine's drift (a shared VM's neighbours) falls on both alike: medians of each, and their
+// ratio, for the forward pass, the post-processing and the whole network time. A third predictor,
+// the head's model asked for no uncertainty outputs, shows what the head alone costs
+// (unc_model_plain_*: the forward skips the head when its outputs are not wanted).
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? NAN : v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+void BM_UncertaintyOverhead(benchmark::State& state) {
+  std::string dir = net::DefaultModelPath();
+  dir = dir.substr(0, dir.find_last_of('/') + 1);
+  net::PredictorOptions po;
+  po.threads = 2;
+  po.scores = true;
+  const auto base = net::DepthSemanticsPredictor::Load(dir + net::kShippedBaseModelName, po);
+  const auto plain = net::DepthSemanticsPredictor::Load(dir + net::kShippedModelName, po);
+  po.uncertainty = true;
+  const auto unc = net::DepthSemanticsPredictor::Load(dir + net::kShippedModelName, po);
+  const Frame& f = TestFrame();
+  for (const auto* p : {&base, &plain, &unc}) p->Predict(f.rgb, f.raw);
+  std::vector<double> bf, bp, bn, uf, up, un, pn;
+  for (auto _ : state) {
+    const net::Prediction a = base.Predict(f.rgb, f.raw);
+    const net::Prediction b = unc.Predict(f.rgb, f.raw);
+    const net::Prediction c = plain.Predict(f.rgb, f.raw);
+    benchmark::DoNotOptimize(b.depth_sigma.data());
+    bf.push_back(a.forward_ms), bp.push_back(a.post_ms), bn.push_back(a.net_ms);
+    uf.push_back(b.forward_ms), up.push_back(b.post_ms), un.push_back(b.net_ms);
+    pn.push_back(c.net_ms);
+  }
+  state.counters["base_forward_ms"] = Median(bf);
+  state.counters["base_post_ms"] = Median(bp);
+  state.counters["base_net_ms"] = Median(bn);
+  state.counters["unc_forward_ms"] = Median(uf);
+  state.counters["unc_post_ms"] = Median(up);
+  state.counters["unc_net_ms"] = Median(un);
+  state.counters["unc_model_plain_net_ms"] = Median(pn);
+  std::vector<double> ratio;
+  for (size_t i = 0; i < bn.size(); ++i) ratio.push_back(un[i] / bn[i]);
+  state.counters["net_ratio_median"] = Median(ratio);
+  state.counters["net_ratio_of_medians"] = Median(un) / Median(bn);
+  static const double sgemm = bench::SgemmGflops(2048, 5);
+  state.counters["sgemm_gflops"] = sgemm;
+  state.SetLabel("shipped vs uncertainty head + outputs, alternating; 640x480 frame, 2 threads, probabilities on");
+}
+BENCHMARK(BM_UncertaintyOverhead)->Iterations(40)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 }  // namespace
 
-BENCHMARK_MAIN();
+// As geosem's command line does (core/allocator.h): freed frame buffers are reused.
+int main(int argc, char** argv) {
+  geosem::KeepFreedMemory();
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -146,7 +146,9 @@ int RunFuse(const FuseArgs& args) {
   // The map file: the map as fused, saved before the evidence filter (map_outputs.h).
   const TriangleMesh mesh = mapper.Finish([&](const TsdfMap& fused, double min_weight) {
     SaveMap(io::run_layout::RunFile(args.out, io::run_layout::kMap), fused,
-            cli::MapMetadata(fused, mapper.options().integrate, {args.sequence, source.jobs(), args.depth, args.labels},
+            cli::MapMetadata(fused, mapper.options().integrate,
+                             cli::MapInput(args.sequence, source.jobs(), args.depth, args.labels)
+                                 .WithUncertainty(mapper.options().uncertainty_weighting),
                              "", min_weight));
   });
   const pipeline::SemanticMapperSummary& sum = mapper.summary();

@@ -201,6 +201,7 @@ int RunInfer(const InferArgs& a) {
     m["full_res_raw"] = a.net.full_res_raw;
     m["flip_average"] = a.net.flip_average;
     m["fold_batchnorm"] = !a.net.no_fold_batchnorm;
+    m["channels_last"] = a.net.channels_last;
     m["raw_method"] = no_stereo ? std::string("none") : raw.method;
     if (a.uncertainty || a.uncertainty_baselines) {
       nlohmann::json u;

@@ -173,8 +173,10 @@ int RunRun(const RunArgs& a, pipeline::MapperOptions o, pipeline::SequenceSource
   // The map file: the map as fused, saved before the evidence filter (map_outputs.h).
   const TriangleMesh mesh = mapper.Finish([&](const TsdfMap& fused, double min_weight) {
     SaveMap(io::run_layout::RunFile(a.out, io::run_layout::kMap), fused,
-            cli::MapMetadata(fused, mapper.options().integrate, {a.sequence, source.jobs(), a.choices.depth, a.choices.labels}, map_in_meta,
-                             min_weight));
+            cli::MapMetadata(fused, mapper.options().integrate,
+                             cli::MapInput(a.sequence, source.jobs(), a.choices.depth, a.choices.labels)
+                                 .WithUncertainty(mapper.options().uncertainty_weighting),
+                             map_in_meta, min_weight));
   });
   const pipeline::MapperSummary& sum = mapper.summary();
   const TsdfMap& map = mapper.map();

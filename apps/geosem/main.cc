@@ -9,6 +9,7 @@
 #include <memory>
 #include <sstream>
 
+#include "geosem/core/allocator.h"
 #include "command.h"
 #include "run_context.h"
 #include "geosem/core/error.h"
@@ -64,6 +65,7 @@ int main(int argc, char** argv) {
     execv("/proc/self/exe", argv);  // returns only on failure: go on with the default policy
   }
 #endif
+  geosem::KeepFreedMemory();  // reuse freed frame buffers instead of faulting them in again (core/allocator.h)
   using namespace geosem::cli;
   CLI::App app{"geosem: online semantic 3D mapping from stereo (3DRMS)", "geosem"};
   app.require_subcommand(1);

@@ -95,9 +95,11 @@ py::tuple MeshOf(const TsdfMap& map, double min_weight, const MeshOptions& mesh_
   return MeshTuple(std::move(mesh));
 }
 
-void SaveMapFile(const std::string& path, const TsdfMap& map, const IntegratorOptions& io, const std::string& what,
-                 size_t frames, const std::string& previous, std::mutex* mu) {
+void SaveMapFile(const std::string& path, const TsdfMap& map, const pipeline::SemanticMapperOptions& o,
+                 const std::string& what, size_t frames, const std::string& previous, std::mutex* mu) {
+  const IntegratorOptions& io = o.integrate;
   pipeline::MapInput in;
+  in.uncertainty = o.uncertainty_weighting;
   in.depth = in.labels = "python";
   in.command = "python: geosem." + what;
   in.version = kVersion;
@@ -125,8 +127,11 @@ class PyMapper {
     pipeline::CheckRange(range.first, range.second);
     o.integrate.min_range = range.first;
     o.integrate.max_range = range.second;
-    o.integrate.weighting = pipeline::ParseWeighting(weighting);
+    // Both parts: the range weighting and the network's uncertainty (integrate()'s depth_sigma /
+    // class_confidence / raw_depth then feed it).
+    pipeline::ParseWeighting(weighting, &o.integrate.weighting, &o.uncertainty_weighting.mode);
     o.incremental = incremental;
+    o.Check();
     return std::make_unique<PyMapper>(o);
   }
 
@@ -149,7 +154,8 @@ class PyMapper {
   }
 
   py::dict Integrate(const ArrayArg& depth, const ArrayArg& K, const ArrayArg& cam_from_world, const ArrayArg& labels,
-                     const ArrayArg& scores) {
+                     const ArrayArg& scores, const ArrayArg& depth_sigma, const ArrayArg& class_confidence,
+                     const ArrayArg& raw_depth) {
     // geosem fuse's step for each depth map (FinishFrame with no filter: ids above 9 become
     // Background, the depth is fused as given), without copying arrays that view a Frame.
     DepthImage depth_storage;
@@ -179,11 +185,37 @@ class PyMapper {
       sc = &score_storage;
     }
     if (ids.empty() && (l || sc)) ValueError(l ? "labels" : "scores", "given to a geometry-only map (classes=[])");
+    // The uncertainty weighting's inputs (weighting="...,uncertainty" and the like): checked here
+    // by the same function as geosem fuse's _dsigma.bin / _sconf.bin, so a missing, misshapen or
+    // non-finite one is a ValueError naming it, never fused.
+    const pipeline::UncertaintyWeightOptions& uw = mapper_.options().uncertainty_weighting;
+    DepthImage sigma_storage, raw_storage, conf_storage;
+    auto given_or_null = [&](const ArrayArg& a, const char* name, DepthImage* storage, bool needed) -> const DepthImage* {
+      if (a.is_none()) return nullptr;
+      if (!needed)
+        ValueError(name, std::string("given, but this Mapper's weighting (") +
+                             pipeline::UncertaintyWeightingName(uw.mode) +
+                             ") does not use it: Mapper(weighting=\"constant,uncertainty\") and the like");
+      const DepthImage& img = DepthRef(a, name, storage);
+      size_check(name, img.width(), img.height());
+      return &img;
+    };
+    const DepthImage* sg = given_or_null(depth_sigma, "depth_sigma", &sigma_storage, uw.NeedsDepthSigma());
+    const DepthImage* cf = given_or_null(class_confidence, "class_confidence", &conf_storage, uw.NeedsConfidence());
+    const DepthImage* rw = given_or_null(raw_depth, "raw_depth", &raw_storage, uw.NeedsStereo());
+    ImageF wd, wc;
+    if (uw.mode != pipeline::UncertaintyWeighting::kNone) {
+      try {
+        pipeline::UncertaintyWeights(uw, d.width(), d.height(), sg, cf, rw, "Mapper.integrate", &wd, &wc);
+      } catch (const Error& e) {  // bad arguments, as the other arrays': ValueError
+        throw py::value_error(e.what());
+      }
+    }
     pipeline::IntegrationReport r;
     {
       py::gil_scoped_release nogil;
       std::lock_guard<std::mutex> lock(mu_);
-      r = mapper_.Integrate(d, camera, pose, l, sc);
+      r = mapper_.Integrate(d, camera, pose, l, sc, wd.empty() ? nullptr : &wd, wc.empty() ? nullptr : &wc);
     }
     ++frames_;
     py::dict out;
@@ -199,7 +231,7 @@ class PyMapper {
     return MeshOf(mapper_.map(), w, mapper_.options().mesh, &mu_);
   }
   void Save(const std::string& path) {
-    SaveMapFile(path, mapper_.map(), mapper_.options().integrate, "Mapper", frames_, previous_, &mu_);
+    SaveMapFile(path, mapper_.map(), mapper_.options(), "Mapper", frames_, previous_, &mu_);
   }
   py::dict Info() {
     std::lock_guard<std::mutex> lock(mu_);
@@ -289,7 +321,7 @@ class PyPipeline {
     return MeshOf(mapper_->map(), w, mapper_->options().mesh, &mu_);
   }
   void Save(const std::string& path) {
-    SaveMapFile(path, mapper_->map(), mapper_->options().integrate, "Pipeline", frames_, "", &mu_);
+    SaveMapFile(path, mapper_->map(), mapper_->options().mapping(), "Pipeline", frames_, "", &mu_);
   }
   py::dict Info() {
     std::lock_guard<std::mutex> lock(mu_);
@@ -316,7 +348,9 @@ pose and class labels or probabilities in, a semantic TSDF and its labelled mesh
 Mapper(range=(0.5, 5.0), classes=None, weighting="constant", bayes=False, incremental=False, **settings)
 
 range: depths fused (m); classes: the class ids or names fused (None: 1..9; []: geometry only);
-weighting: "constant" or "inverse-square"; bayes: Bayesian label fusion instead of averaging;
+weighting: "constant" or "inverse-square", optionally with the network's uncertainty after a comma
+("constant,uncertainty", "inverse-square,uncertainty-depth", ...: geosem fuse --weighting; integrate()
+then takes depth_sigma / class_confidence); bayes: Bayesian label fusion instead of averaging;
 incremental: re-mesh after every frame. settings (geosem fuse's flags, with their defaults):
 )") + pipeline::FusionOptions(&o).Describe();
   }();
@@ -326,12 +360,18 @@ incremental: re-mesh after every frame. settings (geosem fuse's flags, with thei
            py::arg("classes") = py::none(),
            py::arg("weighting") = "constant", py::arg("bayes") = false, py::arg("incremental") = false)
       .def("integrate", &PyMapper::Integrate, py::arg("depth"), py::arg("K"), py::arg("cam_from_world"),
-           py::arg("labels") = py::none(), py::arg("scores") = py::none(),
+           py::arg("labels") = py::none(), py::arg("scores") = py::none(), py::kw_only(),
+           py::arg("depth_sigma") = py::none(), py::arg("class_confidence") = py::none(),
+           py::arg("raw_depth") = py::none(),
            R"(Fuses one depth map: depth H x W float32 metres (0, NaN, inf = none; float64 is converted),
 K 3 x 3, cam_from_world 4 x 4 (a rigid transform that maps world points into the camera),
 and labels (H x W class ids; above 9 = Background) or scores (H x W x C probabilities, one
 channel per fused class, in the order of info()["classes"]), or neither. Frames are fused in
-call order; the GIL is released while it runs. Returns counts and times.)")
+call order; the GIL is released while it runs. Returns counts and times.
+Uncertainty weighting (Mapper(weighting="constant,uncertainty"), docs/fusion.md): depth_sigma
+(H x W, the network's expected |depth error| in metres, Predictor(uncertainty=True)) for the
+depth part, class_confidence (H x W in [0, 1]) for the classes part, raw_depth (the stereo
+depth) for "stereo-distance"; a part's input missing, misshapen or not finite is a ValueError.)")
       .def("mesh", &PyMapper::Mesh, py::arg("min_weight") = py::none(),
            R"(The labelled mesh after the evidence filter (min_weight; None: the mapper's), on a copy of
 the map: (vertices N x 3 float32, faces M x 3 int32, labels N uint8), each owning its buffer.)")

@@ -165,3 +165,48 @@ def test_predictor_uncertainty_equals_geosem_infer_and_flags_stereo_holes(sequen
     holes = ~(raw > 0)
     assert holes.any() and (~holes).any()
     assert np.median(sigma[holes] / depth[holes]) > np.median(sigma[~holes] / depth[~holes])
+
+
+@pytest.mark.skipif(not geosem.HAVE_NETWORK, reason="built without LibTorch")
+def test_mapper_uncertainty_weighting_equals_geosem_fuse(sequence, work, tmp_path):
+    """Mapper(weighting="constant,uncertainty-depth") with the network's depth_sigma arrays fuses
+    what geosem fuse --weighting constant,uncertainty-depth fuses from the _dsigma.bin files, voxel
+    for voxel; the map records the weighting; a missing or non-finite sigma is a ValueError."""
+    inf = work / "infer_unc_all"
+    cli("infer", "--sequence", sequence, "--uncertainty", "--out", inf, "--quiet")
+    out = tmp_path / "fuse_unc"
+    cli("fuse", "--sequence", sequence, "--depth", inf, "--labels", "gt", "--weighting", "constant,uncertainty-depth",
+        "--sigma-ref", 0.02, "--min-weight", 1, "--out", out, "--quiet")
+    seq = geosem.Sequence(str(sequence))
+    m = geosem.Mapper(weighting="constant,uncertainty-depth", sigma_ref=0.02, min_weight=1)
+    plain = geosem.Mapper(min_weight=1)
+    for i in range(len(seq)):
+        for cam in CAMS:
+            f = seq.frame(cam, i)
+            name = f"vcam_{cam}_f{seq.frame_numbers[i]:05d}"
+            depth = geosem.read_dmap(str(inf / f"vcam_{cam}" / f"{name}_dmap.bin"), 160, 120)
+            sigma = geosem.read_dmap(str(inf / f"vcam_{cam}" / f"{name}_dsigma.bin"), 160, 120)
+            m.integrate(depth, f.K, f.cam_from_world, labels=f.labels, depth_sigma=sigma)
+            plain.integrate(depth, f.K, f.cam_from_world, labels=f.labels)
+    assert m.info()["voxel_data_crc32"] == map_crc(out / "map.gstsdf")
+    assert plain.info()["voxel_data_crc32"] != m.info()["voxel_data_crc32"]  # the weights did something
+    assert_same_mesh(m.mesh(), geosem.read_ply(str(out / "mesh.ply")))
+    m.save(str(tmp_path / "m.gstsdf"))
+    entry = geosem.Mapper.load(str(tmp_path / "m.gstsdf")).info()["provenance"][-1]
+    assert entry["uncertainty_weighting"] == "uncertainty-depth" and entry["sigma_ref_m"] == pytest.approx(0.02)
+    meta = json.loads(cli("map", "info", "--map", out / "map.gstsdf", "--json").stdout)
+    # Bad uncertainty input: named, never fused.
+    f = seq.frame(0, 0)
+    before = m.info()["voxel_data_crc32"]
+    with pytest.raises(ValueError, match="depth uncertainty"):
+        m.integrate(depth, f.K, f.cam_from_world)  # the weighting needs depth_sigma
+    bad = sigma.copy()
+    bad[5, 7] = np.nan
+    with pytest.raises(ValueError, match="NaN|finite"):
+        m.integrate(depth, f.K, f.cam_from_world, depth_sigma=bad)
+    with pytest.raises(ValueError, match="depth_sigma"):
+        m.integrate(depth, f.K, f.cam_from_world, depth_sigma=sigma[:, :100])
+    with pytest.raises(ValueError, match="does not use it"):
+        plain.integrate(depth, f.K, f.cam_from_world, depth_sigma=sigma)
+    assert m.info()["voxel_data_crc32"] == before
+    assert "uncertainty-depth" in json.dumps(meta)

@@ -209,6 +209,10 @@ std::vector<std::pair<std::string, std::vector<std::string>>> MultiTaskNetImpl::
 NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& depth_in) {
   torch::Tensor rgb = rgb_in, depth = depth_in;
   const auto [h, w] = PadInputs(&rgb, &depth, 16, true);  // four poolings
+  if (channels_last_) {  // the layout propagates through every layer, the concatenations included
+    rgb = rgb.contiguous(at::MemoryFormat::ChannelsLast);
+    depth = depth.contiguous(at::MemoryFormat::ChannelsLast);
+  }
   const torch::Tensor depth_padded = depth;                // the uncertainty head sees the input too
   std::vector<torch::Tensor> skips;
   for (int i = 0; i < 5; ++i) {
@@ -226,9 +230,31 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
   const torch::Tensor depth_features = depth_decoder_(skips);
   out.logits = Conv(*sem_head_, sem_features);
   out.depth_head = Conv(*depth_head_, depth_features);
-  if (config_.uncertainty) {
-    const torch::Tensor x = torch::cat({depth_features, sem_features, depth_padded, out.depth_head}, 1);
-    out.log_b = Conv(*unc_out_, torch::relu(Conv(*unc_conv_, x))).clamp(kLogBMin, kLogBMax);
+  if (uncertainty_outputs()) {
+    torch::Tensor hidden;
+    if (is_training() || tl_macs || channels_last_) {
+      const torch::Tensor x = torch::cat({depth_features, sem_features, depth_padded, out.depth_head}, 1);
+      hidden = Conv(*unc_conv_, x);
+    } else {
+      // Inference: the convolution over the concatenation as the sum of one per part (the same
+      // sum of products), which skips copying the 36-channel full-resolution concatenation and
+      // runs oneDNN's faster 16-channel kernels: 2.2 instead of 3.4 ms here (docs/net.md).
+      const torch::Tensor& wt = unc_conv_->weight;
+      const int64_t c0 = depth_features.size(1), k = wt.size(3);
+      auto part = [&](const torch::Tensor& in, int64_t from, int64_t n, bool bias) {
+        return torch::conv2d(in, wt.slice(1, from, from + n).contiguous(), bias ? unc_conv_->bias : torch::Tensor(),
+                             /*stride=*/1, /*padding=*/k / 2);
+      };
+      hidden = part(depth_features, 0, c0, true);
+      hidden.add_(part(sem_features, c0, c0, false));
+      hidden.add_(part(torch::cat({depth_padded, out.depth_head}, 1), 2 * c0, 4, false));
+    }
+    out.log_b = Conv(*unc_out_, torch::relu_(hidden)).clamp(kLogBMin, kLogBMax);
+  }
+  if (channels_last_) {
+    out.logits = out.logits.contiguous();
+    out.depth_head = out.depth_head.contiguous();
+    if (out.log_b.defined()) out.log_b = out.log_b.contiguous();
   }
   CropOutputs(&out, h, w);
   return out;

@@ -96,6 +96,17 @@ class NetImpl : public torch::nn::Module {
   // The parts `geosem train --freeze` can name, each with the names of its direct child modules:
   // "encoder", "semantics" (decoder + head) and / or "depth" (decoder + head).
   virtual std::vector<std::pair<std::string, std::vector<std::string>>> Parts() const = 0;
+  // Whether forward() runs the uncertainty head (a model that has one; NetOutput::log_b). On by
+  // default (CountMacs counts it) and always in training mode; a predictor asked for no
+  // uncertainty outputs turns it off, so the head costs nothing there.
+  void set_uncertainty_outputs(bool on) { uncertainty_outputs_ = on; }
+  bool uncertainty_outputs() const { return config_.HasUncertainty() && (uncertainty_outputs_ || is_training()); }
+  // Whether forward() runs its convolutions on channels-last (NHWC) tensors: oneDNN's fast path
+  // for this network's narrow full-resolution layers (docs/net.md, "Speed"; the multitask arch;
+  // outputs come back in the standard layout either way). Off by default; the predictor turns it
+  // on (PredictorOptions::channels_last).
+  void set_channels_last(bool on) { channels_last_ = on; }
+  bool channels_last() const { return channels_last_; }
 
  protected:
   // Checks the inputs, pads them to a multiple of `multiple` (replicate borders; zeros for tiny
@@ -104,6 +115,8 @@ class NetImpl : public torch::nn::Module {
                                         bool needs_depth) const;
   static void CropOutputs(NetOutput* out, int64_t h, int64_t w);
   ModelConfig config_;
+  bool uncertainty_outputs_ = true;
+  bool channels_last_ = false;
 };
 using Net = std::shared_ptr<NetImpl>;
 

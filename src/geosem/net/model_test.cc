@@ -134,6 +134,34 @@ TEST(Model, UncertaintyHeadCostsItsConvolutionsAndLeavesTheOtherOutputs) {
   EXPECT_NE(ErrorOf([&] { u.Check(); }).find("multitask model only"), std::string::npos);
 }
 
+// The predictor's layout and head switches: channels-last gives NCHW's outputs to float rounding
+// (contiguous, the standard layout), and a network told to skip its uncertainty head returns no
+// log b in eval mode but still runs it in training mode (a predictor shares the training network
+// for validation).
+TEST(Model, ChannelsLastAndHeadSwitchKeepTheOutputs) {
+  torch::manual_seed(5);
+  ModelConfig c = Tiny(0.25);
+  c.uncertainty = true;
+  Net net = MakeNet(c);
+  net->eval();
+  torch::NoGradGuard ng;
+  const auto rgb = torch::randn({1, 3, 37, 50}), dep = torch::randn({1, 2, 37, 50});
+  const NetOutput a = net->forward(rgb, dep);
+  net->set_channels_last(true);
+  const NetOutput b = net->forward(rgb, dep);
+  for (const auto& [x, y] : {std::pair{a.logits, b.logits}, {a.depth_head, b.depth_head}, {a.log_b, b.log_b}}) {
+    ASSERT_EQ(x.sizes(), y.sizes());
+    EXPECT_EQ(y.suggest_memory_format(), at::MemoryFormat::Contiguous);  // the standard layout (cropped: a view)
+    EXPECT_LT(((x - y).abs().max() / (x.abs().max() + 1e-12)).item<double>(), 1e-5);
+  }
+  net->set_uncertainty_outputs(false);
+  const NetOutput d = net->forward(rgb, dep);
+  EXPECT_FALSE(d.log_b.defined());
+  EXPECT_TRUE(torch::allclose(d.depth_head, b.depth_head));
+  net->train();
+  EXPECT_TRUE(net->forward(rgb, dep).log_b.defined());
+}
+
 // BatchNorm folded into the convolutions: the same outputs in eval mode, the registered weights
 // (what a model file saves) untouched, and training mode still uses BatchNorm.
 TEST(Model, FoldedBatchNormGivesTheSameOutputsAndLeavesTheWeights) {

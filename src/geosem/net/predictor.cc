@@ -31,48 +31,28 @@ torch::Device ParseDevice(const std::string& name) {
   return torch::Device(name);
 }
 
-namespace {
-// The expected |depth error| (m) of each pixel: z * b, b = exp(log b) of lambda [1,1,h,w] at the
-// working resolution, upsampled bilinearly (b, not log b: the exponentials stay at the working
-// resolution) to the depth's.
-DepthImage DepthSigma(const torch::Tensor& log_b, const DepthImage& depth) {
-  torch::Tensor b = log_b.clamp(kLogBMin, kLogBMax).exp();
-  if (b.size(2) != depth.height() || b.size(3) != depth.width())
-    b = F::interpolate(b, F::InterpolateFuncOptions()
-                              .size(std::vector<int64_t>{depth.height(), depth.width()})
-                              .mode(torch::kBilinear)
-                              .align_corners(false));
-  b = b.squeeze(0).squeeze(0).contiguous();
-  const float* l = b.data_ptr<float>();
-  DepthImage s(depth.width(), depth.height());
-  const int W = depth.width();
-  ParallelFor(size_t(depth.height()), 0, 16, [&](size_t y0, size_t y1) {
-    for (size_t i = y0 * W; i < y1 * W; ++i) {
-      const float z = depth.data()[i];
-      s.data()[i] = z > 0 && std::isfinite(z) ? z * l[i] : 0.f;
-    }
-  });
-  return s;
-}
-}  // namespace
 
 DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options, bool fold) {
   options.Check();
   GEOSEM_CHECK(!options.uncertainty || net->config().HasUncertainty(),
                "this model has no uncertainty head (train one with geosem train --uncertainty; docs/net.md)");
+  // Denormal floats make CPU convolutions many times slower; flush them to zero. First, before
+  // any parallel LibTorch work: the flag is per thread, and OpenMP's workers take the calling
+  // thread's floating-point mode only when they are created.
+  at::globalContext().setFlushDenormal(true);
   auto impl = std::make_shared<DepthSemanticsPredictor::Impl>();
   impl->options = options;
   impl->device = ParseDevice(options.device);
   impl->net = net;
   impl->net->to(impl->device);
+  impl->net->set_uncertainty_outputs(options.uncertainty);  // the head runs only when its outputs are wanted
+  impl->net->set_channels_last(options.channels_last && impl->device.is_cpu());
   if (fold && options.fold_batchnorm) FoldBatchNorm(impl->net);
   impl->work_width = options.work_width ? options.work_width : net->config().work_width;
   impl->work_height = options.work_height ? options.work_height : net->config().work_height;
   // LibTorch's own default thread count is not the core count here (measured 2.4x slower on 2
   // cores), so 0 means all cores.
   torch::set_num_threads(ResolveThreads(options.threads));
-  // Denormal floats make CPU convolutions many times slower; flush them to zero.
-  at::globalContext().setFlushDenormal(true);
   return DepthSemanticsPredictor(impl);
 }
 
@@ -155,29 +135,32 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     const torch::Tensor logits = up(out.logits).squeeze(0).to(torch::kCPU).contiguous();  // [C,H,W]
     pred.labels = LabelImage(W, H);
     {
-      // Argmax over the channel planes (first maximum wins, as torch's argmax).
+      // Argmax over the channel planes (first maximum wins, as torch's argmax), in row bands on
+      // all cores; with the confidence, when asked for and no probabilities are computed, as the
+      // maximum softmax probability 1 / sum_c exp(L_c - max) in the same pass.
       const float* L = logits.data_ptr<float>();
       const size_t plane = size_t(W) * H;
       const int C = int(logits.size(0));
-      std::vector<float> best(L, L + plane);
-      std::vector<uint8_t> arg(plane, 0);
-      for (int c = 1; c < C; ++c) {
-        const float* Lc = L + c * plane;
-        for (size_t i = 0; i < plane; ++i)
-          if (Lc[i] > best[i]) best[i] = Lc[i], arg[i] = uint8_t(c);
-      }
-      for (size_t i = 0; i < plane; ++i) pred.labels.data()[i] = uint8_t(arg[i] + 1);
-      // The class probabilities, when asked for, give the confidence as their maximum (below).
-      if ((impl_->options.uncertainty || impl_->options.class_confidence) && !impl_->options.scores) {
-        // max softmax probability = 1 / sum_c exp(L_c - max)
-        pred.class_confidence = ImageF(W, H);
-        std::vector<float> sum(plane, 0.f);
-        for (int c = 0; c < C; ++c) {
-          const float* Lc = L + c * plane;
-          for (size_t i = 0; i < plane; ++i) sum[i] += std::exp(Lc[i] - best[i]);
+      const bool conf = (impl_->options.uncertainty || impl_->options.class_confidence) && !impl_->options.scores;
+      if (conf) pred.class_confidence = ImageF(W, H);
+      uint8_t* lab = pred.labels.data();
+      float* cf = conf ? pred.class_confidence.data() : nullptr;
+      ParallelFor(plane, 0, 8192, [&](size_t a, size_t b) {
+        for (size_t i = a; i < b; ++i) {
+          float best = L[i];
+          int arg = 0;
+          for (int c = 1; c < C; ++c) {
+            const float v = L[c * plane + i];
+            if (v > best) best = v, arg = c;
+          }
+          lab[i] = uint8_t(arg + 1);
+          if (cf) {
+            float sum = 0.f;
+            for (int c = 0; c < C; ++c) sum += std::exp(L[c * plane + i] - best);
+            cf[i] = 1.f / sum;
+          }
         }
-        for (size_t i = 0; i < plane; ++i) pred.class_confidence.data()[i] = 1.f / sum[i];
-      }
+      });
     }
     if (impl_->options.scores) {
       const torch::Tensor prob = torch::softmax(logits, 0).permute({1, 2, 0}).contiguous();
@@ -202,34 +185,55 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   if (!impl_->options.full_res_raw) {  // ablation: compose at the working resolution, upsample lambda
     const torch::Tensor lam = ComposeLambda(lam_t.unsqueeze(0), mask_t.unsqueeze(0), out.depth_head.to(torch::kCPU),
                                             cfg.residual, fill_t.defined() ? fill_t.unsqueeze(0) : torch::Tensor());
-    const torch::Tensor lf = up(lam).squeeze(0).squeeze(0).contiguous();
+    // With the uncertainty, b = exp(log b) rides along as a second channel of the one upsampling
+    // (b, not log b: the exponentials stay at the working resolution), sigma = z b in the same pass.
+    const bool sigma = impl_->options.uncertainty;
+    const torch::Tensor lam_b = sigma ? torch::cat({lam, out.log_b.to(torch::kCPU).clamp(kLogBMin, kLogBMax).exp()}, 1) : lam;
+    const torch::Tensor lf = up(lam_b).squeeze(0).contiguous();  // [1 or 2,H,W]
     pred.depth = DepthImage(W, H);
+    if (sigma) pred.depth_sigma = DepthImage(W, H);
     const float* l = lf.data_ptr<float>();
-    for (size_t i = 0; i < pred.depth.size(); ++i)
-      pred.depth.data()[i] = std::exp(-std::min(-std::log(0.05f), std::max(-std::log(200.f), l[i])));
-    if (impl_->options.uncertainty) pred.depth_sigma = DepthSigma(out.log_b.to(torch::kCPU), pred.depth);
+    const float* bs = sigma ? l + pred.depth.size() : nullptr;
+    const float lo = -std::log(200.f), hi = -std::log(0.05f);
+    ParallelFor(pred.depth.size(), 0, 8192, [&](size_t a, size_t b) {
+      for (size_t i = a; i < b; ++i) {
+        const float d = std::exp(-std::min(hi, std::max(lo, l[i])));
+        pred.depth.data()[i] = d;
+        if (bs) pred.depth_sigma.data()[i] = d * bs[i];  // d > 0 always (lambda is clamped)
+      }
+    });
     pred.net_ms = watch.ElapsedMs();
     pred.post_ms = pred.net_ms - pre_ms - forward_ms;
     return pred;
   }
-  // Depth: correction and outright prediction at full resolution, composed with the full raw.
-  const torch::Tensor head = up(out.depth_head).squeeze(0).to(torch::kCPU).contiguous();  // [2,H,W]
+  // Depth: correction and outright prediction at full resolution, composed with the full raw;
+  // with the uncertainty, b = exp(log b) upsampled in the same call (a third channel: b, not
+  // log b, so the exponentials stay at the working resolution) and sigma = z b in the same pass.
+  const bool sigma = impl_->options.uncertainty;
+  const torch::Tensor head_w =
+      sigma ? torch::cat({out.depth_head, out.log_b.clamp(kLogBMin, kLogBMax).exp()}, 1) : out.depth_head;
+  const torch::Tensor head = up(head_w).squeeze(0).to(torch::kCPU).contiguous();  // [2 or 3,H,W]
   const float* c = head.data_ptr<float>();
   const float* p = c + static_cast<size_t>(H) * W;
+  const float* bs = sigma ? p + static_cast<size_t>(H) * W : nullptr;
   pred.depth = DepthImage(W, H);
+  if (sigma) pred.depth_sigma = DepthImage(W, H);
   const float lo = -std::log(200.f), hi = -std::log(0.05f);
   std::vector<float> fill_full;
   if (cfg.residual && cfg.hole_prior) fill_full = FillLambdaFromDepth(raw_full, float(kLambdaCenter));
-  for (size_t i = 0; i < pred.depth.size(); ++i) {
-    const float z = raw_full.data()[i];
-    float lam;
-    if (!cfg.residual) lam = p[i] + float(kLambdaCenter);
-    else if (ValidDepth(z)) lam = -std::log(z) + c[i];
-    else lam = p[i] + (fill_full.empty() ? float(kLambdaCenter) : fill_full[i]);
-    lam = std::min(hi, std::max(lo, lam));
-    pred.depth.data()[i] = std::exp(-lam);
-  }
-  if (impl_->options.uncertainty) pred.depth_sigma = DepthSigma(out.log_b.to(torch::kCPU), pred.depth);
+  ParallelFor(pred.depth.size(), 0, 8192, [&](size_t a, size_t b) {
+    for (size_t i = a; i < b; ++i) {
+      const float z = raw_full.data()[i];
+      float lam;
+      if (!cfg.residual) lam = p[i] + float(kLambdaCenter);
+      else if (ValidDepth(z)) lam = -std::log(z) + c[i];
+      else lam = p[i] + (fill_full.empty() ? float(kLambdaCenter) : fill_full[i]);
+      lam = std::min(hi, std::max(lo, lam));
+      const float d = std::exp(-lam);
+      pred.depth.data()[i] = d;
+      if (bs) pred.depth_sigma.data()[i] = d * bs[i];  // d > 0 always (lambda is clamped)
+    }
+  });
   pred.net_ms = watch.ElapsedMs();
   pred.post_ms = pred.net_ms - pre_ms - forward_ms;
   return pred;

@@ -42,6 +42,18 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   synth::WriteSyntheticDataset(dir.path(), s);
   const io::Sequence seq = io::Sequence::Open(dir.path() + "/" + s.SequenceName());
   const DepthSemanticsPredictor pred = DepthSemanticsPredictor::Load(model);
+  // The same network with its uncertainty outputs in the standard NCHW layout (the default) and
+  // channels-last: the layout changes nothing but float rounding, and the head's outputs ride
+  // along without changing depth or labels.
+  PredictorOptions nchw_o;
+  nchw_o.channels_last = false;
+  nchw_o.uncertainty = ReadModelFileInfo(model).config.HasUncertainty();
+  PredictorOptions cl_o = nchw_o;
+  cl_o.channels_last = true;
+  const DepthSemanticsPredictor nchw = DepthSemanticsPredictor::Load(model, nchw_o);
+  const DepthSemanticsPredictor cl = DepthSemanticsPredictor::Load(model, cl_o);
+  size_t label_pixels = 0, label_diff = 0;
+  double depth_rel_diff = 0, sigma_rel_diff = 0;
   RawDepthOptions raw;  // the settings the model was trained with
   ASSERT_EQ(raw.ToString(), info.config.stereo_config);
   eval::ConfusionMatrix cm;
@@ -53,6 +65,16 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
       const StereoFrame f = seq.LoadStereo(cam, frame);
       const DepthImage r = ComputeRawDepth(f, raw, "test");
       const Prediction p = pred.Predict(f.left.rgb, r);
+      const Prediction pn = nchw.Predict(f.left.rgb, r), pc = cl.Predict(f.left.rgb, r);
+      for (size_t i = 0; i < p.depth.size(); ++i) {
+        label_pixels += 2;
+        label_diff += (pn.labels.data()[i] != p.labels.data()[i]) + (pc.labels.data()[i] != p.labels.data()[i]);
+        depth_rel_diff = std::max<double>(depth_rel_diff, std::abs(pn.depth.data()[i] - p.depth.data()[i]) / p.depth.data()[i]);
+        depth_rel_diff = std::max<double>(depth_rel_diff, std::abs(pc.depth.data()[i] - p.depth.data()[i]) / p.depth.data()[i]);
+        if (nchw_o.uncertainty)
+          sigma_rel_diff = std::max<double>(sigma_rel_diff, std::abs(pn.depth_sigma.data()[i] - pc.depth_sigma.data()[i]) /
+                                                                pc.depth_sigma.data()[i]);
+      }
       cm.AddImages(f.left.labels, p.labels);
       DepthImage gt = f.left.depth;  // classes 1-8 only
       for (size_t i = 0; i < gt.size(); ++i) {
@@ -79,6 +101,11 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
               "SGBM filled rel %.4f RMS %.3f | on SGBM pixels: refined rel %.4f RMS %.3f, SGBM rel %.4f RMS %.3f\n",
               sc.overall_accuracy, miou, rf.abs_rel, rf.rms_m, rw.abs_rel, rw.rms_m, ro.abs_rel, ro.rms_m, rs.abs_rel,
               rs.rms_m);
+  std::printf("layouts: %zu of %zu labels differ, depth max rel diff %.2e, sigma max rel diff %.2e\n", label_diff,
+              label_pixels, depth_rel_diff, sigma_rel_diff);
+  EXPECT_LE(label_diff, label_pixels / 10000);  // ties broken by float rounding only
+  EXPECT_LT(depth_rel_diff, 1e-3);
+  EXPECT_LT(sigma_rel_diff, 1e-3);
   EXPECT_DOUBLE_EQ(rf.density, 1.0);  // dense
   EXPECT_GT(sc.overall_accuracy, kMinOA);
   EXPECT_GT(miou, kMinMiou);

@@ -48,6 +48,9 @@ std::string MapMetadata(const TsdfMap& map, const IntegratorOptions& io, const M
   e["inputs"] = in.jobs.empty() ? in.inputs : in.jobs.size();
   e["depth"] = in.depth;
   e["labels"] = in.labels;
+  e["uncertainty_weighting"] = UncertaintyWeightingName(in.uncertainty.mode);
+  if (in.uncertainty.NeedsDepthSigma()) e["sigma_ref_m"] = in.uncertainty.sigma_ref;
+  if (in.uncertainty.NeedsStereo()) e["stereo_distance_ref_px"] = in.uncertainty.stereo_distance_ref;
   e["command"] = in.command;
   e["geosem_version"] = in.version;
   e["finished"] = UtcNowIso8601();

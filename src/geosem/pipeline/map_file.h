@@ -31,6 +31,14 @@ struct MapInput {
   std::string command;                    // the command line (or "python: geosem.Mapper")
   std::string version;                    // geosem's version
   size_t inputs = 0;                      // depth maps fused when `jobs` is empty (a caller's loop)
+  // How the observations were weighted by the network's uncertainty (--weighting's second part,
+  // --sigma-ref): recorded in this run's provenance entry, since a continued map may be fused on
+  // by a run that weights otherwise.
+  UncertaintyWeightOptions uncertainty;
+  MapInput& WithUncertainty(const UncertaintyWeightOptions& u) {
+    uncertainty = u;
+    return *this;
+  }
 };
 
 // The metadata JSON of a map written now: the fusion settings, and `previous`'s provenance (the

@@ -140,6 +140,7 @@ std::string PerceptionOptions::ToString() const {
      << " model=" << model << " net_threads=" << net_threads << " flip_average=" << flip_average
      << " full_res_raw=" << full_res_raw;
   if (no_fold_batchnorm) os << " no_fold_batchnorm=1";
+  if (channels_last) os << " channels_last=1";
   if (uncertainty) os << " uncertainty=1";
   if (class_confidence) os << " class_confidence=1";
   if (net_work_width > 0) os << " net_work_size=" << net_work_width << "x" << net_work_height;
@@ -156,7 +157,9 @@ OptionList NetworkOptions(PerceptionOptions* o) {
       .Add("--full-res-raw", "Network depth: add the upsampled correction to the full-resolution raw depth",
            &o->full_res_raw)
       .Add("--no-fold-batchnorm", "Network: keep BatchNorm as separate layers (default: folded into the convolutions at load)",
-           &o->no_fold_batchnorm);
+           &o->no_fold_batchnorm)
+      .Add("--channels-last", "Network: run on channels-last tensors (CPU; faster alone, slower inside the overlapped pipeline: docs/net.md)",
+           &o->channels_last);
   return l;
 }
 
@@ -217,6 +220,7 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
     po.scores = o.labels == LabelSource::kNet && o.fuse_scores;
     po.flip_average = o.flip_average;
     po.fold_batchnorm = !o.no_fold_batchnorm;
+    po.channels_last = o.channels_last;
     po.full_res_raw = o.full_res_raw;
     po.uncertainty = o.uncertainty;
     po.class_confidence = o.class_confidence;

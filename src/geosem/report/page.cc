@@ -453,6 +453,85 @@ std::string FramePanels(const LoadedRun& r, int index, const ReportOptions& o, R
   return h.str();
 }
 
+// The calibration of the network's uncertainty (issue 20; docs/net.md, "How sure the network
+// is"): sparsification curves of each depth uncertainty against its oracle, and the class
+// confidence's reliability diagram, from metrics.json's "uncertainty" (geosem infer
+// --uncertainty [--uncertainty-baselines]) or eval.json's (geosem eval depth on such a folder).
+// Shown only for runs that have them.
+const json* UncertaintyOf(const LoadedRun& r) {
+  for (const std::optional<json>* j : {&r.metrics, &r.eval})
+    if (*j && (*j)->is_object() && (*j)->contains("uncertainty") && (**j)["uncertainty"].is_object())
+      return &(**j)["uncertainty"];
+  return nullptr;
+}
+
+std::string CalibrationSection(const std::vector<LoadedRun>& runs) {
+  const bool multi = runs.size() > 1;
+  auto prefix = [&](const LoadedRun& r) { return multi ? r.name + ": " : std::string(); };
+  std::vector<Series> rel, rms, reli;
+  std::ostringstream notes;
+  for (const LoadedRun& r : runs) {
+    const json* u = UncertaintyOf(r);
+    if (!u) continue;
+    // infer's {"depth": {name: curve}, "semantics": reliability}; eval depth's {name: curve}.
+    const json& depth = u->contains("depth") && (*u)["depth"].is_object() ? (*u)["depth"] : *u;
+    bool oracle_drawn = false;
+    for (const auto& [name, c] : depth.items()) {
+      if (!c.is_object() || !c.contains("rel") || !c.contains("removed")) continue;
+      const std::vector<double> x = Numbers(c["removed"]);
+      Series a{prefix(r) + name, x, Numbers(c["rel"]), {}, false, true};
+      Series b{prefix(r) + name, x, Numbers(c.value("rms_m", json::array())), {}, false, true};
+      rel.push_back(a);
+      rms.push_back(b);
+      if (!oracle_drawn) {  // the oracle (sorted by the true error) is the same for every uncertainty
+        rel.push_back({prefix(r) + "oracle", x, Numbers(c.value("oracle_rel", json::array())), {}, false, true});
+        rms.push_back({prefix(r) + "oracle", x, Numbers(c.value("oracle_rms_m", json::array())), {}, false, true});
+        oracle_drawn = true;
+      }
+      notes << "<li>" << HtmlEscape(prefix(r) + name) << ": AUSE rel "
+            << Fmt("%.5f", c.value("ause_rel", NAN)) << ", RMS " << Fmt("%.4f", c.value("ause_rms_m", NAN)) << " m";
+      if (c.contains("stereo_supported") && c.contains("stereo_holes"))
+        notes << "; mean score where stereo supports the pixel "
+              << Fmt("%.4g", c["stereo_supported"].value("mean_score", NAN)) << ", in stereo holes "
+              << Fmt("%.4g", c["stereo_holes"].value("mean_score", NAN));
+      notes << "</li>";
+    }
+    if (u->contains("semantics") && (*u)["semantics"].is_object() && (*u)["semantics"].contains("bins")) {
+      const json& sm = (*u)["semantics"];
+      Series s{prefix(r) + "class confidence", {}, {}, {}, true, true};
+      for (const json& b : sm["bins"])
+        if (b.value("count", 0) > 0) {
+          s.x.push_back(b.value("mean_confidence", NAN));
+          s.y.push_back(b.value("accuracy", NAN));
+        }
+      reli.push_back(s);
+      notes << "<li>" << HtmlEscape(prefix(r)) << "class confidence: ECE " << Fmt("%.4f", sm.value("ece", NAN))
+            << " (15 bins), MCE " << Fmt("%.4f", sm.value("mce", NAN)) << ", accuracy "
+            << Fmt("%.4f", sm.value("accuracy", NAN)) << ", mean confidence "
+            << Fmt("%.4f", sm.value("mean_confidence", NAN)) << "</li>";
+    }
+  }
+  if (rel.empty() && reli.empty()) return "";
+  std::ostringstream h;
+  h << "<section id=\"calibration\"><h2>How sure the network is: calibration</h2>"
+    << "<p style=\"font-size:12px\">Sparsification: the pixels each uncertainty ranks most uncertain are removed "
+       "first; the closer a curve lies to the oracle (removing by the true error), the better the uncertainty "
+       "ranks its errors (AUSE: the area between them). Reliability: accuracy of the pixels whose class "
+       "confidence falls in each of 15 bins, against the diagonal of perfect calibration.</p>";
+  h << "<div class=\"plots\">";
+  if (!rel.empty())
+    h << SvgChart(rel, {"Sparsification: abs rel of the rest", "fraction of pixels removed", "abs rel", false, 0.0,
+                        std::nullopt})
+      << SvgChart(rms, {"Sparsification: RMS of the rest", "fraction of pixels removed", "RMS (m)", false, 0.0,
+                        std::nullopt});
+  if (!reli.empty()) {
+    reli.push_back({"perfect calibration", {0, 1}, {0, 1}, {}, false, true});
+    h << SvgChart(reli, {"Class confidence reliability", "mean confidence in bin", "accuracy", false, 0.0, 1.0});
+  }
+  h << "</div><ul style=\"font-size:12px\">" << notes.str() << "</ul></section>";
+  return h.str();
+}
+
 std::string PlotsSection(const std::vector<LoadedRun>& runs) {
   std::ostringstream h;
   const bool multi = runs.size() > 1;
@@ -491,6 +570,7 @@ std::string PlotsSection(const std::vector<LoadedRun>& runs) {
       << "</div>";
   }
   h << "</section>";
+  h << CalibrationSection(runs);
   // Fig. 5
   h << "<section id=\"fig5\"><h2>Completeness versus accuracy over clipping range (Fig. 5)</h2>";
   std::vector<Series> f5pct, f5rdms, f5old;

@@ -8,6 +8,7 @@
 #include "geosem/core/fs.h"
 #include "geosem/core/testing.h"
 #include "geosem/eval/mesh_metrics.h"
+#include "geosem/eval/uncertainty_metrics.h"
 #include "geosem/io/ply.h"
 #include "geosem/io/rdms.h"
 #include "geosem/report/images.h"
@@ -251,6 +252,65 @@ TEST(Page, WritesTablesAndSaysWhatIsMissing) {
   EXPECT_TRUE(FileExists(dir / "out2/viewer.js"));
   EXPECT_TRUE(FileExists(dir / "out2/data/run0.js"));
   EXPECT_NE(ReadFileText(dir / "out2/index.html").find("<script src=\"data/run0.js\">"), std::string::npos);
+}
+
+// A folder as `geosem infer --uncertainty --uncertainty-baselines` writes it: metrics.json's
+// "uncertainty" (real curves of a synthetic frame whose error the learned score ranks exactly and
+// the baseline not at all) becomes the calibration section, with each curve's AUSE as computed;
+// a run without it gets no such section.
+TEST(Page, CalibrationPlotsFromInferUncertainty) {
+  testing::TempDir dir("report_calibration");
+  const int W = 64, H = 48;
+  DepthImage gt(W, H), pred(W, H);
+  ImageF learned(W, H), flat(W, H, 0.5f);
+  LabelImage labels(W, H, ClassTable::kGrass);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      gt(x, y) = 2.f + 0.02f * x;
+      const float err = 0.001f * float((x * 7 + y * 13) % 97);
+      pred(x, y) = gt(x, y) + err;
+      learned(x, y) = err / gt(x, y);  // ranks the relative errors exactly: AUSE rel 0 (to the binning)
+    }
+  eval::SparsificationAccumulator a, b;
+  a.Add(pred, learned, gt, labels, "learned");
+  b.Add(pred, flat, gt, labels, "flat");
+  const eval::SparsificationCurve ca = a.Curve(), cb = b.Curve();
+  ASSERT_LT(ca.ause_rel, 1e-4);
+  ASSERT_GT(cb.ause_rel, 10 * ca.ause_rel);
+  eval::ReliabilityAccumulator rel;
+  LabelImage guess(W, H, ClassTable::kGrass);
+  ImageF conf(W, H, 0.9f);
+  for (int x = 0; x < W / 10; ++x)
+    for (int y = 0; y < H; ++y) guess(x, y) = ClassTable::kHedge;  // 10 % wrong at confidence 0.9
+  rel.Add(guess, conf, labels, "reliability");
+  nlohmann::json m;
+  m["uncertainty"]["depth"]["learned"] = ca.Json();
+  m["uncertainty"]["depth"]["flip"] = cb.Json();
+  m["uncertainty"]["semantics"] = rel.Result().Json();
+  const std::string run = dir / "infer";
+  std::filesystem::create_directories(run);
+  const std::string text = m.dump();
+  WriteFileAtomic(run + "/metrics.json", text.data(), text.size());
+  ReportOptions o;
+  o.out = dir / "out";
+  o.quiet = true;
+  const LoadedRun lr = LoadRun({run});
+  ASSERT_TRUE(lr.metrics.has_value());
+  const std::string html = ReadFileText(WriteReport({lr}, o).index_html);
+  for (const char* w : {"id=\"calibration\"", "Sparsification: abs rel of the rest", "Sparsification: RMS of the rest",
+                        "Class confidence reliability", "perfect calibration", ">oracle<", ">learned<", ">flip<"})
+    EXPECT_NE(html.find(w), std::string::npos) << w;
+  char ause[64];
+  std::snprintf(ause, sizeof ause, "flip: AUSE rel %.5f", cb.ause_rel);
+  EXPECT_NE(html.find(ause), std::string::npos) << ause;
+  std::snprintf(ause, sizeof ause, "ECE %.4f", rel.Result().ece);
+  EXPECT_NE(html.find(ause), std::string::npos) << ause;
+
+  const std::string plain = dir / "plain";
+  std::filesystem::create_directories(plain);
+  WriteFileAtomic(plain + "/metrics.json", "{}", 2);
+  o.out = dir / "out_plain";
+  EXPECT_EQ(ReadFileText(WriteReport({LoadRun({plain})}, o).index_html).find("id=\"calibration\""), std::string::npos);
 }
 
 // A folder as `geosem run` writes it (timings.json with stage lists, `median`, per_pair_ms;
