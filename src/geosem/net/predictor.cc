@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
+#include <vector>
 #include <opencv2/imgproc.hpp>
 
 #include "geosem/core/error.h"
@@ -31,6 +33,40 @@ torch::Device ParseDevice(const std::string& name) {
   return torch::Device(name);
 }
 
+
+namespace {
+// Bilinear upsampling of one plane (align_corners = false, borders clamped, as torch's
+// interpolate), evaluated per output pixel inside the caller's loop: the uncertainty's b gets no
+// pass or tensor of its own (a separate interpolate of b cost 2 ms per 640x480 frame here).
+struct BilinearPlane {
+  const float* src = nullptr;
+  int sw = 0;
+  std::vector<int> x0, x1, y0, y1;
+  std::vector<float> lx, ly;
+  BilinearPlane(const float* s, int src_w, int src_h, int W, int H) : src(s), sw(src_w) {
+    auto axis = [](int n_src, int n_dst, std::vector<int>* a, std::vector<int>* b, std::vector<float>* l) {
+      const float scale = float(n_src) / float(n_dst);
+      a->resize(n_dst), b->resize(n_dst), l->resize(n_dst);
+      for (int i = 0; i < n_dst; ++i) {
+        const float p = std::max(0.f, (float(i) + 0.5f) * scale - 0.5f);
+        const int i0 = std::min(int(p), n_src - 1);
+        (*a)[i] = i0;
+        (*b)[i] = std::min(i0 + 1, n_src - 1);
+        (*l)[i] = p - float(i0);
+      }
+    };
+    axis(src_w, W, &x0, &x1, &lx);
+    axis(src_h, H, &y0, &y1, &ly);
+  }
+  float At(int x, int y) const {
+    const float* r0 = src + size_t(y0[y]) * sw;
+    const float* r1 = src + size_t(y1[y]) * sw;
+    const float a = r0[x0[x]] + lx[x] * (r0[x1[x]] - r0[x0[x]]);
+    const float b = r1[x0[x]] + lx[x] * (r1[x1[x]] - r1[x0[x]]);
+    return a + ly[y] * (b - a);
+  }
+};
+}  // namespace
 
 DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options, bool fold) {
   options.Check();
@@ -165,16 +201,19 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     if (impl_->options.scores) {
       const torch::Tensor prob = torch::softmax(logits, 0).permute({1, 2, 0}).contiguous();
       pred.scores = ClassScores(W, H, cfg.num_classes);
-      std::memcpy(pred.scores.data.data(), prob.data_ptr<float>(), pred.scores.data.size() * sizeof(float));
-      if (impl_->options.uncertainty || impl_->options.class_confidence) {
-        pred.class_confidence = ImageF(W, H);
-        const int C = cfg.num_classes;
-        const float* q = pred.scores.data.data();
-        float* cf = pred.class_confidence.data();
-        ParallelFor(pred.class_confidence.size(), 0, 4096, [&](size_t a, size_t b) {
-          for (size_t i = a; i < b; ++i) cf[i] = *std::max_element(q + i * C, q + (i + 1) * C);
-        });
-      }
+      // One pass on all cores: the copy out of the tensor and, when asked for, the confidence as
+      // the largest probability of each pixel.
+      const bool conf = impl_->options.uncertainty || impl_->options.class_confidence;
+      if (conf) pred.class_confidence = ImageF(W, H);
+      const int C = cfg.num_classes;
+      const float* q = prob.data_ptr<float>();
+      float* dst = pred.scores.data.data();
+      float* cf = conf ? pred.class_confidence.data() : nullptr;
+      ParallelFor(size_t(W) * H, 0, 8192, [&](size_t a, size_t b) {
+        std::memcpy(dst + a * C, q + a * C, (b - a) * C * sizeof(float));
+        if (cf)
+          for (size_t i = a; i < b; ++i) cf[i] = *std::max_element(dst + i * C, dst + (i + 1) * C);
+      });
     }
   }
   if (!out.depth_head.defined()) {  // a semantics-only model returns no depth
@@ -185,44 +224,55 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   if (!impl_->options.full_res_raw) {  // ablation: compose at the working resolution, upsample lambda
     const torch::Tensor lam = ComposeLambda(lam_t.unsqueeze(0), mask_t.unsqueeze(0), out.depth_head.to(torch::kCPU),
                                             cfg.residual, fill_t.defined() ? fill_t.unsqueeze(0) : torch::Tensor());
-    // With the uncertainty, b = exp(log b) rides along as a second channel of the one upsampling
-    // (b, not log b: the exponentials stay at the working resolution), sigma = z b in the same pass.
+    // With the uncertainty, b = exp(log b) is upsampled too (b, not log b: the exponentials stay
+    // at the working resolution; a call of its own, so that the depth is bit for bit the same with
+    // and without it) and sigma = z b is computed in the depth's pass.
     const bool sigma = impl_->options.uncertainty;
-    const torch::Tensor lam_b = sigma ? torch::cat({lam, out.log_b.to(torch::kCPU).clamp(kLogBMin, kLogBMax).exp()}, 1) : lam;
-    const torch::Tensor lf = up(lam_b).squeeze(0).contiguous();  // [1 or 2,H,W]
+    const torch::Tensor lf = up(lam).squeeze(0).squeeze(0).contiguous();
+    const torch::Tensor bw =
+        sigma ? out.log_b.to(torch::kCPU).clamp(kLogBMin, kLogBMax).exp().squeeze(0).squeeze(0).contiguous()
+              : torch::Tensor();
     pred.depth = DepthImage(W, H);
     if (sigma) pred.depth_sigma = DepthImage(W, H);
     const float* l = lf.data_ptr<float>();
-    const float* bs = sigma ? l + pred.depth.size() : nullptr;
+    const std::optional<BilinearPlane> bp =
+        sigma ? std::optional<BilinearPlane>(std::in_place, bw.data_ptr<float>(), int(bw.size(1)), int(bw.size(0)), W, H)
+              : std::nullopt;
     const float lo = -std::log(200.f), hi = -std::log(0.05f);
-    ParallelFor(pred.depth.size(), 0, 8192, [&](size_t a, size_t b) {
-      for (size_t i = a; i < b; ++i) {
-        const float d = std::exp(-std::min(hi, std::max(lo, l[i])));
-        pred.depth.data()[i] = d;
-        if (bs) pred.depth_sigma.data()[i] = d * bs[i];  // d > 0 always (lambda is clamped)
-      }
+    ParallelFor(size_t(H), 0, 8, [&](size_t y0, size_t y1) {
+      for (size_t y = y0; y < y1; ++y)
+        for (int x = 0; x < W; ++x) {
+          const size_t i = y * W + x;
+          const float d = std::exp(-std::min(hi, std::max(lo, l[i])));
+          pred.depth.data()[i] = d;
+          if (bp) pred.depth_sigma.data()[i] = d * bp->At(x, int(y));  // d > 0 always (lambda is clamped)
+        }
     });
     pred.net_ms = watch.ElapsedMs();
     pred.post_ms = pred.net_ms - pre_ms - forward_ms;
     return pred;
   }
   // Depth: correction and outright prediction at full resolution, composed with the full raw;
-  // with the uncertainty, b = exp(log b) upsampled in the same call (a third channel: b, not
-  // log b, so the exponentials stay at the working resolution) and sigma = z b in the same pass.
+  // with the uncertainty, b = exp(log b) upsampled too (b, not log b, so the exponentials stay at
+  // the working resolution; its own call, so the depth is the same with and without it) and
+  // sigma = z b in the same pass.
   const bool sigma = impl_->options.uncertainty;
-  const torch::Tensor head_w =
-      sigma ? torch::cat({out.depth_head, out.log_b.clamp(kLogBMin, kLogBMax).exp()}, 1) : out.depth_head;
-  const torch::Tensor head = up(head_w).squeeze(0).to(torch::kCPU).contiguous();  // [2 or 3,H,W]
+  const torch::Tensor head = up(out.depth_head).squeeze(0).to(torch::kCPU).contiguous();  // [2,H,W]
+  const torch::Tensor bw =
+      sigma ? out.log_b.to(torch::kCPU).clamp(kLogBMin, kLogBMax).exp().squeeze(0).squeeze(0).contiguous()
+            : torch::Tensor();
   const float* c = head.data_ptr<float>();
   const float* p = c + static_cast<size_t>(H) * W;
-  const float* bs = sigma ? p + static_cast<size_t>(H) * W : nullptr;
+  const std::optional<BilinearPlane> bp =
+      sigma ? std::optional<BilinearPlane>(std::in_place, bw.data_ptr<float>(), int(bw.size(1)), int(bw.size(0)), W, H)
+            : std::nullopt;
   pred.depth = DepthImage(W, H);
   if (sigma) pred.depth_sigma = DepthImage(W, H);
   const float lo = -std::log(200.f), hi = -std::log(0.05f);
   std::vector<float> fill_full;
   if (cfg.residual && cfg.hole_prior) fill_full = FillLambdaFromDepth(raw_full, float(kLambdaCenter));
-  ParallelFor(pred.depth.size(), 0, 8192, [&](size_t a, size_t b) {
-    for (size_t i = a; i < b; ++i) {
+  ParallelFor(size_t(H), 0, 8, [&](size_t y0, size_t y1) {
+    for (size_t i = y0 * W; i < y1 * W; ++i) {
       const float z = raw_full.data()[i];
       float lam;
       if (!cfg.residual) lam = p[i] + float(kLambdaCenter);
@@ -231,7 +281,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
       lam = std::min(hi, std::max(lo, lam));
       const float d = std::exp(-lam);
       pred.depth.data()[i] = d;
-      if (bs) pred.depth_sigma.data()[i] = d * bs[i];  // d > 0 always (lambda is clamped)
+      if (bp) pred.depth_sigma.data()[i] = d * bp->At(int(i % W), int(i / W));  // d > 0 always (lambda is clamped)
     }
   });
   pred.net_ms = watch.ElapsedMs();

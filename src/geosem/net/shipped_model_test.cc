@@ -105,6 +105,14 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
               label_pixels, depth_rel_diff, sigma_rel_diff);
   EXPECT_LE(label_diff, label_pixels / 10000);  // ties broken by float rounding only
   EXPECT_LT(depth_rel_diff, 1e-3);
+  // The uncertainty outputs change nothing else: NCHW with them is the default without, bit for bit.
+  {
+    const StereoFrame f = seq.LoadStereo(0, seq.frames(0).front());
+    const DepthImage r = ComputeRawDepth(f, raw, "test");
+    const Prediction a = pred.Predict(f.left.rgb, r), b = nchw.Predict(f.left.rgb, r);
+    EXPECT_EQ(a.depth.vec(), b.depth.vec());
+    EXPECT_EQ(a.labels.vec(), b.labels.vec());
+  }
   EXPECT_LT(sigma_rel_diff, 1e-3);
   EXPECT_DOUBLE_EQ(rf.density, 1.0);  // dense
   EXPECT_GT(sc.overall_accuracy, kMinOA);
