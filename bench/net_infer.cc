@@ -12,11 +12,12 @@
 #include <thread>
 #include <vector>
 
-#include "geosem/core/allocator.h"
+#include "geosem/core/timing.h"
 #include "geosem/io/png.h"
 #include "geosem/io/rdms.h"
 #include "geosem/net/model_file.h"
 #include "geosem/net/predictor.h"
+#include "bench_main.h"
 #include "sgemm_reference.h"
 
 namespace {
@@ -158,10 +159,6 @@ BENCHMARK(BM_Layout)->Args({0, 0})->Args({1, 0})->Args({0, 1})->Args({1, 1})->Un
 // ratio, for the forward pass, the post-processing and the whole network time. A third predictor,
 // the head's model asked for no uncertainty outputs, shows what the head alone costs
 // (unc_model_plain_*: the forward skips the head when its outputs are not wanted).
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? NAN : v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-}
 void BM_UncertaintyOverhead(benchmark::State& state) {
   std::string dir = net::DefaultModelPath();
   dir = dir.substr(0, dir.find_last_of('/') + 1);
@@ -203,12 +200,4 @@ BENCHMARK(BM_UncertaintyOverhead)->Iterations(40)->Unit(benchmark::kMillisecond)
 
 }  // namespace
 
-// As geosem's command line does (core/allocator.h): freed frame buffers are reused.
-int main(int argc, char** argv) {
-  geosem::KeepFreedMemory();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+GEOSEM_BENCHMARK_MAIN()

@@ -18,7 +18,7 @@
 #include <string>
 #include <vector>
 
-#include "geosem/core/allocator.h"
+#include "bench_main.h"
 #include "geosem/core/timing.h"
 #include "geosem/io/rdms.h"
 #include "geosem/pipeline/mapper.h"
@@ -107,12 +107,4 @@ BENCHMARK(BM_PipelinePerPair)
 
 }  // namespace
 
-// As geosem's command line does (core/allocator.h): freed frame buffers are reused.
-int main(int argc, char** argv) {
-  geosem::KeepFreedMemory();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+GEOSEM_BENCHMARK_MAIN()
