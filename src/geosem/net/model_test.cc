@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <tuple>
 
 #include "geosem/core/depth_fill.h"
 #include "geosem/core/error.h"
@@ -16,6 +17,7 @@
 #include "geosem/net/model_io.h"
 #include "geosem/net/predictor.h"
 #include "geosem/net/predictor_impl.h"
+#include "geosem/net/resample.h"
 
 namespace geosem::net {
 namespace {
@@ -160,6 +162,27 @@ TEST(Model, ChannelsLastAndHeadSwitchKeepTheOutputs) {
   EXPECT_TRUE(torch::allclose(d.depth_head, b.depth_head));
   net->train();
   EXPECT_TRUE(net->forward(rgb, dep).log_b.defined());
+}
+
+// The predictor's per-pixel bilinear upsampling against torch's interpolate (bilinear,
+// align_corners = false), up by non-integer factors and down, edges included.
+TEST(Resample, BilinearPlaneIsTorchsInterpolate) {
+  torch::manual_seed(9);
+  for (const auto& [sw, sh, dw, dh] : {std::tuple{24, 18, 64, 48}, {240, 180, 640, 480}, {7, 5, 7, 5}, {31, 17, 20, 9}}) {
+    const torch::Tensor src = torch::rand({1, 1, sh, sw});
+    const torch::Tensor ref = torch::nn::functional::interpolate(
+                                  src, torch::nn::functional::InterpolateFuncOptions()
+                                           .size(std::vector<int64_t>{dh, dw})
+                                           .mode(torch::kBilinear)
+                                           .align_corners(false))
+                                  .contiguous();
+    const BilinearPlane bp(src.data_ptr<float>(), sw, sh, dw, dh);
+    double worst = 0;
+    for (int y = 0; y < dh; ++y)
+      for (int x = 0; x < dw; ++x)
+        worst = std::max<double>(worst, std::abs(bp.At(x, y) - ref.data_ptr<float>()[y * dw + x]));
+    EXPECT_LT(worst, 1e-5) << sw << "x" << sh << " -> " << dw << "x" << dh;
+  }
 }
 
 // BatchNorm folded into the convolutions: the same outputs in eval mode, the registered weights

@@ -33,41 +33,6 @@ torch::Device ParseDevice(const std::string& name) {
   return torch::Device(name);
 }
 
-
-namespace {
-// Bilinear upsampling of one plane (align_corners = false, borders clamped, as torch's
-// interpolate), evaluated per output pixel inside the caller's loop: the uncertainty's b gets no
-// pass or tensor of its own (a separate interpolate of b cost 2 ms per 640x480 frame here).
-struct BilinearPlane {
-  const float* src = nullptr;
-  int sw = 0;
-  std::vector<int> x0, x1, y0, y1;
-  std::vector<float> lx, ly;
-  BilinearPlane(const float* s, int src_w, int src_h, int W, int H) : src(s), sw(src_w) {
-    auto axis = [](int n_src, int n_dst, std::vector<int>* a, std::vector<int>* b, std::vector<float>* l) {
-      const float scale = float(n_src) / float(n_dst);
-      a->resize(n_dst), b->resize(n_dst), l->resize(n_dst);
-      for (int i = 0; i < n_dst; ++i) {
-        const float p = std::max(0.f, (float(i) + 0.5f) * scale - 0.5f);
-        const int i0 = std::min(int(p), n_src - 1);
-        (*a)[i] = i0;
-        (*b)[i] = std::min(i0 + 1, n_src - 1);
-        (*l)[i] = p - float(i0);
-      }
-    };
-    axis(src_w, W, &x0, &x1, &lx);
-    axis(src_h, H, &y0, &y1, &ly);
-  }
-  float At(int x, int y) const {
-    const float* r0 = src + size_t(y0[y]) * sw;
-    const float* r1 = src + size_t(y1[y]) * sw;
-    const float a = r0[x0[x]] + lx[x] * (r0[x1[x]] - r0[x0[x]]);
-    const float b = r1[x0[x]] + lx[x] * (r1[x1[x]] - r1[x0[x]]);
-    return a + ly[y] * (b - a);
-  }
-};
-}  // namespace
-
 DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options, bool fold) {
   options.Check();
   GEOSEM_CHECK(!options.uncertainty || net->config().HasUncertainty(),
@@ -224,9 +189,10 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   if (!impl_->options.full_res_raw) {  // ablation: compose at the working resolution, upsample lambda
     const torch::Tensor lam = ComposeLambda(lam_t.unsqueeze(0), mask_t.unsqueeze(0), out.depth_head.to(torch::kCPU),
                                             cfg.residual, fill_t.defined() ? fill_t.unsqueeze(0) : torch::Tensor());
-    // With the uncertainty, b = exp(log b) is upsampled too (b, not log b: the exponentials stay
-    // at the working resolution; a call of its own, so that the depth is bit for bit the same with
-    // and without it) and sigma = z b is computed in the depth's pass.
+    // With the uncertainty, b = exp(log b) (b, not log b: the exponentials stay at the working
+    // resolution) is interpolated per pixel in the depth's pass (BilinearPlane: no upsampling
+    // call or tensor of its own, and the depth bit for bit the same with and without it), and
+    // sigma = z b.
     const bool sigma = impl_->options.uncertainty;
     const torch::Tensor lf = up(lam).squeeze(0).squeeze(0).contiguous();
     const torch::Tensor bw =
@@ -253,9 +219,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     return pred;
   }
   // Depth: correction and outright prediction at full resolution, composed with the full raw;
-  // with the uncertainty, b = exp(log b) upsampled too (b, not log b, so the exponentials stay at
-  // the working resolution; its own call, so the depth is the same with and without it) and
-  // sigma = z b in the same pass.
+  // with the uncertainty, sigma = z b in the same pass (b interpolated per pixel, as above).
   const bool sigma = impl_->options.uncertainty;
   const torch::Tensor head = up(out.depth_head).squeeze(0).to(torch::kCPU).contiguous();  // [2,H,W]
   const torch::Tensor bw =

@@ -1,5 +1,6 @@
 #include "geosem/net/resample.h"
 
+#include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
@@ -98,6 +99,22 @@ std::vector<float> FillLambdaFromDepth(const DepthImage& depth, float center) {
     out[i] = ValidDepth(z) ? -std::log(z) : center;
   }
   return out;
+}
+
+BilinearPlane::BilinearPlane(const float* src, int src_w, int src_h, int dst_w, int dst_h) : src_(src), src_w_(src_w) {
+  auto axis = [](int n_src, int n_dst, std::vector<int>* a, std::vector<int>* b, std::vector<float>* l) {
+    const float scale = float(n_src) / float(n_dst);
+    a->resize(n_dst), b->resize(n_dst), l->resize(n_dst);
+    for (int i = 0; i < n_dst; ++i) {
+      const float p = std::max(0.f, (float(i) + 0.5f) * scale - 0.5f);
+      const int i0 = std::min(int(p), n_src - 1);
+      (*a)[i] = i0;
+      (*b)[i] = std::min(i0 + 1, n_src - 1);
+      (*l)[i] = p - float(i0);
+    }
+  };
+  axis(src_w, dst_w, &x0_, &x1_, &lx_);
+  axis(src_h, dst_h, &y0_, &y1_, &ly_);
 }
 
 }  // namespace geosem::net

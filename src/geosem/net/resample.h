@@ -35,4 +35,27 @@ cv::Mat FillLambda(const cv::Mat& lambda, const cv::Mat& mask, float center);
 // The same for a full-resolution depth map: lambda_fill per pixel (dense).
 std::vector<float> FillLambdaFromDepth(const DepthImage& depth, float center);
 
+// Bilinear upsampling of one plane as torch's interpolate does it (align_corners = false: source
+// coordinate (dst + 0.5) * src / dst - 0.5, clamped at 0 and at the last row / column),
+// evaluated per output pixel inside a caller's loop, so that an upsampled plane needs no pass or
+// buffer of its own (the predictor's uncertainty: a separate interpolate of b cost 2 ms per
+// 640x480 frame). `src` (src_w x src_h, row-major) must outlive it.
+class BilinearPlane {
+ public:
+  BilinearPlane(const float* src, int src_w, int src_h, int dst_w, int dst_h);
+  float At(int x, int y) const {
+    const float* r0 = src_ + size_t(y0_[y]) * src_w_;
+    const float* r1 = src_ + size_t(y1_[y]) * src_w_;
+    const float a = r0[x0_[x]] + lx_[x] * (r0[x1_[x]] - r0[x0_[x]]);
+    const float b = r1[x0_[x]] + lx_[x] * (r1[x1_[x]] - r1[x0_[x]]);
+    return a + ly_[y] * (b - a);
+  }
+
+ private:
+  const float* src_;
+  int src_w_;
+  std::vector<int> x0_, x1_, y0_, y1_;
+  std::vector<float> lx_, ly_;
+};
+
 }  // namespace geosem::net
