@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <sstream>
+#include <string>
 
 #include "geosem/core/allocator.h"
 #include "command.h"
@@ -54,15 +55,25 @@ std::string TerminalSafe(const std::string& s) {
 
 int main(int argc, char** argv) {
 #ifdef GEOSEM_HAVE_TORCH
-  // LibTorch's OpenMP threads spin-wait between parallel regions by default. When the cores are
-  // shared with other work (a robot's other processes, a build), a 2-thread forward pass then
-  // takes 5x longer (measured here: 2.75 s instead of 0.55 s per frame with two compilers
-  // running); passive waiting removes that at no measurable cost on idle cores. libgomp reads
-  // OMP_WAIT_POLICY when it is loaded, before main, so geosem sets it and re-executes itself once.
-  // A user's own OMP_WAIT_POLICY is respected.
-  if (std::getenv("OMP_WAIT_POLICY") == nullptr) {
-    setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
-    execv("/proc/self/exe", argv);  // returns only on failure: go on with the default policy
+  // LibTorch's OpenMP threads wait between parallel regions, and how they wait is decided per
+  // command from what runs beside the network (docs/pipeline.md, "Threads"; libgomp reads its
+  // environment when it is loaded, before main, so geosem sets it and re-executes itself once; a
+  // user's own OMP_WAIT_POLICY or GOMP_SPINCOUNT is respected):
+  //  - the overlapped pipeline (geosem run's default), and every other command: passive waiting.
+  //    Stereo runs on TBB beside the network there, and spinning threads steal its cores:
+  //    110 ms per pair passive against 145-152 ms spinning on 2 cores. Shared cores (a robot's
+  //    other processes, a build) make spinning far worse (2.75 s instead of 0.55 s per frame
+  //    measured with two compilers running).
+  //  - the network alone in turn (geosem infer, geosem run --no-overlap): a short bounded spin
+  //    (GOMP_SPINCOUNT=20000, about 0.1 ms) between the forward pass's parallel regions, then
+  //    sleep: 51-56 ms per frame against 69-74 ms passive on idle cores, +29 % with both cores
+  //    taken by other work (204 against 158 ms), where unbounded spinning doubles it (327 ms).
+  if (std::getenv("OMP_WAIT_POLICY") == nullptr && std::getenv("GOMP_SPINCOUNT") == nullptr) {
+    bool network_alone = argc > 1 && std::string(argv[1]) == "infer";
+    for (int i = 1; i < argc; ++i) network_alone |= std::string(argv[i]) == "--no-overlap";
+    if (network_alone) setenv("GOMP_SPINCOUNT", "20000", 1);
+    else setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+    execv("/proc/self/exe", argv);  // returns only on failure: go on with libgomp's defaults
   }
 #endif
   geosem::KeepFreedMemory();  // reuse freed frame buffers instead of faulting them in again (core/allocator.h)
