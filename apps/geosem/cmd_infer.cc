@@ -65,6 +65,7 @@ struct InferArgs {
   bool quiet = false;
   bool skip_bad_frames = false;  // a camera or frame with missing images is skipped (named), not an error
   int ndisp = 64;
+
   std::string work_size;
   bool overwrite = false;
 };
@@ -89,6 +90,7 @@ int RunInfer(const InferArgs& a) {
   po.uncertainty = a.uncertainty;
   po.network_input = a.depth_input;
   po.network_disparities = a.ndisp;
+
   if (!a.work_size.empty()) cli::ParseSize(a.work_size, "--work-size", &po.net_work_width, &po.net_work_height);
   pipeline::Perception perception(po, {});
   const bool no_stereo = perception.network_input_none();
@@ -203,6 +205,7 @@ int RunInfer(const InferArgs& a) {
     m["fold_batchnorm"] = !a.net.no_fold_batchnorm;
     m["channels_last"] = a.net.channels_last;
     m["raw_method"] = no_stereo ? std::string("none") : raw.method;
+    if (!no_stereo) m["raw_stereo_config"] = raw.ToString();  // every setting of the raw depth (mode, colour)
     if (a.uncertainty || a.uncertainty_baselines) {
       nlohmann::json u;
       auto put = [&](const char* name, const eval::SparsificationAccumulator& acc) {

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <condition_variable>
+#include <cstdio>
 #include <exception>
 #include <functional>
 #include <mutex>
@@ -141,6 +142,7 @@ std::string PerceptionOptions::ToString() const {
      << " full_res_raw=" << full_res_raw;
   if (no_fold_batchnorm) os << " no_fold_batchnorm=1";
   if (channels_last) os << " channels_last=1";
+  if (network_sgbm_mode != "sgbm" || network_gray) os << " sgbm_mode=" << network_sgbm_mode << " gray=" << network_gray;
   if (uncertainty) os << " uncertainty=1";
   if (class_confidence) os << " class_confidence=1";
   if (net_work_width > 0) os << " net_work_size=" << net_work_width << "x" << net_work_height;
@@ -159,7 +161,11 @@ OptionList NetworkOptions(PerceptionOptions* o) {
       .Add("--no-fold-batchnorm", "Network: keep BatchNorm as separate layers (default: folded into the convolutions at load)",
            &o->no_fold_batchnorm)
       .Add("--channels-last", "Network: run on channels-last tensors (CPU; faster alone, slower inside the overlapped pipeline: docs/net.md)",
-           &o->channels_last);
+           &o->channels_last)
+      .Add("--sgbm-mode", "Network input: SGBM variant sgbm (the shipped model's), hh, 3way or hh4 (docs/stereo.md)",
+           &o->network_sgbm_mode)
+      .Add("--gray", "Network input: SGBM matches gray images instead of colour (the shipped model was trained on colour)",
+           &o->network_gray);
   return l;
 }
 
@@ -242,6 +248,8 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
                    " model needs a raw depth input");
       if (impl_->net_input_none) raw.method = "sgbm";  // unused: the model takes no depth
       raw.num_disparities = o.network_disparities;
+      raw.sgbm_mode = o.network_sgbm_mode;
+      raw.gray = o.network_gray;
       raw.Check();
       impl_->net_raw = raw;
       return;
@@ -263,6 +271,13 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
     GEOSEM_CHECK(cfg.stereo_config.empty() || raw.ToString() == cfg.stereo_config, impl_->model_path,
                  ": the model's stereo settings (", cfg.stereo_config, ") differ from this build's (", raw.ToString(),
                  ")");
+    // The SGBM variant and input the user chose (an ablation: the model keeps its weights).
+    raw.sgbm_mode = o.network_sgbm_mode;
+    raw.gray = o.network_gray;
+    raw.Check();
+    if (!cfg.stereo_config.empty() && raw.ToString() != cfg.stereo_config)
+      std::fprintf(stderr, "warning: the network's raw depth '%s' differs from what %s was trained on ('%s')\n",
+                   raw.ToString().c_str(), impl_->model_path.c_str(), cfg.stereo_config.c_str());
     impl_->net_raw = raw;
 #else
     Fail("--depth/--labels net: this geosem was built without LibTorch (GEOSEM_WITH_TORCH=OFF); use --depth "

@@ -10,6 +10,7 @@ void RawDepthOptions::Check() const {
   GEOSEM_CHECK(method == "sgbm" || method == "elas" || method == "gt", "raw depth method must be sgbm, elas or gt, got '",
                method, "'");
   GEOSEM_CHECK(num_disparities > 0, "raw depth num_disparities must be > 0, got ", num_disparities);
+  SgbmModeFromName(sgbm_mode);  // --sgbm-mode: an unknown name is an error naming the known ones
   GEOSEM_CHECK(min_depth_m >= 0 && max_depth_m > min_depth_m, "raw depth range must satisfy 0 <= min < max, got ",
                min_depth_m, "..", max_depth_m);
 }
@@ -17,6 +18,8 @@ void RawDepthOptions::Check() const {
 MatcherConfig RawDepthOptions::Matcher() const {
   MatcherConfig c;
   c.num_disparities = num_disparities;
+  c.sgbm.mode = SgbmModeFromName(sgbm_mode);
+  c.sgbm.use_color = !gray;
   c.Check();
   return c;
 }

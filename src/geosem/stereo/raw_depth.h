@@ -19,6 +19,10 @@ struct RawDepthOptions {
   int num_disparities = 64;      // disparities searched (0.5 m at the 3 cm, fx 457 rig is 27 px)
   double min_depth_m = 0.3;      // stereo depths below become invalid
   double max_depth_m = 40.0;     // stereo depths above become invalid (sub-pixel disparities)
+  // SGBM's variant and input (the shipped model was trained on sgbm, colour; geosem infer
+  // --sgbm-mode / --gray measure the others through the network: docs/stereo.md).
+  std::string sgbm_mode = "sgbm";  // sgbm | hh | 3way | hh4
+  bool gray = false;
 
   void Check() const;            // throws geosem::Error naming the bad field
   std::string ToString() const;  // every setting that changes the result (the cache key)
