@@ -20,7 +20,6 @@ the same run.
     PYTHONPATH=build/python python3 bench/pytorch_side_by_side.py [--model models/multitask_sgbm.pt] [--reps 30]
 """
 import argparse
-import ctypes
 import json
 import pathlib
 import platform
@@ -173,9 +172,7 @@ def main():
                          "core/allocator.h; applied to the whole process, so to both sides)")
     a = ap.parse_args()
     if not a.malloc_default:
-        libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt(-3, 32 * 1024 * 1024)  # M_MMAP_THRESHOLD
-        libc.mallopt(-1, 1 << 30)           # M_TRIM_THRESHOLD
+        geosem.keep_freed_memory()
     torch.set_num_threads(2)
     torch.set_flush_denormal(True)
     info = json.loads(subprocess.run([str(REPO / "build" / "geosem"), "model-info", "--model", a.model],

@@ -27,6 +27,7 @@ from ._geosem import (  # noqa: F401
     class_colors,
     class_names,
     eval_mesh,
+    keep_freed_memory,
     read_dmap,
     read_ply,
     stereo,
@@ -37,8 +38,8 @@ from ._geosem import (  # noqa: F401
 Error.__doc__ = "Invalid input or configuration: the CLI's one-line message, naming the file or setting."
 
 __all__ = [
-    "Error", "Frame", "Mapper", "Pipeline", "Sequence", "class_colors", "class_names", "eval_mesh", "read_dmap",
-    "read_ply", "stereo", "write_dmap", "write_ply", "HAVE_NETWORK", "__version__",
+    "Error", "Frame", "Mapper", "Pipeline", "Sequence", "class_colors", "class_names", "eval_mesh",
+    "keep_freed_memory", "read_dmap", "read_ply", "stereo", "write_dmap", "write_ply", "HAVE_NETWORK", "__version__",
 ]
 
 if HAVE_NETWORK:

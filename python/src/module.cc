@@ -2,6 +2,7 @@
 // The same library as the CLI, no second implementation: docs/python.md.
 #include <pybind11/pybind11.h>
 
+#include "geosem/core/allocator.h"
 #include "bindings.h"
 #include "geosem/core/error.h"
 
@@ -18,6 +19,12 @@ PYBIND11_MODULE(_geosem, m) {
       PyErr_SetString(error.ptr(), e.what());
     }
   });
+  m.def("keep_freed_memory", &geosem::KeepFreedMemory,
+        R"(Makes this process keep the memory it frees for its next allocations (glibc: mmap threshold
+32 MiB, no trimming), as the geosem command does (core/allocator.h). A frame's buffers are then
+reused instead of page-faulted in again: with two networks alternating in one process a call
+measured 41-50 ms instead of 105-131 ms (docs/net.md). Process-wide; call once at start.
+Returns True when it took effect.)");
   geosem::python::BindIo(m);
   geosem::python::BindPerception(m);
   geosem::python::BindMapping(m);

@@ -222,3 +222,17 @@ def test_one_mapper_from_two_threads_is_serialised(seq):
     a, b = shared.info(), one.info()
     assert a["blocks"] == b["blocks"]  # the same voxels are touched, whatever the order
     assert abs(a["voxels_observed"] - b["voxels_observed"]) <= 0.001 * b["voxels_observed"]
+
+
+def test_keep_freed_memory_takes_effect_and_changes_no_result(frame):
+    """The allocator setting is process-wide and only about speed: the same map before and after."""
+    import platform
+
+    def crc():
+        m = geosem.Mapper(min_weight=1)
+        m.integrate(frame.depth, frame.K, frame.cam_from_world, labels=frame.labels)
+        return m.info()["voxel_data_crc32"]
+
+    before = crc()
+    assert geosem.keep_freed_memory() == (platform.libc_ver()[0] == "glibc")
+    assert crc() == before
