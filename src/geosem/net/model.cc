@@ -209,7 +209,8 @@ std::vector<std::pair<std::string, std::vector<std::string>>> MultiTaskNetImpl::
 NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& depth_in) {
   torch::Tensor rgb = rgb_in, depth = depth_in;
   const auto [h, w] = PadInputs(&rgb, &depth, 16, true);  // four poolings
-  if (channels_last_) {  // the layout propagates through every layer, the concatenations included
+  const bool channels_last = channels_last_ && !is_training();  // an inference switch, like the head's
+  if (channels_last) {  // the layout propagates through every layer, the concatenations included
     rgb = rgb.contiguous(at::MemoryFormat::ChannelsLast);
     depth = depth.contiguous(at::MemoryFormat::ChannelsLast);
   }
@@ -232,7 +233,7 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
   out.depth_head = Conv(*depth_head_, depth_features);
   if (uncertainty_outputs()) {
     torch::Tensor hidden;
-    if (is_training() || tl_macs || channels_last_) {
+    if (is_training() || tl_macs || channels_last) {
       const torch::Tensor x = torch::cat({depth_features, sem_features, depth_padded, out.depth_head}, 1);
       hidden = Conv(*unc_conv_, x);
     } else {
@@ -251,7 +252,7 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
     }
     out.log_b = Conv(*unc_out_, torch::relu_(hidden)).clamp(kLogBMin, kLogBMax);
   }
-  if (channels_last_) {
+  if (channels_last) {
     out.logits = out.logits.contiguous();
     out.depth_head = out.depth_head.contiguous();
     if (out.log_b.defined()) out.log_b = out.log_b.contiguous();

@@ -103,8 +103,8 @@ class NetImpl : public torch::nn::Module {
   bool uncertainty_outputs() const { return config_.HasUncertainty() && (uncertainty_outputs_ || is_training()); }
   // Whether forward() runs its convolutions on channels-last (NHWC) tensors: oneDNN's fast path
   // for this network's narrow full-resolution layers (docs/net.md, "Speed"; the multitask arch;
-  // outputs come back in the standard layout either way). Off by default; the predictor turns it
-  // on (PredictorOptions::channels_last).
+  // outputs come back in the standard layout either way). Off by default and never in training
+  // mode; the predictor turns it on (PredictorOptions::channels_last).
   void set_channels_last(bool on) { channels_last_ = on; }
   bool channels_last() const { return channels_last_; }
 

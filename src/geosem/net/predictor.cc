@@ -186,25 +186,26 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     pred.post_ms = pred.net_ms - pre_ms - forward_ms;
     return pred;
   }
+  // With the uncertainty, b = exp(log b) (b, not log b: the exponentials stay at the working
+  // resolution) is interpolated per pixel in the depth's pass below (BilinearPlane: no upsampling
+  // call or tensor of its own, and the depth bit for bit the same with and without it), and
+  // sigma = z b there.
+  const bool sigma = impl_->options.uncertainty;
+  const torch::Tensor b_work =
+      sigma ? out.log_b.to(torch::kCPU).clamp(kLogBMin, kLogBMax).exp().squeeze(0).squeeze(0).contiguous()
+            : torch::Tensor();
+  const std::optional<BilinearPlane> bp =
+      sigma ? std::optional<BilinearPlane>(std::in_place, b_work.data_ptr<float>(), int(b_work.size(1)),
+                                           int(b_work.size(0)), W, H)
+            : std::nullopt;
+  if (sigma) pred.depth_sigma = DepthImage(W, H);
+  const float lo = -std::log(200.f), hi = -std::log(0.05f);  // lambda's clamp: 0.05 .. 200 m
   if (!impl_->options.full_res_raw) {  // ablation: compose at the working resolution, upsample lambda
     const torch::Tensor lam = ComposeLambda(lam_t.unsqueeze(0), mask_t.unsqueeze(0), out.depth_head.to(torch::kCPU),
                                             cfg.residual, fill_t.defined() ? fill_t.unsqueeze(0) : torch::Tensor());
-    // With the uncertainty, b = exp(log b) (b, not log b: the exponentials stay at the working
-    // resolution) is interpolated per pixel in the depth's pass (BilinearPlane: no upsampling
-    // call or tensor of its own, and the depth bit for bit the same with and without it), and
-    // sigma = z b.
-    const bool sigma = impl_->options.uncertainty;
     const torch::Tensor lf = up(lam).squeeze(0).squeeze(0).contiguous();
-    const torch::Tensor bw =
-        sigma ? out.log_b.to(torch::kCPU).clamp(kLogBMin, kLogBMax).exp().squeeze(0).squeeze(0).contiguous()
-              : torch::Tensor();
     pred.depth = DepthImage(W, H);
-    if (sigma) pred.depth_sigma = DepthImage(W, H);
     const float* l = lf.data_ptr<float>();
-    const std::optional<BilinearPlane> bp =
-        sigma ? std::optional<BilinearPlane>(std::in_place, bw.data_ptr<float>(), int(bw.size(1)), int(bw.size(0)), W, H)
-              : std::nullopt;
-    const float lo = -std::log(200.f), hi = -std::log(0.05f);
     ParallelFor(size_t(H), 0, 8, [&](size_t y0, size_t y1) {
       for (size_t y = y0; y < y1; ++y)
         for (int x = 0; x < W; ++x) {
@@ -218,35 +219,27 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
     pred.post_ms = pred.net_ms - pre_ms - forward_ms;
     return pred;
   }
-  // Depth: correction and outright prediction at full resolution, composed with the full raw;
-  // with the uncertainty, sigma = z b in the same pass (b interpolated per pixel, as above).
-  const bool sigma = impl_->options.uncertainty;
+  // Depth: correction and outright prediction at full resolution, composed with the full raw.
   const torch::Tensor head = up(out.depth_head).squeeze(0).to(torch::kCPU).contiguous();  // [2,H,W]
-  const torch::Tensor bw =
-      sigma ? out.log_b.to(torch::kCPU).clamp(kLogBMin, kLogBMax).exp().squeeze(0).squeeze(0).contiguous()
-            : torch::Tensor();
   const float* c = head.data_ptr<float>();
   const float* p = c + static_cast<size_t>(H) * W;
-  const std::optional<BilinearPlane> bp =
-      sigma ? std::optional<BilinearPlane>(std::in_place, bw.data_ptr<float>(), int(bw.size(1)), int(bw.size(0)), W, H)
-            : std::nullopt;
   pred.depth = DepthImage(W, H);
-  if (sigma) pred.depth_sigma = DepthImage(W, H);
-  const float lo = -std::log(200.f), hi = -std::log(0.05f);
   std::vector<float> fill_full;
   if (cfg.residual && cfg.hole_prior) fill_full = FillLambdaFromDepth(raw_full, float(kLambdaCenter));
   ParallelFor(size_t(H), 0, 8, [&](size_t y0, size_t y1) {
-    for (size_t i = y0 * W; i < y1 * W; ++i) {
-      const float z = raw_full.data()[i];
-      float lam;
-      if (!cfg.residual) lam = p[i] + float(kLambdaCenter);
-      else if (ValidDepth(z)) lam = -std::log(z) + c[i];
-      else lam = p[i] + (fill_full.empty() ? float(kLambdaCenter) : fill_full[i]);
-      lam = std::min(hi, std::max(lo, lam));
-      const float d = std::exp(-lam);
-      pred.depth.data()[i] = d;
-      if (bp) pred.depth_sigma.data()[i] = d * bp->At(int(i % W), int(i / W));  // d > 0 always (lambda is clamped)
-    }
+    for (size_t y = y0; y < y1; ++y)
+      for (int x = 0; x < W; ++x) {
+        const size_t i = y * W + x;
+        const float z = raw_full.data()[i];
+        float lam;
+        if (!cfg.residual) lam = p[i] + float(kLambdaCenter);
+        else if (ValidDepth(z)) lam = -std::log(z) + c[i];
+        else lam = p[i] + (fill_full.empty() ? float(kLambdaCenter) : fill_full[i]);
+        lam = std::min(hi, std::max(lo, lam));
+        const float d = std::exp(-lam);
+        pred.depth.data()[i] = d;
+        if (bp) pred.depth_sigma.data()[i] = d * bp->At(x, int(y));  // d > 0 always (lambda is clamped)
+      }
   });
   pred.net_ms = watch.ElapsedMs();
   pred.post_ms = pred.net_ms - pre_ms - forward_ms;

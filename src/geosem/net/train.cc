@@ -753,8 +753,6 @@ TrainResult Train(const TrainOptions& o) {
       po.device = o.device;
       const DepthSemanticsPredictor pred = MakePredictor(net, po);
       const ValidationResult v = o.validate(pred, val_frames);
-      net->set_uncertainty_outputs(true);  // the predictor shares the network: give the head back,
-      net->set_channels_last(false);       // and training its layout
       train_mode();
       h["val"] = nlohmann::json::parse(v.json);
       h["val_score"] = v.score;
