@@ -180,10 +180,17 @@ def main():
     cfg = info["config"]
     w, h = cfg["work_width"], cfg["work_height"]
     net = load_weights(MultiTask(cfg["width"], cfg["num_classes"]), a.model).eval()
+    # PyTorch on channels-last tensors too (not the paper's code, which runs NCHW; what a user who
+    # knows PyTorch's fast CPU layout would write), so geosem's default layout is compared with
+    # PyTorch's in both.
+    net_cl = load_weights(MultiTask(cfg["width"], cfg["num_classes"]), a.model).eval().to(memory_format=torch.channels_last)
+    cl = lambda t: t.contiguous(memory_format=torch.channels_last)
     with torch.no_grad():
         r0, d0 = to_tensors(frames(1, w, h)[0])
         frozen = torch.jit.freeze(torch.jit.trace(net, (r0, d0)).eval())
-    pred = geosem.Predictor(model=a.model, threads=2, work_size=(w, h))
+        frozen_cl = torch.jit.freeze(torch.jit.trace(net_cl, (cl(r0), cl(d0))).eval())
+    pred = geosem.Predictor(model=a.model, threads=2, work_size=(w, h))  # default: channels-last
+    pred_nchw = geosem.Predictor(model=a.model, threads=2, work_size=(w, h), channels_last=False)
     zero = np.zeros((h, w), np.float32)
 
     # Same numbers: probabilities and depth of geosem against softmax(logits) and the composed depth.
@@ -194,8 +201,8 @@ def main():
         for img in imgs:
             depth_g, probs_g = pred.predict(img, zero)
             rgb, dep = to_tensors(img)
-            for m in (net, frozen):
-                logits, head = m(rgb, dep)
+            for m, x in ((net, (rgb, dep)), (frozen, (rgb, dep)), (net_cl, (cl(rgb), cl(dep))), (frozen_cl, (cl(rgb), cl(dep)))):
+                logits, head = m(*x)
                 p = torch.softmax(logits[0, :, :h, :w], 0).permute(1, 2, 0).numpy()
                 lam = (head[0, 1, :h, :w] + LAMBDA_CENTER).clamp(-np.log(200.0), -np.log(0.05))
                 z = torch.exp(-lam).numpy()
@@ -204,37 +211,45 @@ def main():
                 agree += int((p.argmax(2) == probs_g.argmax(2)).sum())
                 total += p.shape[0] * p.shape[1]
     print(f"same outputs: max |dp| {worst_p:.2e}, max depth rel diff {worst_d:.2e}, argmax agreement "
-          f"{agree / total:.5f} ({len(imgs)} frames, eager and frozen)")
+          f"{agree / total:.5f} ({len(imgs)} frames, eager and frozen, NCHW and channels-last)")
 
     # Timing, alternating.
     imgs = frames(a.reps, w, h)
     tens = [to_tensors(i) for i in imgs]
-    t_geo, t_eager, t_frozen = [], [], []
+    tens_cl = [(cl(r), cl(d)) for r, d in tens]
+    runs = {"geosem": lambda k: pred.predict(imgs[k], zero),
+            "geosem_nchw": lambda k: pred_nchw.predict(imgs[k], zero),
+            "eager": lambda k: net(*tens[k]),
+            "frozen": lambda k: frozen(*tens[k]),
+            "eager_cl": lambda k: net_cl(*tens_cl[k]),
+            "frozen_cl": lambda k: frozen_cl(*tens_cl[k])}
+    times = {name: [] for name in runs}
     with torch.no_grad():
         for _ in range(3):  # warm-up
-            pred.predict(imgs[0], zero), net(*tens[0]), frozen(*tens[0])
-        for img, (rgb, dep) in zip(imgs, tens):
-            t = time.perf_counter()
-            pred.predict(img, zero)
-            t_geo.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            net(rgb, dep)
-            t_eager.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            frozen(rgb, dep)
-            t_frozen.append(time.perf_counter() - t)
-    med = {k: 1000 * statistics.median(v) for k, v in (("geosem", t_geo), ("eager", t_eager), ("frozen", t_frozen))}
+            for f in runs.values():
+                f(0)
+        for k in range(len(imgs)):
+            for name, f in runs.items():
+                t = time.perf_counter()
+                f(k)
+                times[name].append(time.perf_counter() - t)
+    med = {k: 1000 * statistics.median(v) for k, v in times.items()}
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.processor())
     sg = sgemm_gflops()
     res = {"cpu": cpu, "malloc": "glibc default" if a.malloc_default else "freed memory kept (both sides)", "sgemm_gflops_numpy": sg, "work_size": [w, h], "frames": a.reps, "torch": torch.__version__,
            "median_ms": med, "eager_over_geosem": med["eager"] / med["geosem"],
-           "frozen_over_geosem": med["frozen"] / med["geosem"], "max_abs_prob_diff": worst_p,
+           "frozen_over_geosem": med["frozen"] / med["geosem"],
+           "eager_cl_over_geosem": med["eager_cl"] / med["geosem"],
+           "frozen_cl_over_geosem": med["frozen_cl"] / med["geosem"],
+           "geosem_nchw_over_geosem": med["geosem_nchw"] / med["geosem"], "max_abs_prob_diff": worst_p,
            "max_depth_rel_diff": worst_d}
     print(f"{cpu}, NumPy SGEMM {sg:.0f} GFLOP/s (same run); {a.reps} frames of {w}x{h}, 2 threads, alternating, "
           f"allocator: {res['malloc']}:")
-    print(f"  geosem predict (whole call) {med['geosem']:.1f} ms | PyTorch {torch.__version__} forward only: eager "
-          f"{med['eager']:.1f} ms ({res['eager_over_geosem']:.2f}x geosem), jit.freeze {med['frozen']:.1f} ms "
-          f"({res['frozen_over_geosem']:.2f}x)")
+    print(f"  geosem predict (whole call) {med['geosem']:.1f} ms (NCHW: {med['geosem_nchw']:.1f} ms) | PyTorch "
+          f"{torch.__version__} forward only, NCHW (the paper's): eager {med['eager']:.1f} ms "
+          f"({res['eager_over_geosem']:.2f}x geosem), jit.freeze {med['frozen']:.1f} ms ({res['frozen_over_geosem']:.2f}x); "
+          f"channels-last: eager {med['eager_cl']:.1f} ms ({res['eager_cl_over_geosem']:.2f}x), "
+          f"jit.freeze {med['frozen_cl']:.1f} ms ({res['frozen_cl_over_geosem']:.2f}x)")
     if a.json:
         pathlib.Path(a.json).write_text(json.dumps(res, indent=2) + "\n")
 

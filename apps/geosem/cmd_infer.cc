@@ -203,7 +203,7 @@ int RunInfer(const InferArgs& a) {
     m["full_res_raw"] = a.net.full_res_raw;
     m["flip_average"] = a.net.flip_average;
     m["fold_batchnorm"] = !a.net.no_fold_batchnorm;
-    m["channels_last"] = a.net.channels_last;
+    m["channels_last"] = !a.net.no_channels_last;
     m["raw_method"] = no_stereo ? std::string("none") : raw.method;
     if (!no_stereo) m["raw_stereo_config"] = raw.ToString();  // every setting of the raw depth (mode, colour)
     if (a.uncertainty || a.uncertainty_baselines) {

@@ -83,15 +83,18 @@ The GIL is released while it runs.)");
   py::class_<net::DepthSemanticsPredictor, std::shared_ptr<net::DepthSemanticsPredictor>>(
       m, "Predictor", R"(The multi-task network: RGB + raw stereo depth -> refined depth + class probabilities.
 
-Predictor(model=None, device="cpu", threads=0, flip_average=False, work_size=None, uncertainty=False): model is a
+Predictor(model=None, device="cpu", threads=0, flip_average=False, work_size=None, uncertainty=False,
+channels_last=True): model is a
 geosem model file (None: the shipped models/multitask_sgbm_unc.pt, or $GEOSEM_MODEL); device "cpu"
 or "cuda" (a CUDA LibTorch build); threads LibTorch's intra-op threads (0 = all cores);
 work_size (width, height) the working resolution (None: the model's); uncertainty: predict also
 returns the expected |depth error| and the class confidence (a model with the uncertainty head,
-e.g. the shipped one; docs/net.md).)")
+e.g. the shipped one; docs/net.md); channels_last: run the convolutions on NHWC tensors on the CPU
+(the same outputs to float rounding, faster; False: NCHW, docs/net.md "Speed").)")
       .def(py::init([](py::object model, const std::string& device, int threads, bool flip_average, py::object work_size,
-                       bool uncertainty) {
+                       bool uncertainty, bool channels_last) {
              net::PredictorOptions o;
+             o.channels_last = channels_last;
              o.device = device;
              o.threads = threads;
              o.scores = true;
@@ -108,7 +111,8 @@ e.g. the shipped one; docs/net.md).)")
              return std::make_shared<net::DepthSemanticsPredictor>(net::DepthSemanticsPredictor::Load(path, o));
            }),
            py::arg("model") = py::none(), py::arg("device") = "cpu", py::arg("threads") = 0,
-           py::arg("flip_average") = false, py::arg("work_size") = py::none(), py::arg("uncertainty") = false)
+           py::arg("flip_average") = false, py::arg("work_size") = py::none(), py::arg("uncertainty") = false,
+           py::arg("channels_last") = true)
       .def(
           "predict",
           [](const net::DepthSemanticsPredictor& p, const ArrayArg& rgb, const ArrayArg& raw_depth) {

@@ -19,7 +19,15 @@ bool KeepFreedMemory() {
   // slower than both, docs/net.md).
   const bool a = mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024) == 1;
   const bool b = mallopt(M_TRIM_THRESHOLD, 1 << 30) == 1;
-  return a && b;
+  // One arena for every thread. A thread that finds the main arena busy otherwise gets an arena
+  // of its own, made of 64 MiB mmap'd heaps that glibc unmaps or MADV_DONTNEEDs as they empty
+  // whatever the two settings above say. Which threads get one depends on timing, so a run of
+  // `geosem infer --channels-last` was either 46-51 ms or 90-121 ms per network call with
+  // 63 K or 300-490 K page faults (perf stat); with one arena, 8 of 8 runs were 47-52 ms with
+  // 55-59 K faults (docs/net.md, "Speed"). geosem's threads allocate few, large blocks, so the
+  // arena's lock is not contended. Takes effect for threads that have not allocated yet.
+  const bool c = mallopt(M_ARENA_MAX, 1) == 1;
+  return a && b && c;
 #else
   return false;
 #endif

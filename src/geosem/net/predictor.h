@@ -36,10 +36,10 @@ struct PredictorOptions {
   bool fold_batchnorm = true;  // fold BatchNorm into the convolutions when loading a model file
                                // (the file is never changed; docs/net.md has the speed and the
                                // differences it makes)
-  bool channels_last = false;  // CPU: run the convolutions on channels-last (NHWC) tensors,
-                               // oneDNN's path for the narrow full-resolution layers: the same
-                               // outputs to float rounding, faster alone (bench_net_infer) but
-                               // slower and bimodal inside geosem run (docs/net.md, "Speed")
+  bool channels_last = true;   // CPU: run the convolutions on channels-last (NHWC) tensors,
+                               // oneDNN's fast path for the narrow full-resolution layers: the
+                               // same outputs to float rounding, 10-20 % faster per pair in
+                               // geosem run (docs/net.md, "Speed"); inference only
 
   void Check() const;  // throws geosem::Error naming the bad field
 };

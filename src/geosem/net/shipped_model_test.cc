@@ -42,9 +42,9 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   synth::WriteSyntheticDataset(dir.path(), s);
   const io::Sequence seq = io::Sequence::Open(dir.path() + "/" + s.SequenceName());
   const DepthSemanticsPredictor pred = DepthSemanticsPredictor::Load(model);
-  // The same network with its uncertainty outputs in the standard NCHW layout (the default) and
-  // channels-last: the layout changes nothing but float rounding, and the head's outputs ride
-  // along without changing depth or labels.
+  // The same network with its uncertainty outputs in the NCHW layout and channels-last (the
+  // default): the layout changes nothing but float rounding, and the head's outputs ride along
+  // without changing depth or labels.
   PredictorOptions nchw_o;
   nchw_o.channels_last = false;
   nchw_o.uncertainty = ReadModelFileInfo(model).config.HasUncertainty();
@@ -105,11 +105,12 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
               label_pixels, depth_rel_diff, sigma_rel_diff);
   EXPECT_LE(label_diff, label_pixels / 10000);  // ties broken by float rounding only
   EXPECT_LT(depth_rel_diff, 1e-3);
-  // The uncertainty outputs change nothing else: NCHW with them is the default without, bit for bit.
+  // The uncertainty outputs change nothing else: channels-last with them is the default without,
+  // bit for bit.
   {
     const StereoFrame f = seq.LoadStereo(0, seq.frames(0).front());
     const DepthImage r = ComputeRawDepth(f, raw, "test");
-    const Prediction a = pred.Predict(f.left.rgb, r), b = nchw.Predict(f.left.rgb, r);
+    const Prediction a = pred.Predict(f.left.rgb, r), b = cl.Predict(f.left.rgb, r);
     EXPECT_EQ(a.depth.vec(), b.depth.vec());
     EXPECT_EQ(a.labels.vec(), b.labels.vec());
   }

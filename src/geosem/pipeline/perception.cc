@@ -141,7 +141,7 @@ std::string PerceptionOptions::ToString() const {
      << " model=" << model << " net_threads=" << net_threads << " flip_average=" << flip_average
      << " full_res_raw=" << full_res_raw;
   if (no_fold_batchnorm) os << " no_fold_batchnorm=1";
-  if (channels_last) os << " channels_last=1";
+  if (no_channels_last) os << " channels_last=0";
   if (network_sgbm_mode != "sgbm" || network_gray) os << " sgbm_mode=" << network_sgbm_mode << " gray=" << network_gray;
   if (uncertainty) os << " uncertainty=1";
   if (class_confidence) os << " class_confidence=1";
@@ -160,7 +160,9 @@ OptionList NetworkOptions(PerceptionOptions* o) {
            &o->full_res_raw)
       .Add("--no-fold-batchnorm", "Network: keep BatchNorm as separate layers (default: folded into the convolutions at load)",
            &o->no_fold_batchnorm)
-      .Add("--channels-last", "Network: run on channels-last tensors (CPU; faster alone, slower inside the overlapped pipeline: docs/net.md)",
+      .Add("--no-channels-last", "Network: run on NCHW tensors (default: channels-last, CPU, 10-20 % faster per pair: docs/net.md)",
+           &o->no_channels_last)
+      .Add("--channels-last", "Network: run on channels-last tensors (the default; kept for old command lines)",
            &o->channels_last)
       .Add("--sgbm-mode", "Network input: SGBM variant sgbm (the shipped model's), hh, 3way or hh4 (docs/stereo.md)",
            &o->network_sgbm_mode)
@@ -226,7 +228,7 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
     po.scores = o.labels == LabelSource::kNet && o.fuse_scores;
     po.flip_average = o.flip_average;
     po.fold_batchnorm = !o.no_fold_batchnorm;
-    po.channels_last = o.channels_last;
+    po.channels_last = !o.no_channels_last;
     po.full_res_raw = o.full_res_raw;
     po.uncertainty = o.uncertainty;
     po.class_confidence = o.class_confidence;

@@ -51,8 +51,9 @@ struct PerceptionOptions {
   bool flip_average = false;   // network test-time mirror averaging (2x the network time)
   bool no_fold_batchnorm = false;  // keep BatchNorm as separate layers (default: folded into the
                                    // convolutions at load, 4-6 % faster; docs/net.md)
-  bool channels_last = false;      // run the network on channels-last tensors (default: NCHW;
+  bool no_channels_last = false;   // run the network on NCHW tensors (default: channels-last,
                                    // net::PredictorOptions::channels_last, docs/net.md, "Speed")
+  bool channels_last = true;       // --channels-last, the default; kept for old command lines
   int net_work_width = 0;      // network working resolution (0 = the model's; net::PredictorOptions)
   int net_work_height = 0;
   bool full_res_raw = false;   // network depth: the upsampled correction added to the full-
