@@ -278,7 +278,7 @@ inline Eigen::Vector3f RowStart(const UpdateParams& P, const Eigen::Vector3f& ba
 // Scalar update of one block; returns the number of voxels whose TSDF changed.
 template <int kC>
 size_t UpdateBlockScalar(const UpdateParams& P, const Eigen::Vector3f& base, int16_t* dist, uint16_t* wgt,
-                         uint16_t* semw, uint16_t* scores) {
+                         uint8_t* views, uint16_t* semw, uint16_t* scores) {
   const int CC = kC > 0 ? kC : P.C;
   size_t updated = 0;
   for (int k = 0; k < 8; ++k) {
@@ -311,6 +311,7 @@ size_t UpdateBlockScalar(const UpdateParams& P, const Eigen::Vector3f& base, int
           dist[vi] = static_cast<int16_t>(RoundF((W0 * dist[vi] + w * T) / (W0 + w)));
         }
         wgt[vi] = static_cast<uint16_t>(std::min(W0 + w, P.maxw));
+        views[vi] = static_cast<uint8_t>(views[vi] + (views[vi] < 255));
         ++updated;
         if (!(sdf < P.trunc) || CC == 0) continue;
         FuseVoxelSemantics<kC>(P, p, w, scores + static_cast<size_t>(vi) * CC, semw + vi);
@@ -328,8 +329,8 @@ size_t UpdateBlockScalar(const UpdateParams& P, const Eigen::Vector3f& base, int
 // UpdateBlockScalar; integrator_test checks it.
 template <int kC>
 __attribute__((target("avx2"))) size_t UpdateBlockAvx2(const UpdateParams& P, const Eigen::Vector3f& base,
-                                                       int16_t* dist, uint16_t* wgt, uint16_t* semw,
-                                                       uint16_t* scores) {
+                                                       int16_t* dist, uint16_t* wgt, uint8_t* views,
+                                                       uint16_t* semw, uint16_t* scores) {
   const int CC = kC > 0 ? kC : P.C;
   const bool fuse_sem = CC > 0 && (P.use_labels || P.use_scores);
   const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
@@ -402,6 +403,11 @@ __attribute__((target("avx2"))) size_t UpdateBlockAvx2(const UpdateParams& P, co
       const __m128i wgt_new = _mm_packus_epi32(_mm256_castsi256_si128(nwi), _mm256_extracti128_si256(nwi, 1));
       _mm_storeu_si128(reinterpret_cast<__m128i*>(dist + vrow), _mm_blendv_epi8(dist_old, dist_new, m16));
       _mm_storeu_si128(reinterpret_cast<__m128i*>(wgt + vrow), _mm_blendv_epi8(wgt_old, wgt_new, m16));
+      // views + 1 (saturating) where updated: the 8 lanes' masks as bytes, 0xFF -> 1.
+      const __m128i m8 = _mm_packs_epi16(m16, m16);
+      const __m128i views_old = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(views + vrow));
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(views + vrow),
+                       _mm_adds_epu8(views_old, _mm_and_si128(m8, _mm_set1_epi8(1))));
       updated += static_cast<size_t>(__builtin_popcount(static_cast<unsigned>(mbits)));
       if (!fuse_sem) continue;
       int sbits = mbits & _mm256_movemask_ps(_mm256_cmp_ps(sdf, trunc, _CMP_LT_OQ));
@@ -776,14 +782,15 @@ void TsdfIntegrator::UpdateBlocks(const Frame& f, int32_t first_new_slot, TsdfMa
         int16_t* dist = map->distance(slot);
         uint16_t* wgt = map->weight(slot);
         uint16_t* semw = map->sem_weight(slot);
+        uint8_t* views = map->views(slot);
         uint16_t* scores = C > 0 ? map->scores(slot) : nullptr;
         size_t updated;
 #if GEOSEM_INTEGRATE_AVX2
         if (vector_path)
-          updated = UpdateBlockAvx2<kC>(P, base, dist, wgt, semw, scores);
+          updated = UpdateBlockAvx2<kC>(P, base, dist, wgt, views, semw, scores);
         else
 #endif
-          updated = UpdateBlockScalar<kC>(P, base, dist, wgt, semw, scores);
+          updated = UpdateBlockScalar<kC>(P, base, dist, wgt, views, semw, scores);
         if (updated) map->SetDirty(slot);
         U.voxels += updated;
       }

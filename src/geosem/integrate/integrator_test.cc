@@ -81,6 +81,7 @@ void ExpectMapsMatch(const TsdfMap& fast, const TsdfMap& ref, const std::unorder
       ASSERT_EQ(fast.weight(t)[vi], ref.weight(s)[vi]) << "voxel " << g.transpose();
       ASSERT_NEAR(fast.distance(t)[vi], ref.distance(s)[vi], dist_tol) << "voxel " << g.transpose();
       ASSERT_EQ(fast.sem_weight(t)[vi], ref.sem_weight(s)[vi]) << "voxel " << g.transpose();
+      ASSERT_EQ(fast.views(t)[vi], ref.views(s)[vi]) << "voxel " << g.transpose();
       for (int c = 0; c < C; ++c)
         ASSERT_NEAR(fast.scores(t)[vi * C + c], ref.scores(s)[vi * C + c], score_tol)
             << "voxel " << g.transpose() << " class " << c;
@@ -192,7 +193,13 @@ TEST(Integrator, PixelWeightsScaleTheAccumulatedWeight) {
       ++seen;
       EXPECT_EQ(plain.weight(s)[vi], 2 * weighted.weight(t)[vi]);
       EXPECT_EQ(plain.distance(s)[vi], weighted.distance(t)[vi]);
-      if (plain.sem_weight(s)[vi] > 0) EXPECT_EQ(weighted.sem_weight(t)[vi], 3) << "one unit per observation";
+      if (plain.sem_weight(s)[vi] > 0) {
+        EXPECT_EQ(weighted.sem_weight(t)[vi], 3) << "one unit per observation";
+      }
+      // Views count the frames that updated the voxel, whatever their weight: one per
+      // observation of constant weight, and the same under half weights.
+      EXPECT_EQ(plain.views(s)[vi] * TsdfMap::kWeightUnits, plain.weight(s)[vi]);
+      EXPECT_EQ(weighted.views(t)[vi], plain.views(s)[vi]);
     }
   }
   EXPECT_GT(seen, 1000u);

@@ -146,6 +146,7 @@ IntegrateStats ReferenceIntegrate(TsdfMap* map, const IntegratorOptions& o, cons
       const double D = W0 == 0 ? T : (W0 * map->distance(slot)[vi] + w * T) / (W0 + w);
       map->distance(slot)[vi] = static_cast<int16_t>(std::floor(D + 0.5));
       map->weight(slot)[vi] = static_cast<uint16_t>(std::min(W0 + w, maxw));
+      if (map->views(slot)[vi] < 255) ++map->views(slot)[vi];
       ++stats.voxels_updated;
       any = true;
       if (sdf < trunc && C > 0 && (sem.scores || sem.labels)) {

@@ -41,7 +41,10 @@ T Get(const std::vector<uint8_t>& in, size_t offset) {
   return v;
 }
 
-size_t BlockBytes(int num_classes) { return 12 + TsdfMap::kBlockVoxels * (2 + 2 + 2 + 2 * static_cast<size_t>(num_classes)); }
+size_t BlockBytes(int num_classes, uint32_t version) {
+  return 12 + TsdfMap::kBlockVoxels * (2 + 2 + 2 + (version >= 3 ? 1 : 0) + 2 * static_cast<size_t>(num_classes));
+}
+constexpr size_t kEvidenceRuleBytes = 4 + 8;  // version 3: evidence_views, evidence_views_gain
 
 }  // namespace
 
@@ -66,7 +69,7 @@ uint32_t WriteMapBytes(const TsdfMap& map, const std::string& metadata,
   buf.resize(8);
   std::memcpy(buf.data(), kMagic, 8);
   Put<uint32_t>(&buf, kMapFormatVersion);
-  Put<uint32_t>(&buf, static_cast<uint32_t>(kFixedHeader - 16 + C + 4 + metadata.size()));
+  Put<uint32_t>(&buf, static_cast<uint32_t>(kFixedHeader - 16 + C + 4 + metadata.size() + kEvidenceRuleBytes));
   Put<double>(&buf, map.voxel_size());
   Put<uint32_t>(&buf, static_cast<uint32_t>(map.semantic_fusion()));
   Put<uint32_t>(&buf, static_cast<uint32_t>(C));
@@ -74,6 +77,8 @@ uint32_t WriteMapBytes(const TsdfMap& map, const std::string& metadata,
   for (uint8_t id : map.class_ids()) buf.push_back(id);
   Put<uint32_t>(&buf, static_cast<uint32_t>(metadata.size()));
   buf.insert(buf.end(), metadata.begin(), metadata.end());
+  Put<uint32_t>(&buf, static_cast<uint32_t>(map.options().evidence_views));
+  Put<double>(&buf, map.options().evidence_views_gain);
   auto append = [&](const void* p, size_t bytes) {
     const auto* u = static_cast<const uint8_t*>(p);
     buf.insert(buf.end(), u, u + bytes);
@@ -86,6 +91,7 @@ uint32_t WriteMapBytes(const TsdfMap& map, const std::string& metadata,
     append(map.distance(slot), TsdfMap::kBlockVoxels * sizeof(int16_t));
     append(map.weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
     append(map.sem_weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
+    append(map.views(slot), TsdfMap::kBlockVoxels * sizeof(uint8_t));
     if (C > 0) append(map.scores(slot), TsdfMap::kBlockVoxels * C * sizeof(uint16_t));
     if (buf.size() >= (1u << 20)) flush();
   }
@@ -99,7 +105,7 @@ uint32_t WriteMapBytes(const TsdfMap& map, const std::string& metadata,
 std::vector<uint8_t> SerializeMap(const TsdfMap& map, const std::string& metadata) {
   std::vector<uint8_t> out;
   out.reserve(kFixedHeader + map.num_classes() + 4 + metadata.size() +
-              map.num_blocks() * BlockBytes(map.num_classes()) + 4);
+              kEvidenceRuleBytes + map.num_blocks() * BlockBytes(map.num_classes(), kMapFormatVersion) + 4);
   WriteMapBytes(map, metadata, [&](const uint8_t* p, size_t n) { out.insert(out.end(), p, p + n); });
   return out;
 }
@@ -108,8 +114,8 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name, 
   GEOSEM_CHECK(in.size() >= 16, name, ": truncated map file (", in.size(), " bytes, shorter than the header)");
   GEOSEM_CHECK(std::memcmp(in.data(), kMagic, 8) == 0, name, ": not a geosem map file (bad magic)");
   const uint32_t version = Get<uint32_t>(in, 8);
-  GEOSEM_CHECK(version == 1 || version == 2, name, ": map format version ", version,
-               " is not supported (this geosem reads versions 1 and 2)");
+  GEOSEM_CHECK(version >= 1 && version <= 3, name, ": map format version ", version,
+               " is not supported (this geosem reads versions 1 to 3)");
   const uint32_t header_rest = Get<uint32_t>(in, 12);
   GEOSEM_CHECK(header_rest >= kFixedHeader - 16 && in.size() >= 16 + static_cast<size_t>(header_rest),
                name, ": truncated map file (header)");
@@ -124,11 +130,12 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name, 
     GEOSEM_CHECK(header_rest >= kFixedHeader - 16 + C + 4, name, ": corrupt header (no metadata length)");
     meta_bytes = Get<uint32_t>(in, kFixedHeader + C);
   }
-  GEOSEM_CHECK(header_rest == kFixedHeader - 16 + C + meta_field + meta_bytes, name, ": corrupt header (num_classes ",
-               C, ", metadata ", meta_bytes, " bytes)");
-  const size_t block_bytes = BlockBytes(static_cast<int>(C));
+  const size_t rule_bytes = version >= 3 ? kEvidenceRuleBytes : 0;
+  GEOSEM_CHECK(header_rest == kFixedHeader - 16 + C + meta_field + meta_bytes + rule_bytes, name,
+               ": corrupt header (num_classes ", C, ", metadata ", meta_bytes, " bytes)");
+  const size_t block_bytes = BlockBytes(static_cast<int>(C), version);
   GEOSEM_CHECK(N <= (in.size() / block_bytes), name, ": truncated map file (header says ", N, " blocks)");
-  const size_t expected = kFixedHeader + C + meta_field + meta_bytes + N * block_bytes + 4;
+  const size_t expected = kFixedHeader + C + meta_field + meta_bytes + rule_bytes + N * block_bytes + 4;
   GEOSEM_CHECK(in.size() >= expected, name, ": truncated map file (", in.size(), " bytes, expected ", expected, ")");
   GEOSEM_CHECK(in.size() == expected, name, ": map file has ", in.size() - expected, " unexpected trailing bytes");
   const uint32_t stored_crc = Get<uint32_t>(in, expected - 4);
@@ -140,6 +147,12 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name, 
   opts.voxel_size = voxel_size;
   opts.semantic_fusion = static_cast<SemanticFusion>(fusion);
   opts.class_ids.assign(in.begin() + kFixedHeader, in.begin() + kFixedHeader + C);
+  if (version >= 3) {
+    const size_t at = kFixedHeader + C + meta_field + meta_bytes;
+    const uint32_t views = Get<uint32_t>(in, at);
+    opts.evidence_views = views > 255 ? -1 : static_cast<int>(views);  // -1: refused by Check below
+    opts.evidence_views_gain = Get<double>(in, at + 4);
+  }
   try {
     opts.Check();
   } catch (const Error& e) {
@@ -148,7 +161,7 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name, 
   if (metadata != nullptr)
     metadata->assign(reinterpret_cast<const char*>(in.data()) + kFixedHeader + C + meta_field, meta_bytes);
   TsdfMap map(opts);
-  size_t off = kFixedHeader + C + meta_field + meta_bytes;
+  size_t off = kFixedHeader + C + meta_field + meta_bytes + rule_bytes;
   for (uint64_t i = 0; i < N; ++i) {
     const int32_t x = Get<int32_t>(in, off), y = Get<int32_t>(in, off + 4), z = Get<int32_t>(in, off + 8);
     GEOSEM_CHECK(BlockIndexInRange(x, y, z), name, ": block ", i, " has an out-of-range index");
@@ -163,6 +176,7 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name, 
     copy(map.distance(slot), TsdfMap::kBlockVoxels * sizeof(int16_t));
     copy(map.weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
     copy(map.sem_weight(slot), TsdfMap::kBlockVoxels * sizeof(uint16_t));
+    if (version >= 3) copy(map.views(slot), TsdfMap::kBlockVoxels * sizeof(uint8_t));  // else zeroed by AllocateBlock
     if (C > 0) copy(map.scores(slot), TsdfMap::kBlockVoxels * C * sizeof(uint16_t));
     map.SetDirty(slot);
   }

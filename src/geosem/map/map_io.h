@@ -14,9 +14,13 @@
 //       44+C   char[M]  metadata: UTF-8 JSON written by the pipeline (how the map was made and
 //                       from what: truncation, range, weighting, weight cap, class names, the
 //                       sequences and frames fused; opaque to map/). Version 1 files read with "".
+//   version 3 adds, after the metadata:
+//     44+C+M   uint32   evidence_views (the evidence filter's view rule, 0 = off)
+//     48+C+M   double   evidence_views_gain (TsdfMapOptions)
 //   body: N blocks in ascending block-key order, each
 //         int32 x, y, z; int16 distance[512]; uint16 weight[512]; uint16 sem_weight[512];
-//         uint16 scores[512 * C]
+//         version 3: uint8 views[512]; uint16 scores[512 * C]
+//   Versions 1 and 2 read with views 0 and the view rule off: their evidence is their weight.
 //   footer: uint32 CRC-32 (IEEE 802.3 polynomial) of every byte before it.
 // The file is written atomically (core/fs.h). Blocks are written in key order, so the same map
 // gives the same bytes whatever order its blocks were allocated in.
@@ -31,11 +35,11 @@
 
 namespace geosem {
 
-inline constexpr uint32_t kMapFormatVersion = 2;  // written; versions 1 and 2 are read
+inline constexpr uint32_t kMapFormatVersion = 3;  // written; versions 1 to 3 are read
 inline constexpr const char* kMapFileExtension = ".gstsdf";
 
 // Serialises / parses the format above. `name` is used in error messages; `metadata` (may be
-// null when parsing) is the JSON text of version 2 ("" for version 1 files).
+// null when parsing) is the JSON text of versions 2-3 ("" for version 1 files).
 std::vector<uint8_t> SerializeMap(const TsdfMap& map, const std::string& metadata = "");
 TsdfMap DeserializeMap(const std::vector<uint8_t>& bytes, const std::string& name, std::string* metadata = nullptr);
 

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <cstring>
 #include <random>
 #include <unordered_map>
 
@@ -64,6 +65,7 @@ TsdfMap RandomMap(int blocks, unsigned seed, const TsdfMapOptions& opts = {}) {
       map.distance(s)[i] = static_cast<int16_t>(u16(rng) - 32768);
       map.weight(s)[i] = static_cast<uint16_t>(1 + u16(rng) % 65535);
       map.sem_weight(s)[i] = static_cast<uint16_t>(u16(rng));
+      map.views(s)[i] = static_cast<uint8_t>(1 + u16(rng) % 255);
       for (int c = 0; c < map.num_classes(); ++c) map.scores(s)[i * map.num_classes() + c] = u16(rng);
     }
   }
@@ -76,6 +78,8 @@ void ExpectSameMaps(const TsdfMap& a, const TsdfMap& b) {
   EXPECT_EQ(a.voxel_size(), b.voxel_size());
   EXPECT_EQ(a.class_ids(), b.class_ids());
   EXPECT_EQ(a.semantic_fusion(), b.semantic_fusion());
+  EXPECT_EQ(a.options().evidence_views, b.options().evidence_views);
+  EXPECT_EQ(a.options().evidence_views_gain, b.options().evidence_views_gain);
   for (int32_t s = 0; s < a.num_blocks(); ++s) {
     const int32_t t = b.FindBlock(a.block_key(s));
     ASSERT_GE(t, 0);
@@ -83,6 +87,7 @@ void ExpectSameMaps(const TsdfMap& a, const TsdfMap& b) {
       ASSERT_EQ(a.distance(s)[i], b.distance(t)[i]);
       ASSERT_EQ(a.weight(s)[i], b.weight(t)[i]);
       ASSERT_EQ(a.sem_weight(s)[i], b.sem_weight(t)[i]);
+      ASSERT_EQ(a.views(s)[i], b.views(t)[i]);
       for (int c = 0; c < a.num_classes(); ++c)
         ASSERT_EQ(a.scores(s)[i * a.num_classes() + c], b.scores(t)[i * b.num_classes() + c]);
     }
@@ -92,7 +97,7 @@ void ExpectSameMaps(const TsdfMap& a, const TsdfMap& b) {
 TEST(TsdfMap, AllocationLookupAndBytes) {
   TsdfMap map;
   EXPECT_EQ(map.num_classes(), 9);
-  EXPECT_EQ(map.bytes_per_voxel(), 24u);
+  EXPECT_EQ(map.bytes_per_voxel(), 25u);  // 2 + 2 + 2 + 1 (views) + 2 x 9
   const int32_t s = map.AllocateBlock(Eigen::Vector3i(-1, 2, 3));
   EXPECT_EQ(map.AllocateBlock(Eigen::Vector3i(-1, 2, 3)), s);
   EXPECT_EQ(map.num_blocks(), 1);
@@ -115,7 +120,7 @@ TEST(TsdfMap, AllocationLookupAndBytes) {
 
   TsdfMapOptions geo;
   geo.class_ids.clear();
-  EXPECT_EQ(TsdfMap(geo).bytes_per_voxel(), 6u);
+  EXPECT_EQ(TsdfMap(geo).bytes_per_voxel(), 7u);
 }
 
 TEST(TsdfMap, OptionsCheck) {
@@ -152,6 +157,87 @@ TEST(TsdfMap, FilterAndPrune) {
   EXPECT_LT(map.FindBlock(Eigen::Vector3i(1, 0, 0)), 0);
 }
 
+// The view rule: a voxel seen in at least 8 frames passes a threshold of 0.75 observations at
+// 0.75 / 3 = 0.25; the weight alone decides for the others and with the rule off.
+TEST(TsdfMap, EvidenceViewRule) {
+  for (int views_rule : {8, 0}) {
+    TsdfMapOptions o;
+    o.evidence_views = views_rule;
+    o.evidence_views_gain = 3.0;
+    TsdfMap map(o);
+    const int32_t a = map.AllocateBlock(Eigen::Vector3i(0, 0, 0));
+    struct V { int i; uint16_t w; uint8_t views; bool kept_with_rule; };
+    const V voxels[] = {{0, 48, 1, true},     // 0.75 observations: the threshold itself
+                        {1, 47, 200, true},   // just below it, many views: 47 x 3 >= 48
+                        {2, 16, 8, true},     // 0.25 observations in 8 views: 16 x 3 = 48
+                        {3, 16, 7, false},    // the same in 7 views
+                        {4, 15, 255, false},  // below a third of the threshold, however many views
+                        {5, 47, 1, false}};   // just below, one view
+    for (const V& v : voxels) {
+      map.weight(a)[v.i] = v.w;
+      map.views(a)[v.i] = v.views;
+      map.distance(a)[v.i] = 100;
+    }
+    size_t expect_kept = 0;
+    for (const V& v : voxels) expect_kept += views_rule ? v.kept_with_rule : v.w >= 48;
+    EXPECT_EQ(CountVoxelsWithWeightAtLeast(map, 0.75), expect_kept);
+    EXPECT_EQ(FilterLowWeightVoxels(&map, 0.75), 6 - expect_kept);
+    for (const V& v : voxels) {
+      const bool kept = views_rule ? v.kept_with_rule : v.w >= 48;
+      EXPECT_EQ(map.weight(0)[v.i], kept ? v.w : 0) << "voxel " << v.i << " rule " << views_rule;
+      EXPECT_EQ(map.views(0)[v.i], kept ? v.views : 0) << "voxel " << v.i;
+    }
+  }
+  TsdfMapOptions bad;
+  bad.evidence_views = 256;
+  EXPECT_THROW(bad.Check(), Error);
+  bad.evidence_views = 8;
+  bad.evidence_views_gain = 0.5;
+  EXPECT_THROW(bad.Check(), Error);
+  bad.evidence_views_gain = std::nan("");
+  EXPECT_THROW(bad.Check(), Error);
+}
+
+// A version-2 file (no view counts, no view rule) still loads: views 0, rule off, the rest as
+// saved. The file is made from a version-3 one by removing what version 3 added.
+TEST(MapIo, ReadsVersion2Files) {
+  TsdfMapOptions opts;
+  opts.evidence_views = 8;
+  opts.evidence_views_gain = 3;
+  const TsdfMap map = RandomMap(6, 5, opts);
+  const std::string meta = "{\"provenance\": []}";
+  const std::vector<uint8_t> v3 = SerializeMap(map, meta);
+  const int C = map.num_classes();
+  const size_t head = 40 + C + 4 + meta.size();
+  std::vector<uint8_t> v2(v3.begin(), v3.begin() + head);
+  v2[8] = 2;
+  const uint32_t rest = static_cast<uint32_t>(head - 16);
+  std::memcpy(v2.data() + 12, &rest, 4);
+  const size_t block3 = 12 + 512 * (7 + 2 * C);
+  for (size_t off = head + 12; off + block3 <= v3.size() - 4; off += block3) {
+    v2.insert(v2.end(), v3.begin() + off, v3.begin() + off + 12 + 512 * 6);                   // index, distance, weights
+    v2.insert(v2.end(), v3.begin() + off + 12 + 512 * 7, v3.begin() + off + block3);          // scores
+  }
+  const uint32_t crc = Crc32(v2.data(), v2.size());
+  v2.resize(v2.size() + 4);
+  std::memcpy(v2.data() + v2.size() - 4, &crc, 4);
+  std::string meta_read;
+  const TsdfMap old = DeserializeMap(v2, "v2", &meta_read);
+  EXPECT_EQ(meta_read, meta);
+  EXPECT_EQ(old.options().evidence_views, 0);
+  ASSERT_EQ(old.num_blocks(), map.num_blocks());
+  for (int32_t s = 0; s < map.num_blocks(); ++s) {
+    const int32_t t = old.FindBlock(map.block_key(s));
+    ASSERT_GE(t, 0);
+    for (int i = 0; i < TsdfMap::kBlockVoxels; ++i) {
+      ASSERT_EQ(old.weight(t)[i], map.weight(s)[i]);
+      ASSERT_EQ(old.distance(t)[i], map.distance(s)[i]);
+      ASSERT_EQ(old.views(t)[i], 0);
+      for (int c = 0; c < C; ++c) ASSERT_EQ(old.scores(t)[i * C + c], map.scores(s)[i * C + c]);
+    }
+  }
+}
+
 TEST(MapIo, SaveLoadRoundTrip) {
   const testing::TempDir tmp("map_io");
   const std::string& dir = tmp.path();
@@ -160,6 +246,8 @@ TEST(MapIo, SaveLoadRoundTrip) {
     opts.voxel_size = 0.05;
     opts.semantic_fusion = f;
     opts.class_ids = {1, 2, 4, 9};
+    opts.evidence_views = f == SemanticFusion::kAverage ? 8 : 0;  // the view rule travels with the map
+    opts.evidence_views_gain = f == SemanticFusion::kAverage ? 2.5 : 1.0;
     const TsdfMap map = RandomMap(37, 7, opts);
     const std::string path = dir + "/map.gstsdf";
     SaveMap(path, map);

@@ -39,6 +39,10 @@ void TsdfMapOptions::Check() const {
                "TsdfMapOptions.class_ids: ids must be distinct");
   GEOSEM_CHECK(semantic_fusion == SemanticFusion::kAverage || semantic_fusion == SemanticFusion::kBayesian,
                "TsdfMapOptions.semantic_fusion: expected average or bayesian");
+  GEOSEM_CHECK(evidence_views >= 0 && evidence_views <= 255,
+               "--evidence-views (TsdfMapOptions.evidence_views) must be 0 (off) to 255 views, got ", evidence_views);
+  GEOSEM_CHECK(std::isfinite(evidence_views_gain) && evidence_views_gain >= 1 && evidence_views_gain <= 64,
+               "--evidence-views-gain (TsdfMapOptions.evidence_views_gain) must be 1 to 64, got ", evidence_views_gain);
 }
 
 std::string TsdfMapOptions::ToString() const {
@@ -46,12 +50,21 @@ std::string TsdfMapOptions::ToString() const {
   os << "voxel_size=" << voxel_size << " classes=[";
   for (size_t i = 0; i < class_ids.size(); ++i) os << (i ? "," : "") << int(class_ids[i]);
   os << "] semantic_fusion=" << SemanticFusionName(semantic_fusion);
+  if (evidence_views > 0) os << " evidence_views=" << evidence_views << " evidence_views_gain=" << evidence_views_gain;
   return os.str();
 }
 
 TsdfMap::TsdfMap(const TsdfMapOptions& options) : options_(options) { options_.Check(); }
 
 TsdfMap::TsdfMap(const TsdfMap& o) { *this = o; }
+
+void TsdfMap::SetEvidenceRule(int views, double gain) {
+  TsdfMapOptions o = options_;
+  o.evidence_views = views;
+  o.evidence_views_gain = gain;
+  o.Check();
+  options_ = o;
+}
 
 TsdfMap& TsdfMap::operator=(const TsdfMap& o) {
   if (this == &o) return *this;
@@ -63,6 +76,7 @@ TsdfMap& TsdfMap::operator=(const TsdfMap& o) {
   dist_chunks_.clear();
   weight_chunks_.clear();
   semw_chunks_.clear();
+  views_chunks_.clear();
   score_chunks_.clear();
   for (size_t c = 0; c < o.dist_chunks_.size(); ++c) {
     AddChunk();
@@ -73,6 +87,7 @@ TsdfMap& TsdfMap::operator=(const TsdfMap& o) {
     std::memcpy(dist_chunks_[c].get(), o.dist_chunks_[c].get(), n * sizeof(int16_t));
     std::memcpy(weight_chunks_[c].get(), o.weight_chunks_[c].get(), n * sizeof(uint16_t));
     std::memcpy(semw_chunks_[c].get(), o.semw_chunks_[c].get(), n * sizeof(uint16_t));
+    std::memcpy(views_chunks_[c].get(), o.views_chunks_[c].get(), n * sizeof(uint8_t));
     if (num_classes() > 0)
       std::memcpy(score_chunks_[c].get(), o.score_chunks_[c].get(), n * num_classes() * sizeof(uint16_t));
   }
@@ -101,6 +116,7 @@ void TsdfMap::AddChunk() {
   dist_chunks_.push_back(AllocChunkArray<int16_t>(n));
   weight_chunks_.push_back(AllocChunkArray<uint16_t>(n));
   semw_chunks_.push_back(AllocChunkArray<uint16_t>(n));
+  views_chunks_.push_back(AllocChunkArray<uint8_t>(n));
   score_chunks_.push_back(num_classes() > 0 ? AllocChunkArray<uint16_t>(n * num_classes()) : ChunkArray<uint16_t>());
 }
 
@@ -119,6 +135,7 @@ void TsdfMap::ZeroBlock(int32_t slot) {
   std::memset(distance(slot), 0, kBlockVoxels * sizeof(int16_t));
   std::memset(weight(slot), 0, kBlockVoxels * sizeof(uint16_t));
   std::memset(sem_weight(slot), 0, kBlockVoxels * sizeof(uint16_t));
+  std::memset(views(slot), 0, kBlockVoxels * sizeof(uint8_t));
   if (num_classes() > 0) std::memset(scores(slot), 0, kBlockVoxels * num_classes() * sizeof(uint16_t));
 }
 
@@ -209,6 +226,7 @@ size_t TsdfMap::PruneEmptyBlocks() {
       std::memcpy(distance(out), distance(s), kBlockVoxels * sizeof(int16_t));
       std::memcpy(weight(out), weight(s), kBlockVoxels * sizeof(uint16_t));
       std::memcpy(sem_weight(out), sem_weight(s), kBlockVoxels * sizeof(uint16_t));
+      std::memcpy(views(out), views(s), kBlockVoxels * sizeof(uint8_t));
       if (C > 0) std::memcpy(scores(out), scores(s), kBlockVoxels * C * sizeof(uint16_t));
       keys_[out] = keys_[s];
       dirty_[out] = dirty_[s];
@@ -222,6 +240,7 @@ size_t TsdfMap::PruneEmptyBlocks() {
   dist_chunks_.resize((out + kChunkBlocks - 1) >> kChunkShift);
   weight_chunks_.resize(dist_chunks_.size());
   semw_chunks_.resize(dist_chunks_.size());
+  views_chunks_.resize(dist_chunks_.size());
   score_chunks_.resize(dist_chunks_.size());
   table_ = BlockHashTable(static_cast<size_t>(out) * 2);
   for (int32_t s = 0; s < out; ++s) table_.Insert(keys_[s], s);
@@ -238,6 +257,7 @@ void TsdfMap::Reserve(size_t blocks) {
     std::memset(distance(slot), 0, n * sizeof(int16_t));
     std::memset(weight(slot), 0, n * sizeof(uint16_t));
     std::memset(sem_weight(slot), 0, n * sizeof(uint16_t));
+    std::memset(views(slot), 0, n * sizeof(uint8_t));
     if (num_classes() > 0) std::memset(scores(slot), 0, n * num_classes() * sizeof(uint16_t));
     lo = hi;
   }
@@ -254,17 +274,39 @@ void TsdfMap::Clear() {
   dist_chunks_.clear();
   weight_chunks_.clear();
   semw_chunks_.clear();
+  views_chunks_.clear();
   score_chunks_.clear();
 }
 
+namespace {
+
+// The evidence filter's test of one voxel (TsdfMapOptions::evidence_views): its weight reaches the
+// threshold, or it was seen in at least evidence_views views and its weight times the gain does.
+struct EvidenceTest {
+  uint16_t threshold = 1;  // weight units
+  uint8_t views = 0;       // 0: no view rule
+  float gain = 1;
+  EvidenceTest(const TsdfMap& map, double min_weight, const char* what) {
+    GEOSEM_CHECK(std::isfinite(min_weight), what, ": min_weight must be finite");
+    const double units = std::ceil(std::max(min_weight, 0.0) * TsdfMap::kWeightUnits - 1e-9);
+    threshold = static_cast<uint16_t>(std::clamp(units, 1.0, 65535.0));
+    views = static_cast<uint8_t>(map.options().evidence_views);
+    gain = static_cast<float>(map.options().evidence_views_gain);
+  }
+  bool Keeps(uint16_t w, uint8_t v) const {
+    return w >= threshold || (views > 0 && v >= views && static_cast<float>(w) * gain >= threshold);
+  }
+};
+
+}  // namespace
+
 size_t CountVoxelsWithWeightAtLeast(const TsdfMap& map, double min_weight) {
-  GEOSEM_CHECK(std::isfinite(min_weight), "CountVoxelsWithWeightAtLeast: min_weight must be finite");
-  const double units = std::ceil(std::max(min_weight, 0.0) * TsdfMap::kWeightUnits - 1e-9);
-  const uint16_t threshold = static_cast<uint16_t>(std::clamp(units, 1.0, 65535.0));
+  const EvidenceTest test(map, min_weight, "CountVoxelsWithWeightAtLeast");
   size_t n = 0;
   for (int32_t s = 0; s < map.num_blocks(); ++s) {
     const uint16_t* w = map.weight(s);
-    for (int i = 0; i < TsdfMap::kBlockVoxels; ++i) n += w[i] != 0 && w[i] >= threshold;
+    const uint8_t* v = map.views(s);
+    for (int i = 0; i < TsdfMap::kBlockVoxels; ++i) n += w[i] != 0 && test.Keeps(w[i], v[i]);
   }
   return n;
 }
@@ -273,16 +315,17 @@ size_t FilterLowWeightVoxels(TsdfMap* map, double min_weight) {
   GEOSEM_CHECK(map != nullptr, "FilterLowWeightVoxels: map is null");
   GEOSEM_CHECK(std::isfinite(min_weight), "FilterLowWeightVoxels: min_weight must be finite");
   if (min_weight <= 0) return 0;
-  const double units = std::ceil(min_weight * TsdfMap::kWeightUnits - 1e-9);
-  const uint16_t threshold = static_cast<uint16_t>(std::min(units, 65535.0));
+  const EvidenceTest test(*map, min_weight, "FilterLowWeightVoxels");
   const int C = map->num_classes();
   size_t cleared = 0;
   for (int32_t s = 0; s < map->num_blocks(); ++s) {
     uint16_t* w = map->weight(s);
+    uint8_t* v = map->views(s);
     bool changed = false;
     for (int i = 0; i < TsdfMap::kBlockVoxels; ++i) {
-      if (w[i] == 0 || w[i] >= threshold) continue;
+      if (w[i] == 0 || test.Keeps(w[i], v[i])) continue;
       w[i] = 0;
+      v[i] = 0;
       map->distance(s)[i] = 0;
       map->sem_weight(s)[i] = 0;
       if (C > 0) std::memset(map->scores(s) + static_cast<size_t>(i) * C, 0, C * sizeof(uint16_t));

@@ -5,12 +5,15 @@
 // Block b holds the voxels 8*b .. 8*b + 7 on each axis; voxel (x, y, z) of a block has the
 // linear index x + 8*y + 64*z.
 //
-// Per-voxel storage (structure of arrays per block), bytes per voxel = 6 + 2 * num_classes,
-// i.e. 24 bytes with the default 9 classes:
+// Per-voxel storage (structure of arrays per block), bytes per voxel = 7 + 2 * num_classes,
+// i.e. 25 bytes with the default 9 classes:
 //   distance    int16   truncated signed distance in units of voxel_size / 512
 //                       (resolution 0.06 mm at 3 cm voxels; |distance| <= 64 voxels)
 //   weight      uint16  TSDF weight in units of 1/64 observation (max 1023.98)
 //   sem_weight  uint16  semantic evidence weight, same units (0 = no class evidence)
+//   views       uint8   the frames that updated the voxel (saturates at 255; 0 in maps read from
+//                       format versions 1-2, which did not count them): the evidence filter's
+//                       view rule (TsdfMapOptions::evidence_views)
 //   scores      uint16 x C, voxel-major (scores[voxel * C + c]):
 //                 SemanticFusion::kAverage   weighted running average of the class
 //                                            probabilities, 65535 = probability 1
@@ -47,6 +50,14 @@ struct TsdfMapOptions {
   std::vector<uint8_t> class_ids = DefaultClassIds();
   // How class scores are fused (and so how they are stored). Default: running average.
   SemanticFusion semantic_fusion = SemanticFusion::kAverage;
+  // The evidence filter's view rule: a voxel seen in at least `evidence_views` frames also
+  // passes a threshold T when its weight is at least T / evidence_views_gain. 0 = off (the
+  // weight alone decides). With uncertainty-weighted fusion one view of a far, uncertain surface
+  // weighs a small fraction of an observation, so a surface that many views agree on needs the
+  // rule to reach the threshold (docs/pipeline.md, "The view rule"). Stored with the map, so
+  // every tool that filters it (map mesh, raster, esdf, query) reads its evidence the same way.
+  int evidence_views = 0;
+  double evidence_views_gain = 1.0;
 
   static std::vector<uint8_t> DefaultClassIds();
   void Check() const;  // throws geosem::Error naming the bad field
@@ -75,6 +86,8 @@ class TsdfMap {
   int num_classes() const { return static_cast<int>(options_.class_ids.size()); }
   const std::vector<uint8_t>& class_ids() const { return options_.class_ids; }
   SemanticFusion semantic_fusion() const { return options_.semantic_fusion; }
+  // Sets the evidence filter's view rule (TsdfMapOptions::evidence_views; checked).
+  void SetEvidenceRule(int views, double gain);
 
   // Number of allocated blocks; slots are 0 .. num_blocks()-1.
   int32_t num_blocks() const { return static_cast<int32_t>(keys_.size()); }
@@ -99,6 +112,8 @@ class TsdfMap {
   const uint16_t* weight(int32_t slot) const { return weight_chunks_[slot >> kChunkShift].get() + Off(slot); }
   uint16_t* sem_weight(int32_t slot) { return semw_chunks_[slot >> kChunkShift].get() + Off(slot); }
   const uint16_t* sem_weight(int32_t slot) const { return semw_chunks_[slot >> kChunkShift].get() + Off(slot); }
+  uint8_t* views(int32_t slot) { return views_chunks_[slot >> kChunkShift].get() + Off(slot); }
+  const uint8_t* views(int32_t slot) const { return views_chunks_[slot >> kChunkShift].get() + Off(slot); }
   uint16_t* scores(int32_t slot) { return score_chunks_[slot >> kChunkShift].get() + Off(slot) * num_classes(); }
   const uint16_t* scores(int32_t slot) const {
     return score_chunks_[slot >> kChunkShift].get() + Off(slot) * num_classes();
@@ -126,7 +141,7 @@ class TsdfMap {
   int ArgmaxChannel(int32_t slot, int index) const;
 
   // Memory accounting.
-  size_t bytes_per_voxel() const { return 6 + 2 * static_cast<size_t>(num_classes()); }
+  size_t bytes_per_voxel() const { return 7 + 2 * static_cast<size_t>(num_classes()); }
   size_t num_voxels_allocated() const { return static_cast<size_t>(num_blocks()) * kBlockVoxels; }
   size_t num_voxels_observed() const;  // weight > 0
   size_t voxel_bytes() const { return num_voxels_allocated() * bytes_per_voxel(); }
@@ -174,15 +189,18 @@ class TsdfMap {
   std::vector<ChunkArray<int16_t>> dist_chunks_;
   std::vector<ChunkArray<uint16_t>> weight_chunks_;
   std::vector<ChunkArray<uint16_t>> semw_chunks_;
+  std::vector<ChunkArray<uint8_t>> views_chunks_;
   std::vector<ChunkArray<uint16_t>> score_chunks_;
 };
 
 // The evidence filter: voxels whose TSDF weight is below `min_weight` observations become
-// unobserved (weight, semantic weight, distance and scores zeroed); blocks left without an
-// observed voxel are removed. Changed blocks are marked dirty. Returns the number of voxels
-// cleared. min_weight <= 0 changes nothing.
+// unobserved (weight, views, semantic weight, distance and scores zeroed); blocks left without
+// an observed voxel are removed. With the map's view rule on (TsdfMapOptions::evidence_views), a
+// voxel seen in at least that many views is kept when its weight times the gain reaches
+// `min_weight`. Changed blocks are marked dirty. Returns the number of voxels cleared.
+// min_weight <= 0 changes nothing.
 size_t FilterLowWeightVoxels(TsdfMap* map, double min_weight);
-// How many observed voxels FilterLowWeightVoxels(map, min_weight) would keep.
+// How many observed voxels FilterLowWeightVoxels(map, min_weight) would keep (same rule).
 size_t CountVoxelsWithWeightAtLeast(const TsdfMap& map, double min_weight);
 
 }  // namespace geosem

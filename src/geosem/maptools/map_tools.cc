@@ -109,12 +109,15 @@ void MergeInto(TsdfMap* into, const TsdfMap& other, double max_weight, const std
     int16_t* da = into->distance(sa);
     uint16_t* wa = into->weight(sa);
     uint16_t* swa = into->sem_weight(sa);
+    uint8_t* va = into->views(sa);
+    const uint8_t* vb = other.views(so);
     uint16_t* sca = C > 0 ? into->scores(sa) : nullptr;
     const int16_t* db = other.distance(so);
     const uint16_t* swb = other.sem_weight(so);
     const uint16_t* scb = C > 0 ? other.scores(so) : nullptr;
     for (int i = 0; i < TsdfMap::kBlockVoxels; ++i) {
       if (wb[i] == 0) continue;
+      va[i] = static_cast<uint8_t>(std::min(255, va[i] + vb[i]));  // the views of both
       const float W0 = wa[i], w = wb[i];
       if (W0 == 0) {
         da[i] = db[i];

@@ -102,7 +102,7 @@ TEST(MapTools, MergingTwoHalvesEqualsTheWholeWithinRounding) {
     MergeInto(&a, b, 256.0, "b");
     ASSERT_EQ(a.num_blocks(), whole.num_blocks());
     int max_dd = 0;
-    size_t voxels = 0, label_diff = 0, weight_diff = 0;
+    size_t voxels = 0, label_diff = 0, weight_diff = 0, views_diff = 0;
     for (int32_t s = 0; s < whole.num_blocks(); ++s) {
       const int32_t t = a.FindBlock(whole.block_key(s));
       ASSERT_GE(t, 0);
@@ -113,6 +113,7 @@ TEST(MapTools, MergingTwoHalvesEqualsTheWholeWithinRounding) {
         }
         ++voxels;
         weight_diff += whole.weight(s)[i] != a.weight(t)[i];
+        views_diff += whole.views(s)[i] != a.views(t)[i];  // the two halves' views add up
         max_dd = std::max(max_dd, std::abs(whole.distance(s)[i] - a.distance(t)[i]));
         label_diff += whole.ArgmaxChannel(s, i) != a.ArgmaxChannel(t, i);
       }
@@ -121,6 +122,7 @@ TEST(MapTools, MergingTwoHalvesEqualsTheWholeWithinRounding) {
                 SemanticFusionName(fusion), voxels, max_dd, label_diff);
     EXPECT_GT(voxels, 10000u);
     EXPECT_EQ(weight_diff, 0u);
+    EXPECT_EQ(views_diff, 0u);
     // Distances in units of voxel/512: rounding after each of 10 updates against one rounding.
     EXPECT_LE(max_dd, 4) << SemanticFusionName(fusion);
     EXPECT_LE(double(label_diff) / voxels, 1e-4) << SemanticFusionName(fusion);

@@ -67,6 +67,13 @@ struct SemanticMapperOptions {
   // --min-weight is not given), a threshold that would keep less than 1 % of the observed voxels
   // is halved, down to 1 observation, and the summary says what was used (docs/pipeline.md).
   bool adapt_min_weight = false;
+  // The evidence filter's view rule (TsdfMapOptions::evidence_views): a voxel seen in at least
+  // `evidence_views` frames also passes when its weight times `evidence_views_gain` reaches the
+  // threshold. -1 = auto: 8 views, gain 3 when the depth is weighted by the network's uncertainty
+  // (there one view of a far surface weighs a fraction of an observation), off otherwise
+  // (docs/pipeline.md, "The view rule"). The resolved rule is stored with the map.
+  int evidence_views = -1;
+  double evidence_views_gain = 3.0;
   bool incremental = true;     // re-mesh touched blocks after every frame (false: mesh at Finish)
   // Observation weights from the network's uncertainty (Integrate(PerceivedFrame) applies them).
   UncertaintyWeightOptions uncertainty_weighting;
@@ -76,6 +83,8 @@ struct SemanticMapperOptions {
   std::string ToString() const;
   // A copy with `threads` given to the integrator and the mesher (what the SemanticMapper runs).
   SemanticMapperOptions WithThreadsApplied() const;
+  // The view rule after `auto` is resolved: {views (0 = off), gain}.
+  std::pair<int, double> EvidenceRule() const;
 };
 
 // The fusion settings users choose, declared once (core/options.h) for geosem run, geosem fuse
