@@ -60,7 +60,7 @@ int RunInfo(const InfoArgs& a) {
   j["voxels_without_class"] = s.voxels_without_class;
   j["semantic_fusion"] = SemanticFusionName(map.semantic_fusion());
   j["evidence_views"] = map.options().evidence_views;  // the evidence filter's view rule (0 = off)
-  j["evidence_views_gain"] = map.options().evidence_views_gain;
+  j["evidence_views_bonus"] = map.options().evidence_views_bonus;
   char crc[16];
   std::snprintf(crc, sizeof crc, "%08x", s.voxel_data_crc32);
   j["voxel_data_crc32"] = crc;
@@ -86,8 +86,8 @@ int RunInfo(const InfoArgs& a) {
                 meta.value("weighting", "?").c_str(), meta.value("max_weight", 0.0),
                 SemanticFusionName(map.semantic_fusion()));
   if (map.options().evidence_views > 0)
-    std::printf("evidence filter: weight >= the threshold, or >= the threshold / %g in voxels seen in %d frames or more\n",
-                map.options().evidence_views_gain, map.options().evidence_views);
+    std::printf("evidence filter: weight >= the threshold, or weight + %g >= it in voxels seen in %d frames or more\n",
+                map.options().evidence_views_bonus, map.options().evidence_views);
   else
     std::printf("evidence filter: weight >= the threshold (no view rule)\n");
   const json prov = j["provenance"];

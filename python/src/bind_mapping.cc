@@ -63,7 +63,7 @@ py::dict MapInfo(const TsdfMap& map, const IntegratorOptions& io, double min_wei
   d["max_weight"] = io.max_weight;
   d["min_weight"] = min_weight;
   d["evidence_views"] = map.options().evidence_views;  // the evidence filter's view rule (0 = off)
-  d["evidence_views_gain"] = map.options().evidence_views_gain;
+  d["evidence_views_bonus"] = map.options().evidence_views_bonus;
   d["blocks"] = s.blocks;
   d["voxels_allocated"] = s.voxels_allocated;
   d["voxels_observed"] = s.voxels_observed;

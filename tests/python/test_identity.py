@@ -191,10 +191,10 @@ def test_mapper_uncertainty_weighting_equals_geosem_fuse(sequence, work, tmp_pat
     assert m.info()["voxel_data_crc32"] == map_crc(out / "map.gstsdf")
     assert plain.info()["voxel_data_crc32"] != m.info()["voxel_data_crc32"]  # the weights did something
     # The evidence filter's view rule follows the weighting (auto), as in geosem fuse and run.
-    assert (m.info()["evidence_views"], m.info()["evidence_views_gain"]) == (8, 3.0)
-    assert (plain.info()["evidence_views"], plain.info()["evidence_views_gain"]) == (0, 1.0)
+    assert (m.info()["evidence_views"], m.info()["evidence_views_bonus"]) == (8, 0.5)
+    assert (plain.info()["evidence_views"], plain.info()["evidence_views_bonus"]) == (0, 0.0)
     meta_fuse = json.loads(cli("map", "info", "--map", out / "map.gstsdf", "--json").stdout)
-    assert (meta_fuse["evidence_views"], meta_fuse["evidence_views_gain"]) == (8, 3.0)
+    assert (meta_fuse["evidence_views"], meta_fuse["evidence_views_bonus"]) == (8, 0.5)
     assert_same_mesh(m.mesh(), geosem.read_ply(str(out / "mesh.ply")))
     m.save(str(tmp_path / "m.gstsdf"))
     entry = geosem.Mapper.load(str(tmp_path / "m.gstsdf")).info()["provenance"][-1]

@@ -44,7 +44,7 @@ T Get(const std::vector<uint8_t>& in, size_t offset) {
 size_t BlockBytes(int num_classes, uint32_t version) {
   return 12 + TsdfMap::kBlockVoxels * (2 + 2 + 2 + (version >= 3 ? 1 : 0) + 2 * static_cast<size_t>(num_classes));
 }
-constexpr size_t kEvidenceRuleBytes = 4 + 8;  // version 3: evidence_views, evidence_views_gain
+constexpr size_t kEvidenceRuleBytes = 4 + 8;  // version 3: evidence_views, evidence_views_bonus
 
 }  // namespace
 
@@ -78,7 +78,7 @@ uint32_t WriteMapBytes(const TsdfMap& map, const std::string& metadata,
   Put<uint32_t>(&buf, static_cast<uint32_t>(metadata.size()));
   buf.insert(buf.end(), metadata.begin(), metadata.end());
   Put<uint32_t>(&buf, static_cast<uint32_t>(map.options().evidence_views));
-  Put<double>(&buf, map.options().evidence_views_gain);
+  Put<double>(&buf, map.options().evidence_views_bonus);
   auto append = [&](const void* p, size_t bytes) {
     const auto* u = static_cast<const uint8_t*>(p);
     buf.insert(buf.end(), u, u + bytes);
@@ -151,7 +151,7 @@ TsdfMap DeserializeMap(const std::vector<uint8_t>& in, const std::string& name, 
     const size_t at = kFixedHeader + C + meta_field + meta_bytes;
     const uint32_t views = Get<uint32_t>(in, at);
     opts.evidence_views = views > 255 ? -1 : static_cast<int>(views);  // -1: refused by Check below
-    opts.evidence_views_gain = Get<double>(in, at + 4);
+    opts.evidence_views_bonus = Get<double>(in, at + 4);
   }
   try {
     opts.Check();

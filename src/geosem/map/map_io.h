@@ -16,7 +16,7 @@
 //                       sequences and frames fused; opaque to map/). Version 1 files read with "".
 //   version 3 adds, after the metadata:
 //     44+C+M   uint32   evidence_views (the evidence filter's view rule, 0 = off)
-//     48+C+M   double   evidence_views_gain (TsdfMapOptions)
+//     48+C+M   double   evidence_views_bonus (TsdfMapOptions)
 //   body: N blocks in ascending block-key order, each
 //         int32 x, y, z; int16 distance[512]; uint16 weight[512]; uint16 sem_weight[512];
 //         version 3: uint8 views[512]; uint16 scores[512 * C]

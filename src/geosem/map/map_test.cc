@@ -79,7 +79,7 @@ void ExpectSameMaps(const TsdfMap& a, const TsdfMap& b) {
   EXPECT_EQ(a.class_ids(), b.class_ids());
   EXPECT_EQ(a.semantic_fusion(), b.semantic_fusion());
   EXPECT_EQ(a.options().evidence_views, b.options().evidence_views);
-  EXPECT_EQ(a.options().evidence_views_gain, b.options().evidence_views_gain);
+  EXPECT_EQ(a.options().evidence_views_bonus, b.options().evidence_views_bonus);
   for (int32_t s = 0; s < a.num_blocks(); ++s) {
     const int32_t t = b.FindBlock(a.block_key(s));
     ASSERT_GE(t, 0);
@@ -158,20 +158,20 @@ TEST(TsdfMap, FilterAndPrune) {
 }
 
 // The view rule: a voxel seen in at least 8 frames passes a threshold of 0.75 observations at
-// 0.75 / 3 = 0.25; the weight alone decides for the others and with the rule off.
+// 0.75 - 0.5 = 0.25 with a bonus of 0.5; the weight alone decides for the others and with the rule off.
 TEST(TsdfMap, EvidenceViewRule) {
   for (int views_rule : {8, 0}) {
     TsdfMapOptions o;
     o.evidence_views = views_rule;
-    o.evidence_views_gain = 3.0;
+    o.evidence_views_bonus = 0.5;
     TsdfMap map(o);
     const int32_t a = map.AllocateBlock(Eigen::Vector3i(0, 0, 0));
     struct V { int i; uint16_t w; uint8_t views; bool kept_with_rule; };
     const V voxels[] = {{0, 48, 1, true},     // 0.75 observations: the threshold itself
-                        {1, 47, 200, true},   // just below it, many views: 47 x 3 >= 48
-                        {2, 16, 8, true},     // 0.25 observations in 8 views: 16 x 3 = 48
+                        {1, 47, 200, true},   // just below it, many views: 47 + 32 >= 48
+                        {2, 16, 8, true},     // 0.25 observations in 8 views: 16 + 32 = 48
                         {3, 16, 7, false},    // the same in 7 views
-                        {4, 15, 255, false},  // below a third of the threshold, however many views
+                        {4, 15, 255, false},  // more than the bonus below the threshold, however many views
                         {5, 47, 1, false}};   // just below, one view
     for (const V& v : voxels) {
       map.weight(a)[v.i] = v.w;
@@ -192,9 +192,9 @@ TEST(TsdfMap, EvidenceViewRule) {
   bad.evidence_views = 256;
   EXPECT_THROW(bad.Check(), Error);
   bad.evidence_views = 8;
-  bad.evidence_views_gain = 0.5;
+  bad.evidence_views_bonus = -0.5;
   EXPECT_THROW(bad.Check(), Error);
-  bad.evidence_views_gain = std::nan("");
+  bad.evidence_views_bonus = std::nan("");
   EXPECT_THROW(bad.Check(), Error);
 }
 
@@ -203,7 +203,7 @@ TEST(TsdfMap, EvidenceViewRule) {
 TEST(MapIo, ReadsVersion2Files) {
   TsdfMapOptions opts;
   opts.evidence_views = 8;
-  opts.evidence_views_gain = 3;
+  opts.evidence_views_bonus = 0.5;
   const TsdfMap map = RandomMap(6, 5, opts);
   const std::string meta = "{\"provenance\": []}";
   const std::vector<uint8_t> v3 = SerializeMap(map, meta);
@@ -247,7 +247,7 @@ TEST(MapIo, SaveLoadRoundTrip) {
     opts.semantic_fusion = f;
     opts.class_ids = {1, 2, 4, 9};
     opts.evidence_views = f == SemanticFusion::kAverage ? 8 : 0;  // the view rule travels with the map
-    opts.evidence_views_gain = f == SemanticFusion::kAverage ? 2.5 : 1.0;
+    opts.evidence_views_bonus = f == SemanticFusion::kAverage ? 0.25 : 0.0;
     const TsdfMap map = RandomMap(37, 7, opts);
     const std::string path = dir + "/map.gstsdf";
     SaveMap(path, map);

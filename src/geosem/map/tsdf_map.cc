@@ -41,8 +41,9 @@ void TsdfMapOptions::Check() const {
                "TsdfMapOptions.semantic_fusion: expected average or bayesian");
   GEOSEM_CHECK(evidence_views >= 0 && evidence_views <= 255,
                "--evidence-views (TsdfMapOptions.evidence_views) must be 0 (off) to 255 views, got ", evidence_views);
-  GEOSEM_CHECK(std::isfinite(evidence_views_gain) && evidence_views_gain >= 1 && evidence_views_gain <= 64,
-               "--evidence-views-gain (TsdfMapOptions.evidence_views_gain) must be 1 to 64, got ", evidence_views_gain);
+  GEOSEM_CHECK(std::isfinite(evidence_views_bonus) && evidence_views_bonus >= 0 && evidence_views_bonus <= 1000,
+               "--evidence-views-bonus (TsdfMapOptions.evidence_views_bonus) must be 0 to 1000 observations, got ",
+               evidence_views_bonus);
 }
 
 std::string TsdfMapOptions::ToString() const {
@@ -50,7 +51,7 @@ std::string TsdfMapOptions::ToString() const {
   os << "voxel_size=" << voxel_size << " classes=[";
   for (size_t i = 0; i < class_ids.size(); ++i) os << (i ? "," : "") << int(class_ids[i]);
   os << "] semantic_fusion=" << SemanticFusionName(semantic_fusion);
-  if (evidence_views > 0) os << " evidence_views=" << evidence_views << " evidence_views_gain=" << evidence_views_gain;
+  if (evidence_views > 0) os << " evidence_views=" << evidence_views << " evidence_views_bonus=" << evidence_views_bonus;
   return os.str();
 }
 
@@ -58,10 +59,10 @@ TsdfMap::TsdfMap(const TsdfMapOptions& options) : options_(options) { options_.C
 
 TsdfMap::TsdfMap(const TsdfMap& o) { *this = o; }
 
-void TsdfMap::SetEvidenceRule(int views, double gain) {
+void TsdfMap::SetEvidenceRule(int views, double bonus) {
   TsdfMapOptions o = options_;
   o.evidence_views = views;
-  o.evidence_views_gain = gain;
+  o.evidence_views_bonus = bonus;
   o.Check();
   options_ = o;
 }
@@ -281,20 +282,20 @@ void TsdfMap::Clear() {
 namespace {
 
 // The evidence filter's test of one voxel (TsdfMapOptions::evidence_views): its weight reaches the
-// threshold, or it was seen in at least evidence_views views and its weight times the gain does.
+// threshold, or it was seen in at least evidence_views views and its weight plus the bonus does.
 struct EvidenceTest {
   uint16_t threshold = 1;  // weight units
   uint8_t views = 0;       // 0: no view rule
-  float gain = 1;
+  float bonus = 0;  // weight units
   EvidenceTest(const TsdfMap& map, double min_weight, const char* what) {
     GEOSEM_CHECK(std::isfinite(min_weight), what, ": min_weight must be finite");
     const double units = std::ceil(std::max(min_weight, 0.0) * TsdfMap::kWeightUnits - 1e-9);
     threshold = static_cast<uint16_t>(std::clamp(units, 1.0, 65535.0));
     views = static_cast<uint8_t>(map.options().evidence_views);
-    gain = static_cast<float>(map.options().evidence_views_gain);
+    bonus = static_cast<float>(map.options().evidence_views_bonus * TsdfMap::kWeightUnits);
   }
   bool Keeps(uint16_t w, uint8_t v) const {
-    return w >= threshold || (views > 0 && v >= views && static_cast<float>(w) * gain >= threshold);
+    return w >= threshold || (views > 0 && v >= views && static_cast<float>(w) + bonus >= threshold);
   }
 };
 

@@ -51,13 +51,13 @@ struct TsdfMapOptions {
   // How class scores are fused (and so how they are stored). Default: running average.
   SemanticFusion semantic_fusion = SemanticFusion::kAverage;
   // The evidence filter's view rule: a voxel seen in at least `evidence_views` frames also
-  // passes a threshold T when its weight is at least T / evidence_views_gain. 0 = off (the
+  // passes a threshold T when its weight plus evidence_views_bonus (observations) reaches T. 0 = off (the
   // weight alone decides). With uncertainty-weighted fusion one view of a far, uncertain surface
   // weighs a small fraction of an observation, so a surface that many views agree on needs the
   // rule to reach the threshold (docs/pipeline.md, "The view rule"). Stored with the map, so
   // every tool that filters it (map mesh, raster, esdf, query) reads its evidence the same way.
   int evidence_views = 0;
-  double evidence_views_gain = 1.0;
+  double evidence_views_bonus = 0.0;
 
   static std::vector<uint8_t> DefaultClassIds();
   void Check() const;  // throws geosem::Error naming the bad field
@@ -87,7 +87,7 @@ class TsdfMap {
   const std::vector<uint8_t>& class_ids() const { return options_.class_ids; }
   SemanticFusion semantic_fusion() const { return options_.semantic_fusion; }
   // Sets the evidence filter's view rule (TsdfMapOptions::evidence_views; checked).
-  void SetEvidenceRule(int views, double gain);
+  void SetEvidenceRule(int views, double bonus);
 
   // Number of allocated blocks; slots are 0 .. num_blocks()-1.
   int32_t num_blocks() const { return static_cast<int32_t>(keys_.size()); }
@@ -196,7 +196,7 @@ class TsdfMap {
 // The evidence filter: voxels whose TSDF weight is below `min_weight` observations become
 // unobserved (weight, views, semantic weight, distance and scores zeroed); blocks left without
 // an observed voxel are removed. With the map's view rule on (TsdfMapOptions::evidence_views), a
-// voxel seen in at least that many views is kept when its weight times the gain reaches
+// voxel seen in at least that many views is kept when its weight plus the bonus reaches
 // `min_weight`. Changed blocks are marked dirty. Returns the number of voxels cleared.
 // min_weight <= 0 changes nothing.
 size_t FilterLowWeightVoxels(TsdfMap* map, double min_weight);

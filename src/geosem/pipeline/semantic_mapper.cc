@@ -27,10 +27,10 @@ OptionList FusionOptions(SemanticMapperOptions* o) {
       .Add("--sigma-ref", "--weighting uncertainty: an expected depth error (m) at or below this weighs 1, above it (ref/sigma)^2",
            &o->uncertainty_weighting.sigma_ref)
       .Add("--evidence-views", "Evidence filter's view rule: a voxel seen in at least this many frames also passes when its "
-           "weight times --evidence-views-gain reaches --min-weight (-1 = auto: 8 with uncertainty weighting, else off; 0 = off)",
+           "weight plus --evidence-views-bonus reaches --min-weight (-1 = auto: 8 with uncertainty weighting, else off; 0 = off)",
            &o->evidence_views)
-      .Add("--evidence-views-gain", "Evidence filter's view rule: the gain on the weight of a voxel seen in --evidence-views frames",
-           &o->evidence_views_gain)
+      .Add("--evidence-views-bonus", "Evidence filter's view rule: observations credited to a voxel seen in --evidence-views frames",
+           &o->evidence_views_bonus)
       .Add("--threads", "Integration / meshing threads (0 = all cores)", &o->threads);
   return l;
 }
@@ -47,8 +47,8 @@ void SemanticMapperOptions::Check() const {
   GEOSEM_CHECK(threads >= 0, "--threads must be >= 0, got ", threads);
   GEOSEM_CHECK(evidence_views >= -1 && evidence_views <= 255, "--evidence-views must be -1 (auto), 0 (off) or 1 to 255, got ",
                evidence_views);
-  GEOSEM_CHECK(std::isfinite(evidence_views_gain) && evidence_views_gain >= 1 && evidence_views_gain <= 64,
-               "--evidence-views-gain must be 1 to 64, got ", evidence_views_gain);
+  GEOSEM_CHECK(std::isfinite(evidence_views_bonus) && evidence_views_bonus >= 0 && evidence_views_bonus <= 1000,
+               "--evidence-views-bonus must be 0 to 1000 observations, got ", evidence_views_bonus);
   uncertainty_weighting.Check();
   map.Check();
   integrate.Check(map.voxel_size);
@@ -60,7 +60,7 @@ std::string SemanticMapperOptions::ToString() const {
   os << "map={" << map.ToString() << "} integrate={" << integrate.ToString() << "} mesh={min_weight=" << mesh.min_weight
      << " max_crossing_jump=" << mesh.max_crossing_jump << "} min_weight=" << min_weight
      << " adapt_min_weight=" << adapt_min_weight << " incremental=" << incremental;
-  if (const auto [views, gain] = EvidenceRule(); views > 0) os << " evidence_views=" << views << " evidence_views_gain=" << gain;
+  if (const auto [views, bonus] = EvidenceRule(); views > 0) os << " evidence_views=" << views << " evidence_views_bonus=" << bonus;
   if (uncertainty_weighting.mode != UncertaintyWeighting::kNone)
     os << " uncertainty_weighting=" << UncertaintyWeightingName(uncertainty_weighting.mode)
        << " sigma_ref=" << uncertainty_weighting.sigma_ref;
@@ -72,7 +72,7 @@ std::pair<int, double> SemanticMapperOptions::EvidenceRule() const {
   // GT depth's completeness instead of 95.8 %, 10 rig positions at twilight keep 0.0215 m.
   constexpr int kAutoViews = 8;
   const int views = evidence_views >= 0 ? evidence_views : uncertainty_weighting.NeedsDepthSigma() ? kAutoViews : 0;
-  return {views, views > 0 ? evidence_views_gain : 1.0};  // off: the map's options as without the rule
+  return {views, views > 0 ? evidence_views_bonus : 0.0};  // off: the map's options as without the rule
 }
 
 SemanticMapperOptions SemanticMapperOptions::WithThreadsApplied() const {
@@ -86,7 +86,7 @@ namespace {
 SemanticMapperOptions Checked(const SemanticMapperOptions& options) {
   SemanticMapperOptions o = options.WithThreadsApplied();
   o.Check();
-  std::tie(o.map.evidence_views, o.map.evidence_views_gain) = o.EvidenceRule();  // the map keeps its rule
+  std::tie(o.map.evidence_views, o.map.evidence_views_bonus) = o.EvidenceRule();  // the map keeps its rule
   return o;
 }
 }  // namespace
@@ -208,7 +208,7 @@ void SemanticMapper::StartFrom(TsdfMap map, const std::string& where) {
                " (--bayes)");
   for (int32_t s = 0; s < map.num_blocks(); ++s) map.SetDirty(s);
   // This run's view rule (a map of format 1-2 has no view counts: they start from this run's).
-  map.SetEvidenceRule(want.evidence_views, want.evidence_views_gain);
+  map.SetEvidenceRule(want.evidence_views, want.evidence_views_bonus);
   map_ = std::move(map);
 }
 

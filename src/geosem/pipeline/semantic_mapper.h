@@ -68,12 +68,12 @@ struct SemanticMapperOptions {
   // is halved, down to 1 observation, and the summary says what was used (docs/pipeline.md).
   bool adapt_min_weight = false;
   // The evidence filter's view rule (TsdfMapOptions::evidence_views): a voxel seen in at least
-  // `evidence_views` frames also passes when its weight times `evidence_views_gain` reaches the
-  // threshold. -1 = auto: 8 views, gain 3 when the depth is weighted by the network's uncertainty
+  // `evidence_views` frames also passes when its weight plus `evidence_views_bonus` (observations)
+  // reaches the threshold. -1 = auto: 8 views, bonus 0.5 when the depth is weighted by the network's uncertainty
   // (there one view of a far surface weighs a fraction of an observation), off otherwise
   // (docs/pipeline.md, "The view rule"). The resolved rule is stored with the map.
   int evidence_views = -1;
-  double evidence_views_gain = 3.0;
+  double evidence_views_bonus = 0.5;
   bool incremental = true;     // re-mesh touched blocks after every frame (false: mesh at Finish)
   // Observation weights from the network's uncertainty (Integrate(PerceivedFrame) applies them).
   UncertaintyWeightOptions uncertainty_weighting;
@@ -83,7 +83,7 @@ struct SemanticMapperOptions {
   std::string ToString() const;
   // A copy with `threads` given to the integrator and the mesher (what the SemanticMapper runs).
   SemanticMapperOptions WithThreadsApplied() const;
-  // The view rule after `auto` is resolved: {views (0 = off), gain}.
+  // The view rule after `auto` is resolved: {views (0 = off), bonus}.
   std::pair<int, double> EvidenceRule() const;
 };
 
