@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 
 #include "geosem/core/error.h"
 #include "geosem/net/distributed_impl.h"
@@ -72,6 +73,7 @@ int FoldBatchNorm(const Net& net) {
       c->FoldBatchNorm();
       ++n;
     }
+  net->PrepareFolded();
   return n;
 }
 
@@ -227,8 +229,13 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
     }
   }
   NetOutput out;
-  const torch::Tensor sem_features = sem_decoder_(skips);
-  const torch::Tensor depth_features = depth_decoder_(skips);
+  torch::Tensor sem_features, depth_features;
+  if (paired_.ready && paired_on_ && !is_training() && !tl_macs) {
+    std::tie(sem_features, depth_features) = ForwardPairedDecoders(skips);
+  } else {
+    sem_features = sem_decoder_(skips);
+    depth_features = depth_decoder_(skips);
+  }
   out.logits = Conv(*sem_head_, sem_features);
   out.depth_head = Conv(*depth_head_, depth_features);
   if (uncertainty_outputs()) {
@@ -259,6 +266,51 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
   }
   CropOutputs(&out, h, w);
   return out;
+}
+
+void MultiTaskNetImpl::PrepareFolded() {
+  torch::NoGradGuard ng;
+  paired_ = PairedDecoders();
+  const auto first = [](Decoder& d, int i) -> ConvBnReluImpl& { return *d->stages[i]->layers[0]; };
+  for (int i = 0; i < 4; ++i)
+    if (!first(sem_decoder_, i).folded_weight.defined() || !first(depth_decoder_, i).folded_weight.defined()) return;
+  ConvBnReluImpl &s3 = first(sem_decoder_, 3), &d3 = first(depth_decoder_, 3);
+  paired_.w3 = torch::cat({s3.folded_weight, d3.folded_weight}, 0).contiguous();
+  paired_.b3 = torch::cat({s3.folded_bias, d3.folded_bias}, 0).contiguous();
+  for (int i = 0; i < 3; ++i) {
+    ConvBnReluImpl &a = first(sem_decoder_, i), &b = first(depth_decoder_, i);
+    const int64_t c_up = a.folded_weight.size(1) - a.folded_weight.size(0);  // inputs: up (c[i+1]), then skip (c[i])
+    paired_.wx_sem[i] = a.folded_weight.slice(1, 0, c_up).contiguous();
+    paired_.wx_dep[i] = b.folded_weight.slice(1, 0, c_up).contiguous();
+    paired_.ws[i] = torch::cat({a.folded_weight.slice(1, c_up), b.folded_weight.slice(1, c_up)}, 0).contiguous();
+    paired_.bs[i] = torch::cat({a.folded_bias, b.folded_bias}, 0).contiguous();
+  }
+  paired_.ready = true;
+}
+
+std::pair<torch::Tensor, torch::Tensor> MultiTaskNetImpl::ForwardPairedDecoders(const std::vector<torch::Tensor>& skips) {
+  const auto up = [](const torch::Tensor& x, const torch::Tensor& like) {
+    return F::interpolate(x, F::InterpolateFuncOptions()
+                                 .size(std::vector<int64_t>{like.size(2), like.size(3)})
+                                 .mode(torch::kBilinear)
+                                 .align_corners(false));
+  };
+  const auto second = [](Decoder& d, int i, const torch::Tensor& x) { return d->stages[i]->layers[1](x); };
+  // Stage 3: both decoders upsample the bottleneck and read skip 3: one convolution for both.
+  torch::Tensor h = torch::conv2d(torch::cat({up(skips[4], skips[3]), skips[3]}, 1), paired_.w3, paired_.b3,
+                                  /*stride=*/1, /*padding=*/1);
+  h.relu_();
+  const int64_t c3 = h.size(1) / 2;
+  torch::Tensor xs = second(sem_decoder_, 3, h.slice(1, 0, c3)), xd = second(depth_decoder_, 3, h.slice(1, c3));
+  for (int i = 2; i >= 0; --i) {
+    const torch::Tensor sk = torch::conv2d(skips[i], paired_.ws[i], paired_.bs[i], /*stride=*/1, /*padding=*/1);
+    const int64_t c = sk.size(1) / 2;
+    torch::Tensor a = torch::conv2d(up(xs, skips[i]), paired_.wx_sem[i], {}, /*stride=*/1, /*padding=*/1);
+    torch::Tensor b = torch::conv2d(up(xd, skips[i]), paired_.wx_dep[i], {}, /*stride=*/1, /*padding=*/1);
+    xs = second(sem_decoder_, i, a.add_(sk.slice(1, 0, c)).relu_());
+    xd = second(depth_decoder_, i, b.add_(sk.slice(1, c)).relu_());
+  }
+  return {xs, xd};
 }
 
 // ---- U-Net

@@ -107,6 +107,10 @@ class NetImpl : public torch::nn::Module {
   // mode; the predictor turns it on (PredictorOptions::channels_last).
   void set_channels_last(bool on) { channels_last_ = on; }
   bool channels_last() const { return channels_last_; }
+  // Called by FoldBatchNorm(net) once every layer is folded: an architecture may precompute
+  // inference-only forms of its layers from the folded weights (the multitask network's paired
+  // decoders). The registered weights are never changed.
+  virtual void PrepareFolded() {}
 
  protected:
   // Checks the inputs, pads them to a multiple of `multiple` (replicate borders; zeros for tiny
@@ -140,8 +144,24 @@ class MultiTaskNetImpl : public NetImpl {
   std::vector<std::pair<std::string, std::vector<std::string>>> Parts() const override;
   // Channels of the five encoder levels for this width.
   static std::vector<int64_t> LevelChannels(double width);
+  // The two decoders read the same skips. At inference with folded BatchNorm they run paired
+  // (docs/net.md, "Speed"): the deepest stage's first convolution of both as one (same input),
+  // and every other stage's first convolution split by input, conv(cat(up(x), skip)) =
+  // conv_x(up(x)) + conv_skip(skip), with both decoders' skip parts as one convolution and no
+  // concatenation copied. The same sums of products, in another order.
+  void PrepareFolded() override;
+  void set_paired_decoders(bool on) { paired_on_ = on; }  // default on; off: the plain path (tests)
 
  private:
+  struct PairedDecoders {
+    torch::Tensor w3, b3;                 // stage 3, first layer: [2 c3, c4 + c3] (semantics, then depth)
+    torch::Tensor wx_sem[3], wx_dep[3];   // stages 0-2, first layer: the upsampled part of each decoder
+    torch::Tensor ws[3], bs[3];           // stages 0-2, first layer: both decoders' skip parts and biases
+    bool ready = false;
+  };
+  std::pair<torch::Tensor, torch::Tensor> ForwardPairedDecoders(const std::vector<torch::Tensor>& skips);
+  PairedDecoders paired_;
+  bool paired_on_ = true;
   std::vector<VggBlock> rgb_blocks_, depth_blocks_;
   Decoder sem_decoder_{nullptr}, depth_decoder_{nullptr};
   torch::nn::Conv2d sem_head_{nullptr}, depth_head_{nullptr};

@@ -211,6 +211,22 @@ TEST(Model, FoldedBatchNormGivesTheSameOutputsAndLeavesTheWeights) {
   EXPECT_LT(rel, 1e-5);
   EXPECT_LT(((after.depth_head - before.depth_head).abs().max() / before.depth_head.abs().max()).item<double>(), 1e-5);
   for (auto& kv : net->named_parameters()) EXPECT_TRUE(torch::equal(weights[kv.key()], kv.value())) << kv.key();
+  // Folded, the two decoders run paired (one convolution for both over the shared skips, no
+  // concatenation): the same outputs to float rounding as the plain path, in both layouts.
+  auto* mt = dynamic_cast<MultiTaskNetImpl*>(net.get());
+  ASSERT_NE(mt, nullptr);
+  for (bool cl : {false, true}) {
+    net->set_channels_last(cl);
+    mt->set_paired_decoders(false);
+    const NetOutput plain = net->forward(rgb, depth);
+    mt->set_paired_decoders(true);
+    const NetOutput paired = net->forward(rgb, depth);
+    EXPECT_FALSE(torch::equal(plain.logits, paired.logits)) << "the paired path did not run";
+    EXPECT_LT(((paired.logits - plain.logits).abs().max() / plain.logits.abs().max()).item<double>(), 1e-5) << cl;
+    EXPECT_LT(((paired.depth_head - plain.depth_head).abs().max() / plain.depth_head.abs().max()).item<double>(), 1e-5)
+        << cl;
+  }
+  net->set_channels_last(false);
   // Folded layers are used in eval mode only: in training mode the output is BatchNorm's again.
   net->train();
   const NetOutput train_folded = net->forward(rgb, depth);
