@@ -154,6 +154,35 @@ void BM_Layout(benchmark::State& state) {
 }
 BENCHMARK(BM_Layout)->Args({0, 0})->Args({1, 0})->Args({0, 1})->Args({1, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The paired decoders (PredictorOptions::paired_decoders, MultiTaskNetImpl::PrepareFolded) against
+// the plain decoders, the default model with probabilities on, alternating frame by frame.
+void BM_PairedDecoders(benchmark::State& state) {
+  net::PredictorOptions po;
+  po.threads = 2;
+  po.scores = true;
+  const auto paired = net::DepthSemanticsPredictor::Load(net::DefaultModelPath(), po);
+  po.paired_decoders = false;
+  const auto plain = net::DepthSemanticsPredictor::Load(net::DefaultModelPath(), po);
+  const Frame& f = TestFrame();
+  paired.Predict(f.rgb, f.raw), plain.Predict(f.rgb, f.raw);
+  std::vector<double> pf, qf, pn, qn, ratio;
+  for (auto _ : state) {
+    const net::Prediction a = paired.Predict(f.rgb, f.raw);
+    const net::Prediction b = plain.Predict(f.rgb, f.raw);
+    pf.push_back(a.forward_ms), pn.push_back(a.net_ms), qf.push_back(b.forward_ms), qn.push_back(b.net_ms);
+    ratio.push_back(b.forward_ms / a.forward_ms);
+  }
+  state.counters["paired_forward_ms"] = Median(pf);
+  state.counters["plain_forward_ms"] = Median(qf);
+  state.counters["paired_net_ms"] = Median(pn);
+  state.counters["plain_net_ms"] = Median(qn);
+  state.counters["plain_over_paired_forward"] = Median(ratio);
+  static const double sgemm = bench::SgemmGflops(2048, 5);
+  state.counters["sgemm_gflops"] = sgemm;
+  state.SetLabel("paired vs plain decoders, alternating; 640x480 frame, 2 threads, channels-last, probabilities on");
+}
+BENCHMARK(BM_PairedDecoders)->Iterations(40)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // The same comparison with the two predictors alternating frame by frame in one loop, so that the
 // machine's drift (a shared VM's neighbours) falls on both alike: medians of each, and their
 // ratio, for the forward pass, the post-processing and the whole network time. A third predictor,

@@ -49,6 +49,7 @@ DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options, 
   impl->net->set_uncertainty_outputs(options.uncertainty);  // the head runs only when its outputs are wanted
   impl->net->set_channels_last(options.channels_last && impl->device.is_cpu());
   if (fold && options.fold_batchnorm) FoldBatchNorm(impl->net);
+  if (auto* mt = dynamic_cast<MultiTaskNetImpl*>(impl->net.get())) mt->set_paired_decoders(options.paired_decoders);
   impl->work_width = options.work_width ? options.work_width : net->config().work_width;
   impl->work_height = options.work_height ? options.work_height : net->config().work_height;
   // LibTorch's own default thread count is not the core count here (measured 2.4x slower on 2

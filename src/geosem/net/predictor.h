@@ -40,6 +40,8 @@ struct PredictorOptions {
                                // oneDNN's fast path for the narrow full-resolution layers: the
                                // same outputs to float rounding, 10-20 % faster per pair in
                                // geosem run (docs/net.md, "Speed"); inference only
+  bool paired_decoders = true; // with folded BatchNorm, run the multitask network's two decoders
+                               // paired (MultiTaskNetImpl::PrepareFolded; float rounding only)
 
   void Check() const;  // throws geosem::Error naming the bad field
 };
