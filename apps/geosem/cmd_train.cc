@@ -239,6 +239,7 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               app.add_option("--scale-max", o.scale_max, "Scale augmentation upper bound")->default_val(o.scale_max);
                               app.add_option("--jitter", o.jitter, "Colour jitter amplitude")->default_val(o.jitter);
                               app.add_flag("--no-flip", a->no_flip, "No horizontal flips");
+                              app.add_flag("--channels-last", o.channels_last, "Train on channels-last (NHWC) tensors (CPU; faster, the same model to float rounding; docs/net.md)");
                               CLI::Option* f_hole = app.add_flag("--no-hole-prior", a->no_hole_prior, "Holes of the raw depth start from 3 m, not from its background fill");
                               CLI::Option* f_residual = app.add_flag("--no-residual", a->no_residual, "Depth head predicts depth outright (ablation)");
                               app.add_flag("--uncertainty", o.model.uncertainty, "Add the depth-uncertainty head (multitask; docs/net.md); with --init and --freeze encoder,semantics,depth only the head trains");

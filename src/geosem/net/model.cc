@@ -211,7 +211,7 @@ std::vector<std::pair<std::string, std::vector<std::string>>> MultiTaskNetImpl::
 NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& depth_in) {
   torch::Tensor rgb = rgb_in, depth = depth_in;
   const auto [h, w] = PadInputs(&rgb, &depth, 16, true);  // four poolings
-  const bool channels_last = channels_last_ && !is_training();  // an inference switch, like the head's
+  const bool channels_last = is_training() ? channels_last_training_ : channels_last_;  // one switch per mode
   if (channels_last) {  // the layout propagates through every layer, the concatenations included
     rgb = rgb.contiguous(at::MemoryFormat::ChannelsLast);
     depth = depth.contiguous(at::MemoryFormat::ChannelsLast);

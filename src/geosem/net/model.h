@@ -107,6 +107,9 @@ class NetImpl : public torch::nn::Module {
   // mode; the predictor turns it on (PredictorOptions::channels_last).
   void set_channels_last(bool on) { channels_last_ = on; }
   bool channels_last() const { return channels_last_; }
+  // The same in training mode (TrainOptions::channels_last; off by default): each switch holds
+  // for its mode, so validating with a shared predictor changes nothing of training's.
+  void set_channels_last_training(bool on) { channels_last_training_ = on; }
   // Called by FoldBatchNorm(net) once every layer is folded: an architecture may precompute
   // inference-only forms of its layers from the folded weights (the multitask network's paired
   // decoders). The registered weights are never changed.
@@ -121,6 +124,7 @@ class NetImpl : public torch::nn::Module {
   ModelConfig config_;
   bool uncertainty_outputs_ = true;
   bool channels_last_ = false;
+  bool channels_last_training_ = false;
 };
 using Net = std::shared_ptr<NetImpl>;
 

@@ -164,6 +164,37 @@ TEST(Model, ChannelsLastAndHeadSwitchKeepTheOutputs) {
   EXPECT_TRUE(net->forward(rgb, dep).log_b.defined());
 }
 
+// Training on channels-last tensors (TrainOptions::channels_last): the same outputs and gradients
+// as NCHW to float rounding, and the inference switch stays what it was.
+TEST(Model, ChannelsLastTrainingGivesTheSameGradients) {
+  torch::manual_seed(9);
+  ModelConfig c = Tiny(0.25);
+  c.uncertainty = true;
+  Net a = MakeNet(c), b = MakeNet(c);
+  CopyWeights(a, b);
+  b->set_channels_last_training(true);
+  a->train();
+  b->train();
+  const auto rgb = torch::randn({2, 3, 32, 48}), dep = torch::randn({2, 2, 32, 48});
+  const NetOutput oa = a->forward(rgb, dep), ob = b->forward(rgb, dep);
+  EXPECT_LT(((oa.logits - ob.logits).abs().max() / oa.logits.abs().max()).item<double>(), 1e-5);
+  EXPECT_LT(((oa.depth_head - ob.depth_head).abs().max() / oa.depth_head.abs().max()).item<double>(), 1e-5);
+  (oa.logits.square().mean() + oa.depth_head.square().mean() + oa.log_b.mean()).backward();
+  (ob.logits.square().mean() + ob.depth_head.square().mean() + ob.log_b.mean()).backward();
+  const auto pa = a->named_parameters(), pb = b->named_parameters();
+  size_t compared = 0;
+  for (const auto& kv : pa) {
+    const torch::Tensor& ga = kv.value().grad();
+    const torch::Tensor& gb = pb[kv.key()].grad();
+    ASSERT_TRUE(ga.defined() && gb.defined()) << kv.key();
+    const double scale = ga.abs().max().item<double>() + 1e-12;
+    EXPECT_LT((ga - gb).abs().max().item<double>() / scale, 1e-3) << kv.key();
+    ++compared;
+  }
+  EXPECT_GT(compared, 40u);
+  EXPECT_FALSE(b->channels_last());  // inference stays NCHW unless asked
+}
+
 // The predictor's per-pixel bilinear upsampling against torch's interpolate (bilinear,
 // align_corners = false), up by non-integer factors and down, edges included.
 TEST(Resample, BilinearPlaneIsTorchsInterpolate) {

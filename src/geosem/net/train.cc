@@ -449,6 +449,7 @@ TrainResult Train(const TrainOptions& o) {
   // ---- Model, optimiser, state (fresh or from the checkpoint).
   torch::manual_seed(o.seed);
   Net net = MakeNet(o.model);
+  net->set_channels_last_training(o.channels_last && o.device == "cpu");
   // Parts to freeze: every name must be a part of this arch.
   const auto parts = net->Parts();
   std::vector<std::string> frozen_children;

@@ -68,6 +68,8 @@ struct TrainOptions {
   double checkpoint_minutes = 5;     // time between checkpoints (also one at each epoch end)
   bool resume = false;               // continue from `checkpoint` if it exists
   int threads = 0;                   // LibTorch threads (0 = all cores)
+  bool channels_last = false;        // train on channels-last (NHWC) tensors (CPU; docs/net.md,
+                                     // "Training speed"): the same model to float rounding, faster
   std::string device = "cpu";        // cpu | cuda
   int64_t max_steps = 0;             // stop (with a checkpoint) after this many steps in total (0 = off; tests)
   int val_every = 1;                 // validate every N epochs (and after the last)
