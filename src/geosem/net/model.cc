@@ -24,6 +24,13 @@ torch::Tensor Conv(torch::nn::Conv2dImpl& c, const torch::Tensor& x) {
   }
   return y;
 }
+// Bilinear (align_corners = false) upsampling of x to the spatial size of `like` (a decoder's skip).
+torch::Tensor UpsampleLike(const torch::Tensor& x, const torch::Tensor& like) {
+  return F::interpolate(x, F::InterpolateFuncOptions()
+                               .size(std::vector<int64_t>{like.size(2), like.size(3)})
+                               .mode(torch::kBilinear)
+                               .align_corners(false));
+}
 }  // namespace
 
 int64_t CountMacs(const Net& net, int width, int height) {
@@ -97,12 +104,7 @@ DecoderImpl::DecoderImpl(const std::vector<int64_t>& ch) {
 torch::Tensor DecoderImpl::forward(const std::vector<torch::Tensor>& skips) {
   torch::Tensor x = skips[4];
   for (int i = 3; i >= 0; --i) {
-    const auto& s = skips[i];
-    x = F::interpolate(x, F::InterpolateFuncOptions()
-                              .size(std::vector<int64_t>{s.size(2), s.size(3)})
-                              .mode(torch::kBilinear)
-                              .align_corners(false));
-    x = stages[i](torch::cat({x, s}, 1));
+    x = stages[i](torch::cat({UpsampleLike(x, skips[i]), skips[i]}, 1));
   }
   return x;
 }
@@ -289,15 +291,9 @@ void MultiTaskNetImpl::PrepareFolded() {
 }
 
 std::pair<torch::Tensor, torch::Tensor> MultiTaskNetImpl::ForwardPairedDecoders(const std::vector<torch::Tensor>& skips) {
-  const auto up = [](const torch::Tensor& x, const torch::Tensor& like) {
-    return F::interpolate(x, F::InterpolateFuncOptions()
-                                 .size(std::vector<int64_t>{like.size(2), like.size(3)})
-                                 .mode(torch::kBilinear)
-                                 .align_corners(false));
-  };
   const auto second = [](Decoder& d, int i, const torch::Tensor& x) { return d->stages[i]->layers[1](x); };
   // Stage 3: both decoders upsample the bottleneck and read skip 3: one convolution for both.
-  torch::Tensor h = torch::conv2d(torch::cat({up(skips[4], skips[3]), skips[3]}, 1), paired_.w3, paired_.b3,
+  torch::Tensor h = torch::conv2d(torch::cat({UpsampleLike(skips[4], skips[3]), skips[3]}, 1), paired_.w3, paired_.b3,
                                   /*stride=*/1, /*padding=*/1);
   h.relu_();
   const int64_t c3 = h.size(1) / 2;
@@ -305,8 +301,8 @@ std::pair<torch::Tensor, torch::Tensor> MultiTaskNetImpl::ForwardPairedDecoders(
   for (int i = 2; i >= 0; --i) {
     const torch::Tensor sk = torch::conv2d(skips[i], paired_.ws[i], paired_.bs[i], /*stride=*/1, /*padding=*/1);
     const int64_t c = sk.size(1) / 2;
-    torch::Tensor a = torch::conv2d(up(xs, skips[i]), paired_.wx_sem[i], {}, /*stride=*/1, /*padding=*/1);
-    torch::Tensor b = torch::conv2d(up(xd, skips[i]), paired_.wx_dep[i], {}, /*stride=*/1, /*padding=*/1);
+    torch::Tensor a = torch::conv2d(UpsampleLike(xs, skips[i]), paired_.wx_sem[i], {}, /*stride=*/1, /*padding=*/1);
+    torch::Tensor b = torch::conv2d(UpsampleLike(xd, skips[i]), paired_.wx_dep[i], {}, /*stride=*/1, /*padding=*/1);
     xs = second(sem_decoder_, i, a.add_(sk.slice(1, 0, c)).relu_());
     xd = second(depth_decoder_, i, b.add_(sk.slice(1, c)).relu_());
   }
@@ -496,12 +492,7 @@ NetOutput D3NetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& d
   }
   x = torch::relu(ApplyBatchNorm(*final_bn_, x));  // 1/32
   for (int i = 3; i >= 0; --i) {
-    const auto& s = skips[i];
-    x = F::interpolate(x, F::InterpolateFuncOptions()
-                              .size(std::vector<int64_t>{s.size(2), s.size(3)})
-                              .mode(torch::kBilinear)
-                              .align_corners(false));
-    x = up_[i](torch::cat({x, s}, 1));
+    x = up_[i](torch::cat({UpsampleLike(x, skips[i]), skips[i]}, 1));
   }
   x = F::interpolate(x, F::InterpolateFuncOptions()
                             .size(std::vector<int64_t>{x.size(2) * 2, x.size(3) * 2})
