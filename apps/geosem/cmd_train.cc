@@ -25,6 +25,7 @@
 #include "geosem/net/distributed.h"
 #include "geosem/net/model_file.h"
 #include "geosem/net/train.h"
+#include "geosem/stereo/raw_depth.h"
 
 namespace {
 
@@ -44,7 +45,8 @@ struct TrainArgs {
   std::string freeze;
   // Which model settings the command line gave (with --init the others come from the init model).
   bool given_work_size = false, given_crop = false, given_depth_scale = false, given_depth_input = false,
-       given_ndisp = false, given_width = false, given_residual = false, given_hole_prior = false;
+       given_ndisp = false, given_width = false, given_residual = false, given_hole_prior = false,
+       given_sgbm_mode = false, given_gray = false;
   bool given_world = false, given_rank = false, given_init = false, given_threads = false;
 };
 
@@ -97,6 +99,15 @@ void InheritFromInit(TrainArgs& a) {
         note(a.given_ndisp, "--ndisp", std::to_string(o.raw.num_disparities), std::to_string(nd),
              [&] { o.raw.num_disparities = nd; });
     }
+  }
+  if (a.depth_input == "sgbm" && c.depth_input == "sgbm") {
+    // SGBM's variant and input (--sgbm-mode, --gray): the init model's unless given.
+    stereo::RawDepthOptions theirs = o.raw;
+    theirs.sgbm_mode = "sgbm";  // files without a mode were trained on sgbm, colour
+    theirs.gray = false;
+    stereo::ReadSgbmVariant(c.stereo_config, &theirs);
+    note(a.given_sgbm_mode, "--sgbm-mode", o.raw.sgbm_mode, theirs.sgbm_mode, [&] { o.raw.sgbm_mode = theirs.sgbm_mode; });
+    note(a.given_gray, "--gray", o.raw.gray ? "on" : "off", theirs.gray ? "on" : "off", [&] { o.raw.gray = theirs.gray; });
   }
   {
     std::ostringstream mine, theirs;
@@ -255,6 +266,8 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               app.add_option("--max-steps", o.max_steps, "Stop after this many steps in total, with a checkpoint (0 = off)")->default_val(0);
                               app.add_option("--val-every", o.val_every, "Validate every N epochs")->default_val(1);
                               CLI::Option* f_ndisp = app.add_option("--ndisp", o.raw.num_disparities, "Stereo disparities searched")->default_val(o.raw.num_disparities);
+                              CLI::Option* f_sgbm_mode = app.add_option("--sgbm-mode", o.raw.sgbm_mode, "Raw depth: SGBM variant sgbm, hh, 3way or hh4 (docs/stereo.md; recorded in the model, which inference then uses)")->default_val(o.raw.sgbm_mode);
+                              CLI::Option* f_gray = app.add_flag("--gray", o.raw.gray, "Raw depth: SGBM matches gray images (recorded in the model)");
                               app.add_flag("--quiet", a->quiet, "No progress lines");
                               CLI::Option* f_world = app.add_option("--world-size", o.dist.world_size, "Processes training together, data-parallel (default: $WORLD_SIZE or $SLURM_NTASKS, else 1)");
                               CLI::Option* f_rank = app.add_option("--rank", o.dist.rank, "This process's rank, 0..world-size-1; rank 0 writes every file (default: $RANK or $SLURM_PROCID)");
@@ -269,6 +282,8 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                                 a->given_depth_scale = f_depth_scale->count() > 0;
                                 a->given_depth_input = f_depth_input->count() > 0;
                                 a->given_ndisp = f_ndisp->count() > 0;
+                                a->given_sgbm_mode = f_sgbm_mode->count() > 0;
+                                a->given_gray = f_gray->count() > 0;
                                 a->given_width = f_width->count() > 0;
                                 a->given_residual = f_residual->count() > 0;
                                 a->given_hole_prior = f_hole->count() > 0;

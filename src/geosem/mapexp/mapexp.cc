@@ -80,8 +80,10 @@ struct Setting {
        << " flip_average=" << a.net.flip_average;
     if (!a.net.no_fold_batchnorm) os << " bn_folded=1";  // the network's arithmetic (cached results before it differ)
     if (!a.net_work_size.empty()) os << " net_work_size=" << a.net_work_size;
-    if (a.net.network_sgbm_mode != "sgbm" || a.net.network_gray)  // the network's stereo input
-      os << " sgbm_mode=" << a.net.network_sgbm_mode << " gray=" << a.net.network_gray;
+    // The network's stereo input, where a flag overrides the model's (the model id covers its own).
+    if (!a.net.network_sgbm_mode.empty() || a.net.network_gray || a.net.network_color)
+      os << " sgbm_mode=" << (a.net.network_sgbm_mode.empty() ? "model" : a.net.network_sgbm_mode)
+         << " gray=" << a.net.network_gray << (a.net.network_color ? " color=1" : "");
     if (agree > 0) os << " agree=" << agree << " agree_source=" << agree_source;
     if (weighting != "none") os << " weighting=" << weighting << " sigma_ref=" << sigma_ref;
     return os.str();

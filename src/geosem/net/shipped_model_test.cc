@@ -54,7 +54,8 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   const DepthSemanticsPredictor cl = DepthSemanticsPredictor::Load(model, cl_o);
   size_t label_pixels = 0, label_diff = 0;
   double depth_rel_diff = 0, sigma_rel_diff = 0;
-  RawDepthOptions raw;  // the settings the model was trained with
+  RawDepthOptions raw;  // the settings the model was trained with: this build's, in its SGBM variant
+  stereo::ReadSgbmVariant(info.config.stereo_config, &raw);
   ASSERT_EQ(raw.ToString(), info.config.stereo_config);
   eval::ConfusionMatrix cm;
   eval::DepthMetricsOptions fill;

@@ -133,6 +133,8 @@ void PerceptionOptions::Check() const {
   filter.Check();
   if (depth == DepthSource::kSgbm || depth == DepthSource::kElas) stereo.Check();
   GEOSEM_CHECK(network_disparities > 0, "--ndisp must be > 0, got ", network_disparities);
+  GEOSEM_CHECK(!(network_gray && network_color), "--gray and --color: give one of them");
+  if (!network_sgbm_mode.empty()) stereo::SgbmModeFromName(network_sgbm_mode);  // names the known ones
 }
 
 std::string PerceptionOptions::ToString() const {
@@ -142,7 +144,9 @@ std::string PerceptionOptions::ToString() const {
      << " full_res_raw=" << full_res_raw;
   if (no_fold_batchnorm) os << " no_fold_batchnorm=1";
   if (no_channels_last) os << " channels_last=0";
-  if (network_sgbm_mode != "sgbm" || network_gray) os << " sgbm_mode=" << network_sgbm_mode << " gray=" << network_gray;
+  if (!network_sgbm_mode.empty()) os << " sgbm_mode=" << network_sgbm_mode;
+  if (network_gray) os << " gray=1";
+  if (network_color) os << " color=1";
   if (uncertainty) os << " uncertainty=1";
   if (class_confidence) os << " class_confidence=1";
   if (net_work_width > 0) os << " net_work_size=" << net_work_width << "x" << net_work_height;
@@ -164,12 +168,25 @@ OptionList NetworkOptions(PerceptionOptions* o) {
            &o->no_channels_last)
       .Add("--channels-last", "Network: run on channels-last tensors (the default; kept for old command lines)",
            &o->channels_last)
-      .Add("--sgbm-mode", "Network input: SGBM variant sgbm (the shipped model's), hh, 3way or hh4 (docs/stereo.md)",
+      .Add("--sgbm-mode", "Network input: SGBM variant sgbm, hh, 3way or hh4 (default: the one the model was trained on; docs/stereo.md)",
            &o->network_sgbm_mode)
-      .Add("--gray", "Network input: SGBM matches gray images instead of colour (the shipped model was trained on colour)",
-           &o->network_gray);
+      .Add("--gray", "Network input: SGBM matches gray images (default: what the model was trained on)",
+           &o->network_gray)
+      .Add("--color", "Network input: SGBM matches colour images (default: what the model was trained on)",
+           &o->network_color);
   return l;
 }
+
+namespace {
+
+// --sgbm-mode, --gray, --color over the model's SGBM variant.
+void ApplyVariantFlags(const PerceptionOptions& o, stereo::RawDepthOptions* raw) {
+  if (!o.network_sgbm_mode.empty()) raw->sgbm_mode = o.network_sgbm_mode;
+  if (o.network_gray) raw->gray = true;
+  if (o.network_color) raw->gray = false;
+}
+
+}  // namespace
 
 void FinishFrame(PerceivedFrame* f, const filter::DepthFilterOptions& filter, const DepthImage* stereo,
                  const std::vector<uint8_t>& class_ids) {
@@ -250,8 +267,8 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
                    " model needs a raw depth input");
       if (impl_->net_input_none) raw.method = "sgbm";  // unused: the model takes no depth
       raw.num_disparities = o.network_disparities;
-      raw.sgbm_mode = o.network_sgbm_mode;
-      raw.gray = o.network_gray;
+      if (raw.method == cfg.depth_input) stereo::ReadSgbmVariant(cfg.stereo_config, &raw);  // the model's variant
+      ApplyVariantFlags(o, &raw);
       raw.Check();
       impl_->net_raw = raw;
       return;
@@ -270,12 +287,12 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
     raw.method = cfg.depth_input;
     GEOSEM_CHECK(raw.method != "gt", impl_->model_path,
                  ": the model was trained on GT depth input; the pipeline needs a stereo-input model");
+    stereo::ReadSgbmVariant(cfg.stereo_config, &raw);  // the SGBM variant and input it was trained on
     GEOSEM_CHECK(cfg.stereo_config.empty() || raw.ToString() == cfg.stereo_config, impl_->model_path,
                  ": the model's stereo settings (", cfg.stereo_config, ") differ from this build's (", raw.ToString(),
                  ")");
     // The SGBM variant and input the user chose (an ablation: the model keeps its weights).
-    raw.sgbm_mode = o.network_sgbm_mode;
-    raw.gray = o.network_gray;
+    ApplyVariantFlags(o, &raw);
     raw.Check();
     if (!cfg.stereo_config.empty() && raw.ToString() != cfg.stereo_config)
       std::fprintf(stderr, "warning: the network's raw depth '%s' differs from what %s was trained on ('%s')\n",

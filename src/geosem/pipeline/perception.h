@@ -81,11 +81,12 @@ struct PerceptionOptions {
   bool network_only = false;
   std::string network_input;
   int network_disparities = 64;
-  // The network's raw SGBM depth: its variant and input (--sgbm-mode, --gray). The shipped model
-  // was trained on sgbm, colour; another is a warning naming both (docs/stereo.md has what each
-  // does to the network's accuracy and time).
-  std::string network_sgbm_mode = "sgbm";
-  bool network_gray = false;
+  // The network's raw SGBM depth: its variant and input (--sgbm-mode, --gray, --color). Empty /
+  // false: what the model file records it was trained on (ReadSgbmVariant). Another than the
+  // model's is a warning naming both (docs/stereo.md has what each does to accuracy and time).
+  std::string network_sgbm_mode;
+  bool network_gray = false;   // --gray: match gray images
+  bool network_color = false;  // --color: match colour images (a model trained on gray)
 
   void Check() const;  // throws geosem::Error naming the flag
   std::string ToString() const;

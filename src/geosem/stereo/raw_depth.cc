@@ -31,6 +31,30 @@ StereoDepthOptions RawDepthOptions::Depth() const {
   return d;
 }
 
+void ReadSgbmVariant(const std::string& stereo_config, RawDepthOptions* options) {
+  // The value after " key=" (or at the start), up to the next space.
+  const auto value = [&](const std::string& key, std::string* out) {
+    for (size_t at = stereo_config.find(key + "="); at != std::string::npos;
+         at = stereo_config.find(key + "=", at + 1)) {
+      if (at != 0 && stereo_config[at - 1] != ' ') continue;
+      const size_t from = at + key.size() + 1;
+      *out = stereo_config.substr(from, stereo_config.find(' ', from) - from);
+      return true;
+    }
+    return false;
+  };
+  std::string v;
+  if (!value("method", &v) || v != "sgbm") return;  // only SGBM's settings have a variant
+  if (value("mode", &v)) {
+    SgbmModeFromName(v);  // an unknown variant is an error naming the known ones
+    options->sgbm_mode = v;
+  }
+  if (value("use_color", &v)) {
+    GEOSEM_CHECK(v == "true" || v == "false", "stereo settings '", stereo_config, "': use_color must be true or false, got '", v, "'");
+    options->gray = v == "false";
+  }
+}
+
 std::string RawDepthOptions::ToString() const {
   std::ostringstream os;
   if (method == "gt") return "method=gt";

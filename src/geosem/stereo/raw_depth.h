@@ -31,6 +31,12 @@ struct RawDepthOptions {
 };
 
 // Raw depth of one frame, computed now (no cache); thread safe. `where` names the frame in errors.
+// The SGBM variant and input a stereo settings string (ToString's, as stored in a model file)
+// records: its "mode=" and "use_color=" fields. Fields the string lacks keep their values (old
+// model files record no mode: they were all sgbm, colour); a string of another method changes
+// nothing. An unknown mode is an Error.
+void ReadSgbmVariant(const std::string& stereo_config, RawDepthOptions* options);
+
 DepthImage ComputeRawDepth(const StereoFrame& frame, const RawDepthOptions& options, const std::string& where);
 
 }  // namespace geosem::stereo

@@ -9,6 +9,7 @@
 #include "geosem/eval/disparity_metrics.h"
 #include "geosem/io/png.h"
 #include "geosem/stereo/factory.h"
+#include "geosem/stereo/raw_depth.h"
 #include "geosem/stereo/sgbm.h"
 
 namespace geosem::stereo {
@@ -127,6 +128,34 @@ TEST(Sgbm, RejectsBadInput) {
   EXPECT_THROW(CreateMatcher("sgbm", config), Error);
   EXPECT_THROW(SgbmModeFromName("fast"), Error);
   EXPECT_EQ(SgbmModeFromName("3way"), SgbmMode::k3Way);
+}
+
+TEST(RawDepth, ReadsTheSgbmVariantAModelRecords) {
+  RawDepthOptions three_way_gray;
+  three_way_gray.sgbm_mode = "3way";
+  three_way_gray.gray = true;
+  RawDepthOptions read;  // sgbm, colour
+  ReadSgbmVariant(three_way_gray.ToString(), &read);
+  EXPECT_EQ(read.sgbm_mode, "3way");
+  EXPECT_TRUE(read.gray);
+  EXPECT_EQ(read.ToString(), three_way_gray.ToString());  // every setting round-trips
+  ReadSgbmVariant(RawDepthOptions().ToString(), &read);   // and back
+  EXPECT_EQ(read.sgbm_mode, "sgbm");
+  EXPECT_FALSE(read.gray);
+  // Strings without the fields (older files), or of another method, change nothing.
+  read.sgbm_mode = "hh4";
+  ReadSgbmVariant("", &read);
+  ReadSgbmVariant("method=sgbm num_disparities=64", &read);
+  RawDepthOptions elas;
+  elas.method = "elas";
+  ReadSgbmVariant(elas.ToString(), &read);
+  EXPECT_EQ(read.sgbm_mode, "hh4");
+  // A key inside another key's name is not the key ("premode=" is not "mode=").
+  ReadSgbmVariant("method=sgbm premode=hh use_color=false", &read);
+  EXPECT_EQ(read.sgbm_mode, "hh4");
+  EXPECT_TRUE(read.gray);
+  EXPECT_THROW(ReadSgbmVariant("method=sgbm mode=fast", &read), Error);
+  EXPECT_THROW(ReadSgbmVariant("method=sgbm use_color=maybe", &read), Error);
 }
 
 TEST(Factory, KnowsSgbmAndElas) {

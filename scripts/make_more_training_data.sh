@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Renders 30 more training gardens for the 3WAY model (models/README.md, "multitask_3way.pt"):
+# scenes 0047-0076, which neither the first training set (0001-0026, 0128, 0160, 0224, 0256), the
+# uncertainty head's gardens (0027-0046) nor the held-out ones (0288, 0301-0303) use; 2 lightings
+# each (all five equally often), 4 rig positions, all 5 left cameras: 1200 images in OUT/train2.
+#   scripts/make_more_training_data.sh [OUT_ROOT]   (default ../geosem-data; ~5 GB, ~8 min on 2 cores)
+# Deterministic: same command, same files; a finished sequence (its manifest) is kept.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:-../geosem-data}
+B=${GEOSEM_BIN:-build/geosem}
+ENVS=(clear cloudy overcast sunset twilight)
+mkdir -p "$OUT/train2"
+i=0
+for n in $(seq 47 76); do
+  s=$(printf '%04d' "$n")
+  e1=${ENVS[$(( i % 5 ))]}
+  e2=${ENVS[$(( (i + 3) % 5 ))]}
+  [ -f "$OUT/train2/${e1}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e1" --frames 4 --step 4.1 --no-gt --quiet --out "$OUT/train2"
+  [ -f "$OUT/train2/${e2}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e2" --frames 4 --step 4.7 --no-gt --quiet --out "$OUT/train2"
+  i=$(( i + 1 ))
+  echo "make_more_training_data: scene $s ($e1, $e2) done ($i/30)"
+done
+echo "make_more_training_data: done -> $OUT/train2 (60 sequences)"
