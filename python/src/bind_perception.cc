@@ -40,6 +40,20 @@ StereoFrame MakePair(py::handle left, py::handle right, py::handle K, double bas
   return f;
 }
 
+// The SGBM variant and input of geosem.stereo's defaults: the shipped default model's (the one
+// Predictor() loads), so that geosem.stereo with no arguments gives the raw depth it expects.
+void DefaultModelsVariant(stereo::RawDepthOptions* o) {
+#ifdef GEOSEM_HAVE_TORCH
+  try {
+    stereo::ReadSgbmVariant(net::ReadModelFileInfo(net::DefaultModelPath()).config.stereo_config, o);
+  } catch (const Error&) {
+    // No shipped model found (a library built without the models folder): sgbm, colour.
+  }
+#else
+  (void)o;
+#endif
+}
+
 }  // namespace
 
 StereoFrame PairFromArrays(py::handle left, py::handle right, py::handle K, double baseline_m, py::handle cam_from_world,
@@ -51,7 +65,8 @@ void BindPerception(py::module_& m) {
   m.def(
       "stereo",
       [](const ArrayArg& left, const ArrayArg& right, const ArrayArg& K, double baseline_m, const std::string& method,
-         int num_disparities, double min_depth, double max_depth, const ArrayArg& right_cam_from_world) {
+         int num_disparities, double min_depth, double max_depth, const ArrayArg& right_cam_from_world,
+         const py::object& sgbm_mode, const py::object& gray) {
         GEOSEM_CHECK(method == "sgbm" || method == "elas", "method must be sgbm or elas, got '", method, "'");
         const StereoFrame pair = MakePair(left, right, K, baseline_m, py::none(), right_cam_from_world);
         stereo::RawDepthOptions o;
@@ -59,6 +74,14 @@ void BindPerception(py::module_& m) {
         o.num_disparities = num_disparities;
         o.min_depth_m = min_depth;
         o.max_depth_m = max_depth;
+        if (method == "sgbm" && (sgbm_mode.is_none() || gray.is_none())) {
+          stereo::RawDepthOptions model = o;
+          DefaultModelsVariant(&model);
+          if (sgbm_mode.is_none()) o.sgbm_mode = model.sgbm_mode;
+          if (gray.is_none()) o.gray = model.gray;
+        }
+        if (!sgbm_mode.is_none()) o.sgbm_mode = sgbm_mode.cast<std::string>();
+        if (!gray.is_none()) o.gray = gray.cast<bool>();
         o.Check();
         DepthImage d;
         {
@@ -69,15 +92,17 @@ void BindPerception(py::module_& m) {
       },
       py::arg("left"), py::arg("right"), py::arg("K"), py::arg("baseline_m"), py::arg("method") = "sgbm",
       py::arg("num_disparities") = 64, py::arg("min_depth") = 0.3, py::arg("max_depth") = 40.0,
-      py::arg("right_cam_from_world") = py::none(),
+      py::arg("right_cam_from_world") = py::none(), py::arg("sgbm_mode") = py::none(), py::arg("gray") = py::none(),
       R"(Stereo depth of a pair: H x W float32 z-depth in metres in the left image (0 = none).
 
 left, right: H x W x 3 uint8; K: the left camera's 3 x 3 intrinsics (the right one has the
 same); baseline_m: the right camera's distance along the left camera's x axis. A pair that
 is not rectified is rectified first when right_cam_from_world (4 x 4, relative to the left
 camera at the identity) is given instead. method: "sgbm" (OpenCV semi-global matching) or
-"elas" (geosem's ELAS). The defaults are the settings the shipped network was trained on.
-The GIL is released while it runs.)");
+"elas" (geosem's ELAS). sgbm_mode ("sgbm", "hh", "3way", "hh4") and gray: SGBM's variant and
+whether it matches gray images. The defaults (None) are the settings the shipped network was
+trained on; Predictor.stereo_settings gives another model's (geosem.stereo(...,
+**net.stereo_settings)). The GIL is released while it runs.)");
 
 #ifdef GEOSEM_HAVE_TORCH
   py::class_<net::DepthSemanticsPredictor, std::shared_ptr<net::DepthSemanticsPredictor>>(
@@ -152,6 +177,16 @@ the largest class probability, both H x W float32.)")
                                std::vector<int> ids;
                                for (int c = 0; c < p.config().num_classes; ++c) ids.push_back(c + 1);
                                return ids;
+                             })
+      .def_property_readonly("stereo_settings",
+                             [](const net::DepthSemanticsPredictor& p) {
+                               // The SGBM variant this model was trained on, as geosem.stereo's arguments.
+                               stereo::RawDepthOptions o;
+                               stereo::ReadSgbmVariant(p.config().stereo_config, &o);
+                               py::dict d;
+                               d["sgbm_mode"] = o.sgbm_mode;
+                               d["gray"] = o.gray;
+                               return d;
                              })
       .def_property_readonly("num_parameters", &net::DepthSemanticsPredictor::num_parameters)
       .def_property_readonly("config", [](const net::DepthSemanticsPredictor& p) { return JsonToPython(p.config().ToJson()); });

@@ -118,6 +118,24 @@ def test_stereo_equals_the_runs_raw_depth(sequence, ran):
 
 
 @pytest.mark.skipif(not geosem.HAVE_NETWORK, reason="built without LibTorch")
+def test_stereo_defaults_are_the_default_models_sgbm_variant(sequence):
+    seq = geosem.Sequence(str(sequence))
+    left, right = seq.frame(0, 0), seq.frame(1, 0)
+    b = np.linalg.norm((right.cam_from_world @ np.linalg.inv(left.cam_from_world))[:3, 3])
+    net = geosem.Predictor()
+    settings = net.stereo_settings
+    assert settings["sgbm_mode"] in ("sgbm", "hh", "3way", "hh4") and isinstance(settings["gray"], bool)
+    d = geosem.stereo(left.rgb, right.rgb, left.K, b)
+    assert np.array_equal(d, geosem.stereo(left.rgb, right.rgb, left.K, b, **settings))
+    # Another variant is another depth map (the variants really reach OpenCV).
+    other = "sgbm" if settings["sgbm_mode"] != "sgbm" else "3way"
+    assert not np.array_equal(d, geosem.stereo(left.rgb, right.rgb, left.K, b, sgbm_mode=other))
+    assert not np.array_equal(d, geosem.stereo(left.rgb, right.rgb, left.K, b, gray=not settings["gray"]))
+    with pytest.raises(Exception, match="fast"):
+        geosem.stereo(left.rgb, right.rgb, left.K, b, sgbm_mode="fast")
+
+
+@pytest.mark.skipif(not geosem.HAVE_NETWORK, reason="built without LibTorch")
 def test_predictor_equals_geosem_infer(sequence, work):
     out = work / "infer"
     cli("infer", "--sequence", sequence, "--cams", 0, "--out", out, "--quiet")
