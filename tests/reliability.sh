@@ -315,6 +315,18 @@ EOF
     "$B" infer --sequence "$SEQ" --cams 0 --out inf_shipped --no-vis --quiet >/dev/null 2>&1 || fail "infer with the fine-tuned model failed"
   cmp -s inf_ft/vcam_0/vcam_0_f00001_dmap.bin inf_shipped/vcam_0/vcam_0_f00001_dmap.bin || fail "fine-tuning with a frozen depth branch changed the depth output"
   echo "| train --init ... --freeze encoder,depth, no other flag | \`geosem train --init models/multitask_sgbm.pt --freeze encoder,depth ...\` | (exit 0) $(head -1 out.txt | sed "s|$REPO/||") |" >> "$TABLE"
+  # The SGBM variant is recorded in the model, and inference computes the raw depth with it.
+  "$B" train --data $TS --epochs 1 --max-images 2 --work-size 64x48 --crop 32x24 --width 0.0625 --sgbm-mode 3way --gray --out t3.pt --quiet > out.txt 2>&1 || fail "training on 3way gray failed: $(tail -2 out.txt)"
+  "$B" model-info --model t3.pt 2>&1 | grep -q '"stereo_config": ".*mode=3way use_color=false' || fail "the model does not record its SGBM variant: $("$B" model-info --model t3.pt 2>&1 | grep -m1 stereo_config)"
+  "$B" train --data $TS --init t3.pt --epochs 1 --max-images 2 --out t3b.pt --quiet > out.txt 2>&1 || fail "fine-tuning a 3way model failed: $(tail -2 out.txt)"
+  grep -q "train: from the --init model .*--sgbm-mode 3way, --gray on" out.txt || fail "fine-tuning did not take the init model's SGBM variant: $(head -2 out.txt)"
+  "$B" infer --sequence "$SEQ" --cams 0 --model t3b.pt --out inf_t3 --no-vis --quiet > out.txt 2> err.txt || fail "infer with a 3way model failed: $(cat err.txt)"
+  grep -q '"raw_stereo_config": ".*mode=3way use_color=false' inf_t3/metrics.json || fail "infer did not use the model's SGBM variant: $(grep -o '"raw_stereo_config": "[^"]*' inf_t3/metrics.json)"
+  ! grep -q "warning" err.txt || fail "infer warned on the model's own variant: $(cat err.txt)"
+  "$B" infer --sequence "$SEQ" --cams 0 --model t3b.pt --color --sgbm-mode sgbm --out inf_t3c --no-vis --quiet > out.txt 2> err.txt || fail "infer --color --sgbm-mode sgbm failed: $(cat err.txt)"
+  grep -q "warning: raw depth '.*mode=sgbm use_color=true.*' differs from what t3b.pt was trained on ('.*mode=3way use_color=false" err.txt || fail "another variant than the model's gave no warning naming both: $(cat err.txt)"
+  expect_refusal "infer --gray --color" "--gray and --color: give one of them" -- "$B" infer --sequence "$SEQ" --cams 0 --model t3b.pt --gray --color --out inf_t3d --quiet
+  expect_refusal "train --sgbm-mode fast" "SGBM mode 'fast': expected one of sgbm, hh, 3way, hh4" -- "$B" train --data $TS --epochs 1 --max-images 2 --sgbm-mode fast --out t4.pt --quiet
 fi
 
 # ---- uncertainty maps fed to fuse (issue 20): bad files are one line naming the file, never fused
