@@ -1,6 +1,6 @@
 // The multi-task network's inference speed on one 640x480 frame (network only: resizing to the
 // working resolution, forward pass, upsampling of logits and depth correction to 640x480, argmax;
-// stereo excluded), with the shipped model (models/multitask_sgbm.pt or $GEOSEM_MODEL), at
+// stereo excluded), with the shipped model (models/multitask_3way.pt or $GEOSEM_MODEL), at
 // several working resolutions and thread counts, with the forward pass's GFLOP/s and its fraction
 // of this machine's OpenBLAS SGEMM rate on all cores (sgemm_reference.h, 2048^2). Real time; report medians:
 //   bench_net_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
@@ -95,7 +95,7 @@ BENCHMARK(BM_Predict)
     ->UseRealTime();
 
 // The uncertainty head's cost (issue 20: at most 10 % more network time per frame): the shipped
-// model against models/multitask_sgbm_unc.pt (the same weights plus the head) returning
+// model against models/multitask_3way_unc.pt (the same weights plus the head) returning
 // depth_sigma and class_confidence, both with the class probabilities as the pipeline fuses them.
 // Arguments: 0 = shipped model, 1 = with the uncertainty head and its outputs.
 void BM_PredictUncertainty(benchmark::State& state) {

@@ -17,7 +17,7 @@ arrays returned); PyTorch's is the forward pass alone on ready tensors, so the r
 PyTorch's side. The CPU model and the machine's SGEMM rate (NumPy, both cores) are measured in
 the same run.
 
-    PYTHONPATH=build/python python3 bench/pytorch_side_by_side.py [--model models/multitask_sgbm.pt] [--reps 30]
+    PYTHONPATH=build/python python3 bench/pytorch_side_by_side.py [--model models/multitask_3way.pt] [--reps 30]
 """
 import argparse
 import json
@@ -164,7 +164,7 @@ def to_tensors(img):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--model", default=str(REPO / "models" / "multitask_sgbm.pt"))
+    ap.add_argument("--model", default=str(REPO / "models" / "multitask_3way.pt"))
     ap.add_argument("--reps", type=int, default=30)
     ap.add_argument("--json", default="", help="also write the results here")
     ap.add_argument("--malloc-default", action="store_true",

@@ -3,7 +3,7 @@
 #   render scene 0288 (held out from training; 8 rig positions x 10 cameras, GT cloud, overview,
 #   contact sheet) unless already there
 #   -> geosem run: per stereo pair SGBM stereo -> the shipped multi-task network
-#      (models/multitask_sgbm.pt: refined depth + class probabilities) -> Background and depth-
+#      (models/multitask_3way_unc.pt: refined depth + class probabilities + depth uncertainty) -> Background and depth-
 #      gradient filter -> semantic TSDF fusion (3 cm, 0.5-5 m) -> incremental mesh. No ground
 #      truth anywhere in the chain. Evaluated against the GT cloud (Tables 4, 5, 3DRMS protocol,
 #      heat maps), with 2D metrics of the network, per-stage timings and a top view of the mesh

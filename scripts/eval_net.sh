@@ -7,7 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${1:-../geosem-data}
-MODEL=${2:-models/multitask_sgbm.pt}
+MODEL=${2:-models/multitask_3way.pt}
 OUT=${GEOSEM_EVAL_OUT:-../geosem-eval}
 mkdir -p "$OUT" docs/results
 build/geosem infer --sequence "$DATA/val" --model "$MODEL" --out "$OUT/net_val" --no-vis --threads 2

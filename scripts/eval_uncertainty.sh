@@ -10,7 +10,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${1:-../geosem-unc-data}
-MODEL=${2:-models/multitask_sgbm_unc.pt}
+MODEL=${2:-models/multitask_3way_unc.pt}
 OUT=${3:-../geosem-unc-eval}
 B=${GEOSEM_BIN:-build/geosem}
 mkdir -p "$OUT" docs/results/uncertainty

@@ -7,7 +7,7 @@
 #   scripts/eval_uncertainty_3d.sh [MODEL] [OUT]     (~30 min on 2 cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-MODEL=${1:-models/multitask_sgbm_unc.pt}
+MODEL=${1:-models/multitask_3way_unc.pt}
 OUT=${2:-../geosem-unc-3d}
 B=${GEOSEM_BIN:-build/geosem}
 mkdir -p "$OUT" docs/results/uncertainty

@@ -306,7 +306,7 @@ EOF
   python3 -c "import struct,sys; d=open('$cf','rb').read(); sys.exit(0 if d != struct.pack('>f', 2.0)*(160*120) else 1)" || fail "the damaged cache file was not recomputed"
   echo "| train on a damaged raw-depth cache file | \`geosem train --data $TS ...\` | (exit 0) $(head -1 err.txt | sed 's/.*\.geosem-cache/…\/.geosem-cache/') |" >> "$TABLE"
   # Fine-tuning keeps what it promises: settings not given come from the --init model.
-  "$B" train --model multitask --init "$REPO/models/multitask_sgbm.pt" --freeze encoder,depth --data $TS --epochs 1 --max-images 1 --out ft.pt --quiet > out.txt 2>&1 || fail "fine-tuning with --init failed: $(tail -2 out.txt)"
+  "$B" train --model multitask --init "$REPO/models/multitask_3way.pt" --freeze encoder,depth --data $TS --epochs 1 --max-images 1 --out ft.pt --quiet > out.txt 2>&1 || fail "fine-tuning with --init failed: $(tail -2 out.txt)"
   grep -q "train: from the --init model .*: --work-size 240x180, --crop 192x144" out.txt || fail "fine-tuning did not take the init model's settings: $(head -3 out.txt)"
   "$B" model-info --model ft.pt > mi.txt 2>&1
   head -20 mi.txt | grep -q '"work_width": 240' && head -20 mi.txt | grep -q '"work_height": 180' || fail "the fine-tuned model's working size is not the init model's: $(grep -m2 work_ mi.txt)"
@@ -314,7 +314,7 @@ EOF
   "$B" infer --sequence "$SEQ" --cams 0 --model ft.pt --out inf_ft --no-vis --quiet >/dev/null 2>&1 &&
     "$B" infer --sequence "$SEQ" --cams 0 --out inf_shipped --no-vis --quiet >/dev/null 2>&1 || fail "infer with the fine-tuned model failed"
   cmp -s inf_ft/vcam_0/vcam_0_f00001_dmap.bin inf_shipped/vcam_0/vcam_0_f00001_dmap.bin || fail "fine-tuning with a frozen depth branch changed the depth output"
-  echo "| train --init ... --freeze encoder,depth, no other flag | \`geosem train --init models/multitask_sgbm.pt --freeze encoder,depth ...\` | (exit 0) $(head -1 out.txt | sed "s|$REPO/||") |" >> "$TABLE"
+  echo "| train --init ... --freeze encoder,depth, no other flag | \`geosem train --init models/multitask_3way.pt --freeze encoder,depth ...\` | (exit 0) $(head -1 out.txt | sed "s|$REPO/||") |" >> "$TABLE"
   # The SGBM variant is recorded in the model, and inference computes the raw depth with it.
   "$B" train --data $TS --epochs 1 --max-images 2 --work-size 64x48 --crop 32x24 --width 0.0625 --sgbm-mode 3way --gray --out t3.pt --quiet > out.txt 2>&1 || fail "training on 3way gray failed: $(tail -2 out.txt)"
   "$B" model-info --model t3.pt 2>&1 | grep -q '"stereo_config": ".*mode=3way use_color=false' || fail "the model does not record its SGBM variant: $("$B" model-info --model t3.pt 2>&1 | grep -m1 stereo_config)"
@@ -359,8 +359,8 @@ unc_case "fuse: an uncertainty map missing" "vcam_6_f00002_dsigma.bin" "import o
 expect_refusal "fuse --weighting uncertainty with GT depth" "needs --depth DIR with the network's _dsigma.bin files" -- "$B" fuse --sequence "$SEQ" --depth gt --labels gt --weighting uncertainty-depth --out fu2 --quiet
 expect_refusal "run --weighting uncertainty with GT depth" "needs --depth net" -- "$B" run --sequence "$SEQ" --depth gt --labels gt --weighting uncertainty --out fu3 --quiet
 if "$B" model-info --help >/dev/null 2>&1; then
-  expect_refusal "run --weighting uncertainty with a model without the head" "multitask_sgbm.pt: this model has no uncertainty head" -- "$B" run --sequence "$SEQ" --model "$REPO/models/multitask_sgbm.pt" --weighting uncertainty --out fu4 --quiet
-  expect_refusal "infer --uncertainty with a model without the head" "multitask_sgbm.pt: this model has no uncertainty head" -- "$B" infer --sequence "$SEQ" --model "$REPO/models/multitask_sgbm.pt" --uncertainty --out fu5 --quiet
+  expect_refusal "run --weighting uncertainty with a model without the head" "multitask_3way.pt: this model has no uncertainty head" -- "$B" run --sequence "$SEQ" --model "$REPO/models/multitask_3way.pt" --weighting uncertainty --out fu4 --quiet
+  expect_refusal "infer --uncertainty with a model without the head" "multitask_3way.pt: this model has no uncertainty head" -- "$B" infer --sequence "$SEQ" --model "$REPO/models/multitask_3way.pt" --uncertainty --out fu5 --quiet
 fi
 
 echo "reliability: $(grep -c . "$TABLE") cases, $FAILS failures"

@@ -68,13 +68,16 @@ class Sequence:
 
 def stereo(left: npt.ArrayLike, right: npt.ArrayLike, K: npt.ArrayLike, baseline_m: float, method: str = ...,
            num_disparities: int = ..., min_depth: float = ..., max_depth: float = ...,
-           right_cam_from_world: Optional[npt.ArrayLike] = ...) -> FloatArray:
-    """Stereo z-depth (metres, 0 = none) in the left image; method "sgbm" or "elas"."""
+           right_cam_from_world: Optional[npt.ArrayLike] = ..., sgbm_mode: Optional[str] = ...,
+           gray: Optional[bool] = ...) -> FloatArray:
+    """Stereo z-depth (metres, 0 = none) in the left image; method "sgbm" or "elas"; SGBM's variant
+    (sgbm_mode, gray) defaults to the default model's."""
 
 class Predictor:
     """The multi-task network: RGB + raw stereo depth -> refined depth + class probabilities."""
     def __init__(self, model: Optional[str] = ..., device: str = ..., threads: int = ..., flip_average: bool = ...,
-                 work_size: Optional[Tuple[int, int]] = ..., uncertainty: bool = ...) -> None: ...
+                 work_size: Optional[Tuple[int, int]] = ..., uncertainty: bool = ...,
+                 channels_last: bool = ...) -> None: ...
     def predict(self, rgb: npt.ArrayLike, raw_depth: Optional[npt.ArrayLike] = ...) -> Tuple[FloatArray, ...]: ...
     @property
     def classes(self) -> List[str]: ...
@@ -84,6 +87,8 @@ class Predictor:
     def num_parameters(self) -> int: ...
     @property
     def config(self) -> Dict[str, Any]: ...
+    @property
+    def stereo_settings(self) -> Dict[str, Any]: ...
 
 class Mapper:
     """The semantic map fed by its caller (geosem fuse's loop)."""

@@ -110,7 +110,7 @@ trained on; Predictor.stereo_settings gives another model's (geosem.stereo(...,
 
 Predictor(model=None, device="cpu", threads=0, flip_average=False, work_size=None, uncertainty=False,
 channels_last=True): model is a
-geosem model file (None: the shipped models/multitask_sgbm_unc.pt, or $GEOSEM_MODEL); device "cpu"
+geosem model file (None: the shipped models/multitask_3way_unc.pt, or $GEOSEM_MODEL); device "cpu"
 or "cuda" (a CUDA LibTorch build); threads LibTorch's intra-op threads (0 = all cores);
 work_size (width, height) the working resolution (None: the model's); uncertainty: predict also
 returns the expected |depth error| and the class confidence (a model with the uncertainty head,

@@ -86,10 +86,12 @@ WeightDiff DiffModelFiles(const std::string& a, const std::string& b);
 // (0 x 0: its working resolution). net/model.h CountMacs says what is counted.
 int64_t NetworkMacs(const std::string& path, int width = 0, int height = 0);
 
-// The shipped models: multitask_sgbm_unc.pt (the default: the network with its uncertainty head)
-// and multitask_sgbm.pt (the same network without the head; what training starts from).
-inline constexpr const char* kShippedModelName = "multitask_sgbm_unc.pt";
-inline constexpr const char* kShippedBaseModelName = "multitask_sgbm.pt";
+// The shipped models (models/README.md): multitask_3way_unc.pt (the default: the network, fed by
+// SGBM_3WAY, with its uncertainty head) and multitask_3way.pt (the same network without the head;
+// what fine-tuning starts from). The earlier multitask_sgbm(_unc).pt (fed by MODE_SGBM) are kept
+// in models/ for their documented numbers; --model selects them.
+inline constexpr const char* kShippedModelName = "multitask_3way_unc.pt";
+inline constexpr const char* kShippedBaseModelName = "multitask_3way.pt";
 // The default model: $GEOSEM_MODEL if set, else the first of <exe dir>/../models/<name>,
 // <source dir>/models/<name> that exists, for kShippedModelName then kShippedBaseModelName. Throws
 // geosem::Error listing where it looked.

@@ -1,4 +1,4 @@
-// Regression test of the shipped model (models/multitask_sgbm.pt): on a small garden rendered
+// Regression test of the shipped model (models/multitask_3way_unc.pt, the default): on a small garden rendered
 // now from held-out scene 0288 (never trained on) at rig positions the validation set does not
 // use, stereo + network must reach stated depth and semantic levels, and beat the raw SGBM
 // depth it refines. Thresholds sit below the measured values (in comments) with margin.

@@ -157,7 +157,7 @@ std::string PerceptionOptions::ToString() const {
 
 OptionList NetworkOptions(PerceptionOptions* o) {
   OptionList l;
-  l.Add("--model", "Network model file (default: the shipped models/multitask_sgbm_unc.pt, the network with its uncertainty head, or $GEOSEM_MODEL)", &o->model)
+  l.Add("--model", "Network model file (default: the shipped models/multitask_3way_unc.pt, the network with its uncertainty head, or $GEOSEM_MODEL)", &o->model)
       .Add("--device", "The network's device: cpu or cuda (a CUDA LibTorch build)", &o->device)
       .Add("--flip-average", "Network mirror test-time averaging (2x network time)", &o->flip_average)
       .Add("--full-res-raw", "Network depth: add the upsampled correction to the full-resolution raw depth",

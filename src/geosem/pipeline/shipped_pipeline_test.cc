@@ -1,4 +1,4 @@
-// The whole pipeline with the shipped network (models/multitask_sgbm.pt, 240x180) on a short rendered
+// The whole pipeline with the shipped network (models/multitask_3way_unc.pt, the default, 240x180) on a short rendered
 // sequence of held-out garden 0288: SGBM -> network depth + class probabilities -> filters ->
 // fusion, against the GT cloud and against GT depth fused on the same frames. Thresholds have a
 // margin below what was measured (in the messages). Also: the overlapped run equals the
