@@ -9,16 +9,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-../geosem-data}
 B=${GEOSEM_BIN:-build/geosem}
-ENVS=(clear cloudy overcast sunset twilight)
-mkdir -p "$OUT/train2"
-i=0
-for n in $(seq 47 76); do
-  s=$(printf '%04d' "$n")
-  e1=${ENVS[$(( i % 5 ))]}
-  e2=${ENVS[$(( (i + 3) % 5 ))]}
-  [ -f "$OUT/train2/${e1}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e1" --frames 4 --step 4.1 --no-gt --quiet --out "$OUT/train2"
-  [ -f "$OUT/train2/${e2}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e2" --frames 4 --step 4.7 --no-gt --quiet --out "$OUT/train2"
-  i=$(( i + 1 ))
-  echo "make_more_training_data: scene $s ($e1, $e2) done ($i/30)"
-done
+. scripts/render_gardens.sh
+render_pairs make_more_training_data "$OUT/train2" 3 $(seq -f '%04g' 47 76)
 echo "make_more_training_data: done -> $OUT/train2 (60 sequences)"

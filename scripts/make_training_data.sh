@@ -9,20 +9,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-../geosem-data}
 B=${GEOSEM_BIN:-build/geosem}
-ENVS=(clear cloudy overcast sunset twilight)
-SCENES=(0001 0002 0003 0004 0005 0006 0007 0008 0009 0010 0011 0012 0013 0014 0015
-        0016 0017 0018 0019 0020 0021 0022 0023 0024 0025 0026 0128 0160 0224 0256)
+. scripts/render_gardens.sh
 mkdir -p "$OUT/train" "$OUT/val"
-i=0
-for s in "${SCENES[@]}"; do
-  e1=${ENVS[$(( i % 5 ))]}
-  e2=${ENVS[$(( (i + 2) % 5 ))]}
-  # A finished sequence has its manifest (io/run_folder.h); an unfinished one is replaced.
-  [ -f "$OUT/train/${e1}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e1" --frames 4 --step 4.1 --no-gt --quiet --out "$OUT/train"
-  [ -f "$OUT/train/${e2}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e2" --frames 4 --step 4.7 --no-gt --quiet --out "$OUT/train"
-  i=$(( i + 1 ))
-  echo "make_training_data: scene $s ($e1, $e2) done ($i/${#SCENES[@]})"
-done
+render_pairs make_training_data "$OUT/train" 2 0001 0002 0003 0004 0005 0006 0007 0008 0009 0010 0011 0012 0013 \
+  0014 0015 0016 0017 0018 0019 0020 0021 0022 0023 0024 0025 0026 0128 0160 0224 0256
 for e in "${ENVS[@]}"; do
   [ -f "$OUT/val/${e}_0288/geosem-manifest.json" ] || $B synth --scene 0288 --env "$e" --frames 4 --step 4.4 --no-gt --quiet --out "$OUT/val"
 done

@@ -12,18 +12,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-../geosem-unc-data}
 B=${GEOSEM_BIN:-build/geosem}
-ENVS=(clear cloudy overcast sunset twilight)
+. scripts/render_gardens.sh
 mkdir -p "$OUT/calib" "$OUT/val"
-i=0
-for n in $(seq 27 46); do
-  s=$(printf '%04d' "$n")
-  e1=${ENVS[$(( i % 5 ))]}
-  e2=${ENVS[$(( (i + 2) % 5 ))]}
-  [ -f "$OUT/calib/${e1}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e1" --frames 4 --step 4.1 --no-gt --quiet --out "$OUT/calib"
-  [ -f "$OUT/calib/${e2}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e2" --frames 4 --step 4.7 --no-gt --quiet --out "$OUT/calib"
-  i=$(( i + 1 ))
-  echo "make_uncertainty_data: calibration garden $s ($e1, $e2) done ($i/20)"
-done
+render_pairs make_uncertainty_data "$OUT/calib" 2 $(seq -f '%04g' 27 46)
 for s in 0288 0301 0302 0303; do
   for e in "${ENVS[@]}"; do
     [ -f "$OUT/val/${e}_$s/geosem-manifest.json" ] || $B synth --scene "$s" --env "$e" --frames 4 --step 4.4 --no-gt --quiet --out "$OUT/val"

@@ -91,10 +91,9 @@ void InheritFromInit(TrainArgs& a) {
     note(a.given_depth_input, "--depth-input", a.depth_input, c.depth_input, [&] { a.depth_input = c.depth_input; });
   {
     // The raw-depth settings: the disparities searched, from the init model's stereo settings.
-    const std::string key = "num_disparities=";
-    const size_t at = c.stereo_config.find(key);
-    if (at != std::string::npos) {
-      const int nd = std::atoi(c.stereo_config.c_str() + at + key.size());
+    std::string v;
+    if (stereo::StereoSetting(c.stereo_config, "num_disparities", &v)) {
+      const int nd = std::atoi(v.c_str());
       if (nd > 0)
         note(a.given_ndisp, "--ndisp", std::to_string(o.raw.num_disparities), std::to_string(nd),
              [&] { o.raw.num_disparities = nd; });

@@ -1,6 +1,10 @@
 // geosem.stereo and geosem.Predictor: the perception steps one at a time.
 #include <pybind11/stl.h>
 
+#include <map>
+#include <mutex>
+#include <string>
+
 #include "bindings.h"
 #include "convert.h"
 #include "geosem/core/class_table.h"
@@ -42,13 +46,21 @@ StereoFrame MakePair(py::handle left, py::handle right, py::handle K, double bas
 
 // The SGBM variant and input of geosem.stereo's defaults: the shipped default model's (the one
 // Predictor() loads), so that geosem.stereo with no arguments gives the raw depth it expects.
+// The model file is read once per path (DefaultModelPath follows $GEOSEM_MODEL), not per call.
 void DefaultModelsVariant(stereo::RawDepthOptions* o) {
 #ifdef GEOSEM_HAVE_TORCH
+  static std::mutex mu;
+  static std::map<std::string, std::string> config_of;  // model path -> its stereo_config
+  std::string config;  // none found (a library built without the models folder): sgbm, colour
   try {
-    stereo::ReadSgbmVariant(net::ReadModelFileInfo(net::DefaultModelPath()).config.stereo_config, o);
+    const std::string path = net::DefaultModelPath();
+    std::lock_guard<std::mutex> lock(mu);
+    auto it = config_of.find(path);
+    if (it == config_of.end()) it = config_of.emplace(path, net::ReadModelFileInfo(path).config.stereo_config).first;
+    config = it->second;
   } catch (const Error&) {
-    // No shipped model found (a library built without the models folder): sgbm, colour.
   }
+  stereo::ReadSgbmVariant(config, o);
 #else
   (void)o;
 #endif
@@ -74,12 +86,7 @@ void BindPerception(py::module_& m) {
         o.num_disparities = num_disparities;
         o.min_depth_m = min_depth;
         o.max_depth_m = max_depth;
-        if (method == "sgbm" && (sgbm_mode.is_none() || gray.is_none())) {
-          stereo::RawDepthOptions model = o;
-          DefaultModelsVariant(&model);
-          if (sgbm_mode.is_none()) o.sgbm_mode = model.sgbm_mode;
-          if (gray.is_none()) o.gray = model.gray;
-        }
+        if (method == "sgbm") DefaultModelsVariant(&o);  // the defaults; the arguments below override
         if (!sgbm_mode.is_none()) o.sgbm_mode = sgbm_mode.cast<std::string>();
         if (!gray.is_none()) o.gray = gray.cast<bool>();
         o.Check();

@@ -31,18 +31,19 @@ StereoDepthOptions RawDepthOptions::Depth() const {
   return d;
 }
 
-void ReadSgbmVariant(const std::string& stereo_config, RawDepthOptions* options) {
+bool StereoSetting(const std::string& stereo_config, const std::string& key, std::string* value) {
   // The value after " key=" (or at the start), up to the next space.
-  const auto value = [&](const std::string& key, std::string* out) {
-    for (size_t at = stereo_config.find(key + "="); at != std::string::npos;
-         at = stereo_config.find(key + "=", at + 1)) {
-      if (at != 0 && stereo_config[at - 1] != ' ') continue;
-      const size_t from = at + key.size() + 1;
-      *out = stereo_config.substr(from, stereo_config.find(' ', from) - from);
-      return true;
-    }
-    return false;
-  };
+  for (size_t at = stereo_config.find(key + "="); at != std::string::npos; at = stereo_config.find(key + "=", at + 1)) {
+    if (at != 0 && stereo_config[at - 1] != ' ') continue;
+    const size_t from = at + key.size() + 1;
+    *value = stereo_config.substr(from, stereo_config.find(' ', from) - from);
+    return true;
+  }
+  return false;
+}
+
+void ReadSgbmVariant(const std::string& stereo_config, RawDepthOptions* options) {
+  const auto value = [&](const char* key, std::string* out) { return StereoSetting(stereo_config, key, out); };
   std::string v;
   if (!value("method", &v) || v != "sgbm") return;  // only SGBM's settings have a variant
   if (value("mode", &v)) {

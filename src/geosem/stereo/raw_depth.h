@@ -31,6 +31,9 @@ struct RawDepthOptions {
 };
 
 // Raw depth of one frame, computed now (no cache); thread safe. `where` names the frame in errors.
+// One field of a stereo settings string (ToString's "key=value" words): false when absent.
+bool StereoSetting(const std::string& stereo_config, const std::string& key, std::string* value);
+
 // The SGBM variant and input a stereo settings string (ToString's, as stored in a model file)
 // records: its "mode=" and "use_color=" fields. Fields the string lacks keep their values (old
 // model files record no mode: they were all sgbm, colour); a string of another method changes
