@@ -116,17 +116,19 @@ trained on; Predictor.stereo_settings gives another model's (geosem.stereo(...,
       m, "Predictor", R"(The multi-task network: RGB + raw stereo depth -> refined depth + class probabilities.
 
 Predictor(model=None, device="cpu", threads=0, flip_average=False, work_size=None, uncertainty=False,
-channels_last=True): model is a
+channels_last=True, int8=False): model is a
 geosem model file (None: the shipped models/multitask_3way_unc.pt, or $GEOSEM_MODEL); device "cpu"
 or "cuda" (a CUDA LibTorch build); threads LibTorch's intra-op threads (0 = all cores);
 work_size (width, height) the working resolution (None: the model's); uncertainty: predict also
 returns the expected |depth error| and the class confidence (a model with the uncertainty head,
 e.g. the shipped one; docs/net.md); channels_last: run the convolutions on NHWC tensors on the CPU
-(the same outputs to float rounding, faster; False: NCHW, docs/net.md "Speed").)")
+(the same outputs to float rounding, faster; False: NCHW, docs/net.md "Speed"); int8: run the model's
+int8 version, MODEL.int8.pt beside it (CPU; scripts/quantize_model.py makes it; docs/net.md).)")
       .def(py::init([](py::object model, const std::string& device, int threads, bool flip_average, py::object work_size,
-                       bool uncertainty, bool channels_last) {
+                       bool uncertainty, bool channels_last, bool int8) {
              net::PredictorOptions o;
              o.channels_last = channels_last;
+             o.int8 = int8;
              o.device = device;
              o.threads = threads;
              o.scores = true;
@@ -144,7 +146,37 @@ e.g. the shipped one; docs/net.md); channels_last: run the convolutions on NHWC 
            }),
            py::arg("model") = py::none(), py::arg("device") = "cpu", py::arg("threads") = 0,
            py::arg("flip_average") = false, py::arg("work_size") = py::none(), py::arg("uncertainty") = false,
-           py::arg("channels_last") = true)
+           py::arg("channels_last") = true, py::arg("int8") = false)
+      .def(
+          "network_inputs",
+          [](const net::DepthSemanticsPredictor& p, const ArrayArg& rgb, const ArrayArg& raw_depth) {
+            const ImageRgb img = RgbFromArray(rgb, "rgb");
+            DepthImage raw;
+            if (!raw_depth.is_none()) {
+              raw = DepthFromArray(raw_depth, "raw_depth");
+              if (!raw.SameSize(img))
+                ValueError("raw_depth", "is " + std::to_string(raw.width()) + "x" + std::to_string(raw.height()) +
+                                            ", rgb " + std::to_string(img.width()) + "x" + std::to_string(img.height()));
+            }
+            net::NetworkInputs in;
+            {
+              py::gil_scoped_release nogil;
+              in = p.EncodeInputs(img, raw);
+            }
+            auto planes = [&](const std::vector<float>& v, py::ssize_t c) -> py::object {
+              if (v.empty()) return py::none();
+              py::array_t<float> a({c, py::ssize_t(in.height), py::ssize_t(in.width)});
+              std::copy(v.begin(), v.end(), a.mutable_data());
+              return std::move(a);
+            };
+            return py::make_tuple(planes(in.rgb, 3), planes(in.depth, 2));
+          },
+          py::arg("rgb"), py::arg("raw_depth") = py::none(),
+          R"(The network's inputs for this image and raw depth, as predict builds them: (rgb, depth),
+3 x h x w and 2 x h x w float32 at the working size (ImageNet-normalised RGB; the encoded raw
+depth and its validity mask; depth None for a model without a depth input). For running the same
+network elsewhere (scripts/quantize_model.py calibrates on them).)")
+      .def_property_readonly("int8", &net::DepthSemanticsPredictor::int8)
       .def(
           "predict",
           [](const net::DepthSemanticsPredictor& p, const ArrayArg& rgb, const ArrayArg& raw_depth) {

@@ -233,3 +233,45 @@ def test_mapper_uncertainty_weighting_equals_geosem_fuse(sequence, work, tmp_pat
         plain.integrate(depth, f.K, f.cam_from_world, depth_sigma=sigma)
     assert m.info()["voxel_data_crc32"] == before
     assert "uncertainty-depth" in json.dumps(meta)
+
+
+def test_int8_predictor_equals_geosem_infer_int8_and_stays_near_float(sequence, work):
+    # The int8 version beside the default model (scripts/quantize_model.py): the Predictor and
+    # `geosem infer --int8` run the same code, and it stays near the float network.
+    out = work / "infer_int8"
+    cli("infer", "--sequence", sequence, "--cams", 0, "--out", out, "--quiet", "--int8")
+    seq = geosem.Sequence(str(sequence))
+    left, right = seq.frame(0, 0), seq.frame(1, 0)
+    b = np.linalg.norm((right.cam_from_world @ np.linalg.inv(left.cam_from_world))[:3, 3])
+    raw = geosem.stereo(left.rgb, right.rgb, left.K, b)
+    q, f = geosem.Predictor(int8=True), geosem.Predictor()
+    assert q.int8 and not f.int8
+    dq, pq = q.predict(left.rgb, raw)
+    df, pf = f.predict(left.rgb, raw)
+    name = f"vcam_0_f{seq.frame_numbers[0]:05d}"
+    assert np.array_equal(dq, geosem.read_dmap(str(out / "vcam_0" / f"{name}_dmap.bin"), 160, 120))
+    assert np.mean(pq.argmax(axis=2) == pf.argmax(axis=2)) > 0.97
+    assert np.mean(np.abs(np.log(dq / df))) < 0.03
+    assert not np.array_equal(dq, df)  # it is another network
+
+
+def test_network_inputs_are_what_the_network_sees(sequence):
+    seq = geosem.Sequence(str(sequence))
+    left, right = seq.frame(0, 0), seq.frame(1, 0)
+    b = np.linalg.norm((right.cam_from_world @ np.linalg.inv(left.cam_from_world))[:3, 3])
+    raw = geosem.stereo(left.rgb, right.rgb, left.K, b)
+    net = geosem.Predictor()
+    w, h = net.config["work_width"], net.config["work_height"]
+    rgb, depth = net.network_inputs(left.rgb, raw)
+    assert rgb.shape == (3, h, w) and depth.shape == (2, h, w) and rgb.dtype == np.float32
+    # ImageNet-normalised colour; the second depth plane is the validity mask, set where the
+    # area-averaged stereo is valid (as much of the image as stereo covers); the first is
+    # ln(3 m / z) of the (filled) raw depth, so its depths lie in the raw depth's range.
+    assert -2.2 < rgb.min() and rgb.max() < 2.7
+    assert set(np.unique(depth[1])) <= {0.0, 1.0} and abs(depth[1].mean() - (raw > 0).mean()) < 0.1
+    z = 3.0 * np.exp(-depth[0][depth[1] > 0])
+    assert raw[raw > 0].min() * 0.999 <= z.min() and z.max() <= raw.max() * 1.001
+    _, none = net.network_inputs(left.rgb)  # no raw depth: nothing valid
+    assert none.shape == (2, h, w) and not none[1].any()
+    with pytest.raises(ValueError):
+        net.network_inputs(left.rgb, raw[:10])

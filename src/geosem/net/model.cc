@@ -240,27 +240,8 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
   }
   out.logits = Conv(*sem_head_, sem_features);
   out.depth_head = Conv(*depth_head_, depth_features);
-  if (uncertainty_outputs()) {
-    torch::Tensor hidden;
-    if (is_training() || tl_macs || channels_last) {
-      const torch::Tensor x = torch::cat({depth_features, sem_features, depth_padded, out.depth_head}, 1);
-      hidden = Conv(*unc_conv_, x);
-    } else {
-      // Inference: the convolution over the concatenation as the sum of one per part (the same
-      // sum of products), which skips copying the 36-channel full-resolution concatenation and
-      // runs oneDNN's faster 16-channel kernels: 2.2 instead of 3.4 ms here (docs/net.md).
-      const torch::Tensor& wt = unc_conv_->weight;
-      const int64_t c0 = depth_features.size(1), k = wt.size(3);
-      auto part = [&](const torch::Tensor& in, int64_t from, int64_t n, bool bias) {
-        return torch::conv2d(in, wt.slice(1, from, from + n).contiguous(), bias ? unc_conv_->bias : torch::Tensor(),
-                             /*stride=*/1, /*padding=*/k / 2);
-      };
-      hidden = part(depth_features, 0, c0, true);
-      hidden.add_(part(sem_features, c0, c0, false));
-      hidden.add_(part(torch::cat({depth_padded, out.depth_head}, 1), 2 * c0, 4, false));
-    }
-    out.log_b = Conv(*unc_out_, torch::relu_(hidden)).clamp(kLogBMin, kLogBMax);
-  }
+  if (uncertainty_outputs())
+    out.log_b = UncertaintyHead(depth_features, sem_features, depth_padded, out.depth_head, channels_last);
   if (channels_last) {
     out.logits = out.logits.contiguous();
     out.depth_head = out.depth_head.contiguous();
@@ -268,6 +249,31 @@ NetOutput MultiTaskNetImpl::forward(const torch::Tensor& rgb_in, const torch::Te
   }
   CropOutputs(&out, h, w);
   return out;
+}
+
+torch::Tensor MultiTaskNetImpl::UncertaintyHead(const torch::Tensor& depth_features, const torch::Tensor& sem_features,
+                                               const torch::Tensor& depth_padded, const torch::Tensor& depth_head,
+                                               bool channels_last) {
+  GEOSEM_CHECK(config_.HasUncertainty(), config_.arch, ": the model has no uncertainty head");
+  torch::Tensor hidden;
+  if (is_training() || tl_macs || channels_last) {
+    const torch::Tensor x = torch::cat({depth_features, sem_features, depth_padded, depth_head}, 1);
+    hidden = Conv(*unc_conv_, x);
+  } else {
+    // Inference: the convolution over the concatenation as the sum of one per part (the same
+    // sum of products), which skips copying the 36-channel full-resolution concatenation and
+    // runs oneDNN's faster 16-channel kernels: 2.2 instead of 3.4 ms here (docs/net.md).
+    const torch::Tensor& wt = unc_conv_->weight;
+    const int64_t c0 = depth_features.size(1), k = wt.size(3);
+    auto part = [&](const torch::Tensor& in, int64_t from, int64_t n, bool bias) {
+      return torch::conv2d(in, wt.slice(1, from, from + n).contiguous(), bias ? unc_conv_->bias : torch::Tensor(),
+                           /*stride=*/1, /*padding=*/k / 2);
+    };
+    hidden = part(depth_features, 0, c0, true);
+    hidden.add_(part(sem_features, c0, c0, false));
+    hidden.add_(part(torch::cat({depth_padded, depth_head}, 1), 2 * c0, 4, false));
+  }
+  return Conv(*unc_out_, torch::relu_(hidden)).clamp(kLogBMin, kLogBMax);
 }
 
 void MultiTaskNetImpl::PrepareFolded() {

@@ -155,6 +155,11 @@ class MultiTaskNetImpl : public NetImpl {
   // concatenation copied. The same sums of products, in another order.
   void PrepareFolded() override;
   void set_paired_decoders(bool on) { paired_on_ = on; }  // default on; off: the plain path (tests)
+  // The uncertainty head alone (config.uncertainty): log b from the two decoders' features, the
+  // padded depth input and the depth head, as forward() computes it (the int8 network's forward
+  // returns the features and geosem runs this head in float: PredictorOptions::int8).
+  torch::Tensor UncertaintyHead(const torch::Tensor& depth_features, const torch::Tensor& sem_features,
+                                const torch::Tensor& depth_input, const torch::Tensor& depth_head, bool channels_last);
 
  private:
   struct PairedDecoders {

@@ -5,8 +5,15 @@
 #include <optional>
 #include <vector>
 #include <opencv2/imgproc.hpp>
+#include <torch/script.h>
+#include <zlib.h>
+
+#include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
 
 #include "geosem/core/error.h"
+#include "geosem/core/fs.h"
 #include "geosem/core/parallel.h"
 #include "geosem/core/timing.h"
 #include "geosem/net/model_io.h"
@@ -58,13 +65,82 @@ DepthSemanticsPredictor MakePredictor(Net net, const PredictorOptions& options, 
   return DepthSemanticsPredictor(impl);
 }
 
+std::string Int8ModelPath(const std::string& model_path) {
+  const bool pt = model_path.size() > 3 && model_path.compare(model_path.size() - 3, 3, ".pt") == 0;
+  return (pt ? model_path.substr(0, model_path.size() - 3) : model_path) + ".int8.pt";
+}
+
+namespace {
+uint32_t Crc32Of(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  GEOSEM_CHECK(in.good(), path, ": cannot open");
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(bytes.data()),
+                                     static_cast<uInt>(bytes.size())));
+}
+
+// The int8 forward beside a model file (scripts/quantize_model.py): a frozen TorchScript module
+// whose "geosem_int8.json" records the float model file it was made from (its CRC-32), checked here.
+std::shared_ptr<torch::jit::Module> LoadInt8(const std::string& model_path, const torch::Device& device) {
+  const std::string path = Int8ModelPath(model_path);
+  GEOSEM_CHECK(device.is_cpu(), path, ": the int8 network runs on the CPU only (drop --int8 for --device ",
+               device.str(), ")");
+  GEOSEM_CHECK(FileExists(path), model_path, ": no int8 version of this model beside it (", path,
+               "); make it with: python3 scripts/quantize_model.py --model ", model_path);
+  const auto engines = at::globalContext().supportedQEngines();
+  GEOSEM_CHECK(std::find(engines.begin(), engines.end(), at::QEngine::ONEDNN) != engines.end(), path,
+               ": this LibTorch has no oneDNN quantised engine, which the int8 network needs");
+  at::globalContext().setQEngine(at::QEngine::ONEDNN);
+  std::unordered_map<std::string, std::string> extra{{"geosem_int8.json", ""}};
+  auto m = std::make_shared<torch::jit::Module>();
+  try {
+    *m = torch::jit::load(path, torch::kCPU, extra);
+  } catch (const c10::Error& e) {
+    const std::string what = e.what_without_backtrace();
+    Fail(path, ": not a readable int8 network (", what.substr(0, what.find('\n')), ")");
+  }
+  nlohmann::json info;
+  try {
+    info = nlohmann::json::parse(extra["geosem_int8.json"]);
+  } catch (const std::exception&) {
+    Fail(path, ": no geosem_int8.json record inside (not made by scripts/quantize_model.py)");
+  }
+  GEOSEM_CHECK(info.is_object() && info.contains("source_crc32") && info["source_crc32"].is_string(), path,
+               ": its geosem_int8.json names no source model (source_crc32)");
+  char crc[16];
+  std::snprintf(crc, sizeof crc, "%08x", Crc32Of(model_path));
+  GEOSEM_CHECK(info["source_crc32"].get<std::string>() == crc, path, ": made from another model file (CRC-32 ",
+               info["source_crc32"].get<std::string>(), ", ", model_path, " has ", crc,
+               "); remake it with: python3 scripts/quantize_model.py --model ", model_path);
+  m->eval();
+  return m;
+}
+
+// Replicate padding to a multiple of 16 (the network's four poolings), as NetImpl::PadInputs.
+torch::Tensor PadTo16(const torch::Tensor& t) {
+  const int64_t h = t.size(2), w = t.size(3), ph = (16 - h % 16) % 16, pw = (16 - w % 16) % 16;
+  if (!ph && !pw) return t;
+  auto opt = F::PadFuncOptions({0, pw, 0, ph});
+  if (ph < h && pw < w) opt.mode(torch::kReplicate);
+  return F::pad(t, opt);
+}
+}  // namespace
+
+bool DepthSemanticsPredictor::int8() const { return impl_->int8 != nullptr; }
+
 DepthSemanticsPredictor DepthSemanticsPredictor::Load(const std::string& model_path, const PredictorOptions& options) {
   options.Check();
   Net net = LoadModelFile(model_path);
   GEOSEM_CHECK(!options.uncertainty || net->config().HasUncertainty(), model_path,
                ": this model has no uncertainty head (uncertainty outputs and --weighting uncertainty need one: "
                "geosem train --uncertainty, docs/net.md)");
-  return MakePredictor(net, options, /*fold=*/true);
+  DepthSemanticsPredictor p = MakePredictor(net, options, /*fold=*/true);
+  if (options.int8) {
+    GEOSEM_CHECK(net->config().arch == "multitask" && net->config().UsesDepthInput(), model_path, ": a '",
+                 net->config().arch, "' model; int8 versions exist for multitask models with a depth input");
+    p.impl_->int8 = LoadInt8(model_path, p.impl_->device);
+  }
+  return p;
 }
 
 DepthSemanticsPredictor::DepthSemanticsPredictor(std::shared_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -73,21 +149,21 @@ DepthSemanticsPredictor::~DepthSemanticsPredictor() = default;
 const ModelConfig& DepthSemanticsPredictor::config() const { return impl_->net->config(); }
 int64_t DepthSemanticsPredictor::num_parameters() const { return CountParameters(*impl_->net); }
 
-Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImage& raw) const {
+namespace {
+// The network's input tensors at the working resolution ([1,3,h,w], [1,2,h,w] or undefined) and
+// the raw depth's lambda, mask and fill there ([1,h,w]; fill undefined without the hole prior).
+struct Encoded {
+  torch::Tensor rgb, depth, lam, mask, fill;
+};
+
+Encoded Encode(const ModelConfig& cfg, int w, int h, const ImageRgb& rgb, const DepthImage& raw) {
   GEOSEM_CHECK(!rgb.empty(), "Predict: empty image");
   GEOSEM_CHECK(raw.empty() || raw.SameSize(rgb), "Predict: raw depth is ", raw.width(), "x", raw.height(),
                " but the image is ", rgb.width(), "x", rgb.height());
-  Stopwatch watch;
-  c10::InferenceMode guard;
-  auto& net = impl_->net;
-  net->eval();
   const int W = rgb.width(), H = rgb.height();
-  const int w = impl_->work_width, h = impl_->work_height;
-  const ModelConfig& cfg = net->config();
-
+  Encoded e;
   const cv::Mat rgb_w = ResizeRgb(rgb, w, h);
-  torch::Tensor rgb_t = RgbToTensor(rgb_w.ptr<uint8_t>(), w, h).unsqueeze(0);
-  torch::Tensor lam_t, mask_t, depth_t, fill_t;
+  e.rgb = RgbToTensor(rgb_w.ptr<uint8_t>(), w, h).unsqueeze(0);
   // The raw depth matters to archs that take it (input) or refine it (residual depth head).
   const bool needs_raw = cfg.UsesDepthInput() || (cfg.HasDepth() && cfg.residual);
   DepthImage no_depth;  // only allocated when there is no raw depth at all
@@ -96,25 +172,77 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   if (needs_raw) {
     cv::Mat lam_w, mask_w;
     RawDepthToLambda(raw_full, w, h, &lam_w, &mask_w);
-    lam_t = torch::from_blob(lam_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
-    mask_t = torch::from_blob(mask_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+    e.lam = torch::from_blob(lam_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+    e.mask = torch::from_blob(mask_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
     if (cfg.hole_prior) {
       cv::Mat fill_w = FillLambda(lam_w, mask_w, float(kLambdaCenter));
-      fill_t = torch::from_blob(fill_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
-      depth_t = EncodeDepthInput(lam_t, mask_t, fill_t).unsqueeze(0);
+      e.fill = torch::from_blob(fill_w.ptr<float>(), {1, h, w}, torch::kFloat32).clone();
+      e.depth = EncodeDepthInput(e.lam, e.mask, e.fill).unsqueeze(0);
     } else {
-      depth_t = EncodeDepthInput(lam_t, mask_t).unsqueeze(0);
+      e.depth = EncodeDepthInput(e.lam, e.mask).unsqueeze(0);
     }
   } else {
-    lam_t = torch::zeros({1, h, w});
-    mask_t = torch::zeros({1, h, w});
+    e.lam = torch::zeros({1, h, w});
+    e.mask = torch::zeros({1, h, w});
   }
-  if (!cfg.UsesDepthInput()) depth_t = torch::Tensor();
+  if (!cfg.UsesDepthInput()) e.depth = torch::Tensor();
+  return e;
+}
+}  // namespace
+
+NetworkInputs DepthSemanticsPredictor::EncodeInputs(const ImageRgb& rgb, const DepthImage& raw) const {
+  c10::InferenceMode guard;
+  const Encoded e = Encode(impl_->net->config(), impl_->work_width, impl_->work_height, rgb, raw);
+  NetworkInputs in;
+  in.width = impl_->work_width;
+  in.height = impl_->work_height;
+  const torch::Tensor r = e.rgb.contiguous();
+  in.rgb.assign(r.data_ptr<float>(), r.data_ptr<float>() + r.numel());
+  if (e.depth.defined()) {
+    const torch::Tensor d = e.depth.contiguous();
+    in.depth.assign(d.data_ptr<float>(), d.data_ptr<float>() + d.numel());
+  }
+  return in;
+}
+
+Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImage& raw) const {
+  Stopwatch watch;
+  c10::InferenceMode guard;
+  auto& net = impl_->net;
+  net->eval();
+  const int W = rgb.width(), H = rgb.height();
+  const int w = impl_->work_width, h = impl_->work_height;
+  const ModelConfig& cfg = net->config();
+  const Encoded e = Encode(cfg, w, h, rgb, raw);
+  const torch::Tensor& rgb_t = e.rgb;
+  const torch::Tensor &lam_t = e.lam, &mask_t = e.mask, &fill_t = e.fill, &depth_t = e.depth;
+  const DepthImage no_depth = raw.empty() && impl_->options.full_res_raw ? DepthImage(W, H, 0.f) : DepthImage();
+  const DepthImage& raw_full = raw.empty() ? no_depth : raw;
   auto dev = [&](const torch::Tensor& t) { return t.defined() ? t.to(impl_->device) : t; };
+  // The float network, or its int8 version (padded here, cropped after, as the network does itself).
+  auto forward = [&](const torch::Tensor& r, const torch::Tensor& d) {
+    if (!impl_->int8) return net->forward(r, d);
+    const torch::Tensor rp = PadTo16(r), dp = PadTo16(d);
+    const auto t = impl_->int8->forward({rp, dp}).toTuple();
+    const auto& el = t->elements();
+    NetOutput o;
+    o.logits = el[0].toTensor();
+    o.depth_head = el[1].toTensor();
+    // Its last two outputs are the decoders' features (float): the uncertainty head runs here.
+    if (impl_->options.uncertainty && el.size() == 4) {
+      auto* mt = dynamic_cast<MultiTaskNetImpl*>(net.get());
+      GEOSEM_CHECK(mt != nullptr, "int8: not a multitask network");
+      o.log_b = mt->UncertaintyHead(el[2].toTensor(), el[3].toTensor(), dp, o.depth_head, /*channels_last=*/false);
+    }
+    o.logits = o.logits.slice(2, 0, h).slice(3, 0, w);
+    o.depth_head = o.depth_head.slice(2, 0, h).slice(3, 0, w);
+    if (o.log_b.defined()) o.log_b = o.log_b.slice(2, 0, h).slice(3, 0, w).contiguous();
+    return o;
+  };
   const double pre_ms = watch.ElapsedMs();
-  NetOutput out = net->forward(dev(rgb_t), dev(depth_t));
+  NetOutput out = forward(dev(rgb_t), dev(depth_t));
   if (impl_->options.flip_average) {  // test-time augmentation: average with the mirrored input
-    const NetOutput f = net->forward(dev(rgb_t.flip({3})), depth_t.defined() ? dev(depth_t.flip({3})) : depth_t);
+    const NetOutput f = forward(dev(rgb_t.flip({3})), depth_t.defined() ? dev(depth_t.flip({3})) : depth_t);
     if (out.logits.defined()) out.logits = (out.logits + f.logits.flip({3})) * 0.5f;
     if (out.depth_head.defined()) out.depth_head = (out.depth_head + f.depth_head.flip({3})) * 0.5f;
     if (out.log_b.defined()) out.log_b = (out.log_b + f.log_b.flip({3})) * 0.5f;

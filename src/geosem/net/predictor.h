@@ -13,6 +13,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "geosem/core/image.h"
 #include "geosem/net/model_file.h"
@@ -42,6 +43,10 @@ struct PredictorOptions {
                                // geosem run (docs/net.md, "Speed"); inference only
   bool paired_decoders = true; // with folded BatchNorm, run the multitask network's two decoders
                                // paired (MultiTaskNetImpl::PrepareFolded; float rounding only)
+  bool int8 = false;           // CPU: run the network's int8 version, the file Int8ModelPath(model)
+                               // beside the model (scripts/quantize_model.py makes it: post-training
+                               // static quantisation, oneDNN; docs/net.md has its speed and what it
+                               // changes). The float model file still gives the configuration.
 
   void Check() const;  // throws geosem::Error naming the bad field
 };
@@ -61,6 +66,18 @@ struct Prediction {
   double pre_ms = 0, forward_ms = 0, post_ms = 0;  // its parts: resizing inputs, forward pass, outputs
 };
 
+// The network's inputs at the working resolution, as Predict builds them: rgb 3 x h x w (ImageNet
+// normalised), depth 2 x h x w (the encoded raw depth and its validity; empty when the model takes
+// none), planes row-major. For tools that run the same network elsewhere (scripts/quantize_model.py
+// calibrates the int8 network on them).
+struct NetworkInputs {
+  int width = 0, height = 0;
+  std::vector<float> rgb, depth;
+};
+
+// The int8 version of a model file: "<model without .pt>.int8.pt" (PredictorOptions::int8).
+std::string Int8ModelPath(const std::string& model_path);
+
 class DepthSemanticsPredictor {
  public:
   struct Impl;
@@ -73,7 +90,10 @@ class DepthSemanticsPredictor {
   // `raw_depth` must have the size of `rgb` (or be empty: no raw depth at all). Thread safe for
   // concurrent calls is NOT guaranteed; use one predictor per thread.
   Prediction Predict(const ImageRgb& rgb, const DepthImage& raw_depth) const;
+  // The inputs Predict gives the network for this image and raw depth (same checks).
+  NetworkInputs EncodeInputs(const ImageRgb& rgb, const DepthImage& raw_depth) const;
   const ModelConfig& config() const;
+  bool int8() const;  // running the int8 version
   int64_t num_parameters() const;
 
  private:

@@ -6,6 +6,10 @@
 #include "geosem/net/model.h"
 #include "geosem/net/predictor.h"
 
+namespace torch::jit {
+struct Module;
+}  // namespace torch::jit
+
 namespace geosem::net {
 
 struct DepthSemanticsPredictor::Impl {
@@ -13,6 +17,7 @@ struct DepthSemanticsPredictor::Impl {
   PredictorOptions options;
   torch::Device device{torch::kCPU};
   int work_width = 0, work_height = 0;
+  std::shared_ptr<torch::jit::Module> int8;  // PredictorOptions::int8: the quantised forward
 };
 
 // A predictor over an in-memory network (training's validation). The network is switched to

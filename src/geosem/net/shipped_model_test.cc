@@ -5,8 +5,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 
 #include "geosem/core/class_table.h"
+#include "geosem/core/error.h"
 #include "geosem/core/testing.h"
 #include "geosem/eval/depth_metrics.h"
 #include "geosem/eval/semantic_metrics.h"
@@ -129,6 +132,91 @@ TEST(ShippedModel, HeldOutGardenReachesStatedLevels) {
   // The target: at least 2x better than hole-filled SGBM in both (measured 3.2x / 3.9x).
   EXPECT_LT(2 * rf.abs_rel, rw.abs_rel);
   EXPECT_LT(2 * rf.rms_m, rw.rms_m);
+}
+
+// The int8 version shipped beside the default model (scripts/quantize_model.py; PredictorOptions::
+// int8): close to the float network on a held-out garden, and refused when it is missing, damaged
+// or made from another model file.
+TEST(ShippedModel, Int8VersionStaysCloseToTheFloatNetwork) {
+  const std::string model = DefaultModelPath();
+  if (!std::filesystem::exists(Int8ModelPath(model))) GTEST_SKIP() << "no " << Int8ModelPath(model);
+  geosem::testing::TempDir dir("net_int8");
+  synth::SynthOptions s;
+  s.scene = 288;
+  s.env = "overcast";
+  s.frames = 1;
+  s.first_frame = 2;
+  s.write_gt_model = false;
+  s.show_progress = false;
+  synth::WriteSyntheticDataset(dir.path(), s);
+  const io::Sequence seq = io::Sequence::Open(dir.path() + "/" + s.SequenceName());
+  const ModelFileInfo info = ReadModelFileInfo(model);
+  PredictorOptions fo;
+  fo.uncertainty = info.config.HasUncertainty();
+  PredictorOptions qo = fo;
+  qo.int8 = true;
+  const DepthSemanticsPredictor fp = DepthSemanticsPredictor::Load(model, fo), qp = DepthSemanticsPredictor::Load(model, qo);
+  EXPECT_FALSE(fp.int8());
+  EXPECT_TRUE(qp.int8());
+  RawDepthOptions raw;
+  stereo::ReadSgbmVariant(info.config.stereo_config, &raw);
+  size_t pixels = 0, label_diff = 0;
+  double sum_dlog = 0, sum_dsigma = 0;
+  eval::DepthEvaluator ef, eq;
+  for (int cam : {0, 2, 4, 6, 8}) {
+    const StereoFrame f = seq.LoadStereo(cam, seq.frames(cam).front());
+    const DepthImage r = ComputeRawDepth(f, raw, "test");
+    const Prediction a = fp.Predict(f.left.rgb, r), b = qp.Predict(f.left.rgb, r);
+    ASSERT_TRUE(b.depth.SameSize(a.depth));
+    ASSERT_EQ(b.depth_sigma.empty(), a.depth_sigma.empty());
+    for (size_t i = 0; i < a.depth.size(); ++i) {
+      ++pixels;
+      label_diff += a.labels.data()[i] != b.labels.data()[i];
+      ASSERT_TRUE(b.depth.data()[i] > 0 && std::isfinite(b.depth.data()[i]));
+      sum_dlog += std::abs(std::log(b.depth.data()[i] / a.depth.data()[i]));
+      if (!a.depth_sigma.empty())
+        sum_dsigma += std::abs(b.depth_sigma.data()[i] - a.depth_sigma.data()[i]) / a.depth_sigma.data()[i];
+    }
+    DepthImage gt = f.left.depth;  // classes 1-8 only
+    for (size_t i = 0; i < gt.size(); ++i) {
+      const uint8_t id = f.left.labels.data()[i];
+      if (id == ClassTable::kUnknown || id == ClassTable::kBackground) gt.data()[i] = 0;
+    }
+    ef.Add(a.depth, gt);
+    eq.Add(b.depth, gt);
+  }
+  const auto rf = ef.Result(), rq = eq.Result();
+  std::printf("int8 against float (0288 overcast, 5 frames): %.3f %% labels differ, mean |ln(d_int8 / d_float)| %.4f, "
+              "mean sigma rel diff %.3f; rel %.4f vs %.4f, RMS %.3f vs %.3f m\n",
+              100.0 * label_diff / pixels, sum_dlog / pixels, sum_dsigma / pixels, rq.abs_rel, rf.abs_rel, rq.rms_m, rf.rms_m);
+  // Measured when written: 0.1-0.2 % of labels, 0.5 % depth, depth rel +0.0002 on the 100
+  // validation images (docs/net.md); the bounds leave margin.
+  EXPECT_LT(label_diff, pixels / 100);
+  EXPECT_LT(sum_dlog / pixels, 0.015);
+  if (fo.uncertainty) EXPECT_LT(sum_dsigma / pixels, 0.1);
+  EXPECT_LT(rq.abs_rel, rf.abs_rel + 0.002);
+  EXPECT_LT(rq.rms_m, rf.rms_m + 0.03);
+
+  // Refused: no int8 file beside the model; one made from another model file; a damaged one.
+  const std::string base = std::filesystem::path(model).parent_path() / kShippedBaseModelName;
+  if (!std::filesystem::exists(base) || base == model) return;
+  const std::string other = dir.path() + "/other.pt";  // another model file (the network without its head)
+  std::filesystem::copy_file(base, other);
+  PredictorOptions eo;
+  eo.int8 = true;
+  auto expect_error = [&](const std::string& what) {
+    try {
+      DepthSemanticsPredictor::Load(other, eo);
+      ADD_FAILURE() << "loaded " << Int8ModelPath(other) << "; expected: " << what;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  expect_error("no int8 version of this model");
+  std::filesystem::copy_file(Int8ModelPath(model), Int8ModelPath(other));
+  expect_error("made from another model file");
+  std::filesystem::resize_file(Int8ModelPath(other), 1000);
+  expect_error("not a readable int8 network");
 }
 
 }  // namespace

@@ -144,6 +144,7 @@ std::string PerceptionOptions::ToString() const {
      << " full_res_raw=" << full_res_raw;
   if (no_fold_batchnorm) os << " no_fold_batchnorm=1";
   if (no_channels_last) os << " channels_last=0";
+  if (int8) os << " int8=1";
   if (!network_sgbm_mode.empty()) os << " sgbm_mode=" << network_sgbm_mode;
   if (network_gray) os << " gray=1";
   if (network_color) os << " color=1";
@@ -168,6 +169,8 @@ OptionList NetworkOptions(PerceptionOptions* o) {
            &o->no_channels_last)
       .Add("--channels-last", "Network: run on channels-last tensors (the default; kept for old command lines)",
            &o->channels_last)
+      .Add("--int8", "Network: run the model's int8 version, MODEL.int8.pt beside it (CPU; made by scripts/quantize_model.py; docs/net.md)",
+           &o->int8)
       .Add("--sgbm-mode", "Network input: SGBM variant sgbm, hh, 3way or hh4 (default: the one the model was trained on; docs/stereo.md)",
            &o->network_sgbm_mode)
       .Add("--gray", "Network input: SGBM matches gray images (default: what the model was trained on)",
@@ -246,6 +249,7 @@ Perception::Perception(const PerceptionOptions& options, const std::vector<uint8
     po.flip_average = o.flip_average;
     po.fold_batchnorm = !o.no_fold_batchnorm;
     po.channels_last = !o.no_channels_last;
+    po.int8 = o.int8;
     po.full_res_raw = o.full_res_raw;
     po.uncertainty = o.uncertainty;
     po.class_confidence = o.class_confidence;

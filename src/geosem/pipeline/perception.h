@@ -54,6 +54,7 @@ struct PerceptionOptions {
   bool no_channels_last = false;   // run the network on NCHW tensors (default: channels-last,
                                    // net::PredictorOptions::channels_last, docs/net.md, "Speed")
   bool channels_last = true;       // --channels-last, the default; kept for old command lines
+  bool int8 = false;               // run the model's int8 version (net::PredictorOptions::int8)
   int net_work_width = 0;      // network working resolution (0 = the model's; net::PredictorOptions)
   int net_work_height = 0;
   bool full_res_raw = false;   // network depth: the upsampled correction added to the full-
