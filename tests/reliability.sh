@@ -327,6 +327,15 @@ EOF
   grep -q "warning: raw depth '.*mode=sgbm use_color=true.*' differs from what t3b.pt was trained on ('.*mode=3way use_color=false" err.txt || fail "another variant than the model's gave no warning naming both: $(cat err.txt)"
   expect_refusal "infer --gray --color" "--gray and --color: give one of them" -- "$B" infer --sequence "$SEQ" --cams 0 --model t3b.pt --gray --color --out inf_t3d --quiet
   expect_refusal "train --sgbm-mode fast" "SGBM mode 'fast': expected one of sgbm, hh, 3way, hh4" -- "$B" train --data $TS --epochs 1 --max-images 2 --sgbm-mode fast --out t4.pt --quiet
+  # --int8: the int8 file beside the model must exist, be readable and be made from that model.
+  if [ -f "$REPO/models/multitask_3way_unc.int8.pt" ]; then
+    expect_refusal "infer --int8, no int8 file" "t3b.pt: no int8 version of this model beside it \(t3b.int8.pt\)" -- "$B" infer --sequence "$SEQ" --cams 0 --model t3b.pt --int8 --out inf_q1 --quiet
+    cp "$REPO/models/multitask_3way_unc.int8.pt" t3b.int8.pt
+    expect_refusal "infer --int8, another model's int8 file" "t3b.int8.pt: made from another model file" -- "$B" infer --sequence "$SEQ" --cams 0 --model t3b.pt --int8 --out inf_q2 --quiet
+    head -c 5000 "$REPO/models/multitask_3way_unc.int8.pt" > t3b.int8.pt
+    expect_refusal "infer --int8, truncated int8 file" "t3b.int8.pt: not a readable int8 network" -- "$B" infer --sequence "$SEQ" --cams 0 --model t3b.pt --int8 --out inf_q3 --quiet
+    "$B" run --sequence "$SEQ" --pairs 0 --int8 --out run_q --quiet --save-frames 0 --no-eval > out.txt 2> err.txt || fail "run --int8 with the shipped int8 file failed: $(tail -2 err.txt)"
+  fi
 fi
 
 # ---- uncertainty maps fed to fuse (issue 20): bad files are one line naming the file, never fused
