@@ -16,9 +16,10 @@ not in the int8 file: geosem runs it in float on the decoder features the int8 n
 The output is a frozen TorchScript module: forward(rgb, depth) on inputs padded to a multiple of
 16 -> (class logits, depth head[, depth features, semantic features]); its "geosem_int8.json" records the float model file's
 CRC-32 (geosem refuses an int8 file made from another model), the calibration frames and the
-settings. Deterministic for the same inputs.
+settings. Deterministic: the same inputs give the same network (checked: identical outputs; the
+file's bytes differ only by the name torch.jit.save records).
 
-    PYTHONPATH=build/python python3 scripts/quantize_model.py [--model models/multitask_3way_unc.pt]
+    python3 scripts/quantize_model.py [--model models/multitask_3way_unc.pt]
         [--data ../geosem-data/train ...] [--frames 48] [--out MODEL.int8.pt]
 """
 import argparse
@@ -34,9 +35,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-import geosem
-
 REPO = pathlib.Path(__file__).resolve().parents[1]
+try:
+    import geosem
+except ImportError:  # the module as built in this checkout
+    sys.path.insert(0, str(REPO / "build" / "python"))
+    import geosem
+
 _spec = importlib.util.spec_from_file_location("sbs", REPO / "bench" / "pytorch_side_by_side.py")
 sbs = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(sbs)
