@@ -46,7 +46,7 @@ struct TrainArgs {
   // Which model settings the command line gave (with --init the others come from the init model).
   bool given_work_size = false, given_crop = false, given_depth_scale = false, given_depth_input = false,
        given_ndisp = false, given_width = false, given_residual = false, given_hole_prior = false,
-       given_sgbm_mode = false, given_gray = false;
+       given_sgbm_mode = false, given_gray = false, given_pad_left = false;
   bool given_world = false, given_rank = false, given_init = false, given_threads = false;
 };
 
@@ -104,9 +104,12 @@ void InheritFromInit(TrainArgs& a) {
     stereo::RawDepthOptions theirs = o.raw;
     theirs.sgbm_mode = "sgbm";  // files without a mode were trained on sgbm, colour
     theirs.gray = false;
+    theirs.pad_left = false;  // files without it were trained on SGBM's empty left border
     stereo::ReadSgbmVariant(c.stereo_config, &theirs);
     note(a.given_sgbm_mode, "--sgbm-mode", o.raw.sgbm_mode, theirs.sgbm_mode, [&] { o.raw.sgbm_mode = theirs.sgbm_mode; });
     note(a.given_gray, "--gray", o.raw.gray ? "on" : "off", theirs.gray ? "on" : "off", [&] { o.raw.gray = theirs.gray; });
+    note(a.given_pad_left, "--sgbm-pad-left", o.raw.pad_left ? "on" : "off", theirs.pad_left ? "on" : "off",
+         [&] { o.raw.pad_left = theirs.pad_left; });
   }
   {
     std::ostringstream mine, theirs;
@@ -267,6 +270,7 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                               CLI::Option* f_ndisp = app.add_option("--ndisp", o.raw.num_disparities, "Stereo disparities searched")->default_val(o.raw.num_disparities);
                               CLI::Option* f_sgbm_mode = app.add_option("--sgbm-mode", o.raw.sgbm_mode, "Raw depth: SGBM variant sgbm, hh, 3way or hh4 (docs/stereo.md; recorded in the model, which inference then uses)")->default_val(o.raw.sgbm_mode);
                               CLI::Option* f_gray = app.add_flag("--gray", o.raw.gray, "Raw depth: SGBM matches gray images (recorded in the model)");
+                              CLI::Option* f_pad = app.add_flag("--sgbm-pad-left", o.raw.pad_left, "Raw depth: SGBM also matches the left border (recorded in the model; docs/stereo.md)");
                               app.add_flag("--quiet", a->quiet, "No progress lines");
                               CLI::Option* f_world = app.add_option("--world-size", o.dist.world_size, "Processes training together, data-parallel (default: $WORLD_SIZE or $SLURM_NTASKS, else 1)");
                               CLI::Option* f_rank = app.add_option("--rank", o.dist.rank, "This process's rank, 0..world-size-1; rank 0 writes every file (default: $RANK or $SLURM_PROCID)");
@@ -283,6 +287,7 @@ geosem::cli::Registrar reg({"train", "Train the multi-task network (RGB + raw st
                                 a->given_ndisp = f_ndisp->count() > 0;
                                 a->given_sgbm_mode = f_sgbm_mode->count() > 0;
                                 a->given_gray = f_gray->count() > 0;
+                                a->given_pad_left = f_pad->count() > 0;
                                 a->given_width = f_width->count() > 0;
                                 a->given_residual = f_residual->count() > 0;
                                 a->given_hole_prior = f_hole->count() > 0;

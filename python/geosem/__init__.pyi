@@ -69,7 +69,7 @@ class Sequence:
 def stereo(left: npt.ArrayLike, right: npt.ArrayLike, K: npt.ArrayLike, baseline_m: float, method: str = ...,
            num_disparities: int = ..., min_depth: float = ..., max_depth: float = ...,
            right_cam_from_world: Optional[npt.ArrayLike] = ..., sgbm_mode: Optional[str] = ...,
-           gray: Optional[bool] = ...) -> FloatArray:
+           gray: Optional[bool] = ..., pad_left: Optional[bool] = ...) -> FloatArray:
     """Stereo z-depth (metres, 0 = none) in the left image; method "sgbm" or "elas"; SGBM's variant
     (sgbm_mode, gray) defaults to the default model's."""
 

@@ -78,7 +78,7 @@ void BindPerception(py::module_& m) {
       "stereo",
       [](const ArrayArg& left, const ArrayArg& right, const ArrayArg& K, double baseline_m, const std::string& method,
          int num_disparities, double min_depth, double max_depth, const ArrayArg& right_cam_from_world,
-         const py::object& sgbm_mode, const py::object& gray) {
+         const py::object& sgbm_mode, const py::object& gray, const py::object& pad_left) {
         GEOSEM_CHECK(method == "sgbm" || method == "elas", "method must be sgbm or elas, got '", method, "'");
         const StereoFrame pair = MakePair(left, right, K, baseline_m, py::none(), right_cam_from_world);
         stereo::RawDepthOptions o;
@@ -89,6 +89,7 @@ void BindPerception(py::module_& m) {
         if (method == "sgbm") DefaultModelsVariant(&o);  // the defaults; the arguments below override
         if (!sgbm_mode.is_none()) o.sgbm_mode = sgbm_mode.cast<std::string>();
         if (!gray.is_none()) o.gray = gray.cast<bool>();
+        if (!pad_left.is_none()) o.pad_left = pad_left.cast<bool>();
         o.Check();
         DepthImage d;
         {
@@ -100,6 +101,7 @@ void BindPerception(py::module_& m) {
       py::arg("left"), py::arg("right"), py::arg("K"), py::arg("baseline_m"), py::arg("method") = "sgbm",
       py::arg("num_disparities") = 64, py::arg("min_depth") = 0.3, py::arg("max_depth") = 40.0,
       py::arg("right_cam_from_world") = py::none(), py::arg("sgbm_mode") = py::none(), py::arg("gray") = py::none(),
+      py::arg("pad_left") = py::none(),
       R"(Stereo depth of a pair: H x W float32 z-depth in metres in the left image (0 = none).
 
 left, right: H x W x 3 uint8; K: the left camera's 3 x 3 intrinsics (the right one has the
@@ -107,7 +109,8 @@ same); baseline_m: the right camera's distance along the left camera's x axis. A
 is not rectified is rectified first when right_cam_from_world (4 x 4, relative to the left
 camera at the identity) is given instead. method: "sgbm" (OpenCV semi-global matching) or
 "elas" (geosem's ELAS). sgbm_mode ("sgbm", "hh", "3way", "hh4") and gray: SGBM's variant and
-whether it matches gray images. The defaults (None) are the settings the shipped network was
+whether it matches gray images; pad_left: SGBM also matches the left border, which it otherwise
+leaves without depth (docs/stereo.md). The defaults (None) are the settings the shipped network was
 trained on; Predictor.stereo_settings gives another model's (geosem.stereo(...,
 **net.stereo_settings)). The GIL is released while it runs.)");
 
@@ -225,6 +228,7 @@ the largest class probability, both H x W float32.)")
                                py::dict d;
                                d["sgbm_mode"] = o.sgbm_mode;
                                d["gray"] = o.gray;
+                               d["pad_left"] = o.pad_left;
                                return d;
                              })
       .def_property_readonly("num_parameters", &net::DepthSemanticsPredictor::num_parameters)

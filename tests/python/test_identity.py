@@ -275,3 +275,24 @@ def test_network_inputs_are_what_the_network_sees(sequence):
     assert none.shape == (2, h, w) and not none[1].any()
     with pytest.raises(ValueError):
         net.network_inputs(left.rgb, raw[:10])
+
+
+def test_stereo_pad_left_fills_the_left_border(sequence, work):
+    # SGBM leaves its first 64 columns without depth; pad_left matches them too, and `geosem infer
+    # --sgbm-pad-left` feeds the network the same raw depth.
+    seq = geosem.Sequence(str(sequence))
+    left, right = seq.frame(0, 0), seq.frame(1, 0)
+    b = np.linalg.norm((right.cam_from_world @ np.linalg.inv(left.cam_from_world))[:3, 3])
+    plain = geosem.stereo(left.rgb, right.rgb, left.K, b)
+    padded = geosem.stereo(left.rgb, right.rgb, left.K, b, pad_left=True)
+    assert not (plain[:, :64] > 0).any()
+    assert (padded[:, :64] > 0).mean() > 0.3
+    # Where both have a depth beyond the band, they agree (the padding changes little there).
+    both = (plain > 0) & (padded > 0)
+    both[:, :64] = False
+    assert np.median(np.abs(plain[both] / padded[both] - 1)) < 1e-3
+    out = work / "infer_pad"
+    cli("infer", "--sequence", sequence, "--cams", 0, "--out", out, "--quiet", "--sgbm-pad-left")
+    depth, _ = geosem.Predictor().predict(left.rgb, padded)
+    name = f"vcam_0_f{seq.frame_numbers[0]:05d}"
+    assert np.array_equal(depth, geosem.read_dmap(str(out / "vcam_0" / f"{name}_dmap.bin"), 160, 120))

@@ -148,6 +148,7 @@ std::string PerceptionOptions::ToString() const {
   if (!network_sgbm_mode.empty()) os << " sgbm_mode=" << network_sgbm_mode;
   if (network_gray) os << " gray=1";
   if (network_color) os << " color=1";
+  if (network_pad_left) os << " sgbm_pad_left=1";
   if (uncertainty) os << " uncertainty=1";
   if (class_confidence) os << " class_confidence=1";
   if (net_work_width > 0) os << " net_work_size=" << net_work_width << "x" << net_work_height;
@@ -176,7 +177,9 @@ OptionList NetworkOptions(PerceptionOptions* o) {
       .Add("--gray", "Network input: SGBM matches gray images (default: what the model was trained on)",
            &o->network_gray)
       .Add("--color", "Network input: SGBM matches colour images (default: what the model was trained on)",
-           &o->network_color);
+           &o->network_color)
+      .Add("--sgbm-pad-left", "Network input: SGBM also matches the left border, which it otherwise leaves without depth (images padded by the disparity range; docs/stereo.md)",
+           &o->network_pad_left);
   return l;
 }
 
@@ -187,6 +190,7 @@ void ApplyVariantFlags(const PerceptionOptions& o, stereo::RawDepthOptions* raw)
   if (!o.network_sgbm_mode.empty()) raw->sgbm_mode = o.network_sgbm_mode;
   if (o.network_gray) raw->gray = true;
   if (o.network_color) raw->gray = false;
+  if (o.network_pad_left) raw->pad_left = true;
 }
 
 }  // namespace

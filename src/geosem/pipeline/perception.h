@@ -88,6 +88,7 @@ struct PerceptionOptions {
   std::string network_sgbm_mode;
   bool network_gray = false;   // --gray: match gray images
   bool network_color = false;  // --color: match colour images (a model trained on gray)
+  bool network_pad_left = false;  // --sgbm-pad-left: SGBM also matches the left border
 
   void Check() const;  // throws geosem::Error naming the flag
   std::string ToString() const;

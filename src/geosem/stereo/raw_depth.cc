@@ -20,6 +20,7 @@ MatcherConfig RawDepthOptions::Matcher() const {
   c.num_disparities = num_disparities;
   c.sgbm.mode = SgbmModeFromName(sgbm_mode);
   c.sgbm.use_color = !gray;
+  c.sgbm.pad_left = pad_left;
   c.Check();
   return c;
 }
@@ -53,6 +54,10 @@ void ReadSgbmVariant(const std::string& stereo_config, RawDepthOptions* options)
   if (value("use_color", &v)) {
     GEOSEM_CHECK(v == "true" || v == "false", "stereo settings '", stereo_config, "': use_color must be true or false, got '", v, "'");
     options->gray = v == "false";
+  }
+  if (value("pad_left", &v)) {
+    GEOSEM_CHECK(v == "true" || v == "false", "stereo settings '", stereo_config, "': pad_left must be true or false, got '", v, "'");
+    options->pad_left = v == "true";
   }
 }
 

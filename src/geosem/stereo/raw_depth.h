@@ -23,6 +23,7 @@ struct RawDepthOptions {
   // --sgbm-mode / --gray measure the others through the network: docs/stereo.md).
   std::string sgbm_mode = "sgbm";  // sgbm | hh | 3way | hh4
   bool gray = false;
+  bool pad_left = false;           // SGBM also matches the left border (SgbmOptions::pad_left)
 
   void Check() const;            // throws geosem::Error naming the bad field
   std::string ToString() const;  // every setting that changes the result (the cache key)
@@ -35,7 +36,7 @@ struct RawDepthOptions {
 bool StereoSetting(const std::string& stereo_config, const std::string& key, std::string* value);
 
 // The SGBM variant and input a stereo settings string (ToString's, as stored in a model file)
-// records: its "mode=" and "use_color=" fields. Fields the string lacks keep their values (old
+// records: its "mode=", "use_color=" and "pad_left=" fields. Fields the string lacks keep their values (old
 // model files record no mode: they were all sgbm, colour); a string of another method changes
 // nothing. An unknown mode is an Error.
 void ReadSgbmVariant(const std::string& stereo_config, RawDepthOptions* options);

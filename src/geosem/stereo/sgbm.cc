@@ -1,5 +1,7 @@
 #include "geosem/stereo/sgbm.h"
 
+#include <algorithm>
+
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -54,6 +56,7 @@ std::string SgbmOptions::ToString() const {
      << " speckle_window=" << speckle_window << " speckle_range=" << speckle_range
      << " disp12_max_diff=" << disp12_max_diff << " pre_filter_cap=" << pre_filter_cap << " mode=" << SgbmModeName(mode)
      << " use_color=" << (use_color ? "true" : "false");
+  if (pad_left) os << " pad_left=true";  // only when set: the settings strings of older models stay the same
   return os.str();
 }
 
@@ -116,8 +119,18 @@ class SgbmMatcher final : public StereoMatcher {
         cv::StereoSGBM::create(min_disparity_, num_disparities_, options_.block_size, p1, std::max(p2, p1 + 1),
                                options_.disp12_max_diff, options_.pre_filter_cap, options_.uniqueness_ratio,
                                options_.speckle_window, options_.speckle_range, CvMode(options_.mode));
+    const int pad = options_.pad_left ? min_disparity_ + num_disparities_ : 0;
     cv::Mat fixed;
-    sgbm->compute(l, r, fixed);
+    if (pad > 0) {
+      cv::Mat lp, rp;
+      cv::copyMakeBorder(l, lp, 0, 0, pad, 0, cv::BORDER_REPLICATE);
+      cv::copyMakeBorder(r, rp, 0, 0, pad, 0, cv::BORDER_REPLICATE);
+      cv::Mat full;
+      sgbm->compute(lp, rp, full);
+      fixed = full.colRange(pad, pad + l.cols);
+    } else {
+      sgbm->compute(l, r, fixed);
+    }
     GEOSEM_CHECK(fixed.type() == CV_16SC1 && fixed.rows == l.rows && fixed.cols == l.cols,
                  "sgbm: unexpected OpenCV output type");
     DisparityImage out(l.cols, l.rows, kInvalidDisparity);
@@ -128,6 +141,10 @@ class SgbmMatcher final : public StereoMatcher {
       float* dst = out.row(y);
       for (int x = 0; x < l.cols; ++x)
         if (src[x] >= min_fixed) dst[x] = src[x] * kScale;
+      // With the padding, a disparity above x matched the replicated border, not the image.
+      if (pad > 0)
+        for (int x = 0; x < std::min(pad, l.cols); ++x)
+          if (dst[x] > float(x)) dst[x] = kInvalidDisparity;
     }
     return out;
   }

@@ -37,6 +37,12 @@ struct SgbmOptions {
   int pre_filter_cap = 0;       // prefilter clip value (OpenCV default 0: it then uses 15)
   SgbmMode mode = SgbmMode::kSgbm;  // dynamic-programming variant
   bool use_color = true;        // ComputeRgb matches on all three channels (false: converts to gray first)
+  // Also match the left border. OpenCV leaves the first min_disparity + num_disparities columns
+  // without a disparity (the search range does not fit); with pad_left both images are padded on
+  // the left by that many replicated edge columns, so column x gets a disparity wherever the
+  // match stays inside the image (d <= x; larger ones, matched into the padding, are invalid).
+  // docs/stereo.md, "The left border".
+  bool pad_left = false;
 
   // The reference configuration: the defaults plus the speckle filter (window 100, range 2).
   static SgbmOptions Reference();

@@ -114,6 +114,50 @@ TEST(Sgbm, ModesAllProduceUsableMaps) {
   }
 }
 
+// pad_left: the left border, which SGBM otherwise leaves empty, gets disparities (most of them
+// within 2 px of the GT), none that would match outside the right image, and the settings string
+// of a matcher without it stays what older model files recorded.
+TEST(Sgbm, PadLeftMatchesTheLeftBorder) {
+  const DisparityImage gt = eval::ReadDisparityFile(kPlayground.gt);
+  SgbmOptions plain = SgbmOptions(), padded = plain;
+  padded.pad_left = true;
+  DisparityImage a, b;
+  RunSgbm(kPlayground, plain, &a);
+  RunSgbm(kPlayground, padded, &b);
+  const int band = SgbmSearchedDisparities(kPlayground.ndisp);
+  size_t band_a = 0, band_b = 0;  // pixels of the band with a disparity, without and with padding
+  size_t band_gt = 0, band_bad = 0, rest_gt = 0, rest_bad = 0;  // bad-2 among matchable GT pixels
+  for (int y = 0; y < gt.height(); ++y)
+    for (int x = 0; x < gt.width(); ++x) {
+      const bool in_band = x < band;
+      if (in_band) {
+        band_a += IsValidDisparity(a(x, y));
+        if (IsValidDisparity(b(x, y))) {
+          ++band_b;
+          EXPECT_LE(b(x, y), float(x)) << "a match outside the right image at x=" << x;
+        }
+      }
+      const float g = gt(x, y);
+      // Matchable: the GT match lies inside the right image (a larger disparity has none).
+      if (!IsValidDisparity(g) || !(g > 0) || g > float(x) || !IsValidDisparity(b(x, y))) continue;
+      const bool bad = std::abs(b(x, y) - g) > 2.0f;
+      (in_band ? band_gt : rest_gt) += 1;
+      (in_band ? band_bad : rest_bad) += bad;
+    }
+  const double density = double(band_b) / (size_t(gt.height()) * band);
+  const double bad_band = double(band_bad) / band_gt, bad_rest = double(rest_bad) / rest_gt;
+  std::printf("pad_left on Playground: left band of %d px: density %.3f (without: %zu pixels); bad-2 %.3f in the "
+              "band (%zu matchable GT pixels), %.3f elsewhere\n", band, density, band_a, bad_band, band_gt, bad_rest);
+  EXPECT_EQ(band_a, 0u);  // OpenCV leaves it empty
+  EXPECT_GT(density, 0.5);
+  // Harder than the rest (blocks there reach into the padding; measured 0.079 against 0.010),
+  // but 92 % of the matchable pixels within 2 px where there was nothing.
+  EXPECT_LT(bad_band, 0.12);
+  EXPECT_LT(bad_rest, 0.03);
+  EXPECT_EQ(plain.ToString().find("pad_left"), std::string::npos);
+  EXPECT_NE(padded.ToString().find("pad_left=true"), std::string::npos);
+}
+
 TEST(Sgbm, RejectsBadInput) {
   MatcherConfig config;
   auto m = CreateMatcher("sgbm", config);
@@ -156,6 +200,16 @@ TEST(RawDepth, ReadsTheSgbmVariantAModelRecords) {
   EXPECT_TRUE(read.gray);
   EXPECT_THROW(ReadSgbmVariant("method=sgbm mode=fast", &read), Error);
   EXPECT_THROW(ReadSgbmVariant("method=sgbm use_color=maybe", &read), Error);
+  // pad_left round-trips; older strings (without it) leave it as it is.
+  RawDepthOptions padded;
+  padded.sgbm_mode = "3way";
+  padded.pad_left = true;
+  RawDepthOptions r2;
+  ReadSgbmVariant(padded.ToString(), &r2);
+  EXPECT_TRUE(r2.pad_left);
+  EXPECT_EQ(r2.ToString(), padded.ToString());
+  EXPECT_EQ(RawDepthOptions().ToString().find("pad_left"), std::string::npos);
+  EXPECT_THROW(ReadSgbmVariant("method=sgbm pad_left=yes", &r2), Error);
 }
 
 TEST(Factory, KnowsSgbmAndElas) {
