@@ -327,6 +327,11 @@ EOF
   grep -q "warning: raw depth '.*mode=sgbm use_color=true.*' differs from what t3b.pt was trained on ('.*mode=3way use_color=false" err.txt || fail "another variant than the model's gave no warning naming both: $(cat err.txt)"
   expect_refusal "infer --gray --color" "--gray and --color: give one of them" -- "$B" infer --sequence "$SEQ" --cams 0 --model t3b.pt --gray --color --out inf_t3d --quiet
   expect_refusal "train --sgbm-mode fast" "SGBM mode 'fast': expected one of sgbm, hh, 3way, hh4" -- "$B" train --data $TS --epochs 1 --max-images 2 --sgbm-mode fast --out t4.pt --quiet
+  # --sgbm-pad-left is recorded like the variant, and inference uses it without a word.
+  "$B" train --data $TS --epochs 1 --max-images 2 --work-size 64x48 --crop 32x24 --width 0.0625 --sgbm-mode 3way --sgbm-pad-left --out tp.pt --quiet > out.txt 2>&1 || fail "training with --sgbm-pad-left failed: $(tail -2 out.txt)"
+  "$B" model-info --model tp.pt 2>&1 | grep -q '"stereo_config": ".*mode=3way use_color=true pad_left=true' || fail "the model does not record pad_left: $("$B" model-info --model tp.pt 2>&1 | grep -m1 stereo_config)"
+  "$B" infer --sequence "$SEQ" --cams 0 --model tp.pt --out inf_tp --no-vis --quiet > out.txt 2> err.txt || fail "infer with a pad_left model failed: $(cat err.txt)"
+  grep -q '"raw_stereo_config": ".*pad_left=true' inf_tp/metrics.json && ! grep -q warning err.txt || fail "infer did not use the model's pad_left quietly: $(cat err.txt)"
   # --int8: the int8 file beside the model must exist, be readable and be made from that model.
   if [ -f "$REPO/models/multitask_3way_unc.int8.pt" ]; then
     expect_refusal "infer --int8, no int8 file" "t3b.pt: no int8 version of this model beside it \(t3b.int8.pt\)" -- "$B" infer --sequence "$SEQ" --cams 0 --model t3b.pt --int8 --out inf_q1 --quiet
