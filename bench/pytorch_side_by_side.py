@@ -84,7 +84,8 @@ class MultiTask(torch.nn.Module):
         self.sem_head = torch.nn.Conv2d(ch[0], num_classes, 1)
         self.depth_head = torch.nn.Conv2d(ch[0], 2, 1)
 
-    def forward(self, rgb, depth):
+    def encode(self, rgb, depth):
+        """The five fused skips of the two encoders."""
         skips = []
         for i in range(5):
             rgb = self.rgb[i](rgb)
@@ -94,6 +95,10 @@ class MultiTask(torch.nn.Module):
             if i < 4:
                 rgb = F.max_pool2d(rgb, 2)
                 depth = F.max_pool2d(depth, 2)
+        return skips
+
+    def forward(self, rgb, depth):
+        skips = self.encode(rgb, depth)
         return self.sem_head(self.sem_dec(skips)), self.depth_head(self.depth_dec(skips))
 
 

@@ -66,16 +66,7 @@ class MultiTaskUnc(sbs.MultiTask):
             self.unc_out = torch.nn.Conv2d(c0, 1, 1)
 
     def forward(self, rgb, depth):
-        d_in = depth
-        skips = []
-        for i in range(5):
-            rgb = self.rgb[i](rgb)
-            depth = self.dep[i](depth)
-            rgb = rgb + depth
-            skips.append(rgb)
-            if i < 4:
-                rgb = F.max_pool2d(rgb, 2)
-                depth = F.max_pool2d(depth, 2)
+        skips = self.encode(rgb, depth)
         sf = self.sem_dec(skips)
         df = self.depth_dec(skips)
         logits = self.sem_head(sf)
@@ -84,7 +75,7 @@ class MultiTaskUnc(sbs.MultiTask):
             return logits, dh
         if self.features_out:
             return logits, dh, df, sf
-        x = torch.cat([df, sf, d_in, dh], 1)
+        x = torch.cat([df, sf, depth, dh], 1)
         log_b = self.unc_out(F.relu(self.unc_conv(x))).clamp(LOG_B_MIN, LOG_B_MAX)
         return logits, dh, log_b
 

@@ -68,6 +68,19 @@ void DefaultModelsVariant(stereo::RawDepthOptions* o) {
 
 }  // namespace
 
+namespace {
+// predict's and network_inputs' raw_depth argument: None (no raw depth) or H x W of the image's size.
+DepthImage RawDepthFor(const ImageRgb& img, const ArrayArg& raw_depth) {
+  DepthImage raw;
+  if (raw_depth.is_none()) return raw;
+  raw = DepthFromArray(raw_depth, "raw_depth");
+  if (!raw.SameSize(img))
+    ValueError("raw_depth", "is " + std::to_string(raw.width()) + "x" + std::to_string(raw.height()) + ", rgb " +
+                                std::to_string(img.width()) + "x" + std::to_string(img.height()));
+  return raw;
+}
+}  // namespace
+
 StereoFrame PairFromArrays(py::handle left, py::handle right, py::handle K, double baseline_m, py::handle cam_from_world,
                            py::handle right_cam_from_world) {
   return MakePair(left, right, K, baseline_m, cam_from_world, right_cam_from_world);
@@ -154,13 +167,7 @@ int8 version, MODEL.int8.pt beside it (CPU; scripts/quantize_model.py makes it; 
           "network_inputs",
           [](const net::DepthSemanticsPredictor& p, const ArrayArg& rgb, const ArrayArg& raw_depth) {
             const ImageRgb img = RgbFromArray(rgb, "rgb");
-            DepthImage raw;
-            if (!raw_depth.is_none()) {
-              raw = DepthFromArray(raw_depth, "raw_depth");
-              if (!raw.SameSize(img))
-                ValueError("raw_depth", "is " + std::to_string(raw.width()) + "x" + std::to_string(raw.height()) +
-                                            ", rgb " + std::to_string(img.width()) + "x" + std::to_string(img.height()));
-            }
+            const DepthImage raw = RawDepthFor(img, raw_depth);
             net::NetworkInputs in;
             {
               py::gil_scoped_release nogil;
@@ -184,13 +191,7 @@ network elsewhere (scripts/quantize_model.py calibrates on them).)")
           "predict",
           [](const net::DepthSemanticsPredictor& p, const ArrayArg& rgb, const ArrayArg& raw_depth) {
             const ImageRgb img = RgbFromArray(rgb, "rgb");
-            DepthImage raw;
-            if (!raw_depth.is_none()) {
-              raw = DepthFromArray(raw_depth, "raw_depth");
-              if (!raw.SameSize(img))
-                ValueError("raw_depth", "is " + std::to_string(raw.width()) + "x" + std::to_string(raw.height()) +
-                                            ", rgb " + std::to_string(img.width()) + "x" + std::to_string(img.height()));
-            }
+            const DepthImage raw = RawDepthFor(img, raw_depth);
             net::Prediction r;
             {
               py::gil_scoped_release nogil;
