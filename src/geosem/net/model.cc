@@ -128,16 +128,18 @@ std::pair<int64_t, int64_t> NetImpl::PadInputs(torch::Tensor* rgb, torch::Tensor
     GEOSEM_CHECK(depth->defined() && depth->dim() == 4 && depth->size(1) == 2, a, ": depth must be [B,2,H,W]");
     GEOSEM_CHECK(depth->size(2) == h && depth->size(3) == w, a, ": rgb and depth sizes differ");
   }
-  const int64_t ph = (m - h % m) % m, pw = (m - w % m) % m;
-  if (ph || pw) {
-    // Replicate padding needs the padded size <= 2x the input in LibTorch; small images use zeros.
-    const bool replicate = ph < h && pw < w;
-    auto opt = F::PadFuncOptions({0, pw, 0, ph});
-    if (replicate) opt.mode(torch::kReplicate);
-    *rgb = F::pad(*rgb, opt);
-    if (needs_depth) *depth = F::pad(*depth, opt);
-  }
+  *rgb = PadToMultiple(*rgb, m);
+  if (needs_depth) *depth = PadToMultiple(*depth, m);
   return {h, w};
+}
+
+torch::Tensor PadToMultiple(const torch::Tensor& t, int64_t m) {
+  const int64_t h = t.size(2), w = t.size(3), ph = (m - h % m) % m, pw = (m - w % m) % m;
+  if (!ph && !pw) return t;
+  // Replicate padding needs the padded size <= 2x the input in LibTorch; small images use zeros.
+  auto opt = F::PadFuncOptions({0, pw, 0, ph});
+  if (ph < h && pw < w) opt.mode(torch::kReplicate);
+  return F::pad(t, opt);
 }
 
 void NetImpl::CropOutputs(NetOutput* out, int64_t h, int64_t w) {

@@ -180,6 +180,10 @@ class MultiTaskNetImpl : public NetImpl {
 };
 TORCH_MODULE(MultiTaskNet);
 
+// [B,C,H,W] padded at the bottom and right to a multiple of m: replicated edges, or zeros where
+// the image is too small for LibTorch's replicate mode (NetImpl::PadInputs; the int8 forward).
+torch::Tensor PadToMultiple(const torch::Tensor& t, int64_t m);
+
 // U-Net (Ronneberger et al. 2015) for RGB -> semantics: levels of 2 ConvBnRelu with
 // 64-128-256-512-1024 x width channels, 4 max-poolings, the same decoder as the multi-task
 // network's (bilinear x2 + concatenation with the skip + 2 ConvBnRelu).

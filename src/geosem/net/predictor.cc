@@ -6,14 +6,12 @@
 #include <vector>
 #include <opencv2/imgproc.hpp>
 #include <torch/script.h>
-#include <zlib.h>
 
-#include <fstream>
-#include <iterator>
 #include <nlohmann/json.hpp>
 
 #include "geosem/core/error.h"
 #include "geosem/core/fs.h"
+#include "geosem/io/run_folder.h"
 #include "geosem/core/parallel.h"
 #include "geosem/core/timing.h"
 #include "geosem/net/model_io.h"
@@ -71,14 +69,6 @@ std::string Int8ModelPath(const std::string& model_path) {
 }
 
 namespace {
-uint32_t Crc32Of(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  GEOSEM_CHECK(in.good(), path, ": cannot open");
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  return static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(bytes.data()),
-                                     static_cast<uInt>(bytes.size())));
-}
-
 // The int8 forward beside a model file (scripts/quantize_model.py): a frozen TorchScript module
 // whose "geosem_int8.json" records the float model file it was made from (its CRC-32), checked here.
 std::shared_ptr<torch::jit::Module> LoadInt8(const std::string& model_path, const torch::Device& device) {
@@ -108,7 +98,7 @@ std::shared_ptr<torch::jit::Module> LoadInt8(const std::string& model_path, cons
   GEOSEM_CHECK(info.is_object() && info.contains("source_crc32") && info["source_crc32"].is_string(), path,
                ": its geosem_int8.json names no source model (source_crc32)");
   char crc[16];
-  std::snprintf(crc, sizeof crc, "%08x", Crc32Of(model_path));
+  std::snprintf(crc, sizeof crc, "%08x", io::FileCrc32(model_path));
   GEOSEM_CHECK(info["source_crc32"].get<std::string>() == crc, path, ": made from another model file (CRC-32 ",
                info["source_crc32"].get<std::string>(), ", ", model_path, " has ", crc,
                "); remake it with: python3 scripts/quantize_model.py --model ", model_path);
@@ -116,14 +106,6 @@ std::shared_ptr<torch::jit::Module> LoadInt8(const std::string& model_path, cons
   return m;
 }
 
-// Replicate padding to a multiple of 16 (the network's four poolings), as NetImpl::PadInputs.
-torch::Tensor PadTo16(const torch::Tensor& t) {
-  const int64_t h = t.size(2), w = t.size(3), ph = (16 - h % 16) % 16, pw = (16 - w % 16) % 16;
-  if (!ph && !pw) return t;
-  auto opt = F::PadFuncOptions({0, pw, 0, ph});
-  if (ph < h && pw < w) opt.mode(torch::kReplicate);
-  return F::pad(t, opt);
-}
 }  // namespace
 
 bool DepthSemanticsPredictor::int8() const { return impl_->int8 != nullptr; }
@@ -222,7 +204,7 @@ Prediction DepthSemanticsPredictor::Predict(const ImageRgb& rgb, const DepthImag
   // The float network, or its int8 version (padded here, cropped after, as the network does itself).
   auto forward = [&](const torch::Tensor& r, const torch::Tensor& d) {
     if (!impl_->int8) return net->forward(r, d);
-    const torch::Tensor rp = PadTo16(r), dp = PadTo16(d);
+    const torch::Tensor rp = PadToMultiple(r, 16), dp = PadToMultiple(d, 16);  // four poolings
     const auto t = impl_->int8->forward({rp, dp}).toTuple();
     const auto& el = t->elements();
     NetOutput o;

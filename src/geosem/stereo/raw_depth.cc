@@ -51,14 +51,16 @@ void ReadSgbmVariant(const std::string& stereo_config, RawDepthOptions* options)
     SgbmModeFromName(v);  // an unknown variant is an error naming the known ones
     options->sgbm_mode = v;
   }
-  if (value("use_color", &v)) {
-    GEOSEM_CHECK(v == "true" || v == "false", "stereo settings '", stereo_config, "': use_color must be true or false, got '", v, "'");
-    options->gray = v == "false";
-  }
-  if (value("pad_left", &v)) {
-    GEOSEM_CHECK(v == "true" || v == "false", "stereo settings '", stereo_config, "': pad_left must be true or false, got '", v, "'");
-    options->pad_left = v == "true";
-  }
+  // A true/false field; left as it is when absent.
+  const auto flag = [&](const char* key, bool* out) {
+    if (!value(key, &v)) return;
+    GEOSEM_CHECK(v == "true" || v == "false", "stereo settings '", stereo_config, "': ", key, " must be true or false, got '", v, "'");
+    *out = v == "true";
+  };
+  bool color = !options->gray;
+  flag("use_color", &color);
+  options->gray = !color;
+  flag("pad_left", &options->pad_left);
 }
 
 std::string RawDepthOptions::ToString() const {
